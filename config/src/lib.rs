@@ -1,0 +1,54 @@
+//! The TOML configuration of `armd` and its offline simulator.
+//!
+//! Every section has `#[serde(default)]` and an explicit [`Default`] equal to the shipped
+//! file [`DEFAULT_TOML`] (a test keeps the two in step). Unknown keys are rejected by serde;
+//! values out of range are rejected by [`Config::validate`] with the key's dotted name.
+//!
+//! ```
+//! let cfg = armd_config::Config::from_toml_str("[loop]\nrate_hz = 500\n", "inline").unwrap();
+//! assert_eq!(cfg.loop_.rate_hz, 500);
+//! assert_eq!(cfg.controller.kp, [60.0; 3]);
+//! ```
+
+mod error;
+mod types;
+mod validate;
+
+pub use error::ConfigError;
+pub use types::*;
+
+use std::path::Path;
+
+/// The shipped default configuration file, identical to `Config::default()`.
+pub const DEFAULT_TOML: &str = include_str!("../armd.toml");
+
+impl Config {
+    /// Parses and validates a TOML document; `origin` names it in error messages.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ConfigError> {
+        let cfg: Config = toml::from_str(text).map_err(|e| ConfigError::Parse {
+            origin: origin.to_string(),
+            message: e.to_string(),
+        })?;
+        cfg.validate()
+            .map_err(|(key, reason)| ConfigError::Invalid {
+                origin: origin.to_string(),
+                key,
+                reason,
+            })?;
+        Ok(cfg)
+    }
+
+    /// Reads, parses and validates a TOML file.
+    pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Self::from_toml_str(&text, &path.display().to_string())
+    }
+
+    /// The control period in seconds.
+    pub fn period_s(&self) -> f64 {
+        1.0 / f64::from(self.loop_.rate_hz)
+    }
+}

@@ -1,0 +1,248 @@
+use serde::{Deserialize, Serialize};
+use std::f64::consts::{FRAC_PI_2, PI};
+use std::fmt;
+use std::str::FromStr;
+
+/// Three values, one per joint (θ1 base yaw, θ2, θ3).
+pub type PerJoint = [f64; 3];
+
+/// The whole configuration file.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Config {
+    #[serde(rename = "loop")]
+    pub loop_: LoopConfig,
+    pub model: ModelConfig,
+    pub plant: PlantConfig,
+    pub controller: ControllerConfig,
+    pub trajectory: TrajectoryConfig,
+    pub limits: LimitsConfig,
+}
+
+/// `[loop]`: the control loop.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LoopConfig {
+    pub rate_hz: u32,
+}
+
+impl Default for LoopConfig {
+    fn default() -> Self {
+        Self { rate_hz: 1000 }
+    }
+}
+
+/// `[model]`: the arm's kinematic and dynamic parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ModelConfig {
+    pub link_length_in: f64,
+    pub g: f64,
+    pub p: [f64; 5],
+    pub j1_kg_m2: f64,
+    pub viscous_friction: PerJoint,
+    pub coulomb_friction_nm: PerJoint,
+}
+
+impl Default for ModelConfig {
+    fn default() -> Self {
+        Self {
+            link_length_in: 10.0,
+            g: 9.81,
+            p: [0.0300, 0.0128, 0.0076, 0.0753, 0.0298],
+            j1_kg_m2: 0.0167,
+            viscous_friction: [0.04, 0.04, 0.037],
+            coulomb_friction_nm: [0.0; 3],
+        }
+    }
+}
+
+/// Which plant the loop drives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PlantKind {
+    Sim,
+}
+
+/// `[plant]`: the simulated plant and its optional sensor effects.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlantConfig {
+    pub kind: PlantKind,
+    pub substeps: u32,
+    pub initial_q_rad: PerJoint,
+    pub encoder_counts_per_rev: u32,
+    pub sensor_noise_rad: f64,
+    pub noise_seed: u64,
+}
+
+impl Default for PlantConfig {
+    fn default() -> Self {
+        Self {
+            kind: PlantKind::Sim,
+            substeps: 10,
+            initial_q_rad: [0.0, PI, FRAC_PI_2],
+            encoder_counts_per_rev: 0,
+            sensor_noise_rad: 0.0,
+            noise_seed: 1,
+        }
+    }
+}
+
+/// The control law, selected by name (`off`, `pd`, `pid`, `pid-ff`, `model-ff`, `ctc`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ControllerKind {
+    /// Zero torque: the natural response.
+    Off,
+    /// τ = Kp e + Kd (θ̇d − θ̇).
+    Pd,
+    /// PD plus Ki times the thresholded trapezoid integral.
+    Pid,
+    /// PID plus J·θ̈d (the report's §3).
+    PidFf,
+    /// PID plus the full model at the desired state: D θ̈d + C θ̇d + G + friction.
+    ModelFf,
+    /// Computed torque: the model's inverse dynamics around an outer PD(+I) loop.
+    Ctc,
+}
+
+impl ControllerKind {
+    pub const ALL: [ControllerKind; 6] = [
+        ControllerKind::Off,
+        ControllerKind::Pd,
+        ControllerKind::Pid,
+        ControllerKind::PidFf,
+        ControllerKind::ModelFf,
+        ControllerKind::Ctc,
+    ];
+
+    /// The name used in config files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            ControllerKind::Off => "off",
+            ControllerKind::Pd => "pd",
+            ControllerKind::Pid => "pid",
+            ControllerKind::PidFf => "pid-ff",
+            ControllerKind::ModelFf => "model-ff",
+            ControllerKind::Ctc => "ctc",
+        }
+    }
+}
+
+impl fmt::Display for ControllerKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for ControllerKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        ControllerKind::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| {
+                let names: Vec<_> = ControllerKind::ALL.iter().map(|k| k.name()).collect();
+                format!(
+                    "unknown controller `{s}` (expected one of {})",
+                    names.join(", ")
+                )
+            })
+    }
+}
+
+/// How the joint velocity is estimated from measured angles.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum VelocityFilterKind {
+    /// The report's filter: raw difference averaged with the two previous filtered values.
+    Average3,
+    /// The raw backward difference.
+    Raw,
+}
+
+/// `[controller]`: gains and limits of the control laws.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ControllerConfig {
+    pub kind: ControllerKind,
+    pub kp: PerJoint,
+    pub kd: PerJoint,
+    pub ki: PerJoint,
+    pub integral_threshold_rad: f64,
+    pub tau_max_nm: PerJoint,
+    pub ff_inertia: PerJoint,
+    pub ctc_kp: PerJoint,
+    pub ctc_kd: PerJoint,
+    pub velocity_filter: VelocityFilterKind,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        Self {
+            kind: ControllerKind::PidFf,
+            kp: [60.0; 3],
+            kd: [2.0; 3],
+            ki: [10.0; 3],
+            integral_threshold_rad: 0.2,
+            tau_max_nm: [5.0; 3],
+            ff_inertia: [0.0167, 0.03, 0.0128],
+            ctc_kp: [1600.0; 3],
+            ctc_kd: [80.0; 3],
+            velocity_filter: VelocityFilterKind::Average3,
+        }
+    }
+}
+
+/// How a trajectory's desired velocity and acceleration are obtained.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DerivativeKind {
+    Exact,
+    ThreePoint,
+}
+
+/// `[trajectory]`: derivative method and the lead-in from rest.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrajectoryConfig {
+    pub derivatives: DerivativeKind,
+    pub delta_s: f64,
+    pub lead_in_min_s: f64,
+    pub lead_in_max_speed_rad_s: f64,
+}
+
+impl Default for TrajectoryConfig {
+    fn default() -> Self {
+        Self {
+            derivatives: DerivativeKind::Exact,
+            delta_s: 0.005,
+            lead_in_min_s: 1.0,
+            lead_in_max_speed_rad_s: 1.0,
+        }
+    }
+}
+
+/// `[limits]`: soft joint limits, speed limits and the Cartesian safe volume.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LimitsConfig {
+    pub q_min_rad: PerJoint,
+    pub q_max_rad: PerJoint,
+    pub qd_max_rad_s: PerJoint,
+    pub safe_min_in: PerJoint,
+    pub safe_max_in: PerJoint,
+}
+
+impl Default for LimitsConfig {
+    fn default() -> Self {
+        Self {
+            q_min_rad: [-3.0, -0.5, -2.5],
+            q_max_rad: [3.0, 4.0, 2.5],
+            qd_max_rad_s: [10.0; 3],
+            safe_min_in: [0.0, -20.0, -5.0],
+            safe_max_in: [20.0, 20.0, 20.0],
+        }
+    }
+}

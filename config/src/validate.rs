@@ -1,0 +1,242 @@
+//! Range checks that serde's types cannot express. Each failure names the dotted key.
+
+use crate::types::*;
+
+type Invalid = (String, String);
+
+fn positive(key: &str, v: f64) -> Result<(), Invalid> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err((key.into(), format!("must be a finite number > 0, got {v}")))
+    }
+}
+
+fn non_negative(key: &str, v: f64) -> Result<(), Invalid> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err((key.into(), format!("must be a finite number >= 0, got {v}")))
+    }
+}
+
+fn finite(key: &str, v: f64) -> Result<(), Invalid> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err((key.into(), format!("must be finite, got {v}")))
+    }
+}
+
+fn each(
+    key: &str,
+    values: &[f64],
+    check: fn(&str, f64) -> Result<(), Invalid>,
+) -> Result<(), Invalid> {
+    values
+        .iter()
+        .enumerate()
+        .try_for_each(|(i, &v)| check(&format!("{key}[{i}]"), v))
+}
+
+fn ordered(key_lo: &str, lo: &PerJoint, key_hi: &str, hi: &PerJoint) -> Result<(), Invalid> {
+    each(key_lo, lo, finite)?;
+    each(key_hi, hi, finite)?;
+    for i in 0..3 {
+        if lo[i] >= hi[i] {
+            return Err((
+                format!("{key_lo}[{i}]"),
+                format!("must be below {key_hi}[{i}] ({} >= {})", lo[i], hi[i]),
+            ));
+        }
+    }
+    Ok(())
+}
+
+impl Config {
+    /// Checks every value's range; the error is `(dotted key, reason)`.
+    pub fn validate(&self) -> Result<(), (String, String)> {
+        let rate = self.loop_.rate_hz;
+        if !(1..=10_000).contains(&rate) {
+            return Err((
+                "loop.rate_hz".into(),
+                format!("must be between 1 and 10000 Hz, got {rate}"),
+            ));
+        }
+        self.model.validate()?;
+        self.plant.validate()?;
+        self.controller.validate()?;
+        self.trajectory.validate()?;
+        self.limits.validate()
+    }
+}
+
+impl ModelConfig {
+    fn validate(&self) -> Result<(), Invalid> {
+        positive("model.link_length_in", self.link_length_in)?;
+        non_negative("model.g", self.g)?;
+        each("model.p", &self.p, positive)?;
+        let [p1, p2, p3, ..] = self.p;
+        if p1 * p2 <= p3 * p3 {
+            return Err((
+                "model.p".into(),
+                format!("p1·p2 must exceed p3² so that the inertia matrix is positive definite ({} <= {})", p1 * p2, p3 * p3),
+            ));
+        }
+        positive("model.j1_kg_m2", self.j1_kg_m2)?;
+        each(
+            "model.viscous_friction",
+            &self.viscous_friction,
+            non_negative,
+        )?;
+        each(
+            "model.coulomb_friction_nm",
+            &self.coulomb_friction_nm,
+            non_negative,
+        )
+    }
+}
+
+impl PlantConfig {
+    fn validate(&self) -> Result<(), Invalid> {
+        if !(1..=1000).contains(&self.substeps) {
+            return Err((
+                "plant.substeps".into(),
+                format!("must be between 1 and 1000, got {}", self.substeps),
+            ));
+        }
+        each("plant.initial_q_rad", &self.initial_q_rad, finite)?;
+        non_negative("plant.sensor_noise_rad", self.sensor_noise_rad)
+    }
+}
+
+impl ControllerConfig {
+    fn validate(&self) -> Result<(), Invalid> {
+        each("controller.kp", &self.kp, non_negative)?;
+        each("controller.kd", &self.kd, non_negative)?;
+        each("controller.ki", &self.ki, non_negative)?;
+        positive(
+            "controller.integral_threshold_rad",
+            self.integral_threshold_rad,
+        )?;
+        each("controller.tau_max_nm", &self.tau_max_nm, positive)?;
+        each("controller.ff_inertia", &self.ff_inertia, non_negative)?;
+        each("controller.ctc_kp", &self.ctc_kp, non_negative)?;
+        each("controller.ctc_kd", &self.ctc_kd, non_negative)
+    }
+}
+
+impl TrajectoryConfig {
+    fn validate(&self) -> Result<(), Invalid> {
+        positive("trajectory.delta_s", self.delta_s)?;
+        if self.delta_s > 0.1 {
+            return Err((
+                "trajectory.delta_s".into(),
+                format!("must be at most 0.1 s, got {}", self.delta_s),
+            ));
+        }
+        non_negative("trajectory.lead_in_min_s", self.lead_in_min_s)?;
+        positive(
+            "trajectory.lead_in_max_speed_rad_s",
+            self.lead_in_max_speed_rad_s,
+        )
+    }
+}
+
+impl LimitsConfig {
+    fn validate(&self) -> Result<(), Invalid> {
+        ordered(
+            "limits.q_min_rad",
+            &self.q_min_rad,
+            "limits.q_max_rad",
+            &self.q_max_rad,
+        )?;
+        each("limits.qd_max_rad_s", &self.qd_max_rad_s, positive)?;
+        ordered(
+            "limits.safe_min_in",
+            &self.safe_min_in,
+            "limits.safe_max_in",
+            &self.safe_max_in,
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shipped_file_equals_defaults() {
+        let parsed = Config::from_toml_str(crate::DEFAULT_TOML, "armd.toml").unwrap();
+        assert_eq!(parsed, Config::default());
+    }
+
+    #[test]
+    fn empty_file_is_the_defaults() {
+        assert_eq!(Config::from_toml_str("", "x").unwrap(), Config::default());
+    }
+
+    fn err(text: &str) -> String {
+        Config::from_toml_str(text, "bad.toml")
+            .unwrap_err()
+            .to_string()
+    }
+
+    #[test]
+    fn unknown_key_is_named() {
+        let e = err("[controller]\nkpp = [1.0, 1.0, 1.0]\n");
+        assert!(e.contains("bad.toml") && e.contains("kpp"), "{e}");
+    }
+
+    #[test]
+    fn unknown_section_is_named() {
+        let e = err("[controler]\n");
+        assert!(e.contains("controler"), "{e}");
+    }
+
+    #[test]
+    fn out_of_range_values_name_key_and_reason() {
+        let cases = [
+            ("[loop]\nrate_hz = 0\n", "loop.rate_hz"),
+            (
+                "[controller]\nkp = [60.0, -1.0, 60.0]\n",
+                "controller.kp[1]",
+            ),
+            (
+                "[controller]\ntau_max_nm = [5.0, 5.0, 0.0]\n",
+                "controller.tau_max_nm[2]",
+            ),
+            (
+                "[limits]\nq_min_rad = [4.0, 0.0, 0.0]\n",
+                "limits.q_min_rad[0]",
+            ),
+            (
+                "[model]\np = [0.001, 0.001, 0.0076, 0.0753, 0.0298]\n",
+                "model.p",
+            ),
+            ("[plant]\nsubsteps = 0\n", "plant.substeps"),
+        ];
+        for (text, key) in cases {
+            let e = err(text);
+            assert!(e.contains(&format!("`{key}`")), "{text}: {e}");
+            assert!(e.starts_with("bad.toml"), "{e}");
+        }
+    }
+
+    #[test]
+    fn wrong_type_is_a_parse_error() {
+        let e = err("[loop]\nrate_hz = \"fast\"\n");
+        assert!(e.contains("rate_hz"), "{e}");
+    }
+
+    #[test]
+    fn controller_names_round_trip() {
+        for k in ControllerKind::ALL {
+            assert_eq!(k.name().parse::<ControllerKind>().unwrap(), k);
+        }
+        assert!("pdd"
+            .parse::<ControllerKind>()
+            .unwrap_err()
+            .contains("pid-ff"));
+    }
+}

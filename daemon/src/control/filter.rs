@@ -1,0 +1,76 @@
+//! Joint velocity estimation from sampled angles.
+
+use crate::Joints;
+use armd_config::VelocityFilterKind;
+
+/// The report's velocity filter (§2.2.1): ω = (θ − θ_prev)/dt, then averaged with the two
+/// previous *filtered* values, or the raw difference. Real-time safe.
+#[derive(Debug, Clone, Copy)]
+pub struct VelocityFilter {
+    kind: VelocityFilterKind,
+    dt: f64,
+    q_prev: Joints,
+    w1: Joints,
+    w2: Joints,
+}
+
+impl VelocityFilter {
+    /// A filter at rest at `q0`, so the first estimate is not a spike.
+    pub fn new(kind: VelocityFilterKind, dt: f64, q0: Joints) -> Self {
+        Self {
+            kind,
+            dt,
+            q_prev: q0,
+            w1: Joints::zeros(),
+            w2: Joints::zeros(),
+        }
+    }
+
+    /// Restarts at rest at `q0`.
+    pub fn reset(&mut self, q0: Joints) {
+        *self = Self::new(self.kind, self.dt, q0);
+    }
+
+    /// Real-time: the velocity estimate after measuring `q`.
+    pub fn update(&mut self, q: &Joints) -> Joints {
+        let raw = (q - self.q_prev) / self.dt;
+        self.q_prev = *q;
+        let w = match self.kind {
+            VelocityFilterKind::Raw => raw,
+            VelocityFilterKind::Average3 => (raw + self.w1 + self.w2) / 3.0,
+        };
+        self.w2 = self.w1;
+        self.w1 = w;
+        w
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn follows_the_reports_recurrence() {
+        // Hand-computed from the report's C code for a ramp of 1 mrad per sample.
+        let mut f = VelocityFilter::new(VelocityFilterKind::Average3, 0.001, Joints::zeros());
+        let expect = [1.0 / 3.0, 4.0 / 9.0, 16.0 / 27.0];
+        for (k, e) in expect.iter().enumerate() {
+            let w = f.update(&Joints::repeat(0.001 * (k + 1) as f64));
+            assert!((w[0] - e).abs() < 1e-12, "sample {k}: {} vs {e}", w[0]);
+        }
+        // On a steady ramp the estimate converges to the true speed.
+        for k in 3..200 {
+            f.update(&Joints::repeat(0.001 * (k + 1) as f64));
+        }
+        assert!((f.update(&Joints::repeat(0.201))[0] - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn raw_is_the_backward_difference() {
+        let mut f = VelocityFilter::new(VelocityFilterKind::Raw, 0.002, Joints::zeros());
+        assert!(
+            (f.update(&Joints::new(0.002, 0.004, -0.002)) - Joints::new(1.0, 2.0, -1.0)).norm()
+                < 1e-12
+        );
+    }
+}

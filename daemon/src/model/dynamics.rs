@@ -1,0 +1,191 @@
+//! Rigid-body dynamics in motor angles (report §1.3), with DESIGN.md's joint 1.
+//!
+//! Joints 2, 3: D(θ) θ̈ + C(θ, θ̇) θ̇ + G(θ) + friction(θ̇) = τ, with
+//! D = [[p1, −p3 s], [−p3 s, p2]], s = sin(θ3 − θ2),
+//! C θ̇ = [−p3 c θ̇3², p3 c θ̇2²], c = cos(θ3 − θ2),
+//! G = [−p4 g sin θ2, −p5 g cos θ3] = ∂V/∂θ with V = p4 g cos θ2 − p5 g sin θ3.
+//! Joint 1 (base yaw) is a decoupled inertia J1 with the same friction model.
+
+use crate::Joints;
+use armd_config::ModelConfig;
+use nalgebra::{Matrix2, Vector2};
+
+/// Dynamic parameters of the arm (SI units). Every method is real-time safe.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmModel {
+    pub p: [f64; 5],
+    pub g: f64,
+    pub j1: f64,
+    /// Viscous friction per joint, N·m·s/rad.
+    pub viscous: Joints,
+    /// Coulomb friction per joint, N·m.
+    pub coulomb: Joints,
+}
+
+/// Speed over which Coulomb friction rises to its full value, rad/s. A smooth sign keeps the
+/// fixed-step integrator from chattering around zero speed.
+const COULOMB_SMOOTHING_RAD_S: f64 = 1e-3;
+
+impl Default for ArmModel {
+    fn default() -> Self {
+        Self::from_config(&ModelConfig::default())
+    }
+}
+
+impl ArmModel {
+    pub fn from_config(c: &ModelConfig) -> Self {
+        Self {
+            p: c.p,
+            g: c.g,
+            j1: c.j1_kg_m2,
+            viscous: Joints::from(c.viscous_friction),
+            coulomb: Joints::from(c.coulomb_friction_nm),
+        }
+    }
+
+    /// A copy with friction switched off (for energy checks).
+    pub fn frictionless(mut self) -> Self {
+        self.viscous = Joints::zeros();
+        self.coulomb = Joints::zeros();
+        self
+    }
+
+    /// Inertia matrix D of joints 2, 3.
+    pub fn mass(&self, q: &Joints) -> Matrix2<f64> {
+        let [p1, p2, p3, ..] = self.p;
+        let off = -p3 * (q[2] - q[1]).sin();
+        Matrix2::new(p1, off, off, p2)
+    }
+
+    /// Coriolis and centrifugal torques C(θ, θ̇) θ̇ of joints 2, 3.
+    pub fn coriolis(&self, q: &Joints, qd: &Joints) -> Vector2<f64> {
+        let p3c = self.p[2] * (q[2] - q[1]).cos();
+        Vector2::new(-p3c * qd[2] * qd[2], p3c * qd[1] * qd[1])
+    }
+
+    /// Gravity torques G(θ) of joints 2, 3.
+    pub fn gravity(&self, q: &Joints) -> Vector2<f64> {
+        Vector2::new(
+            -self.p[3] * self.g * q[1].sin(),
+            -self.p[4] * self.g * q[2].cos(),
+        )
+    }
+
+    /// Friction torque of every joint at speed `qd` (opposes motion when subtracted from τ).
+    pub fn friction(&self, qd: &Joints) -> Joints {
+        let smooth_sign = qd.map(|w| (w / COULOMB_SMOOTHING_RAD_S).tanh());
+        self.viscous.component_mul(qd) + self.coulomb.component_mul(&smooth_sign)
+    }
+
+    /// Forward dynamics: θ̈ for torque τ at state (θ, θ̇).
+    pub fn forward(&self, q: &Joints, qd: &Joints, tau: &Joints) -> Joints {
+        let f = self.friction(qd);
+        let rhs =
+            Vector2::new(tau[1] - f[1], tau[2] - f[2]) - self.coriolis(q, qd) - self.gravity(q);
+        // D is positive definite (p1·p2 > p3², checked by the config), so the solve succeeds.
+        let a = self
+            .mass(q)
+            .cholesky()
+            .map_or(Vector2::zeros(), |ch| ch.solve(&rhs));
+        Joints::new((tau[0] - f[0]) / self.j1, a[0], a[1])
+    }
+
+    /// Inverse dynamics: τ that produces θ̈ at state (θ, θ̇), friction included.
+    pub fn inverse(&self, q: &Joints, qd: &Joints, qdd: &Joints) -> Joints {
+        let f = self.friction(qd);
+        let t =
+            self.mass(q) * Vector2::new(qdd[1], qdd[2]) + self.coriolis(q, qd) + self.gravity(q);
+        Joints::new(self.j1 * qdd[0] + f[0], t[0] + f[1], t[1] + f[2])
+    }
+
+    /// Gravity torque of all three joints (zero on the base).
+    pub fn gravity3(&self, q: &Joints) -> Joints {
+        let g = self.gravity(q);
+        Joints::new(0.0, g[0], g[1])
+    }
+
+    /// Potential energy V = p4 g cos θ2 − p5 g sin θ3, J.
+    pub fn potential_energy(&self, q: &Joints) -> f64 {
+        self.p[3] * self.g * q[1].cos() - self.p[4] * self.g * q[2].sin()
+    }
+
+    /// Kinetic energy ½ θ̇ᵀ D θ̇ plus ½ J1 θ̇1², J.
+    pub fn kinetic_energy(&self, q: &Joints, qd: &Joints) -> f64 {
+        let w = Vector2::new(qd[1], qd[2]);
+        0.5 * w.dot(&(self.mass(q) * w)) + 0.5 * self.j1 * qd[0] * qd[0]
+    }
+
+    /// Total mechanical energy, J.
+    pub fn energy(&self, q: &Joints, qd: &Joints) -> f64 {
+        self.kinetic_energy(q, qd) + self.potential_energy(q)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::{FRAC_PI_2, PI};
+
+    #[test]
+    fn gravity_is_the_gradient_of_the_potential() {
+        let m = ArmModel::default();
+        let h = 1e-6;
+        for &(a, b) in &[(0.3, -0.2), (PI, FRAC_PI_2), (2.0, 1.0), (-1.0, 0.5)] {
+            let q = Joints::new(0.0, a, b);
+            let d2 = (m.potential_energy(&(q + Joints::new(0.0, h, 0.0)))
+                - m.potential_energy(&(q - Joints::new(0.0, h, 0.0))))
+                / (2.0 * h);
+            let d3 = (m.potential_energy(&(q + Joints::new(0.0, 0.0, h)))
+                - m.potential_energy(&(q - Joints::new(0.0, 0.0, h))))
+                / (2.0 * h);
+            let g = m.gravity(&q);
+            assert!((g[0] - d2).abs() < 1e-8 && (g[1] - d3).abs() < 1e-8);
+        }
+    }
+
+    #[test]
+    fn matches_the_reports_fcn() {
+        // The report's MATLAB `fcn`, transcribed with its explicit inv(D) form.
+        let (q2, w2, q3, w3, t2, t3): (f64, f64, f64, f64, f64, f64) =
+            (0.7, -1.2, 0.4, 2.5, 0.3, -0.1);
+        let (p1, p2, p3, p4, p5, g) = (0.0300, 0.0128, 0.0076, 0.0753, 0.0298, 9.81);
+        let s = (q3 - q2).sin();
+        let c = (q3 - q2).cos();
+        let det = p1 * p2 - p3 * p3 * s * s;
+        let inv = [[p2 / det, p3 * s / det], [p3 * s / det, p1 / det]];
+        let rhs = [
+            t2 - (-p3 * c * w3 * w3) + p4 * g * q2.sin() - 0.04 * w2,
+            t3 - (p3 * c * w2 * w2) + p5 * g * q3.cos() - 0.037 * w3,
+        ];
+        let a2 = inv[0][0] * rhs[0] + inv[0][1] * rhs[1];
+        let a3 = inv[1][0] * rhs[0] + inv[1][1] * rhs[1];
+        let m = ArmModel::default();
+        let out = m.forward(
+            &Joints::new(0.0, q2, q3),
+            &Joints::new(0.0, w2, w3),
+            &Joints::new(0.0, t2, t3),
+        );
+        assert!((out[1] - a2).abs() < 1e-10 && (out[2] - a3).abs() < 1e-10);
+    }
+
+    #[test]
+    fn inverse_undoes_forward() {
+        let m = ArmModel::default();
+        let q = Joints::new(0.1, 1.0, -0.4);
+        let qd = Joints::new(0.5, -0.3, 0.8);
+        let tau = Joints::new(0.2, 1.5, -0.7);
+        let back = m.inverse(&q, &qd, &m.forward(&q, &qd, &tau));
+        assert!((back - tau).norm() < 1e-12);
+    }
+
+    #[test]
+    fn hanging_pose_is_an_equilibrium() {
+        let m = ArmModel::default();
+        let a = m.forward(
+            &Joints::new(0.0, PI, FRAC_PI_2),
+            &Joints::zeros(),
+            &Joints::zeros(),
+        );
+        assert!(a.norm() < 1e-14);
+    }
+}

@@ -1,0 +1,32 @@
+//! What the control loop drives. One trait; the simulated plant here, the serial link later.
+//!
+//! Both methods run in the real-time cycle: implementations must not allocate, and block only
+//! on their own device I/O.
+
+mod sim;
+
+pub use sim::SimPlant;
+
+use crate::Joints;
+
+/// One reading of the arm's sensors.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorReading {
+    /// Measured joint angles, rad.
+    pub q: Joints,
+}
+
+/// Why a plant could not be read or written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum PlantError {
+    #[error("the plant link is down")]
+    LinkDown,
+}
+
+/// A plant in the loop's read → update → write cycle.
+pub trait Plant {
+    /// Real-time: the newest sensor reading.
+    fn read(&mut self) -> Result<SensorReading, PlantError>;
+    /// Real-time: apply `tau_nm` for the coming period.
+    fn write(&mut self, tau_nm: &Joints) -> Result<(), PlantError>;
+}

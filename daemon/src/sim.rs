@@ -1,0 +1,121 @@
+//! The offline simulator: the daemon's control step against the simulated plant in
+//! lockstep, as fast as the CPU allows. Deterministic: the same inputs give the same samples.
+
+use crate::control::{ControlCore, ControlOutput};
+use crate::model::{ArmModel, Kinematics};
+use crate::plant::{Plant, SimPlant};
+use crate::traj::{Setpoint, TrajError, Trajectory};
+use crate::Joints;
+use armd_config::{Config, ControllerKind};
+
+/// One control period of a simulation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    /// Time of the period's start, s.
+    pub t_s: f64,
+    /// True joint angles at `t_s`, rad.
+    pub q: Joints,
+    /// Angles the controller measured, rad.
+    pub q_meas: Joints,
+    /// The controller's output for the period.
+    pub out: ControlOutput,
+    /// Desired state at `t_s`.
+    pub des: Setpoint,
+}
+
+/// A plant, a control core and a trajectory stepped together.
+pub struct Simulation<T> {
+    plant: SimPlant,
+    core: ControlCore,
+    traj: T,
+    kinematics: Kinematics,
+    dt: f64,
+    k: u64,
+}
+
+impl<T: Trajectory> Simulation<T> {
+    /// A simulation of `cfg`'s arm at rest at `q0`, controlled by `kind` along `traj`.
+    pub fn new(cfg: &Config, kind: ControllerKind, traj: T, q0: Joints) -> Self {
+        let model = ArmModel::from_config(&cfg.model);
+        let dt = cfg.period_s();
+        Self {
+            plant: SimPlant::new(model, &cfg.plant, dt, q0),
+            core: ControlCore::new(kind, &cfg.controller, model, dt, q0),
+            traj,
+            kinematics: Kinematics::new(cfg.model.link_length_in),
+            dt,
+            k: 0,
+        }
+    }
+
+    pub fn kinematics(&self) -> &Kinematics {
+        &self.kinematics
+    }
+
+    pub fn plant(&self) -> &SimPlant {
+        &self.plant
+    }
+
+    /// One control period: read → sample the trajectory → control → write (the plant
+    /// advances). Real-time safe: allocates nothing.
+    pub fn step(&mut self) -> Result<Sample, TrajError> {
+        let t_s = self.k as f64 * self.dt;
+        let q = self.plant.q();
+        let q_meas = self.plant.read().map_or(q, |r| r.q);
+        let des = self.traj.sample(t_s)?;
+        let out = self.core.step(&q_meas, &des);
+        // The simulated plant cannot fail; a serial plant would fault the loop here.
+        let _ = self.plant.write(&out.tau);
+        self.k += 1;
+        Ok(Sample {
+            t_s,
+            q,
+            q_meas,
+            out,
+            des,
+        })
+    }
+
+    /// Runs `periods` periods, handing each sample to `sink`.
+    pub fn run(&mut self, periods: u64, mut sink: impl FnMut(&Sample)) -> Result<(), TrajError> {
+        for _ in 0..periods {
+            sink(&self.step()?);
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::traj::Hold;
+    use std::f64::consts::FRAC_PI_2;
+
+    #[test]
+    fn pd_steady_state_error_is_the_gravity_offset() {
+        // At rest, Kp e = −G(θ) (the velocity term vanishes): e2 = −p4 g sin θ2 / Kp,
+        // e3 = −p5 g cos θ3 / Kp, evaluated at the settled pose.
+        let cfg = Config::default();
+        let target = Joints::new(0.3, FRAC_PI_2, 0.0);
+        let mut sim = Simulation::new(&cfg, ControllerKind::Pd, Hold(target), target);
+        sim.run(10_000, |_| {}).unwrap();
+        let q = sim.plant().q();
+        let (p4, p5, g, kp) = (0.0753, 0.0298, 9.81, 60.0);
+        let e = target - q;
+        assert!((e[1] - (-p4 * g * q[1].sin() / kp)).abs() < 1e-6, "{e:?}");
+        assert!((e[2] - (-p5 * g * q[2].cos() / kp)).abs() < 1e-6, "{e:?}");
+        assert!(e[0].abs() < 1e-9);
+        assert!(e[1].abs() > 0.01, "the offset is real: {e:?}");
+    }
+
+    #[test]
+    fn pid_removes_the_gravity_offset() {
+        let cfg = Config::default();
+        let target = Joints::new(0.0, FRAC_PI_2, 0.0);
+        let mut sim = Simulation::new(&cfg, ControllerKind::Pid, Hold(target), target);
+        sim.run(30_000, |_| {}).unwrap();
+        let e = (sim.plant().q() - target).amax();
+        // The PD offset here is 0.0123 rad; Ki = 10 integrates it away on a ~6 s scale.
+        assert!(e < 0.0123 * 0.02, "{e}");
+    }
+}

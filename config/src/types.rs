@@ -80,7 +80,7 @@ impl Default for PlantConfig {
     fn default() -> Self {
         Self {
             kind: PlantKind::Sim,
-            substeps: 10,
+            substeps: 2,
             initial_q_rad: [0.0, PI, FRAC_PI_2],
             encoder_counts_per_rev: 0,
             sensor_noise_rad: 0.0,

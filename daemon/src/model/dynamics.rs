@@ -52,49 +52,56 @@ impl ArmModel {
 
     /// Inertia matrix D of joints 2, 3.
     pub fn mass(&self, q: &Joints) -> Matrix2<f64> {
-        let [p1, p2, p3, ..] = self.p;
-        let off = -p3 * (q[2] - q[1]).sin();
-        Matrix2::new(p1, off, off, p2)
+        Trig::of(q).mass(&self.p)
     }
 
     /// Coriolis and centrifugal torques C(θ, θ̇) θ̇ of joints 2, 3.
     pub fn coriolis(&self, q: &Joints, qd: &Joints) -> Vector2<f64> {
-        let p3c = self.p[2] * (q[2] - q[1]).cos();
-        Vector2::new(-p3c * qd[2] * qd[2], p3c * qd[1] * qd[1])
+        Trig::of(q).coriolis(&self.p, qd)
     }
 
     /// Gravity torques G(θ) of joints 2, 3.
     pub fn gravity(&self, q: &Joints) -> Vector2<f64> {
-        Vector2::new(
-            -self.p[3] * self.g * q[1].sin(),
-            -self.p[4] * self.g * q[2].cos(),
-        )
+        Trig::of(q).gravity(&self.p, self.g)
     }
 
     /// Friction torque of every joint at speed `qd` (opposes motion when subtracted from τ).
     pub fn friction(&self, qd: &Joints) -> Joints {
+        let viscous = self.viscous.component_mul(qd);
+        if self.coulomb == Joints::zeros() {
+            // The common case: skip three tanh per call of the integrator's inner loop.
+            return viscous;
+        }
         let smooth_sign = qd.map(|w| (w / COULOMB_SMOOTHING_RAD_S).tanh());
-        self.viscous.component_mul(qd) + self.coulomb.component_mul(&smooth_sign)
+        viscous + self.coulomb.component_mul(&smooth_sign)
     }
 
     /// Forward dynamics: θ̈ for torque τ at state (θ, θ̇).
     pub fn forward(&self, q: &Joints, qd: &Joints, tau: &Joints) -> Joints {
+        let trig = Trig::of(q);
         let f = self.friction(qd);
-        let rhs =
-            Vector2::new(tau[1] - f[1], tau[2] - f[2]) - self.coriolis(q, qd) - self.gravity(q);
-        // D is positive definite (p1·p2 > p3², checked by the config), so the solve succeeds.
-        let a = self
-            .mass(q)
-            .cholesky()
-            .map_or(Vector2::zeros(), |ch| ch.solve(&rhs));
-        Joints::new((tau[0] - f[0]) / self.j1, a[0], a[1])
+        let rhs = Vector2::new(tau[1] - f[1], tau[2] - f[2])
+            - trig.coriolis(&self.p, qd)
+            - trig.gravity(&self.p, self.g);
+        // Closed-form 2×2 solve; det = p1 p2 − p3² sin² > 0 because the config demands
+        // p1 p2 > p3².
+        let [p1, p2, p3, ..] = self.p;
+        let off = -p3 * trig.s32;
+        let det = p1 * p2 - off * off;
+        Joints::new(
+            (tau[0] - f[0]) / self.j1,
+            (p2 * rhs[0] - off * rhs[1]) / det,
+            (p1 * rhs[1] - off * rhs[0]) / det,
+        )
     }
 
     /// Inverse dynamics: τ that produces θ̈ at state (θ, θ̇), friction included.
     pub fn inverse(&self, q: &Joints, qd: &Joints, qdd: &Joints) -> Joints {
+        let trig = Trig::of(q);
         let f = self.friction(qd);
-        let t =
-            self.mass(q) * Vector2::new(qdd[1], qdd[2]) + self.coriolis(q, qd) + self.gravity(q);
+        let t = trig.mass(&self.p) * Vector2::new(qdd[1], qdd[2])
+            + trig.coriolis(&self.p, qd)
+            + trig.gravity(&self.p, self.g);
         Joints::new(self.j1 * qdd[0] + f[0], t[0] + f[1], t[1] + f[2])
     }
 
@@ -118,6 +125,43 @@ impl ArmModel {
     /// Total mechanical energy, J.
     pub fn energy(&self, q: &Joints, qd: &Joints) -> f64 {
         self.kinetic_energy(q, qd) + self.potential_energy(q)
+    }
+}
+
+/// The trigonometry of one pose, computed once per evaluation: two `sin_cos` calls give
+/// every term (the difference angle by the addition formulas).
+struct Trig {
+    s2: f64,
+    c3: f64,
+    /// sin(θ3 − θ2), cos(θ3 − θ2).
+    s32: f64,
+    c32: f64,
+}
+
+impl Trig {
+    fn of(q: &Joints) -> Self {
+        let (s2, c2) = q[1].sin_cos();
+        let (s3, c3) = q[2].sin_cos();
+        Self {
+            s2,
+            c3,
+            s32: s3 * c2 - c3 * s2,
+            c32: c3 * c2 + s3 * s2,
+        }
+    }
+
+    fn mass(&self, p: &[f64; 5]) -> Matrix2<f64> {
+        let off = -p[2] * self.s32;
+        Matrix2::new(p[0], off, off, p[1])
+    }
+
+    fn coriolis(&self, p: &[f64; 5], qd: &Joints) -> Vector2<f64> {
+        let p3c = p[2] * self.c32;
+        Vector2::new(-p3c * qd[2] * qd[2], p3c * qd[1] * qd[1])
+    }
+
+    fn gravity(&self, p: &[f64; 5], g: f64) -> Vector2<f64> {
+        Vector2::new(-p[3] * g * self.s2, -p[4] * g * self.c3)
     }
 }
 

@@ -2,9 +2,10 @@
 //!
 //! The commanded torque is held over each control period (a zero-order hold, as an
 //! amplifier does) while friction and gravity act continuously inside the integrator.
-//! Accuracy (measured by `rk4_accuracy_at_default_substeps`): with 10 substeps per 1 ms
-//! period the state after 2 s of a swinging arm differs from a 100-substep reference by
-//! < 1e-9 rad; RK4's global error shrinks as h⁴.
+//! Accuracy (measured by `rk4_accuracy_at_default_substeps`): with the default 2 substeps
+//! per 1 ms period, a freely swinging arm stays within 1e-10 rad of a 100-substep reference
+//! over 2 s (measured: ~4e-13 rad; 1 substep gives ~6e-12). RK4's global error shrinks as
+//! h⁴; the closed loop's fastest mode (Kp = 60 on p2 ≈ 68 rad/s) has h·ω ≈ 0.03.
 
 use super::{Plant, PlantError, SensorReading};
 use crate::model::ArmModel;
@@ -131,7 +132,7 @@ mod tests {
 
     #[test]
     fn hanging_arm_stays_put() {
-        let mut p = plant(ArmModel::default(), 10, Joints::new(0.0, PI, FRAC_PI_2));
+        let mut p = plant(ArmModel::default(), 2, Joints::new(0.0, PI, FRAC_PI_2));
         for _ in 0..5000 {
             p.write(&Joints::zeros()).unwrap();
         }
@@ -142,7 +143,7 @@ mod tests {
     fn energy_is_conserved_without_friction_or_torque() {
         // Released from horizontal with some base spin; 10 s at the default step.
         let m = ArmModel::default().frictionless();
-        let mut p = plant(m, 10, Joints::new(0.0, FRAC_PI_2, 0.0));
+        let mut p = plant(m, 2, Joints::new(0.0, FRAC_PI_2, 0.0));
         p.set_state(Joints::new(0.0, FRAC_PI_2, 0.0), Joints::new(1.0, 0.0, 0.0));
         let e0 = m.energy(&p.q(), &p.qd());
         let mut worst = 0.0f64;
@@ -157,7 +158,7 @@ mod tests {
     #[test]
     fn friction_dissipates_energy() {
         let m = ArmModel::default();
-        let mut p = plant(m, 10, Joints::new(0.0, FRAC_PI_2, 0.0));
+        let mut p = plant(m, 2, Joints::new(0.0, FRAC_PI_2, 0.0));
         let mut e = m.energy(&p.q(), &p.qd());
         for _ in 0..50 {
             for _ in 0..100 {
@@ -172,17 +173,16 @@ mod tests {
     #[test]
     fn rk4_accuracy_at_default_substeps() {
         let q0 = Joints::new(0.0, FRAC_PI_2, 0.0);
-        let mut a = plant(ArmModel::default(), 10, q0);
+        let default = PlantConfig::default().substeps;
+        let mut a = plant(ArmModel::default(), default, q0);
         let mut b = plant(ArmModel::default(), 100, q0);
+        let mut worst = 0.0f64;
         for _ in 0..2000 {
             a.write(&Joints::new(0.1, 0.2, -0.1)).unwrap();
             b.write(&Joints::new(0.1, 0.2, -0.1)).unwrap();
+            worst = worst.max((a.q() - b.q()).amax());
         }
-        assert!(
-            (a.q() - b.q()).norm() < 1e-9,
-            "{:e}",
-            (a.q() - b.q()).norm()
-        );
+        assert!(worst < 1e-10, "{worst:e}");
     }
 
     #[test]

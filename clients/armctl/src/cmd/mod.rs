@@ -1,0 +1,41 @@
+//! Subcommands and the exit-code policy: 0 success, 2 for input that cannot be acted on
+//! (bad values, unreachable targets, invalid configuration), 1 for anything else.
+
+mod kin;
+mod sim;
+mod sim_output;
+
+use crate::cli::{Cli, Command};
+
+/// An error caused by the user's input; exits with code 2.
+#[derive(Debug)]
+pub struct InputError(pub String);
+
+impl std::fmt::Display for InputError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for InputError {}
+
+/// Wraps an error as bad input.
+pub fn input_error(e: impl std::fmt::Display) -> anyhow::Error {
+    InputError(e.to_string()).into()
+}
+
+pub fn exit_code(e: &anyhow::Error) -> u8 {
+    if e.downcast_ref::<InputError>().is_some() {
+        2
+    } else {
+        1
+    }
+}
+
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Ik { x, y, z, json } => kin::ik([x, y, z], json),
+        Command::Fk { q1, q2, q3, json } => kin::fk([q1, q2, q3], json),
+        Command::Sim(args) => sim::run(&args),
+    }
+}

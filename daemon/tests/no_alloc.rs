@@ -1,0 +1,76 @@
+//! Proves that the control step allocates nothing: a counting global allocator watches
+//! thousands of simulated periods of every controller on every trajectory kind.
+
+use armd::model::Kinematics;
+use armd::sim::Simulation;
+use armd::traj::{CartesianPath, Hold, LeadIn, PolySegments, ThreePoint, Trajectory};
+use armd::Joints;
+use armd_config::{Config, ControllerKind};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+struct Counting;
+
+static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn trajectories() -> Vec<(&'static str, Box<dyn Trajectory>)> {
+    let k = Kinematics::default();
+    let hang = Joints::new(0.0, std::f64::consts::PI, std::f64::consts::FRAC_PI_2);
+    vec![
+        ("hold", Box::new(Hold(hang))),
+        ("cubic", Box::new(PolySegments::report_cubic(hang, 0.5))),
+        ("circle", Box::new(LeadIn::new(hang, CartesianPath::report_circle(k), 1.0, 1.0).unwrap())),
+        (
+            "infinity-3pt",
+            Box::new(ThreePoint {
+                inner: CartesianPath::report_infinity(k),
+                delta_s: 0.005,
+            }),
+        ),
+    ]
+}
+
+#[test]
+fn simulation_steps_allocate_nothing() {
+    let cfg = Config::default();
+    for kind in ControllerKind::ALL {
+        for (name, traj) in trajectories() {
+            let q0 = traj.sample(0.0).unwrap().q;
+            let mut sim = Simulation::new(&cfg, kind, traj, q0);
+            sim.step().unwrap(); // warm-up outside the measured window
+            let before = ALLOCATIONS.load(Ordering::Relaxed);
+            let mut last = 0.0;
+            for _ in 0..5_000 {
+                last = sim.step().unwrap().out.tau[1];
+            }
+            let n = ALLOCATIONS.load(Ordering::Relaxed) - before;
+            assert_eq!(n, 0, "{kind} on {name}: {n} allocations in 5000 steps");
+            assert!(last.is_finite());
+        }
+    }
+}
+
+#[test]
+fn the_counter_sees_allocations() {
+    // Guards the test above against a counter that cannot count.
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let v: Vec<u64> = std::hint::black_box(vec![1, 2, 3]);
+    assert!(ALLOCATIONS.load(Ordering::Relaxed) > before && v.len() == 3);
+}

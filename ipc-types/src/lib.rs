@@ -1,8 +1,12 @@
 //! Payloads and service names shared by `armd` and its clients.
 //!
 //! This crate sits at the bottom of the workspace and depends on no other workspace crate,
-//! so that a client can be built against it alone. The shared-memory payload structs land
-//! with the daemon (issue 3); for now it fixes the protocol version and the service layout.
+//! so that a client can be built against it alone. Layouts are documented field by field in
+//! this crate's README.
+
+mod codes;
+
+pub use codes::*;
 
 /// Version of the IPC protocol; a client refuses to talk to a daemon with another one.
 pub const PROTOCOL_VERSION: u32 = 1;

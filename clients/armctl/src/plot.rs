@@ -22,6 +22,9 @@ const JOINT_COLORS: [RGBColor; 3] = [
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
 ];
+const MIN_SPAN_S: f64 = 0.01;
+const MIN_SPAN_RAD: f64 = 0.1;
+const MIN_SPAN_IN: f64 = 0.5;
 const LEGEND_SAMPLE_PX: i32 = 30;
 const XZ_DESIRED: RGBColor = RGBColor(255, 127, 14);
 const XZ_ACTUAL: RGBColor = RGBColor(31, 119, 180);
@@ -179,23 +182,22 @@ fn check_path(name: &str, points: &[(f64, f64)]) -> Result<()> {
     check_finite(&format!("{name} z"), points.iter().map(|p| p.1))
 }
 
-fn check_finite(name: &str, values: impl Iterator<Item = f64>) -> Result<()> {
-    let mut values = values;
+fn check_finite(name: &str, mut values: impl Iterator<Item = f64>) -> Result<()> {
     match values.position(|v| !v.is_finite()) {
         Some(i) => bail!("non-finite value in {name} at sample {i}"),
         None => Ok(()),
     }
 }
 
-/// Data range with a margin, widened when flat because plotters cannot map a zero-width range.
-fn padded_range(values: impl Iterator<Item = f64>) -> Range<f64> {
+/// Data range with a 5 % margin, at least `min_span` wide: plotters cannot map a zero-width
+/// range, and a held joint would otherwise blow numerical noise up to full height.
+fn padded_range(values: impl Iterator<Item = f64>, min_span: f64) -> Range<f64> {
     let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
         (lo.min(v), hi.max(v))
     });
-    let pad = ((hi - lo) * 0.05)
-        .max(1e-3 * lo.abs().max(hi.abs()))
-        .max(1e-6);
-    (lo - pad)..(hi + pad)
+    let half = ((hi - lo) * 0.55).max(min_span / 2.0);
+    let mid = (lo + hi) / 2.0;
+    (mid - half)..(mid + half)
 }
 
 fn text(size: u32) -> TextStyle<'static> {
@@ -222,6 +224,8 @@ where
 {
     let chart = ChartBuilder::on(area)
         .margin(15)
+        // Room for half of a tick label centred on the right end of the x axis.
+        .margin_right(35)
         .x_label_area_size(55)
         .y_label_area_size(90)
         .build_cartesian_2d(x, y)?;
@@ -356,12 +360,12 @@ impl JointData<'_> {
     }
 
     fn time_range(&self) -> Range<f64> {
-        padded_range(self.t_s.iter().copied())
+        padded_range(self.t_s.iter().copied(), MIN_SPAN_S)
     }
 
     fn angle_range(&self, joints: Range<usize>) -> Range<f64> {
         let all = self.q.iter().chain(self.q_des);
-        padded_range(all.flat_map(|s| s[joints.clone()].to_vec()))
+        padded_range(all.flat_map(|s| s[joints.clone()].to_vec()), MIN_SPAN_RAD)
     }
 }
 
@@ -430,8 +434,8 @@ impl Figure for XzFigure<'_> {
     {
         let body = titled(root, self.title)?;
         let all = || self.desired.iter().chain(self.actual);
-        let x = padded_range(all().map(|p| p.0));
-        let z = padded_range(all().map(|p| p.1));
+        let x = padded_range(all().map(|p| p.0), MIN_SPAN_IN);
+        let z = padded_range(all().map(|p| p.1), MIN_SPAN_IN);
         // Building a chart draws nothing, so a throwaway one measures the plotting area.
         let px = new_chart(&body, x.clone(), z.clone())?
             .plotting_area()
@@ -519,27 +523,16 @@ mod tests {
 
     fn assert_png(path: &Path) {
         let bytes = std::fs::read(path).unwrap();
-        assert!(
-            bytes.len() > 10_000,
-            "{} is only {} bytes",
-            path.display(),
-            bytes.len()
-        );
+        assert!(bytes.len() > 10_000, "{path:?}: {} bytes", bytes.len());
         assert!(
             bytes.starts_with(b"\x89PNG\r\n\x1a\n"),
-            "{} is not a PNG",
-            path.display()
+            "{path:?} is no PNG"
         );
     }
 
     fn assert_svg(path: &Path) {
         let svg = std::fs::read_to_string(path).unwrap();
-        assert!(
-            svg.len() > 1_000,
-            "{} is only {} bytes",
-            path.display(),
-            svg.len()
-        );
+        assert!(svg.len() > 1_000, "{path:?}: {} bytes", svg.len());
         assert!(svg.contains("<svg") && svg.contains("desired") && svg.contains("actual"));
     }
 
@@ -548,20 +541,14 @@ mod tests {
         let dir = TempDir::new("render");
         let (t, q, q_des) = step_response();
         let (des, act) = (circle(3.0, 0.0), circle(3.0, 0.08));
-        for ext in ["png", "svg"] {
+        for (ext, check) in [("png", assert_png as fn(&Path)), ("svg", assert_svg)] {
             let step = dir.join(format!("step.{ext}"));
             let joints = dir.join(format!("joints.{ext}"));
             let xz = dir.join(format!("xz.{ext}"));
             plot_step(&step, "Step response, PD", &t, &q, &q_des).unwrap();
             plot_joints(&joints, "Joint angles", &t, &q, &q_des).unwrap();
             plot_xz(&xz, "Tip path, circle r = 3 in", &des, &act).unwrap();
-            for p in [&step, &joints, &xz] {
-                if ext == "png" {
-                    assert_png(p)
-                } else {
-                    assert_svg(p)
-                }
-            }
+            [&step, &joints, &xz].into_iter().for_each(|p| check(p));
         }
     }
 
@@ -612,7 +599,7 @@ mod tests {
         let (x, z) = equal_scale(0.0..10.0, 0.0..2.0, (1000, 500));
         let sx = (x.end - x.start) / 1000.0;
         let sz = (z.end - z.start) / 500.0;
-        assert!((sx - sz).abs() < 1e-12 && (x.start - 0.0).abs() < 1e-12);
+        assert!((sx - sz).abs() < 1e-12 && x.start.abs() < 1e-12);
         assert!(z.start < 0.0 && z.end > 2.0);
     }
 }

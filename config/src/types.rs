@@ -17,6 +17,8 @@ pub struct Config {
     pub controller: ControllerConfig,
     pub trajectory: TrajectoryConfig,
     pub limits: LimitsConfig,
+    pub daemon: DaemonConfig,
+    pub rt: RtConfig,
 }
 
 /// `[loop]`: the control loop.
@@ -243,6 +245,65 @@ impl Default for LimitsConfig {
             qd_max_rad_s: [10.0; 3],
             safe_min_in: [0.0, -20.0, -5.0],
             safe_max_in: [20.0, 20.0, 20.0],
+        }
+    }
+}
+
+/// `[daemon]`: services, watchdogs and supervision of the running daemon.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DaemonConfig {
+    /// Prefix of every iceoryx2 service name.
+    pub service_prefix: String,
+    /// A setpoint stream older than this makes the daemon hold, ms.
+    pub setpoint_timeout_ms: f64,
+    /// Largest accepted step between consecutive setpoints (or from the held pose), rad.
+    pub max_setpoint_jump_rad: f64,
+    /// Slack beyond the soft joint limits before a measured angle faults, rad.
+    pub joint_limit_margin_rad: f64,
+    /// Rate of the diagnostics service, Hz.
+    pub diagnostics_hz: f64,
+    /// Time constant of the bumpless transfer after a controller or gain change, ms.
+    pub bumpless_ms: f64,
+    /// Longest move-to duration accepted, s.
+    pub max_move_s: f64,
+}
+
+impl Default for DaemonConfig {
+    fn default() -> Self {
+        Self {
+            service_prefix: "arm/".into(),
+            setpoint_timeout_ms: 50.0,
+            max_setpoint_jump_rad: 0.05,
+            joint_limit_margin_rad: 0.05,
+            diagnostics_hz: 10.0,
+            bumpless_ms: 100.0,
+            max_move_s: 60.0,
+        }
+    }
+}
+
+/// `[rt]`: real-time scheduling of the control thread.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RtConfig {
+    /// SCHED_FIFO priority 1..=99; 0 keeps the normal scheduler.
+    pub priority: u8,
+    /// CPU to pin the control thread to; -1 leaves it unpinned.
+    pub cpu: i32,
+    /// Lock all memory (mlockall) so the loop never page-faults.
+    pub lock_memory: bool,
+    /// Fail at start when priority, pinning or locking is not permitted (otherwise warn).
+    pub required: bool,
+}
+
+impl Default for RtConfig {
+    fn default() -> Self {
+        Self {
+            priority: 80,
+            cpu: 1,
+            lock_memory: true,
+            required: false,
         }
     }
 }

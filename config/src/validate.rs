@@ -67,7 +67,53 @@ impl Config {
         self.plant.validate()?;
         self.controller.validate()?;
         self.trajectory.validate()?;
-        self.limits.validate()
+        self.limits.validate()?;
+        self.daemon.validate()?;
+        self.rt.validate()
+    }
+}
+
+impl DaemonConfig {
+    fn validate(&self) -> Result<(), Invalid> {
+        let p = &self.service_prefix;
+        if p.is_empty()
+            || p.len() > 64
+            || !p
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "/_-.".contains(c))
+        {
+            return Err((
+                "daemon.service_prefix".into(),
+                format!("must be 1 to 64 characters of A-Z a-z 0-9 / _ - ., got `{p}`"),
+            ));
+        }
+        positive("daemon.setpoint_timeout_ms", self.setpoint_timeout_ms)?;
+        positive("daemon.max_setpoint_jump_rad", self.max_setpoint_jump_rad)?;
+        non_negative("daemon.joint_limit_margin_rad", self.joint_limit_margin_rad)?;
+        positive("daemon.diagnostics_hz", self.diagnostics_hz)?;
+        non_negative("daemon.bumpless_ms", self.bumpless_ms)?;
+        positive("daemon.max_move_s", self.max_move_s)
+    }
+}
+
+impl RtConfig {
+    fn validate(&self) -> Result<(), Invalid> {
+        if self.priority > 99 {
+            return Err((
+                "rt.priority".into(),
+                format!(
+                    "must be 0 (normal scheduling) or 1 to 99, got {}",
+                    self.priority
+                ),
+            ));
+        }
+        if self.cpu < -1 {
+            return Err((
+                "rt.cpu".into(),
+                format!("must be a CPU number or -1 (unpinned), got {}", self.cpu),
+            ));
+        }
+        Ok(())
     }
 }
 

@@ -19,6 +19,7 @@ pub mod metrics;
 pub mod model;
 pub mod plant;
 pub mod sim;
+pub mod supervisor;
 pub mod traj;
 
 /// Joint-space vector: one value per joint, θ1..θ3.

@@ -36,7 +36,10 @@ fn trajectories() -> Vec<(&'static str, Box<dyn Trajectory>)> {
     vec![
         ("hold", Box::new(Hold(hang))),
         ("cubic", Box::new(PolySegments::report_cubic(hang, 0.5))),
-        ("circle", Box::new(LeadIn::new(hang, CartesianPath::report_circle(k), 1.0, 1.0).unwrap())),
+        (
+            "circle",
+            Box::new(LeadIn::new(hang, CartesianPath::report_circle(k), 1.0, 1.0).unwrap()),
+        ),
         (
             "infinity-3pt",
             Box::new(ThreePoint {

@@ -47,7 +47,12 @@ pub fn scratch_dir(test: &str) -> PathBuf {
 /// Parses a CSV with a header row into (header, rows of numbers).
 pub fn read_csv(text: &str) -> (Vec<String>, Vec<Vec<f64>>) {
     let mut lines = text.lines();
-    let header = lines.next().unwrap_or("").split(',').map(str::to_string).collect();
+    let header = lines
+        .next()
+        .unwrap_or("")
+        .split(',')
+        .map(str::to_string)
+        .collect();
     let rows = lines
         .map(|l| l.split(',').map(|v| v.parse().expect("number")).collect())
         .collect();
@@ -56,5 +61,8 @@ pub fn read_csv(text: &str) -> (Vec<String>, Vec<Vec<f64>>) {
 
 /// Column index by name.
 pub fn col(header: &[String], name: &str) -> usize {
-    header.iter().position(|h| h == name).unwrap_or_else(|| panic!("no column {name}"))
+    header
+        .iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("no column {name}"))
 }

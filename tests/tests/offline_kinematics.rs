@@ -4,7 +4,16 @@ use armd_tests::{run, stderr, stdout};
 use serde_json::Value;
 
 fn ik_json(x: f64, y: f64, z: f64) -> [f64; 3] {
-    let out = run("armctl", &["ik", &x.to_string(), &y.to_string(), &z.to_string(), "--json"]);
+    let out = run(
+        "armctl",
+        &[
+            "ik",
+            &x.to_string(),
+            &y.to_string(),
+            &z.to_string(),
+            "--json",
+        ],
+    );
     assert!(out.status.success(), "{}", stderr(&out));
     let v: Value = serde_json::from_str(&stdout(&out)).unwrap();
     let q = v["q"].as_array().unwrap();
@@ -32,7 +41,12 @@ fn ik_of_the_reports_point() {
 
 #[test]
 fn fk_after_ik_returns_the_point() {
-    for p in [[13.5, 0.0, 8.0], [-5.0, 7.0, -3.0], [2.0, -1.0, 15.0], [0.5, 0.5, -19.0]] {
+    for p in [
+        [13.5, 0.0, 8.0],
+        [-5.0, 7.0, -3.0],
+        [2.0, -1.0, 15.0],
+        [0.5, 0.5, -19.0],
+    ] {
         let back = fk_json(ik_json(p[0], p[1], p[2]));
         for i in 0..3 {
             assert!((back[i] - p[i]).abs() < 1e-9, "{p:?} -> {back:?}");

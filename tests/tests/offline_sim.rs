@@ -25,7 +25,9 @@ fn sim_csv(args: &[&str]) -> (Vec<String>, Vec<Vec<f64>>) {
 #[test]
 fn csv_has_the_documented_columns_and_one_row_per_period() {
     let (h, rows) = sim_csv(&["--controller", "pd", "--traj", "step", "--duration", "0.5"]);
-    for c in ["t", "q1", "q2", "q3", "q_des1", "q_des2", "q_des3", "tau1", "tau2", "tau3"] {
+    for c in [
+        "t", "q1", "q2", "q3", "q_des1", "q_des2", "q_des3", "tau1", "tau2", "tau3",
+    ] {
         col(&h, c);
     }
     assert_eq!(rows.len(), 500);
@@ -39,10 +41,22 @@ fn the_same_command_gives_byte_identical_csv() {
     let dir = scratch_dir("determinism");
     let files = ["a.csv", "b.csv"].map(|f| dir.join(f));
     for f in &files {
-        let out = sim(&["--controller", "model-ff", "--traj", "infinity", "--duration", "3", "--out", f.to_str().unwrap()]);
+        let out = sim(&[
+            "--controller",
+            "model-ff",
+            "--traj",
+            "infinity",
+            "--duration",
+            "3",
+            "--out",
+            f.to_str().unwrap(),
+        ]);
         assert!(out.status.success(), "{}", stderr(&out));
     }
-    let (a, b) = (std::fs::read(&files[0]).unwrap(), std::fs::read(&files[1]).unwrap());
+    let (a, b) = (
+        std::fs::read(&files[0]).unwrap(),
+        std::fs::read(&files[1]).unwrap(),
+    );
     assert!(a.len() > 100_000);
     assert_eq!(a, b);
 }
@@ -50,28 +64,62 @@ fn the_same_command_gives_byte_identical_csv() {
 #[test]
 fn pd_settles_at_the_gravity_offset() {
     // At rest under PD, Kp e = −G(θ): e2 = −p4 g sin θ2 / Kp, e3 = −p5 g cos θ3 / Kp.
-    let (h, rows) = sim_csv(&["--controller", "pd", "--traj", "hold", "--q0", "0,1.5707963,0.2", "--duration", "4"]);
+    let (h, rows) = sim_csv(&[
+        "--controller",
+        "pd",
+        "--traj",
+        "hold",
+        "--q0",
+        "0,1.5707963,0.2",
+        "--duration",
+        "4",
+    ]);
     let last = rows.last().unwrap();
     let (q2, q3) = (last[col(&h, "q2")], last[col(&h, "q3")]);
     let e2 = last[col(&h, "q_des2")] - q2;
     let e3 = last[col(&h, "q_des3")] - q3;
-    assert!((e2 - (-P[3] * G * q2.sin() / 60.0)).abs() < 1e-6, "e2 = {e2}");
-    assert!((e3 - (-P[4] * G * q3.cos() / 60.0)).abs() < 1e-6, "e3 = {e3}");
+    assert!(
+        (e2 - (-P[3] * G * q2.sin() / 60.0)).abs() < 1e-6,
+        "e2 = {e2}"
+    );
+    assert!(
+        (e3 - (-P[4] * G * q3.cos() / 60.0)).abs() < 1e-6,
+        "e3 = {e3}"
+    );
 }
 
 #[test]
 fn natural_response_loses_energy_to_friction_and_ends_hanging() {
     // Released from horizontal with zero torque: V + K from the report's equations never
     // rises, and the arm ends at the equilibrium (π, π/2).
-    let (h, rows) = sim_csv(&["--controller", "off", "--traj", "hold", "--q0", "0,1.5707963,0", "--duration", "30"]);
-    let (c2, c3, w2, w3, tau) = (col(&h, "q2"), col(&h, "q3"), col(&h, "qd1"), col(&h, "qd2"), col(&h, "tau2"));
+    let (h, rows) = sim_csv(&[
+        "--controller",
+        "off",
+        "--traj",
+        "hold",
+        "--q0",
+        "0,1.5707963,0",
+        "--duration",
+        "30",
+    ]);
+    let (c2, c3, w2, w3, tau) = (
+        col(&h, "q2"),
+        col(&h, "q3"),
+        col(&h, "qd1"),
+        col(&h, "qd2"),
+        col(&h, "tau2"),
+    );
     let _ = (w2, w3);
     let energy = |r: &Vec<f64>| P[3] * G * r[c2].cos() - P[4] * G * r[c3].sin();
     assert!(rows.iter().all(|r| r[tau] == 0.0));
     let v0 = energy(&rows[0]);
     let v_end = energy(rows.last().unwrap());
     let last = rows.last().unwrap();
-    assert!((last[c2] - std::f64::consts::PI).abs() < 0.01, "q2 = {}", last[c2]);
+    assert!(
+        (last[c2] - std::f64::consts::PI).abs() < 0.01,
+        "q2 = {}",
+        last[c2]
+    );
     assert!((last[c3] - FRAC_PI_2).abs() < 0.01, "q3 = {}", last[c3]);
     assert!((v_end - (-(P[3] + P[4]) * G)).abs() < 1e-3 && v_end < v0);
 }
@@ -88,7 +136,14 @@ fn metrics(args: &[&str]) -> Value {
 fn step_metrics_meet_the_reports_requirement() {
     // The report's requirement for Kp = 60, Kd = 2: rise < 300 ms, overshoot < 1 %
     // (joint 1, the decoupled base, is a plain second-order system here).
-    let m = metrics(&["--controller", "pd", "--traj", "step", "--q0", "0,3.14159,1.5708"]);
+    let m = metrics(&[
+        "--controller",
+        "pd",
+        "--traj",
+        "step",
+        "--q0",
+        "0,3.14159,1.5708",
+    ]);
     let joints = m["joints"].as_array().unwrap();
     assert_eq!(joints.len(), 3);
     for j in joints {
@@ -102,19 +157,40 @@ fn step_metrics_meet_the_reports_requirement() {
 
 #[test]
 fn feedforward_tracks_better_than_feedback_alone() {
-    let err = |c: &str| metrics(&["--controller", c, "--traj", "circle"])["rms_cartesian_in"].as_f64().unwrap();
+    let err = |c: &str| {
+        metrics(&["--controller", c, "--traj", "circle"])["rms_cartesian_in"]
+            .as_f64()
+            .unwrap()
+    };
     let (pid, pid_ff, ctc) = (err("pid"), err("pid-ff"), err("ctc"));
     assert!(pid_ff < pid, "pid-ff {pid_ff} vs pid {pid}");
     assert!(ctc < pid_ff, "ctc {ctc} vs pid-ff {pid_ff}");
-    assert!(ctc < 0.01, "computed torque on an exact model tracks within 0.01 in: {ctc}");
+    assert!(
+        ctc < 0.01,
+        "computed torque on an exact model tracks within 0.01 in: {ctc}"
+    );
 }
 
 #[test]
 fn gains_apply_per_joint() {
-    let (h, rows) = sim_csv(&["--controller", "pd", "--kp", "60,0,0", "--kd", "2,0,0", "--traj", "step", "--duration", "0.01"]);
+    let (h, rows) = sim_csv(&[
+        "--controller",
+        "pd",
+        "--kp",
+        "60,0,0",
+        "--kd",
+        "2,0,0",
+        "--traj",
+        "step",
+        "--duration",
+        "0.01",
+    ]);
     let r = &rows[0];
     // First period: e = 0.5, estimated speed 0 → τ = Kp·e on joint 1, nothing on 2 and 3.
-    assert!((r[col(&h, "tau1")] - 5.0).abs() < 1e-12, "saturated at 5 N·m");
+    assert!(
+        (r[col(&h, "tau1")] - 5.0).abs() < 1e-12,
+        "saturated at 5 N·m"
+    );
     assert_eq!(r[col(&h, "tau2")], 0.0);
     assert_eq!(r[col(&h, "tau3")], 0.0);
 }
@@ -124,39 +200,93 @@ fn plots_are_written_as_png_and_svg() {
     let dir = scratch_dir("plots");
     for (traj, file) in [("step", "step.png"), ("circle", "xz.svg")] {
         let path = dir.join(file);
-        let out = sim(&["--controller", "pid-ff", "--traj", traj, "--plot", path.to_str().unwrap()]);
+        let out = sim(&[
+            "--controller",
+            "pid-ff",
+            "--traj",
+            traj,
+            "--plot",
+            path.to_str().unwrap(),
+        ]);
         assert!(out.status.success(), "{}", stderr(&out));
         let bytes = std::fs::read(&path).unwrap();
         assert!(bytes.len() > 1000);
     }
-    assert!(std::fs::read(dir.join("step.png")).unwrap().starts_with(b"\x89PNG"));
-    let out = sim(&["--controller", "pd", "--traj", "step", "--plot", dir.join("x.gif").to_str().unwrap()]);
+    assert!(std::fs::read(dir.join("step.png"))
+        .unwrap()
+        .starts_with(b"\x89PNG"));
+    let out = sim(&[
+        "--controller",
+        "pd",
+        "--traj",
+        "step",
+        "--plot",
+        dir.join("x.gif").to_str().unwrap(),
+    ]);
     assert_eq!(out.status.code(), Some(2));
 }
 
 #[test]
 fn bad_input_is_refused_with_a_reason() {
     let cases: &[(&[&str], &str)] = &[
-        (&["--controller", "pd", "--traj", "step", "--kp", "-1"], "gains must be >= 0"),
-        (&["--controller", "pd", "--traj", "step", "--step", "nan"], "not finite"),
-        (&["--controller", "pd", "--traj", "step", "--q0", "0,nan,0"], "not finite"),
-        (&["--controller", "pdd", "--traj", "step"], "unknown controller `pdd`"),
-        (&["--controller", "pd", "--traj", "circle", "--center", "14,0,8"], "beyond the reach"),
-        (&["--controller", "ctc", "--traj", "step", "--ki", "1"], "no integral term"),
-        (&["--controller", "pd", "--traj", "step", "--rate", "0"], "loop.rate_hz"),
+        (
+            &["--controller", "pd", "--traj", "step", "--kp", "-1"],
+            "gains must be >= 0",
+        ),
+        (
+            &["--controller", "pd", "--traj", "step", "--step", "nan"],
+            "not finite",
+        ),
+        (
+            &["--controller", "pd", "--traj", "step", "--q0", "0,nan,0"],
+            "not finite",
+        ),
+        (
+            &["--controller", "pdd", "--traj", "step"],
+            "unknown controller `pdd`",
+        ),
+        (
+            &[
+                "--controller",
+                "pd",
+                "--traj",
+                "circle",
+                "--center",
+                "14,0,8",
+            ],
+            "beyond the reach",
+        ),
+        (
+            &["--controller", "ctc", "--traj", "step", "--ki", "1"],
+            "no integral term",
+        ),
+        (
+            &["--controller", "pd", "--traj", "step", "--rate", "0"],
+            "loop.rate_hz",
+        ),
     ];
     for (args, reason) in cases {
         let out = sim(args);
         let err = stderr(&out);
         assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
         assert!(err.contains(reason), "{args:?}: {err}");
-        assert!(!err.contains("panicked") && stdout(&out).is_empty(), "{args:?}");
+        assert!(
+            !err.contains("panicked") && stdout(&out).is_empty(),
+            "{args:?}"
+        );
     }
 }
 
 #[test]
 fn an_unreachable_circle_names_the_first_bad_time_and_point() {
-    let out = sim(&["--controller", "pd", "--traj", "circle", "--center", "14,0,8"]);
+    let out = sim(&[
+        "--controller",
+        "pd",
+        "--traj",
+        "circle",
+        "--center",
+        "14,0,8",
+    ]);
     let err = stderr(&out);
     assert!(err.contains("at t = ") && err.contains(" in: "), "{err}");
 }
@@ -166,7 +296,14 @@ fn a_broken_config_file_names_file_and_key() {
     let dir = scratch_dir("config");
     let path = dir.join("bad.toml");
     std::fs::write(&path, "[controller]\nkp = [60.0, 60.0]\n").unwrap();
-    let out = sim(&["--config", path.to_str().unwrap(), "--controller", "pd", "--traj", "step"]);
+    let out = sim(&[
+        "--config",
+        path.to_str().unwrap(),
+        "--controller",
+        "pd",
+        "--traj",
+        "step",
+    ]);
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("bad.toml") && err.contains("kp"), "{err}");

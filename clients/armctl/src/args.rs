@@ -3,7 +3,10 @@
 
 /// A finite number.
 pub fn finite(s: &str) -> Result<f64, String> {
-    let v: f64 = s.trim().parse().map_err(|_| format!("`{s}` is not a number"))?;
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}` is not a number"))?;
     if v.is_finite() {
         Ok(v)
     } else {
@@ -25,7 +28,9 @@ pub fn positive(s: &str) -> Result<f64, String> {
 pub fn triple(s: &str) -> Result<[f64; 3], String> {
     let parts: Vec<&str> = s.split(',').collect();
     if parts.len() != 3 {
-        return Err(format!("`{s}` must be three comma-separated numbers, like 0,3.14,1.57"));
+        return Err(format!(
+            "`{s}` must be three comma-separated numbers, like 0,3.14,1.57"
+        ));
     }
     let mut out = [0.0; 3];
     for (o, p) in out.iter_mut().zip(parts) {
@@ -36,7 +41,11 @@ pub fn triple(s: &str) -> Result<[f64; 3], String> {
 
 /// A gain: one value >= 0 for every joint, or three separated by commas.
 pub fn gains(s: &str) -> Result<[f64; 3], String> {
-    let v = if s.contains(',') { triple(s)? } else { [finite(s)?; 3] };
+    let v = if s.contains(',') {
+        triple(s)?
+    } else {
+        [finite(s)?; 3]
+    };
     if v.iter().any(|g| *g < 0.0) {
         return Err(format!("`{s}`: gains must be >= 0"));
     }

@@ -6,7 +6,11 @@ use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
 #[derive(Debug, Parser)]
-#[command(name = "armctl", version, about = "Command line of armd, the robot-arm control daemon")]
+#[command(
+    name = "armctl",
+    version,
+    about = "Command line of armd, the robot-arm control daemon"
+)]
 #[command(propagate_version = true)]
 pub struct Cli {
     #[command(subcommand)]

@@ -4,7 +4,10 @@ use std::process::Command;
 
 #[test]
 fn help_lists_the_subcommands() {
-    let out = Command::new(env!("CARGO_BIN_EXE_armctl")).arg("--help").output().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_armctl"))
+        .arg("--help")
+        .output()
+        .unwrap();
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
     for sub in ["ik", "fk", "sim"] {

@@ -11,7 +11,7 @@ mod three_point;
 pub use cartesian::{CartesianPath, Shape};
 pub use jet::Jet;
 pub use lead_in::LeadIn;
-pub use poly::{Order, PolySegments, Waypoint};
+pub use poly::{Order, PolySegments, Segment, Waypoint};
 pub use three_point::ThreePoint;
 
 use crate::model::IkError;

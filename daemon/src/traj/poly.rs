@@ -18,16 +18,24 @@ pub enum Order {
     Quintic,
 }
 
-/// One segment: per joint, coefficients of local time τ = t − t0 (a0 + a1 τ + … + a5 τ⁵).
+/// One polynomial segment between two waypoints, on the stack: per joint, coefficients of
+/// local time τ = t − t0 (a0 + a1 τ + … + a5 τ⁵). Building and evaluating it are real-time
+/// safe, so the daemon's move-to uses one directly.
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct Segment {
+pub struct Segment {
     t0: f64,
     t1: f64,
     coeffs: [[f64; 6]; 3],
 }
 
 impl Segment {
-    fn new(order: Order, a: &Waypoint, b: &Waypoint) -> Self {
+    /// End time of the segment.
+    pub fn t1(&self) -> f64 {
+        self.t1
+    }
+
+    /// The segment from `a` to `b`; `b.t_s` must exceed `a.t_s`.
+    pub fn new(order: Order, a: &Waypoint, b: &Waypoint) -> Self {
         let t = b.t_s - a.t_s;
         let mut coeffs = [[0.0; 6]; 3];
         for (j, c) in coeffs.iter_mut().enumerate() {
@@ -62,7 +70,8 @@ impl Segment {
         }
     }
 
-    fn eval(&self, t: f64) -> Setpoint {
+    /// The state at absolute time `t` (extrapolates outside [t0, t1]).
+    pub fn eval(&self, t: f64) -> Setpoint {
         let tau = t - self.t0;
         let mut s = Setpoint::rest(Joints::zeros());
         for (j, c) in self.coeffs.iter().enumerate() {

@@ -16,7 +16,8 @@ pub fn run(args: &SimArgs) -> anyhow::Result<()> {
     let cfg = config(args)?;
     let (traj, q0) = trajectory(args, &cfg)?;
     let dt = cfg.period_s();
-    traj.check(dt).map_err(|e| input_error(format!("trajectory refused: {e}")))?;
+    traj.check(dt)
+        .map_err(|e| input_error(format!("trajectory refused: {e}")))?;
     let duration = args.duration.unwrap_or(match args.traj {
         TrajKind::Step => 2.0,
         _ => traj.duration() + 1.0,
@@ -31,7 +32,12 @@ pub fn run(args: &SimArgs) -> anyhow::Result<()> {
     let mut samples: Vec<Sample> = Vec::with_capacity(periods as usize);
     let mut sim = Simulation::new(&cfg, args.controller, traj, q0);
     sim.run(periods, |s| samples.push(*s))?;
-    sim_output::emit(args, &Kinematics::new(cfg.model.link_length_in), q0, &samples)
+    sim_output::emit(
+        args,
+        &Kinematics::new(cfg.model.link_length_in),
+        q0,
+        &samples,
+    )
 }
 
 /// The configuration file (or defaults) with the command line's overrides, re-validated.

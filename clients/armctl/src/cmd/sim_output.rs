@@ -12,15 +12,22 @@ use serde_json::json;
 use std::fs::File;
 use std::io::{self, BufWriter, Write};
 
-pub fn emit(args: &SimArgs, kin: &Kinematics, q0: Joints, samples: &[Sample]) -> anyhow::Result<()> {
+pub fn emit(
+    args: &SimArgs,
+    kin: &Kinematics,
+    q0: Joints,
+    samples: &[Sample],
+) -> anyhow::Result<()> {
     if let Some(path) = &args.out {
         if path.as_os_str() == "-" {
             write_csv(&mut io::stdout().lock(), kin, samples)?;
         } else {
-            let file = File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+            let file =
+                File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
             let mut w = BufWriter::new(file);
             write_csv(&mut w, kin, samples)?;
-            w.flush().with_context(|| format!("cannot write {}", path.display()))?;
+            w.flush()
+                .with_context(|| format!("cannot write {}", path.display()))?;
         }
     }
     if let Some(path) = &args.plot {
@@ -42,7 +49,16 @@ fn write_csv(w: &mut impl Write, kin: &Kinematics, samples: &[Sample]) -> io::Re
         write!(w, "{:.6}", s.t_s)?;
         let p = kin.fk(&s.q);
         let pd = kin.fk(&s.des.q);
-        for v in [&s.q, &s.des.q, &s.out.tau, &s.out.qd_est, &s.des.qd, &s.des.qdd, &p, &pd] {
+        for v in [
+            &s.q,
+            &s.des.q,
+            &s.out.tau,
+            &s.out.qd_est,
+            &s.des.qd,
+            &s.des.qdd,
+            &p,
+            &pd,
+        ] {
             write!(w, ",{:.9},{:.9},{:.9}", v[0], v[1], v[2])?;
         }
         writeln!(w)?;
@@ -102,14 +118,21 @@ fn print_metrics(args: &SimArgs, kin: &Kinematics, q0: Joints, samples: &[Sample
             );
         } else {
             println!("controller {}  trajectory {:?}", args.controller, args.traj);
-            println!("  joint error      RMS {:.6} rad   max {:.6} rad", m.rms_joint_rad, m.max_joint_rad);
-            println!("  Cartesian error  RMS {:.6} in    max {:.6} in", m.rms_cartesian_in, m.max_cartesian_in);
+            println!(
+                "  joint error      RMS {:.6} rad   max {:.6} rad",
+                m.rms_joint_rad, m.max_joint_rad
+            );
+            println!(
+                "  Cartesian error  RMS {:.6} in    max {:.6} in",
+                m.rms_cartesian_in, m.max_cartesian_in
+            );
         }
     }
 }
 
 fn print_step_table(args: &SimArgs, table: &[StepMetrics]) {
-    let cell = |v: Option<f64>, scale: f64| v.map_or("-".to_string(), |v| format!("{:.3}", v * scale));
+    let cell =
+        |v: Option<f64>, scale: f64| v.map_or("-".to_string(), |v| format!("{:.3}", v * scale));
     println!("controller {}  step {} rad", args.controller, args.step);
     println!("joint  rise (ms)  overshoot (%)  steady-state error (%)  settling (ms)");
     for m in table {
@@ -124,7 +147,12 @@ fn print_step_table(args: &SimArgs, table: &[StepMetrics]) {
     }
 }
 
-fn draw(args: &SimArgs, kin: &Kinematics, samples: &[Sample], path: &std::path::Path) -> anyhow::Result<()> {
+fn draw(
+    args: &SimArgs,
+    kin: &Kinematics,
+    samples: &[Sample],
+    path: &std::path::Path,
+) -> anyhow::Result<()> {
     let title = format!("{} — {:?}", args.controller, args.traj).to_lowercase();
     let t: Vec<f64> = samples.iter().map(|s| s.t_s).collect();
     let q: Vec<[f64; 3]> = samples.iter().map(|s| s.q.into()).collect();

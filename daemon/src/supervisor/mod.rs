@@ -1,0 +1,312 @@
+//! The supervisor: operating mode, limits, watchdogs and who holds control. It decides each
+//! cycle what the controller should follow, or that torque must be zero.
+//!
+//! Pure logic on the loop's monotonic time in nanoseconds: no I/O, no allocation, so the
+//! whole safety behaviour is unit-tested without a clock or a plant.
+
+mod events;
+mod motion;
+mod setpoints;
+
+pub use events::{EventQueue, PendingEvent};
+pub use setpoints::SetpointIn;
+
+use crate::model::Kinematics;
+use crate::traj::{Segment, Setpoint};
+use crate::{Cartesian, Joints};
+use armd_config::Config;
+use armd_ipc_types::{fault, EventKind, Mode, ReplyStatus, SetpointRejection};
+
+/// A refusal: the status code and a sentence naming the reason.
+pub type Refusal = (ReplyStatus, &'static str);
+
+/// Limits and timeouts, taken from the configuration once.
+#[derive(Debug, Clone, Copy)]
+pub struct Limits {
+    pub q_min: Joints,
+    pub q_max: Joints,
+    pub qd_max: Joints,
+    pub margin_rad: f64,
+    pub safe_min_in: Cartesian,
+    pub safe_max_in: Cartesian,
+    pub setpoint_timeout_ns: u64,
+    pub max_jump_rad: f64,
+    pub max_move_s: f64,
+}
+
+impl Limits {
+    pub fn from_config(cfg: &Config) -> Self {
+        let l = &cfg.limits;
+        Self {
+            q_min: l.q_min_rad.into(),
+            q_max: l.q_max_rad.into(),
+            qd_max: l.qd_max_rad_s.into(),
+            margin_rad: cfg.daemon.joint_limit_margin_rad,
+            safe_min_in: l.safe_min_in.into(),
+            safe_max_in: l.safe_max_in.into(),
+            setpoint_timeout_ns: (cfg.daemon.setpoint_timeout_ms * 1e6) as u64,
+            max_jump_rad: cfg.daemon.max_setpoint_jump_rad,
+            max_move_s: cfg.daemon.max_move_s,
+        }
+    }
+
+    /// Whether `q` is within the soft joint limits.
+    pub fn within_joint_limits(&self, q: &Joints) -> bool {
+        (0..3).all(|i| q[i] >= self.q_min[i] && q[i] <= self.q_max[i])
+    }
+
+    /// Whether `p` is inside the Cartesian safe volume.
+    pub fn within_safe_volume(&self, p: &Cartesian) -> bool {
+        (0..3).all(|i| p[i] >= self.safe_min_in[i] && p[i] <= self.safe_max_in[i])
+    }
+}
+
+/// The client that holds control.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Holder {
+    pub token: u64,
+    pub pid: u32,
+    pub name: [u8; 32],
+}
+
+/// Counters published in diagnostics.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Counters {
+    pub setpoints_accepted: u64,
+    pub setpoints_rejected: [u64; 7],
+    pub setpoint_timeouts: u64,
+}
+
+impl Counters {
+    pub fn setpoints_rejected_total(&self) -> u64 {
+        self.setpoints_rejected.iter().sum()
+    }
+}
+
+/// Mode, targets, control ownership and the safety checks.
+#[derive(Debug, Clone)]
+pub struct Supervisor {
+    limits: Limits,
+    kinematics: Kinematics,
+    mode: Mode,
+    faults: u32,
+    /// Pose held in `Hold` (and the fallback of `Tracking` and `Moving`).
+    hold: Joints,
+    motion: Option<Segment>,
+    last_setpoint: Option<(SetpointIn, u64)>,
+    holder: Option<Holder>,
+    next_token: u64,
+    pub counters: Counters,
+    pub events: EventQueue,
+}
+
+impl Supervisor {
+    /// A supervisor in `Disabled`, with `hold` as the initial pose.
+    pub fn new(limits: Limits, kinematics: Kinematics, hold: Joints, token_seed: u64) -> Self {
+        Self {
+            limits,
+            kinematics,
+            mode: Mode::Disabled,
+            faults: 0,
+            hold,
+            motion: None,
+            last_setpoint: None,
+            holder: None,
+            // Tokens differ between daemon runs so a stale client cannot reuse an old one.
+            next_token: token_seed | 1,
+            counters: Counters::default(),
+            events: EventQueue::default(),
+        }
+    }
+
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    pub fn faults(&self) -> u32 {
+        self.faults
+    }
+
+    pub fn holder(&self) -> Option<&Holder> {
+        self.holder.as_ref()
+    }
+
+    pub fn limits(&self) -> &Limits {
+        &self.limits
+    }
+
+    /// Whether the current mode commands torque.
+    pub fn enabled(&self) -> bool {
+        matches!(self.mode, Mode::Hold | Mode::Tracking | Mode::Moving)
+    }
+
+    fn set_mode(&mut self, now_ns: u64, mode: Mode) {
+        if mode != self.mode {
+            self.mode = mode;
+            self.events
+                .push(now_ns, EventKind::ModeChanged, mode, self.faults, 0);
+        }
+    }
+
+    /// Latches `bits` and drops to `Faulted` (unless e-stopped, which stays). Real-time safe.
+    pub fn fault(&mut self, now_ns: u64, bits: u32) {
+        if self.faults & bits == bits && matches!(self.mode, Mode::Faulted | Mode::EStopped) {
+            return;
+        }
+        self.faults |= bits;
+        self.motion = None;
+        self.events
+            .push(now_ns, EventKind::Fault, self.mode, self.faults, bits);
+        if self.mode != Mode::EStopped {
+            self.set_mode(now_ns, Mode::Faulted);
+        }
+    }
+
+    /// Real-time: checks the measured state against the limits (only while enabled, so the
+    /// arm may be moved by hand when disabled) and returns the per-joint at-limit bits.
+    pub fn check_state(&mut self, now_ns: u64, q: &Joints, qd: &Joints) -> u32 {
+        if !(q.iter().chain(qd.iter()).all(|v| v.is_finite())) {
+            self.fault(now_ns, fault::SENSOR);
+            return 0;
+        }
+        let l = &self.limits;
+        let mut at_limit = 0;
+        let mut beyond = false;
+        let mut fast = false;
+        for i in 0..3 {
+            if q[i] <= l.q_min[i] || q[i] >= l.q_max[i] {
+                at_limit |= 1 << i;
+            }
+            beyond |= q[i] < l.q_min[i] - l.margin_rad || q[i] > l.q_max[i] + l.margin_rad;
+            fast |= qd[i].abs() > l.qd_max[i];
+        }
+        if self.enabled() {
+            if beyond {
+                self.fault(now_ns, fault::JOINT_LIMIT);
+            }
+            if fast {
+                self.fault(now_ns, fault::OVER_SPEED);
+            }
+        }
+        at_limit
+    }
+
+    /// Real-time: what the controller follows this cycle; `None` means zero torque.
+    pub fn desired(&mut self, now_ns: u64) -> Option<Setpoint> {
+        match self.mode {
+            Mode::Disabled | Mode::Faulted | Mode::EStopped => None,
+            Mode::Hold => Some(Setpoint::rest(self.hold)),
+            Mode::Moving => Some(self.motion_setpoint(now_ns)),
+            Mode::Tracking => Some(self.tracking_setpoint(now_ns)),
+        }
+    }
+
+    fn tracking_setpoint(&mut self, now_ns: u64) -> Setpoint {
+        match self.last_setpoint {
+            Some((sp, rx_ns))
+                if now_ns.saturating_sub(rx_ns) <= self.limits.setpoint_timeout_ns =>
+            {
+                sp.setpoint
+            }
+            Some((sp, _)) => {
+                // Stale stream: hold the last accepted (validated, so safe) position.
+                self.hold = sp.setpoint.q;
+                self.counters.setpoint_timeouts += 1;
+                self.events.push(
+                    now_ns,
+                    EventKind::SetpointTimeout,
+                    Mode::Hold,
+                    self.faults,
+                    0,
+                );
+                self.set_mode(now_ns, Mode::Hold);
+                Setpoint::rest(self.hold)
+            }
+            None => Setpoint::rest(self.hold),
+        }
+    }
+
+    /// Disabled → Hold at `q_now`.
+    pub fn enable(&mut self, now_ns: u64, q_now: &Joints) -> Result<(), Refusal> {
+        match self.mode {
+            Mode::Faulted | Mode::EStopped => Err((
+                ReplyStatus::WrongMode,
+                "latched fault or e-stop: reset first",
+            )),
+            Mode::Disabled => {
+                if !self.limits.within_joint_limits(q_now) {
+                    return Err((
+                        ReplyStatus::OutsideLimits,
+                        "the arm is outside its soft joint limits",
+                    ));
+                }
+                self.hold = *q_now;
+                self.set_mode(now_ns, Mode::Hold);
+                Ok(())
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// Any unlatched mode → Disabled (zero torque).
+    pub fn disable(&mut self, now_ns: u64) -> Result<(), Refusal> {
+        match self.mode {
+            Mode::Faulted | Mode::EStopped => Err((
+                ReplyStatus::WrongMode,
+                "latched fault or e-stop: reset first",
+            )),
+            _ => {
+                self.motion = None;
+                self.set_mode(now_ns, Mode::Disabled);
+                Ok(())
+            }
+        }
+    }
+
+    /// Latched emergency stop: zero torque from this cycle on. Always accepted.
+    pub fn estop(&mut self, now_ns: u64) {
+        self.motion = None;
+        self.faults |= fault::ESTOP;
+        self.events.push(
+            now_ns,
+            EventKind::Fault,
+            self.mode,
+            self.faults,
+            fault::ESTOP,
+        );
+        self.set_mode(now_ns, Mode::EStopped);
+    }
+
+    /// Faulted / e-stopped → Disabled, clearing the latched faults.
+    pub fn reset(&mut self, now_ns: u64) -> Result<(), Refusal> {
+        match self.mode {
+            Mode::Faulted | Mode::EStopped => {
+                self.faults = 0;
+                self.set_mode(now_ns, Mode::Disabled);
+                Ok(())
+            }
+            _ => Err((
+                ReplyStatus::WrongMode,
+                "nothing to reset: not faulted or e-stopped",
+            )),
+        }
+    }
+
+    /// Hold `q_des_now` (the pose being commanded, so holding causes no torque jump).
+    pub fn hold(&mut self, now_ns: u64, q_des_now: &Joints) -> Result<(), Refusal> {
+        if !self.enabled() {
+            return Err((ReplyStatus::WrongMode, "not enabled"));
+        }
+        self.motion = None;
+        self.hold = *q_des_now;
+        self.set_mode(now_ns, Mode::Hold);
+        Ok(())
+    }
+
+    pub fn kinematics(&self) -> &Kinematics {
+        &self.kinematics
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,132 @@
+//! Validation of streamed setpoints and control ownership.
+
+use super::{Holder, Refusal, Supervisor};
+use crate::traj::Setpoint;
+use armd_ipc_types::{EventKind, Mode, ReplyStatus, SetpointRejection};
+
+/// A setpoint as received from the client in control.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SetpointIn {
+    pub token: u64,
+    pub seq: u64,
+    pub setpoint: Setpoint,
+}
+
+impl Supervisor {
+    /// Real-time: validates a streamed setpoint and, if valid, makes it the newest. The first
+    /// valid setpoint in `Hold` starts `Tracking`.
+    pub fn offer_setpoint(
+        &mut self,
+        now_ns: u64,
+        sp: &SetpointIn,
+    ) -> Result<(), SetpointRejection> {
+        let r = self.validate_setpoint(sp);
+        match r {
+            Ok(()) => {
+                self.counters.setpoints_accepted += 1;
+                self.last_setpoint = Some((*sp, now_ns));
+                if self.mode == Mode::Hold {
+                    self.set_mode(now_ns, Mode::Tracking);
+                }
+            }
+            Err(why) => self.counters.setpoints_rejected[why as usize] += 1,
+        }
+        r
+    }
+
+    fn validate_setpoint(&self, sp: &SetpointIn) -> Result<(), SetpointRejection> {
+        if !matches!(self.mode, Mode::Hold | Mode::Tracking) {
+            return Err(SetpointRejection::WrongMode);
+        }
+        if self.holder.map(|h| h.token) != Some(sp.token) {
+            return Err(SetpointRejection::NotInControl);
+        }
+        let s = &sp.setpoint;
+        if !s
+            .q
+            .iter()
+            .chain(s.qd.iter())
+            .chain(s.qdd.iter())
+            .all(|v| v.is_finite())
+        {
+            return Err(SetpointRejection::NonFinite);
+        }
+        let previous = match (self.mode, self.last_setpoint) {
+            (Mode::Tracking, Some((last, _))) => {
+                if sp.seq <= last.seq {
+                    return Err(SetpointRejection::OutOfOrder);
+                }
+                last.setpoint.q
+            }
+            _ => self.hold,
+        };
+        if !self.limits.within_joint_limits(&s.q) {
+            return Err(SetpointRejection::OutsideJointLimits);
+        }
+        if (0..3).any(|i| s.qd[i].abs() > self.limits.qd_max[i]) {
+            return Err(SetpointRejection::OverSpeed);
+        }
+        if (s.q - previous).amax() > self.limits.max_jump_rad {
+            return Err(SetpointRejection::Jump);
+        }
+        Ok(())
+    }
+
+    /// Grants control to a client unless a live one holds it. `alive(pid)` tells whether
+    /// the holder's process still exists, so a killed client never blocks the next.
+    pub fn take_control(
+        &mut self,
+        now_ns: u64,
+        name: [u8; 32],
+        pid: u32,
+        alive: impl Fn(u32) -> bool,
+    ) -> Result<u64, Refusal> {
+        if let Some(h) = self.holder {
+            if h.pid != pid && alive(h.pid) {
+                return Err((
+                    ReplyStatus::ControlHeld,
+                    "control is held by another client",
+                ));
+            }
+        }
+        let token = self.next_token;
+        self.next_token = self.next_token.wrapping_add(2);
+        self.holder = Some(Holder { token, pid, name });
+        self.last_setpoint = None;
+        if self.mode == Mode::Tracking {
+            // The new holder starts from the pose the old stream left.
+            self.set_mode(now_ns, Mode::Hold);
+        }
+        self.events
+            .push(now_ns, EventKind::ControlTaken, self.mode, self.faults, pid);
+        Ok(token)
+    }
+
+    /// Releases control; the arm holds the last setpoint's pose.
+    pub fn release_control(&mut self, now_ns: u64, token: u64) -> Result<(), Refusal> {
+        match self.holder {
+            Some(h) if h.token == token => {
+                self.holder = None;
+                if self.mode == Mode::Tracking {
+                    if let Some((sp, _)) = self.last_setpoint {
+                        self.hold = sp.setpoint.q;
+                    }
+                    self.set_mode(now_ns, Mode::Hold);
+                }
+                self.last_setpoint = None;
+                self.events.push(
+                    now_ns,
+                    EventKind::ControlReleased,
+                    self.mode,
+                    self.faults,
+                    h.pid,
+                );
+                Ok(())
+            }
+            _ => Err((
+                ReplyStatus::NotInControl,
+                "this token does not hold control",
+            )),
+        }
+    }
+}

@@ -1,0 +1,198 @@
+use super::*;
+use armd_ipc_types::CommandCode;
+use std::f64::consts::FRAC_PI_2;
+
+const MS: u64 = 1_000_000;
+
+fn sup() -> Supervisor {
+    let cfg = Config::default();
+    Supervisor::new(Limits::from_config(&cfg), Kinematics::default(), pose(), 7)
+}
+
+fn pose() -> Joints {
+    Joints::new(0.0, FRAC_PI_2, 0.0)
+}
+
+fn sp(token: u64, seq: u64, q: Joints) -> SetpointIn {
+    SetpointIn {
+        token,
+        seq,
+        setpoint: Setpoint::rest(q),
+    }
+}
+
+fn enabled_with_control() -> (Supervisor, u64) {
+    let mut s = sup();
+    s.enable(0, &pose()).unwrap();
+    let token = s.take_control(0, [0; 32], 100, |_| true).unwrap();
+    (s, token)
+}
+
+#[test]
+fn starts_disabled_with_zero_torque() {
+    let mut s = sup();
+    assert_eq!(s.mode(), Mode::Disabled);
+    assert_eq!(s.desired(0), None);
+}
+
+#[test]
+fn enable_holds_the_current_pose() {
+    let mut s = sup();
+    let q = Joints::new(0.1, 1.0, 0.2);
+    s.enable(5, &q).unwrap();
+    assert_eq!(s.mode(), Mode::Hold);
+    assert_eq!(s.desired(6).unwrap().q, q);
+    assert_eq!(s.events.pop().unwrap().kind, EventKind::ModeChanged);
+}
+
+#[test]
+fn estop_is_latched_until_reset() {
+    let (mut s, _) = enabled_with_control();
+    s.estop(10);
+    assert_eq!(s.desired(11), None);
+    assert!(s.enable(12, &pose()).is_err());
+    assert!(s.disable(12).is_err());
+    assert_eq!(s.faults() & fault::ESTOP, fault::ESTOP);
+    s.reset(13).unwrap();
+    assert_eq!(s.mode(), Mode::Disabled);
+    assert_eq!(s.faults(), 0);
+    s.enable(14, &pose()).unwrap();
+}
+
+#[test]
+fn first_valid_setpoint_starts_tracking_and_the_stream_times_out_into_hold() {
+    let (mut s, token) = enabled_with_control();
+    let q1 = pose() + Joints::repeat(0.01);
+    s.offer_setpoint(MS, &sp(token, 1, q1)).unwrap();
+    assert_eq!(s.mode(), Mode::Tracking);
+    assert_eq!(s.desired(2 * MS).unwrap().q, q1);
+    // 50 ms timeout: still tracking at 51 ms after the sample, hold at 52.
+    assert_eq!(s.desired(51 * MS).unwrap().q, q1);
+    assert_eq!(s.mode(), Mode::Tracking);
+    let held = s.desired(52 * MS).unwrap();
+    assert_eq!(s.mode(), Mode::Hold);
+    assert_eq!(held, Setpoint::rest(q1));
+    assert_eq!(s.counters.setpoint_timeouts, 1);
+}
+
+#[test]
+fn bad_setpoints_are_rejected_counted_and_ignored() {
+    let (mut s, token) = enabled_with_control();
+    let ok = pose() + Joints::repeat(0.01);
+    s.offer_setpoint(0, &sp(token, 5, ok)).unwrap();
+    let cases = [
+        (
+            sp(token, 6, Joints::new(f64::NAN, 0.0, 0.0)),
+            SetpointRejection::NonFinite,
+        ),
+        (sp(token + 2, 6, ok), SetpointRejection::NotInControl),
+        (sp(token, 5, ok), SetpointRejection::OutOfOrder),
+        (
+            sp(token, 6, ok + Joints::new(0.0, 0.0, 0.2)),
+            SetpointRejection::Jump,
+        ),
+        (
+            sp(token, 6, Joints::new(0.0, 4.5, 0.0)),
+            SetpointRejection::OutsideJointLimits,
+        ),
+    ];
+    for (bad, why) in cases {
+        assert_eq!(s.offer_setpoint(1, &bad), Err(why));
+    }
+    let mut fast = sp(token, 6, ok);
+    fast.setpoint.qd[1] = 11.0;
+    assert_eq!(
+        s.offer_setpoint(1, &fast),
+        Err(SetpointRejection::OverSpeed)
+    );
+    assert_eq!(
+        s.desired(2).unwrap().q,
+        ok,
+        "the last good setpoint still rules"
+    );
+    assert_eq!(s.counters.setpoints_rejected_total(), 6);
+    assert_eq!(s.counters.setpoints_accepted, 1);
+}
+
+#[test]
+fn setpoints_need_an_enabled_daemon() {
+    let mut s = sup();
+    let token = s.take_control(0, [0; 32], 1, |_| true).unwrap();
+    assert_eq!(
+        s.offer_setpoint(0, &sp(token, 1, pose())),
+        Err(SetpointRejection::WrongMode)
+    );
+}
+
+#[test]
+fn a_second_client_is_refused_while_the_holder_lives() {
+    let (mut s, _) = enabled_with_control();
+    let r = s.take_control(1, [1; 32], 200, |_| true);
+    assert_eq!(r.unwrap_err().0, ReplyStatus::ControlHeld);
+    // The holder (pid 100) died: the next client gets control and the old token is void.
+    let new = s.take_control(2, [1; 32], 200, |pid| pid != 100).unwrap();
+    assert_eq!(s.holder().unwrap().pid, 200);
+    assert!(s.release_control(3, new + 2).is_err());
+    s.release_control(3, new).unwrap();
+    assert!(s.holder().is_none());
+}
+
+#[test]
+fn move_joint_is_smooth_and_ends_holding_the_target() {
+    let (mut s, _) = enabled_with_control();
+    let target = pose() + Joints::new(0.5, -0.3, 0.2);
+    s.move_joint(0, &Setpoint::rest(pose()), &target, 2.0)
+        .unwrap();
+    assert_eq!(s.mode(), Mode::Moving);
+    let mid = s.desired(1000 * MS).unwrap();
+    assert!(
+        ((mid.q - pose()) - (target - pose()) / 2.0).norm() < 1e-12,
+        "a quintic is symmetric"
+    );
+    let end = s.desired(2000 * MS).unwrap();
+    assert_eq!(end, Setpoint::rest(target));
+    assert_eq!(s.mode(), Mode::Hold);
+}
+
+#[test]
+fn moves_are_checked_before_anything_moves() {
+    let (mut s, _) = enabled_with_control();
+    let from = Setpoint::rest(pose());
+    let refusals = [
+        s.move_joint(0, &from, &Joints::new(0.0, 5.0, 0.0), 1.0),
+        s.move_joint(0, &from, &(pose() + Joints::repeat(1.0)), 0.1),
+        s.move_joint(0, &from, &pose(), -1.0),
+        s.move_cartesian(0, &from, &Cartesian::new(25.0, 0.0, 0.0), 1.0),
+        s.move_cartesian(0, &from, &Cartesian::new(10.0, 0.0, -8.0), 1.0),
+    ];
+    for r in refusals {
+        assert!(r.is_err());
+    }
+    assert_eq!(s.mode(), Mode::Hold, "state unchanged");
+    s.move_cartesian(0, &from, &Cartesian::new(13.5, 0.0, 8.0), 3.0)
+        .unwrap();
+    let end = s.desired(3000 * MS).unwrap();
+    assert!((s.kinematics().fk(&end.q) - Cartesian::new(13.5, 0.0, 8.0)).norm() < 1e-9);
+}
+
+#[test]
+fn limits_fault_only_while_enabled() {
+    let mut s = sup();
+    let beyond = Joints::new(3.2, 1.0, 0.0);
+    s.check_state(0, &beyond, &Joints::zeros());
+    assert_eq!(s.mode(), Mode::Disabled);
+    s.enable(0, &pose()).unwrap();
+    let at = s.check_state(1, &beyond, &Joints::zeros());
+    assert_eq!(at & 1, 1);
+    assert_eq!(s.mode(), Mode::Faulted);
+    assert_eq!(s.faults() & fault::JOINT_LIMIT, fault::JOINT_LIMIT);
+    assert_eq!(s.desired(2), None);
+}
+
+#[test]
+fn non_finite_sensor_faults() {
+    let mut s = sup();
+    s.check_state(0, &Joints::new(f64::NAN, 0.0, 0.0), &Joints::zeros());
+    assert_eq!(s.mode(), Mode::Faulted);
+    let _ = CommandCode::Enable;
+}

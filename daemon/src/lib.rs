@@ -14,12 +14,17 @@
 //! downward, hanging at rest is (θ2, θ3) = (π, π/2); Cartesian positions are inches with the
 //! origin at the shoulder axis and z up.
 
+pub mod app;
 pub mod control;
 pub mod metrics;
 pub mod model;
 pub mod plant;
+pub mod rt;
+pub mod runloop;
+pub mod services;
 pub mod sim;
 pub mod supervisor;
+pub mod timing;
 pub mod traj;
 
 /// Joint-space vector: one value per joint, θ1..θ3.

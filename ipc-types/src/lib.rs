@@ -5,8 +5,33 @@
 //! this crate's README.
 
 mod codes;
+mod payloads;
 
 pub use codes::*;
+pub use payloads::*;
+
+/// Service names, each under the configured prefix (default `arm/`).
+pub mod service {
+    /// Pub/sub of [`crate::State`], every cycle.
+    pub const STATE: &str = "state";
+    /// Pub/sub of [`crate::Setpoint`] from the client in control.
+    pub const SETPOINT: &str = "setpoint";
+    /// Request-response [`crate::Command`] → [`crate::Reply`].
+    pub const COMMAND: &str = "command";
+    /// Pub/sub of [`crate::Event`], plus an event service of the same name that is notified
+    /// with the event kind as event id.
+    pub const EVENTS: &str = "events";
+    /// Pub/sub of [`crate::Diagnostics`].
+    pub const DIAGNOSTICS: &str = "diagnostics";
+    /// Event service created (never opened) by the daemon, so a second daemon on the same
+    /// prefix is refused.
+    pub const INSTANCE: &str = "daemon-instance";
+
+    /// The full name of service `suffix` under `prefix`.
+    pub fn name(prefix: &str, suffix: &str) -> String {
+        format!("{prefix}{suffix}")
+    }
+}
 
 /// Version of the IPC protocol; a client refuses to talk to a daemon with another one.
 pub const PROTOCOL_VERSION: u32 = 1;

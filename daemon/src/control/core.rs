@@ -1,4 +1,5 @@
-//! The control step shared by the daemon's loop and the offline simulator.
+//! The control step shared by the daemon's loop and the offline simulator, with bumpless
+//! transfer when the law or its gains change.
 
 use super::{saturate, AnyController, ControlInput, Controller, VelocityFilter};
 use crate::model::ArmModel;
@@ -18,11 +19,21 @@ pub struct ControlOutput {
 }
 
 /// Measured angles in, saturated torque out: estimate velocity → control law → saturate.
+///
+/// A new law or new gains take effect at the next control step. The step evaluates old and
+/// new law on the same input and carries their difference as an offset that decays with
+/// time constant `bumpless_s`, so the torque does not jump.
 #[derive(Debug, Clone)]
 pub struct ControlCore {
     filter: VelocityFilter,
     controller: AnyController,
+    pending: Option<AnyController>,
+    cfg: ControllerConfig,
+    kind: ControllerKind,
+    model: ArmModel,
     tau_max: Joints,
+    offset: Joints,
+    decay: f64,
     dt: f64,
 }
 
@@ -38,9 +49,25 @@ impl ControlCore {
         Self {
             filter: VelocityFilter::new(cfg.velocity_filter, dt, q0),
             controller: AnyController::new(kind, cfg, model),
+            pending: None,
+            cfg: cfg.clone(),
+            kind,
+            model,
             tau_max: Joints::from(cfg.tau_max_nm),
+            offset: Joints::zeros(),
+            decay: 0.0,
             dt,
         }
+    }
+
+    /// Sets the bumpless-transfer time constant (0: switch at once).
+    pub fn with_bumpless(mut self, bumpless_s: f64) -> Self {
+        self.decay = if bumpless_s > 0.0 {
+            (-self.dt / bumpless_s).exp()
+        } else {
+            0.0
+        };
+        self
     }
 
     /// The active control law.
@@ -48,21 +75,141 @@ impl ControlCore {
         &self.controller
     }
 
-    /// Real-time: one control step for measured angles `q` and desired state `des`.
-    pub fn step(&mut self, q: &Joints, des: &Setpoint) -> ControlOutput {
-        let qd_est = self.filter.update(q);
+    /// The selected law (the pending one, if a switch is under way).
+    pub fn kind(&self) -> ControllerKind {
+        self.kind
+    }
+
+    /// The gains in effect: (Kp, Kd, Ki), the outer loop's for ctc.
+    pub fn gains(&self) -> (Joints, Joints, Joints) {
+        let c = &self.cfg;
+        if self.kind == ControllerKind::Ctc {
+            (c.ctc_kp.into(), c.ctc_kd.into(), Joints::zeros())
+        } else {
+            (c.kp.into(), c.kd.into(), c.ki.into())
+        }
+    }
+
+    /// Real-time: selects another law from the next step on, bumplessly.
+    pub fn select(&mut self, kind: ControllerKind) {
+        self.kind = kind;
+        self.pending = Some(AnyController::new(kind, &self.cfg, self.model));
+    }
+
+    /// Real-time: new gains for the selected law from the next step on, bumplessly.
+    /// For ctc they are the outer loop's and `ki` is ignored.
+    pub fn set_gains(&mut self, kp: Joints, kd: Joints, ki: Joints) {
+        if self.kind == ControllerKind::Ctc {
+            self.cfg.ctc_kp = kp.into();
+            self.cfg.ctc_kd = kd.into();
+        } else {
+            self.cfg.kp = kp.into();
+            self.cfg.kd = kd.into();
+            self.cfg.ki = ki.into();
+        }
+        self.select(self.kind);
+    }
+
+    /// Real-time: forgets integrators and any transfer offset (on enable, after zero torque).
+    pub fn reset(&mut self) {
+        if let Some(new) = self.pending.take() {
+            self.controller = new;
+        }
+        self.controller.reset();
+        self.offset = Joints::zeros();
+    }
+
+    /// Real-time: the velocity estimate after measuring `q`.
+    pub fn estimate(&mut self, q: &Joints) -> Joints {
+        self.filter.update(q)
+    }
+
+    /// Real-time: the saturated torque for measured `q`, estimated `qd` and desired `des`.
+    pub fn control(&mut self, q: &Joints, qd_est: &Joints, des: &Setpoint) -> ControlOutput {
         let input = ControlInput {
             q: *q,
-            qd: qd_est,
+            qd: *qd_est,
             des: *des,
             dt: self.dt,
         };
-        let raw = self.controller.update(&input);
+        if let Some(mut new) = self.pending.take() {
+            let old = self.controller.update(&input);
+            let fresh = new.update(&input);
+            // Output old + previous offset this cycle; the new law takes over as it decays.
+            self.offset += old - fresh;
+            self.controller = new;
+            let raw = fresh + self.offset;
+            self.offset *= self.decay;
+            return self.finish(*qd_est, raw);
+        }
+        let raw = self.controller.update(&input) + self.offset;
+        self.offset *= self.decay;
+        self.finish(*qd_est, raw)
+    }
+
+    fn finish(&self, qd_est: Joints, raw: Joints) -> ControlOutput {
         let tau = saturate(&raw, &self.tau_max);
         ControlOutput {
             qd_est,
             tau,
             saturated: [0, 1, 2].map(|i| raw[i] != tau[i]),
         }
+    }
+
+    /// Real-time: estimate and control in one (the offline simulator's step).
+    pub fn step(&mut self, q: &Joints, des: &Setpoint) -> ControlOutput {
+        let qd_est = self.estimate(q);
+        self.control(q, &qd_est, des)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn switching_laws_does_not_jump_and_then_converges_to_the_new_law() {
+        let cfg = ControllerConfig::default();
+        let model = ArmModel::default();
+        let q = Joints::new(0.0, 1.0, 0.3);
+        let des = Setpoint::rest(q + Joints::repeat(0.05));
+        let mut core =
+            ControlCore::new(ControllerKind::Pd, &cfg, model, 0.001, q).with_bumpless(0.1);
+        let mut reference = core.clone();
+        let before = core.step(&q, &des).tau;
+        reference.step(&q, &des);
+        core.select(ControllerKind::ModelFf);
+        let at_switch = core.step(&q, &des).tau;
+        // The PD output continues through the switch cycle (same input, PD has no state
+        // beyond the filter): no torque jump.
+        assert!((at_switch - reference.step(&q, &des).tau).norm() < 1e-12);
+        assert!((at_switch - before).norm() < 1e-12);
+        // After many time constants the output is the new law's.
+        let mut fresh = ControlCore::new(ControllerKind::ModelFf, &cfg, model, 0.001, q);
+        for _ in 0..2000 {
+            fresh.step(&q, &des);
+        }
+        let mut last = Joints::zeros();
+        for _ in 0..2000 {
+            last = core.step(&q, &des).tau;
+        }
+        let want = fresh.step(&q, &des).tau;
+        assert!((last - want).norm() < 1e-6, "{last:?} vs {want:?}");
+    }
+
+    #[test]
+    fn new_gains_apply_at_the_next_step_without_a_jump() {
+        let cfg = ControllerConfig::default();
+        let q = Joints::zeros();
+        let des = Setpoint::rest(Joints::repeat(0.01));
+        let mut core = ControlCore::new(ControllerKind::Pd, &cfg, ArmModel::default(), 0.001, q);
+        let before = core.step(&q, &des).tau;
+        core.set_gains(Joints::repeat(120.0), Joints::repeat(2.0), Joints::zeros());
+        assert_eq!(core.gains().0, Joints::repeat(120.0));
+        let after = core.step(&q, &des).tau;
+        assert!((after - before).norm() < 1e-12, "bumpless");
+        // Without bumpless transfer the doubled Kp shows from the step after the switch.
+        let next = core.step(&q, &des).tau;
+        assert!((next[0] - 1.2).abs() < 1e-9, "{next:?}");
     }
 }

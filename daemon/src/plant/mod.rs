@@ -29,4 +29,10 @@ pub trait Plant {
     fn read(&mut self) -> Result<SensorReading, PlantError>;
     /// Real-time: apply `tau_nm` for the coming period.
     fn write(&mut self, tau_nm: &Joints) -> Result<(), PlantError>;
+    /// Real-time: `periods` control periods passed without a cycle (missed deadlines) with
+    /// the last torque held. Real hardware moves on by itself; a simulation must catch up
+    /// so that it keeps real time.
+    fn elapse(&mut self, periods: u64) {
+        let _ = periods;
+    }
 }

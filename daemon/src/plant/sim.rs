@@ -115,6 +115,12 @@ impl Plant for SimPlant {
         self.advance();
         Ok(())
     }
+
+    fn elapse(&mut self, periods: u64) {
+        for _ in 0..periods {
+            self.advance();
+        }
+    }
 }
 
 #[cfg(test)]

@@ -396,7 +396,9 @@ const PREFAULT_MARGIN: usize = 64 * 1024;
 /// is meant for setup; [`apply`] calls it), although it neither allocates nor locks.
 pub fn prefault_stack() -> usize {
     let budget = match stack_headroom() {
-        Some(room) => room.saturating_sub(PREFAULT_MARGIN).min(PREFAULT_STACK_BYTES),
+        Some(room) => room
+            .saturating_sub(PREFAULT_MARGIN)
+            .min(PREFAULT_STACK_BYTES),
         None => PREFAULT_STACK_BYTES,
     };
     let chunks = budget / PREFAULT_CHUNK;
@@ -660,7 +662,10 @@ mod tests {
 
     #[test]
     fn errno_description_has_the_symbol() {
-        assert_eq!(describe_errno(libc::EPERM), "Operation not permitted (EPERM)");
+        assert_eq!(
+            describe_errno(libc::EPERM),
+            "Operation not permitted (EPERM)"
+        );
         assert!(describe_errno(libc::EIO).contains("errno"));
     }
 }

@@ -15,7 +15,7 @@ use crate::model::Kinematics;
 use crate::traj::{Segment, Setpoint};
 use crate::{Cartesian, Joints};
 use armd_config::Config;
-use armd_ipc_types::{fault, EventKind, Mode, ReplyStatus, SetpointRejection};
+use armd_ipc_types::{fault, EventKind, Mode, ReplyStatus};
 
 /// A refusal: the status code and a sentence naming the reason.
 pub type Refusal = (ReplyStatus, &'static str);

@@ -1,5 +1,5 @@
 use super::*;
-use armd_ipc_types::CommandCode;
+use armd_ipc_types::{CommandCode, SetpointRejection};
 use std::f64::consts::FRAC_PI_2;
 
 const MS: u64 = 1_000_000;

@@ -1,0 +1,228 @@
+//! Building commands and reading replies, states and events into words.
+
+use armd_ipc_types::{
+    fault, text_str, Command, CommandCode, ControllerCode, EventKind, Mode, Reply, ReplyStatus,
+};
+
+/// A command with no arguments (the protocol version is the client's; the connection fills
+/// in pid and name when sending).
+pub fn command(code: CommandCode) -> Command {
+    Command {
+        code: code.code(),
+        ..Command::default()
+    }
+}
+
+/// `cmd` with its leading `values` set from `values` (the rest unchanged).
+///
+/// # Panics
+/// If `values` has more than 9 elements.
+pub fn with_values(mut cmd: Command, values: &[f64]) -> Command {
+    cmd.values[..values.len()].copy_from_slice(values);
+    cmd
+}
+
+/// Move the joints to `q` (rad) in `duration_s`.
+pub fn move_joint(q: [f64; 3], duration_s: f64) -> Command {
+    with_values(
+        command(CommandCode::MoveJoint),
+        &[q[0], q[1], q[2], duration_s],
+    )
+}
+
+/// Move the tip to `p` (inches) in `duration_s`.
+pub fn move_cartesian(p: [f64; 3], duration_s: f64) -> Command {
+    with_values(
+        command(CommandCode::MoveCartesian),
+        &[p[0], p[1], p[2], duration_s],
+    )
+}
+
+pub fn select_controller(controller: ControllerCode) -> Command {
+    Command {
+        arg: controller.code(),
+        ..command(CommandCode::SelectController)
+    }
+}
+
+pub fn set_gains(gains: &Gains) -> Command {
+    with_values(command(CommandCode::SetGains), &gains.to_values())
+}
+
+pub fn take_control() -> Command {
+    command(CommandCode::TakeControl)
+}
+
+pub fn release_control(token: u64) -> Command {
+    Command {
+        token,
+        ..command(CommandCode::ReleaseControl)
+    }
+}
+
+/// Per-joint gains, in the order `SetGains` and `Reply::gains` carry them.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Gains {
+    pub kp: [f64; 3],
+    pub kd: [f64; 3],
+    pub ki: [f64; 3],
+}
+
+impl Gains {
+    pub fn from_values(v: &[f64; 9]) -> Self {
+        let three = |i: usize| [v[i], v[i + 1], v[i + 2]];
+        Self {
+            kp: three(0),
+            kd: three(3),
+            ki: three(6),
+        }
+    }
+
+    pub fn to_values(&self) -> [f64; 9] {
+        let (p, d, i) = (self.kp, self.kd, self.ki);
+        [p[0], p[1], p[2], d[0], d[1], d[2], i[0], i[1], i[2]]
+    }
+}
+
+/// A command the daemon refused; the state is unchanged.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{}", match .message.as_str() { "" => .status.clone(), m => format!("{}: {m}", .status) })]
+pub struct Refused {
+    /// The status code's text (see [`ReplyStatus::text`]).
+    pub status: String,
+    /// [`ReplyStatus`] code.
+    pub code: u32,
+    /// The daemon's explanation.
+    pub message: String,
+}
+
+/// `Ok(reply)` when its status is `ok`, else the refusal.
+pub fn check(reply: &Reply) -> Result<&Reply, Refused> {
+    if reply.status == ReplyStatus::Ok.code() {
+        return Ok(reply);
+    }
+    Err(Refused {
+        status: status_text(reply.status),
+        code: reply.status,
+        message: text_str(&reply.message).into_owned(),
+    })
+}
+
+/// The name of a code, or the raw number for a code newer than this client.
+fn code_text(name: Option<&'static str>, what: &str, code: u32) -> String {
+    name.map_or_else(|| format!("{what} {code}"), str::to_string)
+}
+
+pub fn mode_text(code: u32) -> String {
+    code_text(Mode::from_code(code).map(Mode::text), "mode", code)
+}
+
+pub fn controller_text(code: u32) -> String {
+    code_text(
+        ControllerCode::from_code(code).map(ControllerCode::text),
+        "controller",
+        code,
+    )
+}
+
+pub fn status_text(code: u32) -> String {
+    code_text(
+        ReplyStatus::from_code(code).map(ReplyStatus::text),
+        "status",
+        code,
+    )
+}
+
+pub fn command_text(code: u32) -> String {
+    code_text(
+        CommandCode::from_code(code).map(CommandCode::text),
+        "command",
+        code,
+    )
+}
+
+pub fn event_text(code: u32) -> String {
+    code_text(
+        EventKind::from_code(code).map(EventKind::text),
+        "event",
+        code,
+    )
+}
+
+/// Names of the fault bits, in the order of [`fault_names`].
+pub const FAULT_NAMES: [(u32, &str); 6] = [
+    (fault::LINK, "link"),
+    (fault::JOINT_LIMIT, "joint-limit"),
+    (fault::OVER_SPEED, "over-speed"),
+    (fault::ESTOP, "estop"),
+    (fault::DEVICE, "device"),
+    (fault::SENSOR, "sensor"),
+];
+
+/// The names of the set fault bits (`bit N` for bits this client does not know).
+pub fn fault_names(bits: u32) -> Vec<String> {
+    let known = FAULT_NAMES.iter().fold(0, |acc, (b, _)| acc | b);
+    let mut out: Vec<String> = FAULT_NAMES
+        .iter()
+        .filter(|(b, _)| bits & b != 0)
+        .map(|(_, n)| n.to_string())
+        .collect();
+    out.extend(
+        (0..32)
+            .filter(|i| bits & !known & (1 << i) != 0)
+            .map(|i| format!("bit {i}")),
+    );
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use armd_ipc_types::text;
+
+    #[test]
+    fn builders_place_arguments_where_the_daemon_reads_them() {
+        let c = move_joint([0.1, 0.2, 0.3], 2.0);
+        assert_eq!(c.code, CommandCode::MoveJoint.code());
+        assert_eq!(&c.values[..4], &[0.1, 0.2, 0.3, 2.0]);
+        assert_eq!(
+            select_controller(ControllerCode::Ctc).arg,
+            ControllerCode::Ctc.code()
+        );
+        let g = Gains {
+            kp: [1.0, 2.0, 3.0],
+            kd: [4.0, 5.0, 6.0],
+            ki: [7.0, 8.0, 9.0],
+        };
+        let c = set_gains(&g);
+        assert_eq!(c.values, [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]);
+        assert_eq!(Gains::from_values(&c.values), g);
+        assert_eq!(release_control(42).token, 42);
+    }
+
+    #[test]
+    fn check_turns_a_refusal_into_status_and_message() {
+        let mut r = Reply::default();
+        assert!(check(&r).is_ok());
+        r.status = ReplyStatus::WrongMode.code();
+        r.message = text("already enabled");
+        assert_eq!(
+            check(&r).unwrap_err().to_string(),
+            "not allowed in this mode: already enabled"
+        );
+        r.message = [0; 96];
+        r.status = 77;
+        assert_eq!(check(&r).unwrap_err().to_string(), "status 77");
+    }
+
+    #[test]
+    fn faults_are_named_and_unknown_bits_kept() {
+        assert!(fault_names(0).is_empty());
+        assert_eq!(
+            fault_names(fault::LINK | fault::ESTOP | (1 << 20)),
+            ["link", "estop", "bit 20"]
+        );
+        assert_eq!(mode_text(Mode::EStopped.code()), "e-stopped");
+        assert_eq!(mode_text(99), "mode 99");
+    }
+}

@@ -1,0 +1,361 @@
+//! Client side of armd's iceoryx2 services.
+//!
+//! [`Connection::connect`] opens the daemon's command service under a prefix; the other
+//! services are opened only when a port on them is asked for, so that a process that only
+//! watches the state does not occupy slots on services it never uses.
+//!
+//! Clients only ever `open()` services: if armd is not running they fail with
+//! [`ConnectError::NoDaemon`] instead of creating an empty service that nobody serves.
+//!
+//! iceoryx2's ports (`ipc::Service`) are not `Send`, so neither are [`Connection`] and the
+//! port wrappers: keep each client on one thread.
+
+mod commands;
+mod ports;
+
+#[cfg(test)]
+mod tests;
+
+pub use commands::*;
+pub use ports::{EventSubscriber, PublishError, SetpointPublisher, StateSubscriber};
+
+use armd_ipc_types::{self as ipc_types, service, Command, Reply, PROTOCOL_VERSION};
+use iceoryx2::port::client::Client;
+use iceoryx2::prelude::*;
+use iceoryx2::service::builder::event::EventOpenError;
+use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
+use iceoryx2::service::builder::request_response::RequestResponseOpenError;
+use iceoryx2::service::port_factory::request_response::PortFactory as RequestResponseService;
+use std::cell::OnceCell;
+use std::time::{Duration, Instant};
+
+/// How long [`Connection::request`] sleeps between polls for the reply: the daemon answers
+/// once per control cycle (1 ms), so a fraction of that keeps the added latency small
+/// without spinning a core.
+const REPLY_POLL: Duration = Duration::from_micros(200);
+
+/// The service prefix to use when none is given: `$ARMD_PREFIX`, else `arm/`.
+pub fn default_prefix() -> String {
+    match std::env::var("ARMD_PREFIX") {
+        Ok(p) if !p.is_empty() => p,
+        _ => ipc_types::DEFAULT_SERVICE_PREFIX.to_string(),
+    }
+}
+
+/// Failure to reach the daemon or to open one of its services or ports.
+#[derive(Debug, thiserror::Error)]
+pub enum ConnectError {
+    #[error("no armd is running on prefix `{prefix}` (start it with `armd`, or pass --prefix)")]
+    NoDaemon { prefix: String },
+    #[error("`{name}` is not a valid iceoryx2 {what} name")]
+    InvalidName { what: &'static str, name: String },
+    #[error("cannot create the iceoryx2 node: {0}")]
+    Node(String),
+    #[error(
+        "service `{service}` does not match this client ({detail}): armd and this client are \
+         probably from different versions"
+    )]
+    Incompatible { service: String, detail: String },
+    #[error(
+        "no permission to open `{service}`: armd runs as another user (run the client as the \
+         daemon's user)"
+    )]
+    Permission { service: String },
+    #[error("service `{service}` has no room for another {what} (too many clients are attached)")]
+    Full { service: String, what: &'static str },
+    #[error("cannot open service `{service}`: {detail}")]
+    Open { service: String, detail: String },
+    #[error("cannot create a {what} on `{service}`: {detail}")]
+    Port {
+        service: String,
+        what: &'static str,
+        detail: String,
+    },
+}
+
+/// Failure of [`Connection::request`].
+#[derive(Debug, thiserror::Error)]
+pub enum RequestError {
+    #[error("no reply to `{command}` within {} ms (is armd stalled?)", .timeout.as_millis())]
+    Timeout { command: String, timeout: Duration },
+    #[error("armd speaks IPC protocol version {daemon}, this client version {client}: update one of them")]
+    ProtocolMismatch { daemon: u32, client: u32 },
+    #[error("armd on prefix `{prefix}` is not serving commands (it has exited?)")]
+    NoServer { prefix: String },
+    #[error("armd dropped `{command}` without replying")]
+    Unanswered { command: String },
+    #[error("cannot create a command client on `{service}`: {detail}")]
+    Port { service: String, detail: String },
+    #[error("cannot send `{command}`: {detail}")]
+    Send { command: String, detail: String },
+    #[error("cannot receive the reply to `{command}`: {detail}")]
+    Receive { command: String, detail: String },
+}
+
+type CommandService = RequestResponseService<ipc::Service, Command, (), Reply, ()>;
+type CommandClient = Client<ipc::Service, Command, (), Reply, ()>;
+
+/// A client's handle on one daemon: an iceoryx2 node plus the daemon's command service.
+pub struct Connection {
+    node: Node<ipc::Service>,
+    prefix: String,
+    client_name: String,
+    command: CommandService,
+    /// Created on the first request: a watcher never sends one, and client ports are a
+    /// limited resource of the service.
+    client: OnceCell<CommandClient>,
+}
+
+impl std::fmt::Debug for Connection {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Connection")
+            .field("prefix", &self.prefix)
+            .field("client_name", &self.client_name)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Connection {
+    /// Opens the daemon's command service under `prefix`; `client_name` names the iceoryx2
+    /// node and is sent with every command (for `take-control` and the daemon's logs).
+    pub fn connect(prefix: &str, client_name: &str) -> Result<Self, ConnectError> {
+        let node_name = NodeName::new(client_name).map_err(|_| ConnectError::InvalidName {
+            what: "node",
+            name: client_name.to_string(),
+        })?;
+        // The clients' own signal handling: iceoryx2 must not swallow Ctrl-C.
+        let node = NodeBuilder::new()
+            .name(&node_name)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| ConnectError::Node(format!("{e:?}")))?;
+        let name = service_name(prefix, service::COMMAND)?;
+        let command = node
+            .service_builder(&name)
+            .request_response::<Command, Reply>()
+            .open()
+            .map_err(|e| open_error(prefix, &name, classify_request_response(e)))?;
+        // A service outlives the daemon while any client still holds it open: without a
+        // server it is a leftover, not a daemon.
+        if command.dynamic_config().number_of_servers() == 0 {
+            return Err(ConnectError::NoDaemon {
+                prefix: prefix.to_string(),
+            });
+        }
+        Ok(Self {
+            node,
+            prefix: prefix.to_string(),
+            client_name: client_name.to_string(),
+            command,
+            client: OnceCell::new(),
+        })
+    }
+
+    pub fn prefix(&self) -> &str {
+        &self.prefix
+    }
+
+    pub fn client_name(&self) -> &str {
+        &self.client_name
+    }
+
+    /// Sends `cmd` (with this client's protocol version, pid and name filled in) and waits
+    /// up to `timeout` for the reply. A refusal is still `Ok`: see [`check`].
+    pub fn request(&self, mut cmd: Command, timeout: Duration) -> Result<Reply, RequestError> {
+        cmd.protocol_version = PROTOCOL_VERSION;
+        cmd.pid = std::process::id();
+        cmd.name = ipc_types::text(&self.client_name);
+        let command = command_text(cmd.code);
+        let client = self.client()?;
+        let pending = client.send_copy(cmd).map_err(|e| RequestError::Send {
+            command: command.clone(),
+            detail: format!("{e:?}"),
+        })?;
+        if pending.number_of_server_connections() == 0 {
+            return Err(RequestError::NoServer {
+                prefix: self.prefix.clone(),
+            });
+        }
+        let receive = || {
+            pending
+                .receive()
+                .map(|r| r.map(|r| *r.payload()))
+                .map_err(|e| RequestError::Receive {
+                    command: command.clone(),
+                    detail: format!("{e:?}"),
+                })
+        };
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(reply) = receive()? {
+                return check_protocol(reply);
+            }
+            if !pending.is_connected() {
+                // The reply may have landed between the receive and the check.
+                return match receive()? {
+                    Some(reply) => check_protocol(reply),
+                    None => Err(RequestError::Unanswered { command }),
+                };
+            }
+            if Instant::now() >= deadline {
+                return Err(RequestError::Timeout { command, timeout });
+            }
+            std::thread::sleep(REPLY_POLL);
+        }
+    }
+
+    /// A subscriber to the state, with the largest buffer the daemon offers (up to 1024
+    /// samples, a second at 1 kHz), so that a recorder does not lose samples.
+    pub fn state_subscriber(&self) -> Result<StateSubscriber, ConnectError> {
+        self.state_subscriber_with_buffer(ports::STATE_BUFFER)
+    }
+
+    /// A subscriber to the state holding up to `buffer` unread samples (clamped to what the
+    /// daemon offers, and at least 1).
+    pub fn state_subscriber_with_buffer(
+        &self,
+        buffer: usize,
+    ) -> Result<StateSubscriber, ConnectError> {
+        let name = self.service_name(service::STATE)?;
+        let svc = self
+            .node
+            .service_builder(&name)
+            .publish_subscribe::<ipc_types::State>()
+            .open()
+            .map_err(|e| open_error(&self.prefix, &name, classify_pubsub(e)))?;
+        StateSubscriber::new(&name, svc, buffer)
+    }
+
+    /// A publisher of setpoints (the daemon accepts them only from the control holder).
+    pub fn setpoint_publisher(&self) -> Result<SetpointPublisher, ConnectError> {
+        let name = self.service_name(service::SETPOINT)?;
+        let svc = self
+            .node
+            .service_builder(&name)
+            .publish_subscribe::<ipc_types::Setpoint>()
+            .open()
+            .map_err(|e| open_error(&self.prefix, &name, classify_pubsub(e)))?;
+        SetpointPublisher::new(&name, svc)
+    }
+
+    /// A subscriber to the daemon's events, woken by the event service of the same name.
+    pub fn event_subscriber(&self) -> Result<EventSubscriber, ConnectError> {
+        let name = self.service_name(service::EVENTS)?;
+        let samples = self
+            .node
+            .service_builder(&name)
+            .publish_subscribe::<ipc_types::Event>()
+            .open()
+            .map_err(|e| open_error(&self.prefix, &name, classify_pubsub(e)))?;
+        let wakeups = self
+            .node
+            .service_builder(&name)
+            .event()
+            .open()
+            .map_err(|e| open_error(&self.prefix, &name, classify_event(e)))?;
+        EventSubscriber::new(&name, samples, wakeups)
+    }
+
+    fn service_name(&self, suffix: &str) -> Result<ServiceName, ConnectError> {
+        service_name(&self.prefix, suffix)
+    }
+
+    fn client(&self) -> Result<&CommandClient, RequestError> {
+        if let Some(c) = self.client.get() {
+            return Ok(c);
+        }
+        let c = self
+            .command
+            .client_builder()
+            .create()
+            .map_err(|e| RequestError::Port {
+                service: self.command.name().to_string(),
+                detail: format!("{e:?}"),
+            })?;
+        Ok(self.client.get_or_init(|| c))
+    }
+}
+
+fn check_protocol(reply: Reply) -> Result<Reply, RequestError> {
+    if reply.protocol_version == PROTOCOL_VERSION {
+        Ok(reply)
+    } else {
+        Err(RequestError::ProtocolMismatch {
+            daemon: reply.protocol_version,
+            client: PROTOCOL_VERSION,
+        })
+    }
+}
+
+fn service_name(prefix: &str, suffix: &str) -> Result<ServiceName, ConnectError> {
+    let full = service::name(prefix, suffix);
+    ServiceName::new(&full).map_err(|_| ConnectError::InvalidName {
+        what: "service",
+        name: full,
+    })
+}
+
+/// What went wrong opening a service, independent of its messaging pattern.
+enum OpenFailure {
+    Missing,
+    Incompatible(String),
+    Permission,
+    Full,
+    Other(String),
+}
+
+fn open_error(prefix: &str, name: &ServiceName, why: OpenFailure) -> ConnectError {
+    let service = name.to_string();
+    match why {
+        OpenFailure::Missing => ConnectError::NoDaemon {
+            prefix: prefix.to_string(),
+        },
+        OpenFailure::Incompatible(detail) => ConnectError::Incompatible { service, detail },
+        OpenFailure::Permission => ConnectError::Permission { service },
+        OpenFailure::Full => ConnectError::Full {
+            service,
+            what: "process",
+        },
+        OpenFailure::Other(detail) => ConnectError::Open { service, detail },
+    }
+}
+
+fn classify_request_response(e: RequestResponseOpenError) -> OpenFailure {
+    use RequestResponseOpenError as E;
+    match e {
+        E::DoesNotExist | E::IsMarkedForDestruction => OpenFailure::Missing,
+        E::IncompatibleRequestType
+        | E::IncompatibleResponseType
+        | E::IncompatibleAttributes
+        | E::IncompatibleMessagingPattern => OpenFailure::Incompatible(format!("{e:?}")),
+        E::InsufficientPermissions => OpenFailure::Permission,
+        E::ExceedsMaxNumberOfNodes => OpenFailure::Full,
+        _ => OpenFailure::Other(format!("{e:?}")),
+    }
+}
+
+fn classify_pubsub(e: PublishSubscribeOpenError) -> OpenFailure {
+    use PublishSubscribeOpenError as E;
+    match e {
+        E::DoesNotExist | E::IsMarkedForDestruction => OpenFailure::Missing,
+        E::IncompatibleTypes | E::IncompatibleAttributes | E::IncompatibleMessagingPattern => {
+            OpenFailure::Incompatible(format!("{e:?}"))
+        }
+        E::InsufficientPermissions => OpenFailure::Permission,
+        E::ExceedsMaxNumberOfNodes => OpenFailure::Full,
+        _ => OpenFailure::Other(format!("{e:?}")),
+    }
+}
+
+fn classify_event(e: EventOpenError) -> OpenFailure {
+    use EventOpenError as E;
+    match e {
+        E::DoesNotExist | E::IsMarkedForDestruction => OpenFailure::Missing,
+        E::IncompatibleAttributes | E::IncompatibleMessagingPattern => {
+            OpenFailure::Incompatible(format!("{e:?}"))
+        }
+        E::InsufficientPermissions => OpenFailure::Permission,
+        E::ExceedsMaxNumberOfNodes => OpenFailure::Full,
+        _ => OpenFailure::Other(format!("{e:?}")),
+    }
+}

@@ -1,0 +1,214 @@
+//! Wrappers around the iceoryx2 ports a client uses. Samples are copied out and released at
+//! once, so a client never holds more than one of the daemon's borrowed-sample slots.
+
+use crate::ConnectError;
+use armd_ipc_types::{Event, Setpoint, State};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::{Subscriber, SubscriberCreateError};
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::event::PortFactory as EventService;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubService;
+use std::time::{Duration, Instant};
+
+/// State samples a subscriber can hold unread: a second at 1 kHz.
+pub(crate) const STATE_BUFFER: usize = 1024;
+/// Events a subscriber can hold unread; the daemon raises at most 16 per cycle.
+const EVENT_BUFFER: usize = 64;
+/// Sleep between polls in [`StateSubscriber::next`]: a fifth of the daemon's period.
+const STATE_POLL: Duration = Duration::from_micros(200);
+
+fn subscriber<T: std::fmt::Debug + ZeroCopySend>(
+    service: &str,
+    svc: &PubSubService<ipc::Service, T, ()>,
+    buffer: usize,
+) -> Result<Subscriber<ipc::Service, T, ()>, ConnectError> {
+    // Asking for more than the service offers is an error, not a clamp.
+    let buffer = buffer.clamp(1, svc.static_config().subscriber_max_buffer_size().max(1));
+    svc.subscriber_builder()
+        .buffer_size(buffer)
+        .create()
+        .map_err(|e| match e {
+            SubscriberCreateError::ExceedsMaxSupportedSubscribers => ConnectError::Full {
+                service: service.to_string(),
+                what: "subscriber",
+            },
+            e => ConnectError::Port {
+                service: service.to_string(),
+                what: "subscriber",
+                detail: format!("{e:?}"),
+            },
+        })
+}
+
+/// Copies out every unread sample, oldest first. A receive error (a broken connection to a
+/// dead daemon) ends the drain like an empty buffer: the caller notices the silence.
+fn drain<T: std::fmt::Debug + ZeroCopySend + Copy>(
+    sub: &Subscriber<ipc::Service, T, ()>,
+    mut f: impl FnMut(&T),
+) -> usize {
+    let mut n = 0;
+    while let Ok(Some(sample)) = sub.receive() {
+        f(sample.payload());
+        n += 1;
+    }
+    n
+}
+
+/// Subscriber to `<prefix>state`.
+pub struct StateSubscriber {
+    service: PubSubService<ipc::Service, State, ()>,
+    sub: Subscriber<ipc::Service, State, ()>,
+}
+
+impl StateSubscriber {
+    pub(crate) fn new(
+        name: &ServiceName,
+        service: PubSubService<ipc::Service, State, ()>,
+        buffer: usize,
+    ) -> Result<Self, ConnectError> {
+        let sub = subscriber(name.as_str(), &service, buffer)?;
+        Ok(Self { service, sub })
+    }
+
+    /// The newest unread sample, discarding the older ones.
+    pub fn latest(&self) -> Option<State> {
+        let mut last = None;
+        drain(&self.sub, |s| last = Some(*s));
+        last
+    }
+
+    /// The oldest unread sample, waiting up to `timeout` for one.
+    pub fn next(&self, timeout: Duration) -> Option<State> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Ok(Some(sample)) = self.sub.receive() {
+                return Some(*sample.payload());
+            }
+            if Instant::now() >= deadline {
+                return None;
+            }
+            std::thread::sleep(STATE_POLL);
+        }
+    }
+
+    /// The newest sample, waiting up to `timeout` if none is unread.
+    pub fn fresh(&self, timeout: Duration) -> Option<State> {
+        let first = self.latest().or_else(|| self.next(timeout))?;
+        Some(self.latest().unwrap_or(first))
+    }
+
+    /// Calls `f` on every unread sample, oldest first; returns how many there were.
+    pub fn drain(&self, f: impl FnMut(&State)) -> usize {
+        drain(&self.sub, f)
+    }
+
+    /// Whether the daemon's state publisher is still attached: silence with a publisher is
+    /// a stalled daemon, without one an exited daemon.
+    pub fn has_publisher(&self) -> bool {
+        self.service.dynamic_config().number_of_publishers() > 0
+    }
+
+    /// How many samples this subscriber can hold unread before losing the oldest.
+    pub fn buffer_size(&self) -> usize {
+        self.sub.buffer_size()
+    }
+}
+
+/// Failure to publish a setpoint.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot publish a setpoint: {0}")]
+pub struct PublishError(String);
+
+/// Publisher on `<prefix>setpoint`.
+pub struct SetpointPublisher {
+    publisher: Publisher<ipc::Service, Setpoint, ()>,
+    service: PubSubService<ipc::Service, Setpoint, ()>,
+}
+
+impl SetpointPublisher {
+    pub(crate) fn new(
+        name: &ServiceName,
+        service: PubSubService<ipc::Service, Setpoint, ()>,
+    ) -> Result<Self, ConnectError> {
+        let publisher = service.publisher_builder().create().map_err(|e| {
+            use iceoryx2::port::publisher::PublisherCreateError as E;
+            match e {
+                E::ExceedsMaxSupportedPublishers => ConnectError::Full {
+                    service: name.to_string(),
+                    what: "publisher",
+                },
+                e => ConnectError::Port {
+                    service: name.to_string(),
+                    what: "publisher",
+                    detail: format!("{e:?}"),
+                },
+            }
+        })?;
+        Ok(Self { publisher, service })
+    }
+
+    pub fn send(&self, sp: Setpoint) -> Result<(), PublishError> {
+        self.publisher
+            .send_copy(sp)
+            .map(|_| ())
+            .map_err(|e| PublishError(format!("{e:?}")))
+    }
+
+    /// Whether the daemon's setpoint subscriber is attached.
+    pub fn has_subscriber(&self) -> bool {
+        self.service.dynamic_config().number_of_subscribers() > 0
+    }
+}
+
+/// Subscriber to `<prefix>events`, woken by the event service of the same name.
+pub struct EventSubscriber {
+    sub: Subscriber<ipc::Service, Event, ()>,
+    listener: Listener<ipc::Service>,
+}
+
+impl EventSubscriber {
+    pub(crate) fn new(
+        name: &ServiceName,
+        samples: PubSubService<ipc::Service, Event, ()>,
+        wakeups: EventService<ipc::Service>,
+    ) -> Result<Self, ConnectError> {
+        let sub = subscriber(name.as_str(), &samples, EVENT_BUFFER)?;
+        let listener = wakeups.listener_builder().create().map_err(|e| {
+            use iceoryx2::port::listener::ListenerCreateError as E;
+            match e {
+                E::ExceedsMaxSupportedListeners => ConnectError::Full {
+                    service: name.to_string(),
+                    what: "listener",
+                },
+                e => ConnectError::Port {
+                    service: name.to_string(),
+                    what: "listener",
+                    detail: format!("{e:?}"),
+                },
+            }
+        })?;
+        Ok(Self { sub, listener })
+    }
+
+    /// The unread events, oldest first, sleeping up to `timeout` until there is one; empty
+    /// on timeout.
+    pub fn wait(&self, timeout: Duration) -> Vec<Event> {
+        let deadline = Instant::now() + timeout;
+        let mut events = Vec::new();
+        loop {
+            // Notifications are consumed before the samples are read, so one still pending
+            // after the read belongs to a sample sent since: waiting on it never misses one.
+            let _ = self.listener.try_wait_all(|_| {});
+            drain(&self.sub, |e| events.push(*e));
+            let now = Instant::now();
+            if !events.is_empty() || now >= deadline {
+                return events;
+            }
+            if self.listener.timed_wait_one(deadline - now).is_err() {
+                // A broken listener would return at once: sleep instead of spinning.
+                std::thread::sleep(Duration::from_millis(1).min(deadline - now));
+            }
+        }
+    }
+}

@@ -1,0 +1,105 @@
+//! The real-time thread: creates the services, applies the real-time settings, then runs
+//! the loop until shutdown is requested.
+
+use super::Failure;
+use crate::model::ArmModel;
+use crate::plant::SimPlant;
+use crate::rt::{self, ShutdownFlag, Ticker};
+use crate::runloop::Daemon;
+use crate::services::{ServiceError, Services};
+use crate::Joints;
+use armd_config::Config;
+use std::sync::atomic::AtomicU64;
+use std::sync::{mpsc, Arc};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+/// The running control thread.
+pub struct ControlThread {
+    handle: JoinHandle<Result<(), Failure>>,
+    pub heartbeat: Arc<AtomicU64>,
+}
+
+impl ControlThread {
+    pub fn is_finished(&self) -> bool {
+        self.handle.is_finished()
+    }
+
+    pub fn join(self) -> Result<(), Failure> {
+        self.handle
+            .join()
+            .unwrap_or_else(|_| Err(Failure::Runtime("the control thread panicked".into())))
+    }
+}
+
+fn rt_settings(cfg: &Config) -> rt::RtSettings {
+    rt::RtSettings {
+        priority: cfg.rt.priority,
+        cpu: usize::try_from(cfg.rt.cpu).ok(),
+        lock_memory: cfg.rt.lock_memory,
+        required: cfg.rt.required,
+    }
+}
+
+/// Starts the thread and waits until its loop runs (or setup fails).
+pub fn spawn(cfg: Config, shutdown: ShutdownFlag) -> Result<ControlThread, Failure> {
+    let (ready_tx, ready_rx) = mpsc::channel::<Result<Arc<AtomicU64>, Failure>>();
+    let handle = std::thread::Builder::new()
+        .name("armd-rt".into())
+        .spawn(move || body(&cfg, &shutdown, ready_tx))
+        .map_err(|e| Failure::Runtime(format!("cannot start the control thread: {e}")))?;
+    match ready_rx.recv_timeout(Duration::from_secs(10)) {
+        Ok(Ok(heartbeat)) => Ok(ControlThread { handle, heartbeat }),
+        Ok(Err(e)) => Err(e),
+        Err(_) => Err(Failure::Runtime(
+            "the control thread did not start within 10 s".into(),
+        )),
+    }
+}
+
+type Ready = mpsc::Sender<Result<Arc<AtomicU64>, Failure>>;
+
+fn body(cfg: &Config, shutdown: &ShutdownFlag, ready: Ready) -> Result<(), Failure> {
+    let services = match Services::create(&cfg.daemon.service_prefix) {
+        Ok(s) => s,
+        Err(e) => {
+            let failure = match e {
+                ServiceError::AlreadyRunning { .. } => Failure::AlreadyRunning(e.to_string()),
+                other => Failure::Runtime(other.to_string()),
+            };
+            let _ = ready.send(Err(failure));
+            return Ok(());
+        }
+    };
+    match rt::setup::apply(&rt_settings(cfg)) {
+        Ok(report) => {
+            for w in report.warnings() {
+                tracing::warn!("{w}");
+            }
+        }
+        Err(e) => {
+            let _ = ready.send(Err(Failure::Runtime(format!(
+                "real-time setup failed (rt.required = true): {e}"
+            ))));
+            return Ok(());
+        }
+    }
+    rt::prefault_stack();
+    let q0 = Joints::from(cfg.plant.initial_q_rad);
+    let plant = SimPlant::new(
+        ArmModel::from_config(&cfg.model),
+        &cfg.plant,
+        cfg.period_s(),
+        q0,
+    );
+    let mut daemon = Daemon::new(cfg, plant, q0, rt::now_ns());
+    let _ = ready.send(Ok(daemon.heartbeat()));
+    let period_ns = 1_000_000_000 / u64::from(cfg.loop_.rate_hz);
+    let mut ticker = Ticker::new(period_ns, rt::now_ns());
+    while !shutdown.requested() {
+        let tick = ticker.wait();
+        daemon.cycle(&services, &tick, rt::now_ns);
+    }
+    daemon.shut_down(&services, rt::now_ns());
+    Ok(())
+}

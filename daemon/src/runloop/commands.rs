@@ -1,0 +1,166 @@
+//! Command dispatch: each request gets a reply that says ok or names the reason; a refused
+//! command changes nothing.
+
+use super::Daemon;
+use crate::plant::Plant;
+use crate::supervisor::Refusal;
+use crate::traj::Setpoint;
+use crate::{Cartesian, Joints};
+use armd_config::ControllerKind;
+use armd_ipc_types::{
+    text, Command, CommandCode, ControllerCode, Reply, ReplyStatus, PROTOCOL_VERSION,
+};
+
+/// Largest gains accepted: well beyond any stable tuning of this arm, small enough that a
+/// typo (an extra zero or three) is caught.
+const MAX_KP: f64 = 1e4;
+const MAX_KD: f64 = 1e3;
+const MAX_KI: f64 = 1e4;
+/// ctc's outer loop runs in 1/s² and 1/s.
+const MAX_CTC_KP: f64 = 1e6;
+const MAX_CTC_KD: f64 = 1e4;
+
+/// The wire code of a controller kind (the names are shared).
+pub fn controller_code(kind: ControllerKind) -> ControllerCode {
+    ControllerCode::ALL
+        .iter()
+        .copied()
+        .find(|c| c.text() == kind.name())
+        .unwrap_or(ControllerCode::Off)
+}
+
+fn controller_kind(code: u32) -> Option<ControllerKind> {
+    let text = ControllerCode::from_code(code)?.text();
+    ControllerKind::ALL.into_iter().find(|k| k.name() == text)
+}
+
+/// Whether process `pid` exists (signal 0 probes without delivering anything).
+fn pid_alive(pid: u32) -> bool {
+    // SAFETY: kill with signal 0 performs only the existence and permission check.
+    let r = unsafe { libc::kill(pid as libc::pid_t, 0) };
+    r == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+}
+
+fn triple(v: &[f64]) -> Joints {
+    Joints::new(v[0], v[1], v[2])
+}
+
+impl<P: Plant> Daemon<P> {
+    /// Handles one command at cycle time `t` (ns).
+    pub(super) fn dispatch(&mut self, cmd: &Command, t: u64) -> Reply {
+        let result = if cmd.protocol_version != PROTOCOL_VERSION {
+            Err((
+                ReplyStatus::ProtocolMismatch,
+                "the client speaks another armd protocol version",
+            ))
+        } else {
+            match CommandCode::from_code(cmd.code) {
+                None => Err((ReplyStatus::UnknownCommand, "unknown command code")),
+                Some(code) => self.execute(code, cmd, t),
+            }
+        };
+        match result {
+            Ok(_) => self.commands.ok += 1,
+            Err(_) => self.commands.refused += 1,
+        }
+        self.reply(cmd, result)
+    }
+
+    fn execute(&mut self, code: CommandCode, cmd: &Command, t: u64) -> Result<u64, Refusal> {
+        let v = &cmd.values;
+        let from = self.motion_start();
+        match code {
+            CommandCode::GetStatus => Ok(0),
+            CommandCode::Enable => self.sup.enable(t, &self.q).map(|_| 0),
+            CommandCode::Disable => self.sup.disable(t).map(|_| 0),
+            CommandCode::EStop => {
+                self.sup.estop(t);
+                Ok(0)
+            }
+            CommandCode::Reset => self.sup.reset(t).map(|_| 0),
+            CommandCode::Hold => self.sup.hold(t, &from.q).map(|_| 0),
+            CommandCode::MoveJoint => self
+                .sup
+                .move_joint(t, &from, &triple(&v[0..3]), v[3])
+                .map(|_| 0),
+            CommandCode::MoveCartesian => {
+                let target = Cartesian::new(v[0], v[1], v[2]);
+                self.sup.move_cartesian(t, &from, &target, v[3]).map(|_| 0)
+            }
+            CommandCode::SelectController => {
+                let kind = controller_kind(cmd.arg)
+                    .ok_or((ReplyStatus::BadValue, "unknown controller code"))?;
+                self.core.select(kind);
+                Ok(0)
+            }
+            CommandCode::SetGains => self.set_gains(v).map(|_| 0),
+            CommandCode::TakeControl => self.sup.take_control(t, cmd.name, cmd.pid, pid_alive),
+            CommandCode::ReleaseControl => self.sup.release_control(t, cmd.token).map(|_| 0),
+        }
+    }
+
+    /// Where a move or hold starts: the state being commanded, so there is no jump.
+    fn motion_start(&self) -> Setpoint {
+        if self.sup.enabled() {
+            self.des
+        } else {
+            Setpoint::rest(self.q)
+        }
+    }
+
+    fn set_gains(&mut self, v: &[f64; 9]) -> Result<(), Refusal> {
+        if !v.iter().all(|g| g.is_finite() && *g >= 0.0) {
+            return Err((ReplyStatus::BadValue, "gains must be finite and >= 0"));
+        }
+        let (kp, kd, ki) = (triple(&v[0..3]), triple(&v[3..6]), triple(&v[6..9]));
+        let ctc = self.core.kind() == ControllerKind::Ctc;
+        let (max_kp, max_kd) = if ctc {
+            (MAX_CTC_KP, MAX_CTC_KD)
+        } else {
+            (MAX_KP, MAX_KD)
+        };
+        if kp.amax() > max_kp || kd.amax() > max_kd || ki.amax() > MAX_KI {
+            return Err((
+                ReplyStatus::BadValue,
+                "gain out of range (kp, kd, ki at most 1e4, 1e3, 1e4; ctc 1e6, 1e4)",
+            ));
+        }
+        if ctc && ki.amax() > 0.0 {
+            return Err((
+                ReplyStatus::BadValue,
+                "the ctc controller has no integral term: ki must be 0",
+            ));
+        }
+        self.core.set_gains(kp, kd, ki);
+        Ok(())
+    }
+
+    fn reply(&self, cmd: &Command, result: Result<u64, Refusal>) -> Reply {
+        let (kp, kd, ki) = self.core.gains();
+        let mut gains = [0.0; 9];
+        for i in 0..3 {
+            gains[i] = kp[i];
+            gains[3 + i] = kd[i];
+            gains[6 + i] = ki[i];
+        }
+        let holder = self.sup.holder();
+        let (status, message, token) = match result {
+            Ok(token) => (ReplyStatus::Ok, "", token),
+            Err((status, why)) => (status, why, 0),
+        };
+        Reply {
+            token,
+            seq: self.seq,
+            gains,
+            status: status.code(),
+            code: cmd.code,
+            mode: self.sup.mode().code(),
+            controller: controller_code(self.core.kind()).code(),
+            faults: self.sup.faults(),
+            holder_pid: holder.map_or(0, |h| h.pid),
+            message: text(message),
+            holder_name: holder.map_or([0; 32], |h| h.name),
+            ..Reply::default()
+        }
+    }
+}

@@ -1,0 +1,183 @@
+//! The real-time cycle: read plant → estimate velocity → newest valid setpoint and
+//! commands → supervisor → controller → saturate → write plant → publish.
+//!
+//! [`Daemon::cycle`] is the whole per-tick work and allocates nothing in steady state (the
+//! `runloop_allocates_nothing` test proves it); cycles that handle a command may allocate
+//! inside iceoryx2's request-response port.
+
+mod commands;
+mod publish;
+
+use crate::control::{ControlCore, ControlOutput};
+use crate::model::{ArmModel, Kinematics};
+use crate::plant::Plant;
+use crate::rt::Tick;
+use crate::services::Services;
+use crate::supervisor::{Limits, SetpointIn, Supervisor};
+use crate::timing::Histogram;
+use crate::traj::Setpoint;
+use crate::Joints;
+use armd_config::Config;
+use armd_ipc_types::fault;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+
+/// Counters of the command service.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct CommandCounters {
+    pub ok: u64,
+    pub refused: u64,
+}
+
+/// The loop's state between cycles.
+pub struct Daemon<P> {
+    plant: P,
+    core: ControlCore,
+    sup: Supervisor,
+    kin: Kinematics,
+    /// The last measured angles (reused when a read fails).
+    q: Joints,
+    qd: Joints,
+    /// What the controller followed last cycle (move-to and hold start from it).
+    des: Setpoint,
+    out: ControlOutput,
+    was_enabled: bool,
+    at_limit: u32,
+    seq: u64,
+    overruns: u64,
+    last_cycle_ns: u64,
+    latency: Histogram,
+    cycle_time: Histogram,
+    commands: CommandCounters,
+    event_seq: u64,
+    diag_every: u64,
+    heartbeat: Arc<AtomicU64>,
+}
+
+impl<P: Plant> Daemon<P> {
+    /// A daemon in `Disabled` driving `plant`, which starts at `q0`.
+    pub fn new(cfg: &Config, plant: P, q0: Joints, token_seed: u64) -> Self {
+        let model = ArmModel::from_config(&cfg.model);
+        let kin = Kinematics::new(cfg.model.link_length_in);
+        let dt = cfg.period_s();
+        let core = ControlCore::new(cfg.controller.kind, &cfg.controller, model, dt, q0)
+            .with_bumpless(cfg.daemon.bumpless_ms * 1e-3);
+        let rate = f64::from(cfg.loop_.rate_hz);
+        Self {
+            plant,
+            core,
+            sup: Supervisor::new(Limits::from_config(cfg), kin, q0, token_seed),
+            kin,
+            q: q0,
+            qd: Joints::zeros(),
+            des: Setpoint::rest(q0),
+            out: ControlOutput {
+                qd_est: Joints::zeros(),
+                tau: Joints::zeros(),
+                saturated: [false; 3],
+            },
+            was_enabled: false,
+            at_limit: 0,
+            seq: 0,
+            overruns: 0,
+            last_cycle_ns: 0,
+            latency: Histogram::default(),
+            cycle_time: Histogram::default(),
+            commands: CommandCounters::default(),
+            event_seq: 0,
+            diag_every: ((rate / cfg.daemon.diagnostics_hz).round() as u64).max(1),
+            heartbeat: Arc::new(AtomicU64::new(0)),
+        }
+    }
+
+    /// Cycles completed so far, shared with the housekeeping thread (watchdog pings).
+    pub fn heartbeat(&self) -> Arc<AtomicU64> {
+        Arc::clone(&self.heartbeat)
+    }
+
+    pub fn supervisor(&self) -> &Supervisor {
+        &self.sup
+    }
+
+    /// Real-time: one control cycle for `tick`; `now_ns` reads the clock (injectable so
+    /// tests run cycles back to back). Returns the commanded torque.
+    pub fn cycle(&mut self, services: &Services, tick: &Tick, now_ns: impl Fn() -> u64) -> Joints {
+        let start = now_ns();
+        let t = tick.deadline_ns;
+        self.overruns += tick.missed;
+        self.latency.record(tick.latency_ns);
+        self.plant.elapse(tick.missed);
+        match self.plant.read() {
+            Ok(r) => self.q = r.q,
+            Err(_) => self.sup.fault(t, fault::LINK),
+        }
+        self.qd = self.core.estimate(&self.q);
+        self.at_limit = self.sup.check_state(t, &self.q, &self.qd);
+        let sup = &mut self.sup;
+        services.drain_setpoints(|sp| {
+            let sp = SetpointIn {
+                token: sp.token,
+                seq: sp.seq,
+                setpoint: Setpoint {
+                    q: sp.q.into(),
+                    qd: sp.qd.into(),
+                    qdd: sp.qdd.into(),
+                },
+            };
+            // Rejections are counted by the supervisor and published in diagnostics.
+            let _ = sup.offer_setpoint(t, &sp);
+        });
+        services.handle_commands(|cmd| self.dispatch(cmd, t));
+        self.control(t);
+        if self.plant.write(&self.out.tau).is_err() {
+            self.sup.fault(t, fault::LINK);
+        }
+        self.publish(services, tick);
+        self.seq += 1;
+        self.heartbeat.store(self.seq, Ordering::Release);
+        self.last_cycle_ns = now_ns().saturating_sub(start);
+        self.cycle_time.record(self.last_cycle_ns);
+        self.out.tau
+    }
+
+    fn control(&mut self, t: u64) {
+        match self.sup.desired(t) {
+            Some(des) => {
+                if !self.was_enabled {
+                    // From zero torque: integrators and transfer offsets start afresh.
+                    self.core.reset();
+                }
+                self.was_enabled = true;
+                self.des = des;
+                self.out = self.core.control(&self.q, &self.qd, &des);
+            }
+            None => {
+                self.was_enabled = false;
+                self.des = Setpoint::rest(self.q);
+                self.out = ControlOutput {
+                    qd_est: self.qd,
+                    tau: Joints::zeros(),
+                    saturated: [false; 3],
+                };
+            }
+        }
+    }
+
+    /// Zeroes the torque and tells the clients: the last act before exit.
+    pub fn shut_down(&mut self, services: &Services, now: u64) {
+        // Zero torque first; a failing link can do no more than that anyway.
+        let _ = self.plant.write(&Joints::zeros());
+        self.out.tau = Joints::zeros();
+        self.sup.events.push(
+            now,
+            armd_ipc_types::EventKind::ShuttingDown,
+            self.sup.mode(),
+            self.sup.faults(),
+            0,
+        );
+        self.publish_events(services);
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,90 @@
+//! What the cycle publishes: state every cycle, events as they happen, diagnostics at a
+//! low rate. All real-time safe: payloads are built on the stack.
+
+use super::commands::controller_code;
+use super::Daemon;
+use crate::plant::Plant;
+use crate::rt::Tick;
+use crate::services::Services;
+use armd_ipc_types::{flag, Diagnostics, Event, State, PROTOCOL_VERSION};
+
+impl<P: Plant> Daemon<P> {
+    pub(super) fn publish(&mut self, services: &Services, tick: &Tick) {
+        let state = self.state(tick);
+        services.publish_state(&state);
+        self.publish_events(services);
+        if self.seq.is_multiple_of(self.diag_every) {
+            services.publish_diagnostics(&self.diagnostics(tick.deadline_ns));
+        }
+    }
+
+    pub(super) fn publish_events(&mut self, services: &Services) {
+        while let Some(e) = self.sup.events.pop() {
+            self.event_seq += 1;
+            services.publish_event(&Event {
+                seq: self.event_seq,
+                t_ns: e.t_ns,
+                kind: e.kind.code(),
+                mode: e.mode.code(),
+                faults: e.faults,
+                detail: e.detail,
+            });
+        }
+    }
+
+    fn state(&self, tick: &Tick) -> State {
+        let mut flags = self.at_limit << flag::AT_LIMIT_SHIFT;
+        for (i, &s) in self.out.saturated.iter().enumerate() {
+            if s {
+                flags |= 1 << (flag::SATURATED_SHIFT + i as u32);
+            }
+        }
+        if self.sup.holder().is_some() {
+            flags |= flag::CONTROL_HELD;
+        }
+        if tick.missed > 0 {
+            flags |= flag::OVERRAN;
+        }
+        State {
+            seq: self.seq,
+            t_ns: tick.deadline_ns,
+            q: self.q.into(),
+            qd: self.qd.into(),
+            q_des: self.des.q.into(),
+            qd_des: self.des.qd.into(),
+            qdd_des: self.des.qdd.into(),
+            tau: self.out.tau.into(),
+            tip_in: self.kin.fk(&self.q).into(),
+            tip_des_in: self.kin.fk(&self.des.q).into(),
+            wake_latency_ns: tick.latency_ns,
+            cycle_ns: self.last_cycle_ns,
+            overruns: self.overruns,
+            setpoints_rejected: self.sup.counters.setpoints_rejected_total(),
+            protocol_version: PROTOCOL_VERSION,
+            mode: self.sup.mode().code(),
+            controller: controller_code(self.core.kind()).code(),
+            faults: self.sup.faults(),
+            flags,
+            reserved: 0,
+        }
+    }
+
+    fn diagnostics(&self, t_ns: u64) -> Diagnostics {
+        let c = &self.sup.counters;
+        Diagnostics {
+            t_ns,
+            cycles: self.seq + 1,
+            overruns: self.overruns,
+            setpoints_accepted: c.setpoints_accepted,
+            setpoints_rejected: c.setpoints_rejected,
+            setpoint_timeouts: c.setpoint_timeouts,
+            commands_ok: self.commands.ok,
+            commands_refused: self.commands.refused,
+            events_dropped: self.sup.events.dropped,
+            latency_hist: self.latency.bins,
+            cycle_hist: self.cycle_time.bins,
+            latency_max_ns: self.latency.max_ns,
+            cycle_max_ns: self.cycle_time.max_ns,
+        }
+    }
+}

@@ -1,0 +1,218 @@
+//! The daemon's iceoryx2 services. Created once before the loop; the per-cycle methods are
+//! real-time safe with iceoryx2 0.9.3 (no heap allocation in loan/send/receive, see
+//! docs/ipc.md), and never wait for a client: slow subscribers lose their oldest samples.
+
+use armd_ipc_types::{service, Command, Diagnostics, Event, Reply, Setpoint, State};
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::server::Server;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use thiserror::Error;
+
+/// Why the services could not be set up.
+#[derive(Debug, Error)]
+pub enum ServiceError {
+    #[error("another armd is already running on prefix `{prefix}` (service `{service}` exists); stop it or choose another daemon.service_prefix")]
+    AlreadyRunning { prefix: String, service: String },
+    #[error("invalid service name `{0}`")]
+    BadName(String),
+    #[error("iceoryx2: cannot set up `{what}`: {detail}")]
+    Iceoryx { what: String, detail: String },
+}
+
+/// Subscribers of the state service at most (monitors, loggers, trajectory clients).
+pub const MAX_STATE_SUBSCRIBERS: usize = 48;
+/// Samples a state subscriber may buffer: 256 ms at 1 kHz.
+pub const STATE_BUFFER: usize = 256;
+/// Nodes that may open one service (each client process has one).
+pub const MAX_NODES: usize = 128;
+
+type Pub<T> = Publisher<ipc::Service, T, ()>;
+
+/// Every service of one daemon instance.
+/// Fields drop in declaration order: ports first, then the instance service, the node last,
+/// or iceoryx2 cannot remove the node's resources.
+pub struct Services {
+    state: Pub<State>,
+    setpoints: Subscriber<ipc::Service, Setpoint, ()>,
+    commands: Server<ipc::Service, Command, (), Reply, ()>,
+    events: Pub<Event>,
+    event_notifier: Notifier<ipc::Service>,
+    diagnostics: Pub<Diagnostics>,
+    _instance: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
+    _node: Node<ipc::Service>,
+}
+
+fn iox(what: &str) -> impl Fn(&dyn std::fmt::Debug) -> ServiceError + '_ {
+    move |e| ServiceError::Iceoryx {
+        what: what.to_string(),
+        detail: format!("{e:?}"),
+    }
+}
+
+fn name(prefix: &str, suffix: &str) -> Result<ServiceName, ServiceError> {
+    let full = service::name(prefix, suffix);
+    ServiceName::new(&full).map_err(|_| ServiceError::BadName(full))
+}
+
+impl Services {
+    /// Creates the services under `prefix`; refuses when a daemon already runs there.
+    pub fn create(prefix: &str) -> Result<Self, ServiceError> {
+        let node = NodeBuilder::new()
+            .name(&NodeName::new("armd").map_err(|e| iox("node name")(&e))?)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| iox("node")(&e))?;
+        // Only daemons create this one, so it exists exactly while a daemon lives (a
+        // SIGKILLed daemon's is cleaned up when the node above is created).
+        let instance_name = name(prefix, service::INSTANCE)?;
+        let instance = node
+            .service_builder(&instance_name)
+            .event()
+            .create()
+            .map_err(|e| match e {
+                iceoryx2::service::builder::event::EventCreateError::AlreadyExists => {
+                    ServiceError::AlreadyRunning {
+                        prefix: prefix.to_string(),
+                        service: instance_name.to_string(),
+                    }
+                }
+                other => iox("instance")(&other),
+            })?;
+        let state = node
+            .service_builder(&name(prefix, service::STATE)?)
+            .publish_subscribe::<State>()
+            .max_publishers(1)
+            .max_subscribers(MAX_STATE_SUBSCRIBERS)
+            .max_nodes(MAX_NODES)
+            .history_size(1)
+            .subscriber_max_buffer_size(STATE_BUFFER)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| iox("state")(&e))?;
+        let setpoint = node
+            .service_builder(&name(prefix, service::SETPOINT)?)
+            .publish_subscribe::<Setpoint>()
+            .max_publishers(8)
+            .max_subscribers(2)
+            .max_nodes(MAX_NODES)
+            .history_size(0)
+            .subscriber_max_buffer_size(16)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| iox("setpoint")(&e))?;
+        let command = node
+            .service_builder(&name(prefix, service::COMMAND)?)
+            .request_response::<Command, Reply>()
+            .max_servers(1)
+            .max_clients(64)
+            .max_nodes(MAX_NODES)
+            .max_active_requests_per_client(4)
+            .max_response_buffer_size(2)
+            .open_or_create()
+            .map_err(|e| iox("command")(&e))?;
+        let events = node
+            .service_builder(&name(prefix, service::EVENTS)?)
+            .publish_subscribe::<Event>()
+            .max_publishers(1)
+            .max_subscribers(64)
+            .max_nodes(MAX_NODES)
+            .history_size(0)
+            .subscriber_max_buffer_size(64)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| iox("events")(&e))?;
+        let wake = node
+            .service_builder(&name(prefix, service::EVENTS)?)
+            .event()
+            .max_listeners(64)
+            .max_notifiers(2)
+            .max_nodes(MAX_NODES)
+            .open_or_create()
+            .map_err(|e| iox("event wake-up")(&e))?;
+        let diagnostics = node
+            .service_builder(&name(prefix, service::DIAGNOSTICS)?)
+            .publish_subscribe::<Diagnostics>()
+            .max_publishers(1)
+            .max_subscribers(32)
+            .max_nodes(MAX_NODES)
+            .history_size(1)
+            .subscriber_max_buffer_size(8)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| iox("diagnostics")(&e))?;
+        Ok(Self {
+            state: state
+                .publisher_builder()
+                .create()
+                .map_err(|e| iox("state publisher")(&e))?,
+            setpoints: setpoint
+                .subscriber_builder()
+                .create()
+                .map_err(|e| iox("setpoint subscriber")(&e))?,
+            commands: command
+                .server_builder()
+                .create()
+                .map_err(|e| iox("command server")(&e))?,
+            events: events
+                .publisher_builder()
+                .create()
+                .map_err(|e| iox("event publisher")(&e))?,
+            event_notifier: wake
+                .notifier_builder()
+                .create()
+                .map_err(|e| iox("event notifier")(&e))?,
+            diagnostics: diagnostics
+                .publisher_builder()
+                .create()
+                .map_err(|e| iox("diagnostics publisher")(&e))?,
+            _instance: instance,
+            _node: node,
+        })
+    }
+
+    /// Real-time: publishes one state sample. A failure is counted by the caller, never fatal.
+    pub fn publish_state(&self, s: &State) -> bool {
+        publish(&self.state, s)
+    }
+
+    /// Real-time: publishes an event and wakes the clients waiting for events.
+    pub fn publish_event(&self, e: &Event) -> bool {
+        let sent = publish(&self.events, e);
+        let woken = self
+            .event_notifier
+            .notify_with_custom_event_id(EventId::new(e.kind as usize))
+            .is_ok();
+        sent && woken
+    }
+
+    /// Real-time: publishes diagnostics.
+    pub fn publish_diagnostics(&self, d: &Diagnostics) -> bool {
+        publish(&self.diagnostics, d)
+    }
+
+    /// Real-time: hands every setpoint received since the last call, oldest first, to `f`.
+    pub fn drain_setpoints(&self, mut f: impl FnMut(&Setpoint)) {
+        while let Ok(Some(sample)) = self.setpoints.receive() {
+            f(sample.payload());
+        }
+    }
+
+    /// Handles every pending command with `f` and sends its reply. Allocates inside
+    /// iceoryx2 (one small block per request), so only cycles with a command do.
+    pub fn handle_commands(&self, mut f: impl FnMut(&Command) -> Reply) {
+        while let Ok(Some(request)) = self.commands.receive() {
+            let reply = f(request.payload());
+            // A client that vanished before its reply is not the daemon's problem.
+            let _ = request.send_copy(reply);
+        }
+    }
+}
+
+fn publish<T: std::fmt::Debug + ZeroCopySend + Copy>(p: &Pub<T>, v: &T) -> bool {
+    match p.loan_uninit() {
+        Ok(sample) => sample.write_payload(*v).send().is_ok(),
+        Err(_) => false,
+    }
+}

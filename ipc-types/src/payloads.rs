@@ -1,0 +1,285 @@
+//! The shared-memory payloads. Every struct is `#[repr(C)]` with 8-byte fields first and no
+//! implicit padding, so its layout is the same in C, C++ and Python `ctypes`; the README
+//! lists every field's offset, and `tests::layouts_match_the_readme` pins them.
+//! Angles are rad, speeds rad/s, torques N·m, Cartesian positions inches, times ns on the
+//! daemon's CLOCK_MONOTONIC.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Fixed-size text, NUL-padded UTF-8.
+pub type Text<const N: usize> = [u8; N];
+
+/// Writes `s` into a NUL-padded buffer, truncated on a character boundary.
+pub fn text<const N: usize>(s: &str) -> Text<N> {
+    let mut out = [0u8; N];
+    let mut end = s.len().min(N);
+    while !s.is_char_boundary(end) {
+        end -= 1;
+    }
+    out[..end].copy_from_slice(&s.as_bytes()[..end]);
+    out
+}
+
+/// Reads a NUL-padded buffer back as text (invalid UTF-8 is replaced).
+pub fn text_str(t: &[u8]) -> std::borrow::Cow<'_, str> {
+    let end = t.iter().position(|&b| b == 0).unwrap_or(t.len());
+    String::from_utf8_lossy(&t[..end])
+}
+
+/// Daemon → clients, every cycle, on `<prefix>state`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("armd::State")]
+pub struct State {
+    /// Cycle counter, +1 per cycle; a gap means the subscriber lost samples.
+    pub seq: u64,
+    /// The cycle's deadline, ns.
+    pub t_ns: u64,
+    pub q: [f64; 3],
+    /// Estimated joint speeds (the velocity filter's output).
+    pub qd: [f64; 3],
+    pub q_des: [f64; 3],
+    pub qd_des: [f64; 3],
+    pub qdd_des: [f64; 3],
+    /// Commanded torque after saturation.
+    pub tau: [f64; 3],
+    /// Tip position FK(q), inches.
+    pub tip_in: [f64; 3],
+    /// Desired tip position FK(q_des), inches.
+    pub tip_des_in: [f64; 3],
+    /// How late this cycle woke after its deadline, ns.
+    pub wake_latency_ns: u64,
+    /// Compute time of the previous cycle (read → publish), ns.
+    pub cycle_ns: u64,
+    /// Deadlines missed since start.
+    pub overruns: u64,
+    /// Setpoints rejected since start.
+    pub setpoints_rejected: u64,
+    pub protocol_version: u32,
+    /// [`crate::Mode`] code.
+    pub mode: u32,
+    /// [`crate::ControllerCode`].
+    pub controller: u32,
+    /// [`crate::fault`] bits.
+    pub faults: u32,
+    /// [`crate::flag`] bits.
+    pub flags: u32,
+    pub reserved: u32,
+}
+
+/// Client in control → daemon, on `<prefix>setpoint`. The newest valid sample wins each cycle.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("armd::Setpoint")]
+pub struct Setpoint {
+    /// The control token from `take-control`.
+    pub token: u64,
+    /// Strictly increasing per stream.
+    pub seq: u64,
+    pub q: [f64; 3],
+    pub qd: [f64; 3],
+    pub qdd: [f64; 3],
+}
+
+/// Client → daemon request on `<prefix>command`.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("armd::Command")]
+pub struct Command {
+    /// Control token, where the command needs one.
+    pub token: u64,
+    /// Arguments; their meaning depends on `code` (see [`crate::CommandCode`]).
+    pub values: [f64; 9],
+    /// [`crate::CommandCode`].
+    pub code: u32,
+    /// Integer argument (a controller code).
+    pub arg: u32,
+    /// The client's process id.
+    pub pid: u32,
+    pub protocol_version: u32,
+    /// The client's name, for `take-control` and for logs.
+    pub name: Text<32>,
+}
+
+impl Default for Command {
+    fn default() -> Self {
+        Self {
+            token: 0,
+            values: [0.0; 9],
+            code: 0,
+            arg: 0,
+            pid: 0,
+            protocol_version: crate::PROTOCOL_VERSION,
+            name: [0; 32],
+        }
+    }
+}
+
+/// Daemon → client response to a [`Command`].
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("armd::Reply")]
+pub struct Reply {
+    /// The control token (take-control), else 0.
+    pub token: u64,
+    /// State sequence number when the command was handled.
+    pub seq: u64,
+    /// Active gains Kp[3], Kd[3], Ki[3] (ctc: its outer-loop gains, Ki = 0).
+    pub gains: [f64; 9],
+    /// [`crate::ReplyStatus`].
+    pub status: u32,
+    /// The command's code, echoed.
+    pub code: u32,
+    pub mode: u32,
+    pub controller: u32,
+    pub faults: u32,
+    /// Process id of the control holder, 0 when none.
+    pub holder_pid: u32,
+    pub protocol_version: u32,
+    pub reserved: u32,
+    /// Why a command was refused (empty on success).
+    pub message: Text<96>,
+    /// Name of the control holder.
+    pub holder_name: Text<32>,
+}
+
+impl Default for Reply {
+    fn default() -> Self {
+        Self {
+            token: 0,
+            seq: 0,
+            gains: [0.0; 9],
+            status: 0,
+            code: 0,
+            mode: 0,
+            controller: 0,
+            faults: 0,
+            holder_pid: 0,
+            protocol_version: crate::PROTOCOL_VERSION,
+            reserved: 0,
+            message: [0; 96],
+            holder_name: [0; 32],
+        }
+    }
+}
+
+/// Daemon → clients on `<prefix>events` (pub/sub); each is also notified on the event
+/// service of the same name, so clients can sleep on a WaitSet.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("armd::Event")]
+pub struct Event {
+    pub seq: u64,
+    pub t_ns: u64,
+    /// [`crate::EventKind`].
+    pub kind: u32,
+    /// Mode after the event.
+    pub mode: u32,
+    /// Latched fault bits after the event.
+    pub faults: u32,
+    /// Kind-specific: fault bits raised, or the pid of the client taking or releasing control.
+    pub detail: u32,
+}
+
+/// Number of bins of the timing histograms.
+pub const HIST_BINS: usize = 32;
+
+/// Upper edges of the histogram bins, µs: bin k counts values in
+/// [EDGES[k−1], EDGES[k]) (bin 0 from 0); the last bin is unbounded.
+pub const HIST_EDGES_US: [u32; HIST_BINS] = [
+    1,
+    2,
+    3,
+    4,
+    5,
+    6,
+    8,
+    10,
+    12,
+    15,
+    20,
+    25,
+    30,
+    40,
+    50,
+    60,
+    80,
+    100,
+    125,
+    150,
+    200,
+    250,
+    300,
+    400,
+    500,
+    600,
+    800,
+    1000,
+    2000,
+    5000,
+    10000,
+    u32::MAX,
+];
+
+/// Daemon → clients at `daemon.diagnostics_hz`, on `<prefix>diagnostics`. Counters are
+/// totals since start; histograms too.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("armd::Diagnostics")]
+pub struct Diagnostics {
+    pub t_ns: u64,
+    pub cycles: u64,
+    /// Deadlines missed (skipped) since start.
+    pub overruns: u64,
+    pub setpoints_accepted: u64,
+    /// Rejections by [`crate::SetpointRejection`] code.
+    pub setpoints_rejected: [u64; 7],
+    pub setpoint_timeouts: u64,
+    pub commands_ok: u64,
+    pub commands_refused: u64,
+    pub events_dropped: u64,
+    /// Wake-up latency, counts per bin of [`HIST_EDGES_US`].
+    pub latency_hist: [u64; HIST_BINS],
+    /// Cycle compute time, counts per bin of [`HIST_EDGES_US`].
+    pub cycle_hist: [u64; HIST_BINS],
+    pub latency_max_ns: u64,
+    pub cycle_max_ns: u64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use core::mem::{align_of, offset_of, size_of};
+
+    #[test]
+    fn layouts_match_the_readme() {
+        assert_eq!((size_of::<State>(), align_of::<State>()), (264, 8));
+        assert_eq!(offset_of!(State, q), 16);
+        assert_eq!(offset_of!(State, tip_des_in), 184);
+        assert_eq!(offset_of!(State, wake_latency_ns), 208);
+        assert_eq!(offset_of!(State, protocol_version), 240);
+        assert_eq!(offset_of!(State, reserved), 260);
+        assert_eq!(size_of::<Setpoint>(), 88);
+        assert_eq!(offset_of!(Setpoint, qdd), 64);
+        assert_eq!(size_of::<Command>(), 128);
+        assert_eq!(offset_of!(Command, code), 80);
+        assert_eq!(offset_of!(Command, name), 96);
+        assert_eq!(size_of::<Reply>(), 248);
+        assert_eq!(offset_of!(Reply, status), 88);
+        assert_eq!(offset_of!(Reply, message), 120);
+        assert_eq!(offset_of!(Reply, holder_name), 216);
+        assert_eq!(size_of::<Event>(), 32);
+        assert_eq!(size_of::<Diagnostics>(), 648);
+        assert_eq!(offset_of!(Diagnostics, latency_hist), 120);
+        assert_eq!(offset_of!(Diagnostics, cycle_hist), 376);
+        assert_eq!(offset_of!(Diagnostics, latency_max_ns), 632);
+    }
+
+    #[test]
+    fn text_round_trips_and_truncates_on_a_char_boundary() {
+        let t: Text<8> = text("arm-traj");
+        assert_eq!(text_str(&t), "arm-traj");
+        let t: Text<4> = text("aθθ");
+        assert_eq!(text_str(&t), "aθ");
+    }
+}

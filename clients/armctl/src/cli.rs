@@ -48,6 +48,122 @@ pub enum Command {
     /// Offline simulation: the daemon's control code against the simulated arm, in
     /// lockstep and faster than real time.
     Sim(Box<SimArgs>),
+    /// The daemon's mode, controller, faults, control holder and gains, and one state
+    /// sample.
+    Status {
+        #[command(flatten)]
+        daemon: DaemonArgs,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Disabled → hold at the current pose.
+    Enable {
+        #[command(flatten)]
+        daemon: DaemonArgs,
+    },
+    /// Zero torque (from any mode but faulted and e-stopped).
+    Disable {
+        #[command(flatten)]
+        daemon: DaemonArgs,
+    },
+    /// Emergency stop: zero torque, latched until `reset`.
+    Estop {
+        #[command(flatten)]
+        daemon: DaemonArgs,
+    },
+    /// Faulted or e-stopped → disabled.
+    Reset {
+        #[command(flatten)]
+        daemon: DaemonArgs,
+    },
+    /// Hold the current desired pose.
+    Hold {
+        #[command(flatten)]
+        daemon: DaemonArgs,
+    },
+    /// Move to a joint or Cartesian target along the daemon's interpolation.
+    Move(MoveArgs),
+    /// Select the control law.
+    Controller {
+        #[command(flatten)]
+        daemon: DaemonArgs,
+        /// off, pd, pid, pid-ff, model-ff or ctc.
+        #[arg(value_name = "NAME", value_parser = parse_controller)]
+        name: ControllerKind,
+    },
+    /// Set gains; the ones not given keep their current value.
+    Gains(GainsArgs),
+    /// Print the state at a fixed rate until Ctrl-C (any number of watchers at once).
+    Watch(WatchArgs),
+}
+
+/// Where to find the daemon, shared by every subcommand that talks to it.
+#[derive(Debug, Clone, clap::Args)]
+pub struct DaemonArgs {
+    /// Service prefix of the daemon (default: $ARMD_PREFIX, else arm/).
+    #[arg(long, value_name = "P", default_value_t = armd_client::default_prefix())]
+    pub prefix: String,
+    /// How long to wait for the daemon's reply (and for a state sample), ms.
+    #[arg(
+        long,
+        value_name = "MS",
+        default_value_t = 1000,
+        value_parser = clap::value_parser!(u64).range(1..)
+    )]
+    pub timeout_ms: u64,
+}
+
+#[derive(Debug, clap::Args)]
+#[command(group(clap::ArgGroup::new("target").required(true).args(["joint", "xyz"])))]
+pub struct MoveArgs {
+    #[command(flatten)]
+    pub daemon: DaemonArgs,
+    /// Target joint angles, rad.
+    #[arg(long, value_name = "A,B,C", value_parser = args::triple, allow_hyphen_values = true)]
+    pub joint: Option<[f64; 3]>,
+    /// Target tip position, inches.
+    #[arg(long, value_name = "X,Y,Z", value_parser = args::triple, allow_hyphen_values = true)]
+    pub xyz: Option<[f64; 3]>,
+    /// Duration of the move, s.
+    #[arg(long, value_name = "S", value_parser = args::positive)]
+    pub duration: f64,
+    /// Return only when the move has finished (or failed); times out after the duration
+    /// plus 2 s.
+    #[arg(long)]
+    pub wait: bool,
+}
+
+#[derive(Debug, clap::Args)]
+#[command(group(clap::ArgGroup::new("gain").required(true).multiple(true).args(["kp", "kd", "ki"])))]
+pub struct GainsArgs {
+    #[command(flatten)]
+    pub daemon: DaemonArgs,
+    /// Proportional gain: one value for all joints or three separated by commas
+    /// (ctc: outer-loop gain in 1/s²).
+    #[arg(long, value_name = "K", value_parser = args::gains)]
+    pub kp: Option<[f64; 3]>,
+    /// Derivative gain (ctc: outer-loop gain in 1/s).
+    #[arg(long, value_name = "K", value_parser = args::gains)]
+    pub kd: Option<[f64; 3]>,
+    /// Integral gain (must be 0 for ctc).
+    #[arg(long, value_name = "K", value_parser = args::gains)]
+    pub ki: Option<[f64; 3]>,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct WatchArgs {
+    #[command(flatten)]
+    pub daemon: DaemonArgs,
+    /// Lines per second.
+    #[arg(long, value_name = "HZ", value_parser = args::positive, default_value_t = 10.0)]
+    pub rate: f64,
+    /// Exit after this many lines.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    pub count: Option<u64>,
+    /// Print one JSON object per line.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Trajectory kinds of `armctl sim`.

@@ -1,0 +1,190 @@
+//! Subcommands that command the running daemon: status, the mode changes, move, controller
+//! and gains. A refusal by the daemon is bad input (exit 2); a daemon that cannot be
+//! reached or does not answer is exit 1.
+
+use super::input_error;
+use crate::cli::{DaemonArgs, GainsArgs, MoveArgs};
+use anyhow::{anyhow, bail};
+use armd_client::{
+    check, command, controller_text, event_text, fault_names, mode_text, move_cartesian,
+    move_joint, select_controller, set_gains, Connection, Gains,
+};
+use armd_config::ControllerKind;
+use armd_ipc_types::{text_str, Command, CommandCode, ControllerCode, EventKind, Mode, Reply};
+use serde_json::json;
+use std::time::{Duration, Instant};
+
+/// The iceoryx2 node name, and the name the daemon logs commands under.
+const CLIENT_NAME: &str = "armctl";
+
+pub(super) fn connect(d: &DaemonArgs) -> anyhow::Result<Connection> {
+    Ok(Connection::connect(&d.prefix, CLIENT_NAME)?)
+}
+
+pub(super) fn timeout(d: &DaemonArgs) -> Duration {
+    Duration::from_millis(d.timeout_ms)
+}
+
+/// Sends `cmd`; a refusal becomes "`what` refused: <status>: <message>".
+fn request(conn: &Connection, d: &DaemonArgs, what: &str, cmd: Command) -> anyhow::Result<Reply> {
+    let reply = conn.request(cmd, timeout(d))?;
+    check(&reply).map_err(|r| input_error(format!("{what} refused: {r}")))?;
+    Ok(reply)
+}
+
+/// enable, disable, estop, reset and hold.
+pub fn simple(d: &DaemonArgs, code: CommandCode) -> anyhow::Result<()> {
+    let conn = connect(d)?;
+    request(&conn, d, code.text(), command(code))?;
+    println!("ok");
+    Ok(())
+}
+
+pub fn status(d: &DaemonArgs, as_json: bool) -> anyhow::Result<()> {
+    let conn = connect(d)?;
+    // Subscribed first, so the daemon's last sample is on its way while the command is.
+    let states = conn.state_subscriber_with_buffer(1)?;
+    let reply = request(&conn, d, "status", command(CommandCode::GetStatus))?;
+    let s = states.fresh(timeout(d)).ok_or_else(|| {
+        anyhow!(
+            "armd answered but published no state within {} ms",
+            d.timeout_ms
+        )
+    })?;
+    let gains = Gains::from_values(&reply.gains);
+    let holder = (reply.holder_pid != 0)
+        .then(|| (text_str(&reply.holder_name).into_owned(), reply.holder_pid));
+    let faults = fault_names(reply.faults);
+    if as_json {
+        let control = holder.map(|(name, pid)| json!({ "name": name, "pid": pid }));
+        println!(
+            "{}",
+            json!({
+                "mode": mode_text(reply.mode),
+                "controller": controller_text(reply.controller),
+                "faults": faults,
+                "control": control,
+                "gains": { "kp": gains.kp, "kd": gains.kd, "ki": gains.ki },
+                "seq": s.seq,
+                "q": s.q,
+                "q_des": s.q_des,
+                "tau": s.tau,
+                "tip_in": s.tip_in,
+                "wake_latency_ns": s.wake_latency_ns,
+                "cycle_ns": s.cycle_ns,
+                "overruns": s.overruns,
+                "setpoints_rejected": s.setpoints_rejected,
+            })
+        );
+        return Ok(());
+    }
+    let faults = if faults.is_empty() {
+        "none".to_string()
+    } else {
+        faults.join(", ")
+    };
+    let control = holder.map_or("none".to_string(), |(name, pid)| format!("{name} (pid {pid})"));
+    let v = |a: [f64; 3]| format!("{:+.6} {:+.6} {:+.6}", a[0], a[1], a[2]);
+    let g = |a: [f64; 3]| format!("{} {} {}", a[0], a[1], a[2]);
+    println!("mode        {}", mode_text(reply.mode));
+    println!("controller  {}", controller_text(reply.controller));
+    println!("faults      {faults}");
+    println!("control     {control}");
+    println!(
+        "gains       kp {}  kd {}  ki {}",
+        g(gains.kp),
+        g(gains.kd),
+        g(gains.ki)
+    );
+    println!("q           {} rad", v(s.q));
+    println!("q_des       {} rad", v(s.q_des));
+    println!("tau         {} N·m", v(s.tau));
+    println!("tip         {} in", v(s.tip_in));
+    println!(
+        "loop        latency {:.1} µs, cycle {:.1} µs, overruns {}",
+        s.wake_latency_ns as f64 / 1e3,
+        s.cycle_ns as f64 / 1e3,
+        s.overruns
+    );
+    println!("setpoints   {} rejected", s.setpoints_rejected);
+    Ok(())
+}
+
+pub fn move_to(args: &MoveArgs) -> anyhow::Result<()> {
+    let d = &args.daemon;
+    let cmd = match (args.joint, args.xyz) {
+        (Some(q), None) => move_joint(q, args.duration),
+        (None, Some(p)) => move_cartesian(p, args.duration),
+        _ => unreachable!("clap requires exactly one of --joint and --xyz"),
+    };
+    let conn = connect(d)?;
+    if !args.wait {
+        request(&conn, d, "move", cmd)?;
+        println!("ok");
+        return Ok(());
+    }
+    let events = conn.event_subscriber()?;
+    // Events carry the daemon's cycle time: those not newer than the state published before
+    // the command are history from earlier moves, not the end of this one.
+    let states = conn.state_subscriber_with_buffer(1)?;
+    let before = states
+        .fresh(timeout(d))
+        .ok_or_else(|| anyhow!("armd published no state within {} ms", d.timeout_ms))?
+        .t_ns;
+    drop(states);
+    let t0 = Instant::now();
+    request(&conn, d, "move", cmd)?;
+    println!("ok");
+    let limit = Duration::from_secs_f64(args.duration + 2.0);
+    let deadline = t0 + limit;
+    loop {
+        let left = deadline.saturating_duration_since(Instant::now());
+        if left.is_zero() {
+            bail!("the move did not finish within {:.1} s", limit.as_secs_f64());
+        }
+        for e in events.wait(left).iter().filter(|e| e.t_ns > before) {
+            match EventKind::from_code(e.kind) {
+                Some(EventKind::MoveDone) => {
+                    println!("done in {:.2} s", t0.elapsed().as_secs_f64());
+                    return Ok(());
+                }
+                Some(EventKind::Fault) => bail!(
+                    "the move ended in a fault: {}",
+                    fault_names(e.detail | e.faults).join(", ")
+                ),
+                Some(EventKind::ModeChanged) if e.mode != Mode::Moving.code() => {
+                    bail!("the move was interrupted: armd is now {}", mode_text(e.mode))
+                }
+                Some(EventKind::ShuttingDown) => {
+                    bail!("the move was interrupted: {}", event_text(e.kind))
+                }
+                _ => {}
+            }
+        }
+    }
+}
+
+pub fn controller(d: &DaemonArgs, kind: ControllerKind) -> anyhow::Result<()> {
+    let code = ControllerCode::ALL
+        .iter()
+        .copied()
+        .find(|c| c.text() == kind.name())
+        .ok_or_else(|| anyhow!("controller `{kind}` has no IPC code in this build"))?;
+    let conn = connect(d)?;
+    request(&conn, d, "controller", select_controller(code))?;
+    println!("ok");
+    Ok(())
+}
+
+pub fn gains(args: &GainsArgs) -> anyhow::Result<()> {
+    let d = &args.daemon;
+    let conn = connect(d)?;
+    let current = request(&conn, d, "status", command(CommandCode::GetStatus))?;
+    let mut g = Gains::from_values(&current.gains);
+    g.kp = args.kp.unwrap_or(g.kp);
+    g.kd = args.kd.unwrap_or(g.kd);
+    g.ki = args.ki.unwrap_or(g.ki);
+    request(&conn, d, "gains", set_gains(&g))?;
+    println!("ok");
+    Ok(())
+}

@@ -1,0 +1,171 @@
+//! The daemon's real cycle, with its real iceoryx2 services and a client streaming
+//! setpoints and a monitor subscribed, allocates nothing in steady state. A counting
+//! allocator counts only while a cycle runs on this thread; the client's own work between
+//! cycles is not counted.
+
+use armd::model::ArmModel;
+use armd::plant::SimPlant;
+use armd::rt::Tick;
+use armd::runloop::Daemon;
+use armd::services::Services;
+use armd::Joints;
+use armd_config::{Config, ControllerKind};
+use armd_ipc_types::{service, text, Command, CommandCode, ControllerCode, Mode, Reply, ReplyStatus, Setpoint, State};
+use iceoryx2::prelude::*;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+struct Counting;
+static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if COUNTING.with(|c| c.get()) {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if COUNTING.with(|c| c.get()) {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn counted<R>(f: impl FnOnce() -> R) -> (R, u64) {
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    COUNTING.with(|c| c.set(true));
+    let r = f();
+    COUNTING.with(|c| c.set(false));
+    (r, ALLOCATIONS.load(Ordering::Relaxed) - before)
+}
+
+fn tick(k: u64) -> Tick {
+    Tick {
+        deadline_ns: k * 1_000_000,
+        woke_ns: k * 1_000_000,
+        latency_ns: 0,
+        missed: 0,
+    }
+}
+
+type Client = iceoryx2::port::client::Client<ipc::Service, Command, (), Reply, ()>;
+
+struct Harness {
+    daemon: Daemon<SimPlant>,
+    services: Services,
+    k: u64,
+}
+
+impl Harness {
+    fn cycle(&mut self) -> Joints {
+        self.k += 1;
+        self.daemon.cycle(&self.services, &tick(self.k), armd::rt::now_ns)
+    }
+
+    /// Sends a command and runs (uncounted) cycles until its reply arrives.
+    fn command(&mut self, client: &Client, cmd: Command) -> Reply {
+        let pending = client.send_copy(cmd).unwrap();
+        for _ in 0..100 {
+            self.cycle();
+            if let Some(r) = pending.receive().unwrap() {
+                return *r.payload();
+            }
+        }
+        panic!("no reply to {:?}", cmd.code);
+    }
+}
+
+fn command(code: CommandCode) -> Command {
+    Command {
+        code: code.code(),
+        pid: std::process::id(),
+        name: text("no-alloc-test"),
+        ..Command::default()
+    }
+}
+
+#[test]
+fn runloop_allocates_nothing() {
+    let prefix = format!("t_noalloc_{}/", std::process::id());
+    let cfg = Config::default();
+    let q0 = Joints::from(cfg.plant.initial_q_rad);
+    let plant = SimPlant::new(ArmModel::default(), &cfg.plant, cfg.period_s(), q0);
+    let mut h = Harness {
+        daemon: Daemon::new(&cfg, plant, q0, 1),
+        services: Services::create(&prefix).unwrap(),
+        k: 0,
+    };
+    let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+    let open = |s: &str| ServiceName::new(&service::name(&prefix, s)).unwrap();
+    let client = node
+        .service_builder(&open(service::COMMAND))
+        .request_response::<Command, Reply>()
+        .open()
+        .unwrap()
+        .client_builder()
+        .create()
+        .unwrap();
+    let monitor = node
+        .service_builder(&open(service::STATE))
+        .publish_subscribe::<State>()
+        .open()
+        .unwrap()
+        .subscriber_builder()
+        .buffer_size(256)
+        .create()
+        .unwrap();
+    let setpoints = node
+        .service_builder(&open(service::SETPOINT))
+        .publish_subscribe::<Setpoint>()
+        .open()
+        .unwrap()
+        .publisher_builder()
+        .create()
+        .unwrap();
+
+    assert_eq!(h.command(&client, command(CommandCode::Enable)).status, ReplyStatus::Ok.code());
+    let token = h.command(&client, command(CommandCode::TakeControl)).token;
+    assert_ne!(token, 0);
+    let mut seq = 0;
+    for kind in ControllerKind::ALL {
+        let mut select = command(CommandCode::SelectController);
+        select.arg = ControllerCode::ALL.iter().find(|c| c.text() == kind.name()).unwrap().code();
+        assert_eq!(h.command(&client, select).status, ReplyStatus::Ok.code());
+        let mut worst = 0;
+        let mut last = Joints::zeros();
+        for i in 0..2000 {
+            seq += 1;
+            let a = 0.02 * (i as f64 * 0.003).sin();
+            let sp = Setpoint { token, seq, q: (q0 + Joints::repeat(a)).into(), ..Setpoint::default() };
+            setpoints.send_copy(sp).unwrap();
+            // Warm-up cycles connect the new ports inside iceoryx2 (allocating once).
+            let (tau, n) = counted(|| h.cycle());
+            if i > 10 {
+                worst = worst.max(n);
+            }
+            last = tau;
+            while monitor.receive().unwrap().is_some() {}
+        }
+        assert_eq!(worst, 0, "{kind}: a steady-state cycle allocated");
+        assert_eq!(h.daemon.supervisor().mode(), Mode::Tracking, "{kind}");
+        if kind != ControllerKind::Off {
+            assert!(last.norm() > 0.0, "{kind} commands torque");
+        }
+    }
+    assert_eq!(h.daemon.supervisor().counters.setpoints_rejected_total(), 0);
+    // The counter itself works on this thread.
+    let (v, n) = counted(|| std::hint::black_box(vec![1u8; 16]));
+    assert!(n > 0 && v.len() == 16);
+}

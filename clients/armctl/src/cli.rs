@@ -101,7 +101,7 @@ pub enum Command {
 /// Where to find the daemon, shared by every subcommand that talks to it.
 #[derive(Debug, Clone, clap::Args)]
 pub struct DaemonArgs {
-    /// Service prefix of the daemon (default: $ARMD_PREFIX, else arm/).
+    /// Service prefix of the daemon ($ARMD_PREFIX sets the default).
     #[arg(long, value_name = "P", default_value_t = armd_client::default_prefix())]
     pub prefix: String,
     /// How long to wait for the daemon's reply (and for a state sample), ms.

@@ -223,7 +223,7 @@ impl Connection {
             .publish_subscribe::<ipc_types::State>()
             .open()
             .map_err(|e| open_error(&self.prefix, &name, classify_pubsub(e)))?;
-        StateSubscriber::new(&name, svc, buffer)
+        StateSubscriber::new(&name, svc, buffer, self.node.config())
     }
 
     /// A publisher of setpoints (the daemon accepts them only from the control holder).

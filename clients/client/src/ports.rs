@@ -59,6 +59,7 @@ fn drain<T: std::fmt::Debug + ZeroCopySend + Copy>(
 pub struct StateSubscriber {
     service: PubSubService<ipc::Service, State, ()>,
     sub: Subscriber<ipc::Service, State, ()>,
+    config: Config,
 }
 
 impl StateSubscriber {
@@ -66,9 +67,14 @@ impl StateSubscriber {
         name: &ServiceName,
         service: PubSubService<ipc::Service, State, ()>,
         buffer: usize,
+        config: &Config,
     ) -> Result<Self, ConnectError> {
         let sub = subscriber(name.as_str(), &service, buffer)?;
-        Ok(Self { service, sub })
+        Ok(Self {
+            service,
+            sub,
+            config: config.clone(),
+        })
     }
 
     /// The newest unread sample, discarding the older ones.
@@ -104,8 +110,11 @@ impl StateSubscriber {
     }
 
     /// Whether the daemon's state publisher is still attached: silence with a publisher is
-    /// a stalled daemon, without one an exited daemon.
+    /// a stalled daemon, without one an exited daemon. Call it on silence, not per sample:
+    /// it first removes dead processes' ports, since a killed daemon leaves its publisher
+    /// registered (a cleanup iceoryx2 otherwise does only when a node is created).
     pub fn has_publisher(&self) -> bool {
+        Node::<ipc::Service>::try_cleanup_dead_nodes(&self.config);
         self.service.dynamic_config().number_of_publishers() > 0
     }
 

@@ -148,10 +148,13 @@ pub fn move_to(args: &MoveArgs) -> anyhow::Result<()> {
                     println!("done in {:.2} s", t0.elapsed().as_secs_f64());
                     return Ok(());
                 }
-                Some(EventKind::Fault) => bail!(
-                    "the move ended in a fault: {}",
-                    fault_names(e.detail | e.faults).join(", ")
-                ),
+                Some(EventKind::Fault) => {
+                    let raised = if e.detail != 0 { e.detail } else { e.faults };
+                    bail!(
+                        "the move ended in a fault: {}",
+                        fault_names(raised).join(", ")
+                    )
+                }
                 Some(EventKind::ModeChanged) if e.mode != Mode::Moving.code() => {
                     bail!("the move was interrupted: armd is now {}", mode_text(e.mode))
                 }

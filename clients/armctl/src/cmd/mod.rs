@@ -2,10 +2,13 @@
 //! (bad values, unreachable targets, invalid configuration), 1 for anything else.
 
 mod kin;
+mod live;
 mod sim;
 mod sim_output;
+mod watch;
 
 use crate::cli::{Cli, Command};
+use armd_ipc_types::CommandCode;
 
 /// An error caused by the user's input; exits with code 2.
 #[derive(Debug)]
@@ -37,5 +40,15 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Ik { x, y, z, json } => kin::ik([x, y, z], json),
         Command::Fk { q1, q2, q3, json } => kin::fk([q1, q2, q3], json),
         Command::Sim(args) => sim::run(&args),
+        Command::Status { daemon, json } => live::status(&daemon, json),
+        Command::Enable { daemon } => live::simple(&daemon, CommandCode::Enable),
+        Command::Disable { daemon } => live::simple(&daemon, CommandCode::Disable),
+        Command::Estop { daemon } => live::simple(&daemon, CommandCode::EStop),
+        Command::Reset { daemon } => live::simple(&daemon, CommandCode::Reset),
+        Command::Hold { daemon } => live::simple(&daemon, CommandCode::Hold),
+        Command::Move(args) => live::move_to(&args),
+        Command::Controller { daemon, name } => live::controller(&daemon, name),
+        Command::Gains(args) => live::gains(&args),
+        Command::Watch(args) => watch::run(&args),
     }
 }

@@ -1,0 +1,119 @@
+//! `armctl watch`: one line per tick with the newest state. Lines are a rate-reduced view,
+//! so the sequence numbers between two lines are skipped on purpose, not lost.
+
+use super::live::{connect, timeout};
+use crate::cli::WatchArgs;
+use anyhow::{bail, Context};
+use armd_client::mode_text;
+use armd_ipc_types::State;
+use serde_json::json;
+use signal_hook::consts::{SIGINT, SIGTERM};
+use std::io::{self, Write};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// Longest sleep between checks of the stop flag, so Ctrl-C ends a slow watch promptly.
+const SLICE: Duration = Duration::from_millis(50);
+
+pub fn run(args: &WatchArgs) -> anyhow::Result<()> {
+    let stop = Arc::new(AtomicBool::new(false));
+    // The first signal asks the loop to stop, so the ports are released and the daemon
+    // sees this subscriber leave; a second one kills a watch that is stuck.
+    for sig in [SIGINT, SIGTERM] {
+        signal_hook::flag::register_conditional_shutdown(sig, 130, stop.clone())
+            .and_then(|_| signal_hook::flag::register(sig, stop.clone()))
+            .context("cannot install the signal handlers")?;
+    }
+    let conn = connect(&args.daemon)?;
+    // Only the newest sample matters to a watcher: a buffer of one costs the daemon least.
+    let states = conn.state_subscriber_with_buffer(1)?;
+    let silence_limit = timeout(&args.daemon);
+    let period = Duration::from_secs_f64(1.0 / args.rate);
+    let mut out = io::stdout().lock();
+    let mut printed = 0u64;
+    let mut last_seq = None;
+    let mut next_tick = Instant::now();
+    let mut silent_since = Instant::now();
+    let mut warned = false;
+    while !stop.load(Ordering::Relaxed) {
+        match states.latest().or_else(|| states.next(SLICE)) {
+            Some(s) if Some(s.seq) != last_seq => {
+                last_seq = Some(s.seq);
+                silent_since = Instant::now();
+                warned = false;
+                let written = if args.json {
+                    writeln!(out, "{}", json_line(&s))
+                } else {
+                    writeln!(out, "{}", text_line(&s))
+                };
+                match written {
+                    // `armctl watch | head` is a normal way to stop.
+                    Err(e) if e.kind() == io::ErrorKind::BrokenPipe => return Ok(()),
+                    r => r.context("cannot write to stdout")?,
+                }
+                printed += 1;
+                if args.count.is_some_and(|n| printed >= n) {
+                    return Ok(());
+                }
+            }
+            _ => {
+                if silent_since.elapsed() >= silence_limit {
+                    if !states.has_publisher() {
+                        bail!(
+                            "armd on prefix `{}` stopped publishing state (it has exited?)",
+                            conn.prefix()
+                        );
+                    }
+                    if !warned {
+                        eprintln!(
+                            "armctl: no state from armd for {} ms (stalled?)",
+                            silence_limit.as_millis()
+                        );
+                        warned = true;
+                    }
+                }
+                continue;
+            }
+        }
+        next_tick += period;
+        let now = Instant::now();
+        if next_tick < now {
+            // Behind (a stalled terminal): resume the rate from now instead of bursting.
+            next_tick = now;
+        }
+        while !stop.load(Ordering::Relaxed) {
+            let left = next_tick.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                break;
+            }
+            std::thread::sleep(left.min(SLICE));
+        }
+    }
+    Ok(())
+}
+
+fn text_line(s: &State) -> String {
+    let v = |a: [f64; 3], p: usize| format!("{:+.p$} {:+.p$} {:+.p$}", a[0], a[1], a[2]);
+    format!(
+        "seq {:>10}  {:<9}  q {}  q_des {}  tau {}  tip {}",
+        s.seq,
+        mode_text(s.mode),
+        v(s.q, 4),
+        v(s.q_des, 4),
+        v(s.tau, 3),
+        v(s.tip_in, 3)
+    )
+}
+
+fn json_line(s: &State) -> serde_json::Value {
+    json!({
+        "seq": s.seq,
+        "t_ns": s.t_ns,
+        "mode": mode_text(s.mode),
+        "q": s.q,
+        "q_des": s.q_des,
+        "tau": s.tau,
+        "tip_in": s.tip_in,
+    })
+}

@@ -41,7 +41,12 @@ impl Bench {
     /// One cycle; returns its compute time in ns.
     fn cycle(&mut self) -> u64 {
         self.k += 1;
-        let tick = Tick { deadline_ns: self.k * 1_000_000, woke_ns: self.k * 1_000_000, latency_ns: 0, missed: 0 };
+        let tick = Tick {
+            deadline_ns: self.k * 1_000_000,
+            woke_ns: self.k * 1_000_000,
+            latency_ns: 0,
+            missed: 0,
+        };
         let start = now_ns();
         self.daemon.cycle(&self.services, &tick, now_ns);
         now_ns() - start
@@ -52,12 +57,22 @@ impl Bench {
     }
 
     fn monitor(&self) -> Sub {
-        let svc = self.node.service_builder(&self.name(service::STATE)).publish_subscribe::<State>().open().unwrap();
+        let svc = self
+            .node
+            .service_builder(&self.name(service::STATE))
+            .publish_subscribe::<State>()
+            .open()
+            .unwrap();
         svc.subscriber_builder().buffer_size(256).create().unwrap()
     }
 
     fn command(&mut self, cmd: Command) -> Reply {
-        let svc = self.node.service_builder(&self.name(service::COMMAND)).request_response::<Command, Reply>().open().unwrap();
+        let svc = self
+            .node
+            .service_builder(&self.name(service::COMMAND))
+            .request_response::<Command, Reply>()
+            .open()
+            .unwrap();
         let client = svc.client_builder().create().unwrap();
         let pending = client.send_copy(cmd).unwrap();
         loop {
@@ -70,7 +85,13 @@ impl Bench {
 }
 
 fn cmd(code: CommandCode, arg: u32) -> Command {
-    Command { code: code.code(), arg, pid: std::process::id(), name: text("bench"), ..Command::default() }
+    Command {
+        code: code.code(),
+        arg,
+        pid: std::process::id(),
+        name: text("bench"),
+        ..Command::default()
+    }
 }
 
 fn percentile(v: &mut [u64], p: f64) -> u64 {
@@ -80,7 +101,12 @@ fn percentile(v: &mut [u64], p: f64) -> u64 {
 
 fn row(label: &str, v: &mut [u64]) -> (u64, u64) {
     let (p50, p99) = (percentile(v, 0.5), percentile(v, 0.99));
-    println!("{label:<34} {:>9.2} {:>9.2} {:>9.2}", p50 as f64 / 1e3, p99 as f64 / 1e3, *v.last().unwrap() as f64 / 1e3);
+    println!(
+        "{label:<34} {:>9.2} {:>9.2} {:>9.2}",
+        p50 as f64 / 1e3,
+        p99 as f64 / 1e3,
+        *v.last().unwrap() as f64 / 1e3
+    );
     (p50, p99)
 }
 
@@ -107,7 +133,12 @@ fn main() {
             .map(|i| {
                 seq += 1;
                 let a = 0.02 * (i as f64 * 0.003).sin();
-                let sp = Setpoint { token, seq, q: (q0 + Joints::repeat(a)).into(), ..Setpoint::default() };
+                let sp = Setpoint {
+                    token,
+                    seq,
+                    q: (q0 + Joints::repeat(a)).into(),
+                    ..Setpoint::default()
+                };
                 setpoints.send_copy(sp).unwrap();
                 let t = b.cycle();
                 for m in monitors {
@@ -119,15 +150,25 @@ fn main() {
     };
     let mut p99_one = 0;
     for kind in ControllerKind::ALL {
-        let code = ControllerCode::ALL.iter().find(|c| c.text() == kind.name()).unwrap().code();
+        let code = ControllerCode::ALL
+            .iter()
+            .find(|c| c.text() == kind.name())
+            .unwrap()
+            .code();
         b.command(cmd(CommandCode::SelectController, code));
         run(&mut b, &monitors, 200);
-        let (_, p99) = row(&format!("{kind}, 1 monitor"), &mut run(&mut b, &monitors, 5000));
+        let (_, p99) = row(
+            &format!("{kind}, 1 monitor"),
+            &mut run(&mut b, &monitors, 5000),
+        );
         if kind == ControllerKind::PidFf {
             p99_one = p99;
         }
     }
-    b.command(cmd(CommandCode::SelectController, ControllerCode::PidFf.code()));
+    b.command(cmd(
+        CommandCode::SelectController,
+        ControllerCode::PidFf.code(),
+    ));
     while monitors.len() < 16 {
         monitors.push(b.monitor());
     }
@@ -135,7 +176,10 @@ fn main() {
     let (_, p99_16) = row("pid-ff, 16 monitors", &mut run(&mut b, &monitors, 5000));
     let idle = b.monitor(); // connected, never reads: it only loses its oldest samples
     run(&mut b, &monitors, 200);
-    row("pid-ff, 16 + 1 that never reads", &mut run(&mut b, &monitors, 5000));
+    row(
+        "pid-ff, 16 + 1 that never reads",
+        &mut run(&mut b, &monitors, 5000),
+    );
     drop(idle);
     // Connect / disconnect cost: the first cycle after a subscriber appears or goes.
     let (mut connect, mut disconnect, mut steady) = (Vec::new(), Vec::new(), Vec::new());
@@ -150,5 +194,8 @@ fn main() {
     row("cycle with a monitor connecting", &mut connect);
     row("cycle with a monitor disconnecting", &mut disconnect);
     row("steady cycles around them", &mut steady);
-    println!("p99 with 16 monitors / with 1: {:.2}", p99_16 as f64 / p99_one as f64);
+    println!(
+        "p99 with 16 monitors / with 1: {:.2}",
+        p99_16 as f64 / p99_one as f64
+    );
 }

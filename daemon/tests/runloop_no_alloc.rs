@@ -10,7 +10,9 @@ use armd::runloop::Daemon;
 use armd::services::Services;
 use armd::Joints;
 use armd_config::{Config, ControllerKind};
-use armd_ipc_types::{service, text, Command, CommandCode, ControllerCode, Mode, Reply, ReplyStatus, Setpoint, State};
+use armd_ipc_types::{
+    service, text, Command, CommandCode, ControllerCode, Mode, Reply, ReplyStatus, Setpoint, State,
+};
 use iceoryx2::prelude::*;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -71,7 +73,8 @@ struct Harness {
 impl Harness {
     fn cycle(&mut self) -> Joints {
         self.k += 1;
-        self.daemon.cycle(&self.services, &tick(self.k), armd::rt::now_ns)
+        self.daemon
+            .cycle(&self.services, &tick(self.k), armd::rt::now_ns)
     }
 
     /// Sends a command and runs (uncounted) cycles until its reply arrives.
@@ -135,20 +138,32 @@ fn runloop_allocates_nothing() {
         .create()
         .unwrap();
 
-    assert_eq!(h.command(&client, command(CommandCode::Enable)).status, ReplyStatus::Ok.code());
+    assert_eq!(
+        h.command(&client, command(CommandCode::Enable)).status,
+        ReplyStatus::Ok.code()
+    );
     let token = h.command(&client, command(CommandCode::TakeControl)).token;
     assert_ne!(token, 0);
     let mut seq = 0;
     for kind in ControllerKind::ALL {
         let mut select = command(CommandCode::SelectController);
-        select.arg = ControllerCode::ALL.iter().find(|c| c.text() == kind.name()).unwrap().code();
+        select.arg = ControllerCode::ALL
+            .iter()
+            .find(|c| c.text() == kind.name())
+            .unwrap()
+            .code();
         assert_eq!(h.command(&client, select).status, ReplyStatus::Ok.code());
         let mut worst = 0;
         let mut last = Joints::zeros();
         for i in 0..2000 {
             seq += 1;
             let a = 0.02 * (i as f64 * 0.003).sin();
-            let sp = Setpoint { token, seq, q: (q0 + Joints::repeat(a)).into(), ..Setpoint::default() };
+            let sp = Setpoint {
+                token,
+                seq,
+                q: (q0 + Joints::repeat(a)).into(),
+                ..Setpoint::default()
+            };
             setpoints.send_copy(sp).unwrap();
             // Warm-up cycles connect the new ports inside iceoryx2 (allocating once).
             let (tau, n) = counted(|| h.cycle());

@@ -10,7 +10,21 @@ fn help_lists_the_subcommands() {
         .unwrap();
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
-    for sub in ["ik", "fk", "sim"] {
+    for sub in [
+        "ik",
+        "fk",
+        "sim",
+        "status",
+        "enable",
+        "disable",
+        "estop",
+        "reset",
+        "hold",
+        "move",
+        "controller",
+        "gains",
+        "watch",
+    ] {
         assert!(text.contains(sub), "{text}");
     }
 }

@@ -205,7 +205,7 @@ impl Connection {
     }
 
     /// A subscriber to the state, with the largest buffer the daemon offers (up to 1024
-    /// samples, a second at 1 kHz), so that a recorder does not lose samples.
+    /// samples; armd offers 256), so that a recorder does not lose samples.
     pub fn state_subscriber(&self) -> Result<StateSubscriber, ConnectError> {
         self.state_subscriber_with_buffer(ports::STATE_BUFFER)
     }

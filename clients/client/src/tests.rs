@@ -71,27 +71,41 @@ fn fake_daemon(prefix: &str, behaviour: Behaviour) -> FakeDaemon {
                 .create::<ipc::Service>()
                 .unwrap();
             let name = |suffix| ServiceName::new(&service::name(&prefix, suffix)).unwrap();
+            // The settings of armd's services (daemon/src/services.rs).
             let state = node
                 .service_builder(&name(service::STATE))
                 .publish_subscribe::<State>()
-                .subscriber_max_buffer_size(1024)
+                .max_publishers(1)
+                .max_subscribers(48)
                 .history_size(1)
+                .subscriber_max_buffer_size(256)
+                .enable_safe_overflow(true)
                 .create()
                 .unwrap();
             let events = node
                 .service_builder(&name(service::EVENTS))
                 .publish_subscribe::<Event>()
+                .max_publishers(1)
+                .max_subscribers(64)
+                .history_size(0)
                 .subscriber_max_buffer_size(64)
+                .enable_safe_overflow(true)
                 .create()
                 .unwrap();
             let wakeups = node
                 .service_builder(&name(service::EVENTS))
                 .event()
+                .max_listeners(64)
+                .max_notifiers(2)
                 .create()
                 .unwrap();
             let command = node
                 .service_builder(&name(service::COMMAND))
                 .request_response::<Command, Reply>()
+                .max_servers(1)
+                .max_clients(64)
+                .max_active_requests_per_client(4)
+                .max_response_buffer_size(2)
                 .create()
                 .unwrap();
             let state_pub = state.publisher_builder().create().unwrap();
@@ -242,7 +256,8 @@ fn state_samples_arrive_in_order_and_latest_is_the_newest() {
     let _fake = fake_daemon(&p, Behaviour::Answer(echo_ok));
     let conn = Connection::connect(&p, "t-state").unwrap();
     let sub = conn.state_subscriber().unwrap();
-    assert_eq!(sub.buffer_size(), 1024);
+    // Asked for 1024, clamped to what the service offers.
+    assert_eq!(sub.buffer_size(), 256);
     assert!(sub.has_publisher());
     let a = sub.next(Duration::from_secs(2)).unwrap();
     let b = sub.next(Duration::from_secs(2)).unwrap();

@@ -83,7 +83,9 @@ pub fn status(d: &DaemonArgs, as_json: bool) -> anyhow::Result<()> {
     } else {
         faults.join(", ")
     };
-    let control = holder.map_or("none".to_string(), |(name, pid)| format!("{name} (pid {pid})"));
+    let control = holder.map_or("none".to_string(), |(name, pid)| {
+        format!("{name} (pid {pid})")
+    });
     let v = |a: [f64; 3]| format!("{:+.6} {:+.6} {:+.6}", a[0], a[1], a[2]);
     let g = |a: [f64; 3]| format!("{} {} {}", a[0], a[1], a[2]);
     println!("mode        {}", mode_text(reply.mode));
@@ -140,7 +142,10 @@ pub fn move_to(args: &MoveArgs) -> anyhow::Result<()> {
     loop {
         let left = deadline.saturating_duration_since(Instant::now());
         if left.is_zero() {
-            bail!("the move did not finish within {:.1} s", limit.as_secs_f64());
+            bail!(
+                "the move did not finish within {:.1} s",
+                limit.as_secs_f64()
+            );
         }
         for e in events.wait(left).iter().filter(|e| e.t_ns > before) {
             match EventKind::from_code(e.kind) {
@@ -156,7 +161,10 @@ pub fn move_to(args: &MoveArgs) -> anyhow::Result<()> {
                     )
                 }
                 Some(EventKind::ModeChanged) if e.mode != Mode::Moving.code() => {
-                    bail!("the move was interrupted: armd is now {}", mode_text(e.mode))
+                    bail!(
+                        "the move was interrupted: armd is now {}",
+                        mode_text(e.mode)
+                    )
                 }
                 Some(EventKind::ShuttingDown) => {
                     bail!("the move was interrupted: {}", event_text(e.kind))

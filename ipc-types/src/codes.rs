@@ -121,7 +121,7 @@ code_enum! {
 }
 
 code_enum! {
-    /// Why a setpoint was rejected (indexes `Diagnostics::setpoints_rejected_by_reason`).
+    /// Why a setpoint was rejected (indexes `Diagnostics::setpoints_rejected`).
     SetpointRejection {
         NonFinite = 0 => "non-finite value",
         OutsideJointLimits = 1 => "outside the joint limits",

@@ -4,6 +4,8 @@
 //! has an integration test of its own), so the binaries sit beside this crate's test
 //! executables in the target directory.
 
+pub mod daemon;
+
 use std::path::PathBuf;
 use std::process::{Command, Output};
 

@@ -155,11 +155,12 @@ impl Supervisor {
         }
         self.faults |= bits;
         self.motion = None;
-        self.events
-            .push(now_ns, EventKind::Fault, self.mode, self.faults, bits);
         if self.mode != Mode::EStopped {
             self.set_mode(now_ns, Mode::Faulted);
         }
+        // After the mode change, so that the event carries the mode after the fault.
+        self.events
+            .push(now_ns, EventKind::Fault, self.mode, self.faults, bits);
     }
 
     /// Real-time: checks the measured state against the limits (only while enabled, so the
@@ -267,6 +268,7 @@ impl Supervisor {
     pub fn estop(&mut self, now_ns: u64) {
         self.motion = None;
         self.faults |= fault::ESTOP;
+        self.set_mode(now_ns, Mode::EStopped);
         self.events.push(
             now_ns,
             EventKind::Fault,
@@ -274,7 +276,6 @@ impl Supervisor {
             self.faults,
             fault::ESTOP,
         );
-        self.set_mode(now_ns, Mode::EStopped);
     }
 
     /// Faulted / e-stopped → Disabled, clearing the latched faults.

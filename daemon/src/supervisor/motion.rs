@@ -35,24 +35,26 @@ impl Supervisor {
         if !target_in.iter().all(|v| v.is_finite()) {
             return Err((ReplyStatus::BadValue, "target is not finite"));
         }
+        let q = self
+            .kinematics
+            .ik(target_in)
+            .map_err(|_| (ReplyStatus::Unreachable, "target is out of the arm's reach"))?;
         if !self.limits.within_safe_volume(target_in) {
             return Err((
                 ReplyStatus::OutsideLimits,
                 "target is outside the Cartesian safe volume",
             ));
         }
-        let q = self
-            .kinematics
-            .ik(target_in)
-            .map_err(|_| (ReplyStatus::Unreachable, "target is out of the arm's reach"))?;
         let seg = self.plan(now_ns, from, &q, duration_s)?;
+        // A move may start outside the volume (the arm hanging at rest does), but once the
+        // tip is inside it must stay inside.
         let t0 = now_ns as f64 * 1e-9;
-        let leaves = (0..=SAFE_VOLUME_SAMPLES).any(|k| {
+        let inside = (0..=SAFE_VOLUME_SAMPLES).map(|k| {
             let t = t0 + duration_s * k as f64 / SAFE_VOLUME_SAMPLES as f64;
-            !self
-                .limits
+            self.limits
                 .within_safe_volume(&self.kinematics.fk(&seg.eval(t).q))
         });
+        let leaves = inside.skip_while(|&inside| !inside).any(|inside| !inside);
         if leaves {
             return Err((
                 ReplyStatus::OutsideLimits,

@@ -176,6 +176,21 @@ fn moves_are_checked_before_anything_moves() {
 }
 
 #[test]
+fn a_cartesian_move_may_start_outside_the_safe_volume() {
+    let mut s = sup();
+    let hanging = Joints::new(0.0, std::f64::consts::PI, FRAC_PI_2);
+    s.enable(0, &hanging).unwrap();
+    assert!(!s.limits().within_safe_volume(&s.kinematics().fk(&hanging)));
+    s.move_cartesian(
+        0,
+        &Setpoint::rest(hanging),
+        &Cartesian::new(13.5, 0.0, 8.0),
+        3.0,
+    )
+    .unwrap();
+}
+
+#[test]
 fn limits_fault_only_while_enabled() {
     let mut s = sup();
     let beyond = Joints::new(3.2, 1.0, 0.0);

@@ -1,0 +1,129 @@
+//! A real `armd` process for one test: its own service prefix, a real `NOTIFY_SOCKET`
+//! that collects its sd_notify messages, stopped with SIGTERM when dropped.
+
+use crate::bin;
+use std::os::unix::net::UnixDatagram;
+use std::path::PathBuf;
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+pub struct Armd {
+    pub child: Child,
+    pub prefix: String,
+    notify: UnixDatagram,
+    notify_path: PathBuf,
+    /// Every sd_notify datagram received so far.
+    pub notices: Vec<String>,
+}
+
+impl Armd {
+    /// Starts `armd` on a prefix unique to `test` and waits for READY=1.
+    pub fn start(test: &str, extra: &[&str]) -> Armd {
+        let prefix = format!("t_{test}_{}/", std::process::id());
+        Self::start_on(&prefix, test, extra)
+    }
+
+    pub fn start_on(prefix: &str, test: &str, extra: &[&str]) -> Armd {
+        let notify_path =
+            std::env::temp_dir().join(format!("armd-notify-{test}-{}", std::process::id()));
+        let _ = std::fs::remove_file(&notify_path);
+        let notify = UnixDatagram::bind(&notify_path).expect("bind NOTIFY_SOCKET");
+        notify
+            .set_read_timeout(Some(Duration::from_millis(100)))
+            .unwrap();
+        let child = Command::new(bin("armd"))
+            // Normal scheduling: tests run in parallel on a shared machine.
+            .args([
+                "--prefix",
+                prefix,
+                "--priority",
+                "0",
+                "--cpu",
+                "-1",
+                "--no-mlock",
+            ])
+            .args(extra)
+            .env("NOTIFY_SOCKET", &notify_path)
+            .env("WATCHDOG_USEC", "200000")
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("spawn armd");
+        let mut armd = Armd {
+            child,
+            prefix: prefix.to_string(),
+            notify,
+            notify_path,
+            notices: Vec::new(),
+        };
+        armd.wait_notice("READY=1", Duration::from_secs(15));
+        armd
+    }
+
+    /// Reads sd_notify datagrams until one contains `what`; panics after `timeout`.
+    pub fn wait_notice(&mut self, what: &str, timeout: Duration) {
+        let deadline = Instant::now() + timeout;
+        let mut buf = [0u8; 4096];
+        while Instant::now() < deadline {
+            if self.notices.iter().any(|n| n.contains(what)) {
+                return;
+            }
+            let exited = self.child.try_wait().ok().flatten();
+            match self.notify.recv(&mut buf) {
+                Ok(n) => self
+                    .notices
+                    .push(String::from_utf8_lossy(&buf[..n]).into_owned()),
+                // Datagrams sent before the exit are still queued: fail only once drained.
+                Err(_) if exited.is_some() => panic!(
+                    "armd exited with {exited:?} before {what}; got {:?}",
+                    self.notices
+                ),
+                Err(_) => {}
+            }
+        }
+        panic!(
+            "no {what} from armd within {timeout:?}; got {:?}",
+            self.notices
+        );
+    }
+
+    /// Sends SIGTERM and waits for the exit (SIGKILL after 10 s).
+    pub fn terminate(&mut self) -> ExitStatus {
+        self.signal(libc::SIGTERM);
+        let deadline = Instant::now() + Duration::from_secs(10);
+        loop {
+            if let Some(status) = self.child.try_wait().expect("wait") {
+                return status;
+            }
+            if Instant::now() > deadline {
+                let _ = self.child.kill();
+                return self.child.wait().expect("wait");
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    pub fn signal(&self, sig: libc::c_int) {
+        // SAFETY: sending a signal to our own child process.
+        unsafe { libc::kill(self.child.id() as libc::pid_t, sig) };
+    }
+
+    /// Runs `armctl` against this daemon: `armctl <sub> --prefix P <args…>`.
+    pub fn armctl(&self, sub: &str, args: &[&str]) -> std::process::Output {
+        Command::new(bin("armctl"))
+            .arg(sub)
+            .args(["--prefix", &self.prefix])
+            .args(args)
+            .output()
+            .expect("spawn armctl")
+    }
+}
+
+impl Drop for Armd {
+    fn drop(&mut self) {
+        if self.child.try_wait().ok().flatten().is_none() {
+            self.terminate();
+        }
+        let _ = std::fs::remove_file(&self.notify_path);
+    }
+}

@@ -267,6 +267,8 @@ pub struct DaemonConfig {
     pub bumpless_ms: f64,
     /// Longest move-to duration accepted, s.
     pub max_move_s: f64,
+    /// Largest step input accepted by the `step` command, rad.
+    pub max_step_rad: f64,
 }
 
 impl Default for DaemonConfig {
@@ -279,6 +281,7 @@ impl Default for DaemonConfig {
             diagnostics_hz: 10.0,
             bumpless_ms: 100.0,
             max_move_s: 60.0,
+            max_step_rad: 0.6,
         }
     }
 }

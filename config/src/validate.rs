@@ -92,7 +92,8 @@ impl DaemonConfig {
         non_negative("daemon.joint_limit_margin_rad", self.joint_limit_margin_rad)?;
         positive("daemon.diagnostics_hz", self.diagnostics_hz)?;
         non_negative("daemon.bumpless_ms", self.bumpless_ms)?;
-        positive("daemon.max_move_s", self.max_move_s)
+        positive("daemon.max_move_s", self.max_move_s)?;
+        positive("daemon.max_step_rad", self.max_step_rad)
     }
 }
 

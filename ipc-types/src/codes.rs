@@ -101,6 +101,10 @@ code_enum! {
         ReleaseControl = 11 => "release-control",
         /// No change; the reply carries the status.
         GetStatus = 12 => "get-status",
+        /// A step input for step-response tests: values[0] = joint (1..=3), values[1] =
+        /// size (rad). Only in hold; the held pose jumps by the size, at most
+        /// `daemon.max_step_rad`.
+        Step = 13 => "step",
     }
 }
 

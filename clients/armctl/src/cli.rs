@@ -96,6 +96,72 @@ pub enum Command {
     Gains(GainsArgs),
     /// Print the state at a fixed rate until Ctrl-C (any number of watchers at once).
     Watch(WatchArgs),
+    /// Step response on the live daemon: rise time, overshoot, steady-state error.
+    Step(StepArgs),
+    /// Plot a recorded or simulated CSV (arm-logger or `armctl sim --out`).
+    Plot(PlotArgs),
+    /// Record the state stream (shorthand for `arm-logger`; arguments pass through).
+    #[command(disable_help_flag = true)]
+    Record {
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
+    /// Print shell completions for bash, zsh, fish, elvish or powershell.
+    Completions { shell: clap_complete::Shell },
+    /// Print the man page (roff) on standard output.
+    Man,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct StepArgs {
+    #[command(flatten)]
+    pub daemon: DaemonArgs,
+    /// Joint to step, 1 to 3.
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=3), value_name = "N")]
+    pub joint: u8,
+    /// Step size, rad (at most daemon.max_step_rad).
+    #[arg(long, value_name = "RAD", value_parser = args::finite, allow_hyphen_values = true)]
+    pub size: f64,
+    /// Move here first (joint angles, rad); default: step from the held pose.
+    #[arg(long, value_name = "A,B,C", value_parser = args::triple, allow_hyphen_values = true)]
+    pub from: Option<[f64; 3]>,
+    /// Duration of the move to --from, s.
+    #[arg(long = "move-duration", value_name = "S", value_parser = args::positive, default_value_t = 2.0)]
+    pub move_s: f64,
+    /// Gains for the step (restored afterwards): one value or a,b,c.
+    #[arg(long, value_name = "K", value_parser = args::gains)]
+    pub kp: Option<[f64; 3]>,
+    #[arg(long, value_name = "K", value_parser = args::gains)]
+    pub kd: Option<[f64; 3]>,
+    #[arg(long, value_name = "K", value_parser = args::gains)]
+    pub ki: Option<[f64; 3]>,
+    /// How long to record the response, s.
+    #[arg(long, value_name = "S", value_parser = args::positive, default_value_t = 1.5)]
+    pub duration: f64,
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// What `armctl plot` draws.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PlotKind {
+    /// One panel per joint: q and q_des against time.
+    Step,
+    /// The tip's desired and actual path in the x–z plane.
+    Xz,
+    /// All joints in one chart.
+    Joints,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct PlotArgs {
+    /// A CSV with a header naming t, q1..q3, q_des1..q_des3 (and x, z, x_des, z_des for xz).
+    pub csv: PathBuf,
+    #[arg(long, value_enum, default_value_t = PlotKind::Joints)]
+    pub kind: PlotKind,
+    /// Output file, .png or .svg.
+    #[arg(short = 'o', long = "out", value_name = "FILE")]
+    pub out: PathBuf,
 }
 
 /// Where to find the daemon, shared by every subcommand that talks to it.

@@ -96,6 +96,7 @@ impl<P: Plant> Daemon<P> {
             CommandCode::SetGains => self.set_gains(v).map(|_| 0),
             CommandCode::TakeControl => self.sup.take_control(t, cmd.name, cmd.pid, pid_alive),
             CommandCode::ReleaseControl => self.sup.release_control(t, cmd.token).map(|_| 0),
+            CommandCode::Step => self.sup.step(v[0], v[1]).map(|_| 0),
         }
     }
 

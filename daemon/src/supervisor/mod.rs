@@ -32,6 +32,7 @@ pub struct Limits {
     pub setpoint_timeout_ns: u64,
     pub max_jump_rad: f64,
     pub max_move_s: f64,
+    pub max_step_rad: f64,
 }
 
 impl Limits {
@@ -47,6 +48,7 @@ impl Limits {
             setpoint_timeout_ns: (cfg.daemon.setpoint_timeout_ms * 1e6) as u64,
             max_jump_rad: cfg.daemon.max_setpoint_jump_rad,
             max_move_s: cfg.daemon.max_move_s,
+            max_step_rad: cfg.daemon.max_step_rad,
         }
     }
 

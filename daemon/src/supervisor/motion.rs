@@ -132,3 +132,35 @@ impl Supervisor {
         }
     }
 }
+
+impl Supervisor {
+    /// A step input: the held pose of `joint` (1..=3) jumps by `size_rad`. Only from Hold,
+    /// so it never interrupts a stream or a move; bounded by `daemon.max_step_rad`.
+    pub fn step(&mut self, joint: f64, size_rad: f64) -> Result<(), Refusal> {
+        if self.mode != Mode::Hold {
+            return Err((ReplyStatus::WrongMode, "a step needs the daemon in hold"));
+        }
+        let index = match joint {
+            j if j == 1.0 => 0,
+            j if j == 2.0 => 1,
+            j if j == 3.0 => 2,
+            _ => return Err((ReplyStatus::BadValue, "joint must be 1, 2 or 3")),
+        };
+        if !size_rad.is_finite() || size_rad.abs() > self.limits.max_step_rad {
+            return Err((
+                ReplyStatus::OutsideLimits,
+                "step size beyond daemon.max_step_rad",
+            ));
+        }
+        let mut target = self.hold;
+        target[index] += size_rad;
+        if !self.limits.within_joint_limits(&target) {
+            return Err((
+                ReplyStatus::OutsideLimits,
+                "the step leaves the soft joint limits",
+            ));
+        }
+        self.hold = target;
+        Ok(())
+    }
+}

@@ -191,6 +191,21 @@ fn a_cartesian_move_may_start_outside_the_safe_volume() {
 }
 
 #[test]
+fn step_jumps_the_held_pose_within_bounds() {
+    let (mut s, _) = enabled_with_control();
+    s.step(2.0, 0.5).unwrap();
+    assert_eq!(s.desired(1).unwrap().q, pose() + Joints::new(0.0, 0.5, 0.0));
+    assert!(s.step(2.0, 0.7).is_err(), "beyond max_step_rad");
+    assert!(s.step(4.0, 0.1).is_err(), "no joint 4");
+    assert!(s.step(3.0, f64::NAN).is_err());
+    assert_eq!(
+        s.desired(3).unwrap().q,
+        pose() + Joints::new(0.0, 0.5, 0.0),
+        "unchanged"
+    );
+}
+
+#[test]
 fn limits_fault_only_while_enabled() {
     let mut s = sup();
     let beyond = Joints::new(3.2, 1.0, 0.0);

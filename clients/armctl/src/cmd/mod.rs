@@ -3,8 +3,11 @@
 
 mod kin;
 mod live;
+mod plot_csv;
 mod sim;
 mod sim_output;
+mod step;
+mod tools;
 mod watch;
 
 use crate::cli::{Cli, Command};
@@ -50,5 +53,10 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Controller { daemon, name } => live::controller(&daemon, name),
         Command::Gains(args) => live::gains(&args),
         Command::Watch(args) => watch::run(&args),
+        Command::Step(args) => step::run(&args),
+        Command::Plot(args) => plot_csv::run(&args),
+        Command::Record { args } => tools::record(&args),
+        Command::Completions { shell } => tools::completions(shell),
+        Command::Man => tools::man(),
     }
 }

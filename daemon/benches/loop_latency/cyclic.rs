@@ -1,0 +1,57 @@
+//! One cyclictest round and the parsing of its histogram.
+
+use crate::procs::Proc;
+use crate::stats::{Pool, NS_PER_US};
+use std::process::{Command, Stdio};
+
+/// The histogram's range, µs: later samples count as overflows.
+const HIST_US: u64 = 10_000;
+
+/// `cyclictest -m -p 80 -a 1 -i 1000 -q -D <secs> -h 10000`, parsed into a pool (ns).
+pub fn round(secs: u64) -> Pool {
+    let mut cmd = Command::new("cyclictest");
+    cmd.args(["-m", "-p", "80", "-a", "1", "-i", "1000", "-q"])
+        .args(["-D", &secs.to_string(), "-h", &HIST_US.to_string()])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    let out = Proc::spawn("cyclictest", &mut cmd).output();
+    let mut pool = parse(&out);
+    pool.duration_ns = secs * 1_000_000_000;
+    pool.rounds = 1;
+    pool
+}
+
+/// Histogram lines `<µs> <count>`, then `# Max Latencies: <µs>` and
+/// `# Histogram Overflows: <n>`. Every sample is kept (µs → ns); an overflow is counted at
+/// the round's maximum, an upper bound. Overruns: samples at least one period (1000 µs) late.
+fn parse(text: &str) -> Pool {
+    let mut pool = Pool::default();
+    let mut overflows = 0;
+    for line in text.lines() {
+        if let Some(v) = header(line, "# Max Latencies:") {
+            pool.max_latency = v * NS_PER_US;
+        } else if let Some(v) = header(line, "# Histogram Overflows:") {
+            overflows = v;
+        } else if let Some((us, n)) = bucket(line) {
+            let ns = us * NS_PER_US;
+            pool.latency.extend(std::iter::repeat_n(ns, n as usize));
+        }
+    }
+    let max = pool.max_latency;
+    pool.latency
+        .extend(std::iter::repeat_n(max, overflows as usize));
+    pool.overruns = pool.latency.iter().filter(|&&l| l >= 1_000_000).count() as u64;
+    pool
+}
+
+fn header(line: &str, key: &str) -> Option<u64> {
+    line.strip_prefix(key)?.split_whitespace().next()?.parse().ok()
+}
+
+fn bucket(line: &str) -> Option<(u64, u64)> {
+    let mut it = line.split_whitespace();
+    let us = it.next()?.parse().ok()?;
+    let n = it.next()?.parse().ok()?;
+    Some((us, n))
+}

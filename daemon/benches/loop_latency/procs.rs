@@ -1,0 +1,195 @@
+//! Child processes (killed when dropped) and what `/proc` says about them.
+
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// A child process that is killed (SIGKILL) and reaped when dropped, so a panicking bench
+/// leaves no daemon or busy loop behind.
+pub struct Proc {
+    child: Option<Child>,
+    what: String,
+}
+
+impl Proc {
+    pub fn spawn(what: &str, cmd: &mut Command) -> Self {
+        let child = cmd
+            .spawn()
+            .unwrap_or_else(|e| panic!("cannot start {what}: {e}"));
+        Self {
+            child: Some(child),
+            what: what.to_string(),
+        }
+    }
+
+    pub fn pid(&self) -> u32 {
+        self.child.as_ref().map_or(0, Child::id)
+    }
+
+    /// Whether the process is still running.
+    pub fn alive(&mut self) -> bool {
+        self.child
+            .as_mut()
+            .is_some_and(|c| matches!(c.try_wait(), Ok(None)))
+    }
+
+    /// Sends `sig` to the process (by its pid; only processes this bench started).
+    pub fn signal(&self, sig: libc::c_int) {
+        if let Some(c) = &self.child {
+            // SAFETY: plain kill(2) on our own child's pid, which is not reaped yet.
+            unsafe { libc::kill(c.id() as libc::pid_t, sig) };
+        }
+    }
+
+    /// SIGTERM, then [`Proc::wait_exit`].
+    pub fn terminate(self, grace: Duration) -> Option<i32> {
+        self.signal(libc::SIGTERM);
+        self.wait_exit(grace)
+    }
+
+    /// Waits up to `grace` for the process to exit, SIGKILL after that. Returns the exit
+    /// code (None if killed by a signal).
+    pub fn wait_exit(mut self, grace: Duration) -> Option<i32> {
+        let mut child = self.child.take()?;
+        let deadline = Instant::now() + grace;
+        while Instant::now() < deadline {
+            if let Ok(Some(status)) = child.try_wait() {
+                return status.code();
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        eprintln!("{} did not exit within {grace:?}: killing it", self.what);
+        let _ = child.kill();
+        child.wait().ok().and_then(|s| s.code())
+    }
+
+    /// Waits for the process to exit by itself and returns its stdout.
+    pub fn output(mut self) -> String {
+        let child = self.child.take().expect("child already taken");
+        let out = child
+            .wait_with_output()
+            .unwrap_or_else(|e| panic!("{}: {e}", self.what));
+        if !out.status.success() {
+            eprintln!("{} exited with {}", self.what, out.status);
+            eprintln!("{}", String::from_utf8_lossy(&out.stderr));
+        }
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// The daemon at FIFO 80 on CPU 1 (memory locked: the default).
+pub fn spawn_armd(prefix: &str) -> Proc {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_armd"));
+    cmd.args(["--prefix", prefix, "--priority", "80", "--cpu", "1"])
+        .env("ARMD_LOG", "warn")
+        .stdin(Stdio::null())
+        .stdout(Stdio::null());
+    Proc::spawn("armd", &mut cmd)
+}
+
+/// A shell busy loop pinned to CPU 0 at normal priority.
+pub fn spawn_busy_loop() -> Proc {
+    let mut cmd = Command::new("taskset");
+    cmd.args(["-c", "0", "sh", "-c", "while :; do :; done"])
+        .stdin(Stdio::null());
+    Proc::spawn("busy loop", &mut cmd)
+}
+
+/// `armctl watch` at 10 lines/s, output discarded.
+pub fn spawn_watcher(armctl: &Path, prefix: &str) -> Proc {
+    let mut cmd = Command::new(armctl);
+    cmd.args(["watch", "--prefix", prefix, "--rate", "10"])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null());
+    Proc::spawn("armctl watch", &mut cmd)
+}
+
+/// Whether `prog` runs (`prog --help` could be started at all).
+pub fn have(prog: &str) -> bool {
+    Command::new(prog)
+        .arg("--help")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok()
+}
+
+/// The fields of `/proc/.../stat` after the command name: `rest[i]` is field `i + 3`.
+fn stat_fields(path: &str) -> Option<Vec<String>> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let after = &text[text.rfind(')')? + 1..];
+    Some(after.split_whitespace().map(str::to_string).collect())
+}
+
+/// utime + stime of the whole process, clock ticks.
+pub fn cpu_ticks(pid: u32) -> Option<u64> {
+    let f = stat_fields(&format!("/proc/{pid}/stat"))?;
+    Some(f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?)
+}
+
+/// Clock ticks per second (`sysconf(_SC_CLK_TCK)`).
+pub fn clock_ticks_per_s() -> u64 {
+    // SAFETY: sysconf has no preconditions.
+    let t = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
+    u64::try_from(t).unwrap_or(100)
+}
+
+/// A `kB` field of `/proc/<pid>/status` (e.g. `VmRSS`), in kB.
+pub fn status_kb(path: &str, key: &str) -> Option<u64> {
+    status_field(path, key)?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
+}
+
+fn status_field(path: &str, key: &str) -> Option<String> {
+    let text = std::fs::read_to_string(path).ok()?;
+    text.lines()
+        .find_map(|l| l.strip_prefix(key)?.strip_prefix(':'))
+        .map(|v| v.trim().to_string())
+}
+
+/// How the kernel schedules the daemon's `armd-rt` thread.
+pub fn rt_thread_info(pid: u32) -> String {
+    let Ok(tasks) = std::fs::read_dir(format!("/proc/{pid}/task")) else {
+        return "armd-rt: process gone".into();
+    };
+    for task in tasks.flatten() {
+        let dir = task.path().display().to_string();
+        let comm = std::fs::read_to_string(format!("{dir}/comm")).unwrap_or_default();
+        if comm.trim() == "armd-rt" {
+            return describe_task(&dir);
+        }
+    }
+    "armd-rt thread not found".into()
+}
+
+fn describe_task(dir: &str) -> String {
+    let f = stat_fields(&format!("{dir}/stat")).unwrap_or_default();
+    let field = |i: usize| f.get(i - 3).cloned().unwrap_or_else(|| "?".into());
+    let policy = match field(41).as_str() {
+        "0" => "SCHED_OTHER".to_string(),
+        "1" => "SCHED_FIFO".to_string(),
+        "2" => "SCHED_RR".to_string(),
+        p => format!("policy {p}"),
+    };
+    let status = format!("{dir}/status");
+    let cpus = status_field(&status, "Cpus_allowed_list").unwrap_or_default();
+    let invol = status_field(&status, "nonvoluntary_ctxt_switches").unwrap_or_default();
+    format!(
+        "armd-rt: {policy} priority {}, CPUs allowed {cpus}, last ran on CPU {}, \
+         involuntary context switches {invol}",
+        field(40),
+        field(39)
+    )
+}

@@ -7,8 +7,9 @@ use std::process::{Command, Stdio};
 /// The histogram's range, µs: later samples count as overflows.
 const HIST_US: u64 = 10_000;
 
-/// `cyclictest -m -p 80 -a 1 -i 1000 -q -D <secs> -h 10000`, parsed into a pool (ns).
-pub fn round(secs: u64) -> Pool {
+/// `cyclictest -m -p 80 -a 1 -i 1000 -q -D <secs> -h 10000`, parsed into a pool (ns), and
+/// its remark on `/dev/cpu_dma_latency` if it made one.
+pub fn round(secs: u64) -> (Pool, Option<String>) {
     let mut cmd = Command::new("cyclictest");
     cmd.args(["-m", "-p", "80", "-a", "1", "-i", "1000", "-q"])
         .args(["-D", &secs.to_string(), "-h", &HIST_US.to_string()])
@@ -19,7 +20,11 @@ pub fn round(secs: u64) -> Pool {
     let mut pool = parse(&out);
     pool.duration_ns = secs * 1_000_000_000;
     pool.rounds = 1;
-    pool
+    let note = out
+        .lines()
+        .find(|l| l.contains("cpu_dma_latency"))
+        .map(|l| l.trim_start_matches("# ").to_string());
+    (pool, note)
 }
 
 /// Histogram lines `<µs> <count>`, then `# Max Latencies: <µs>` and

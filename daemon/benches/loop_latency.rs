@@ -8,10 +8,15 @@
 //! (`apt-get install rt-tests`) for the comparison rows and `target/release/armctl` for the
 //! 16-monitor rows (built if missing).
 
+#[path = "loop_latency/armd_round.rs"]
 mod armd_round;
+#[path = "loop_latency/cyclic.rs"]
 mod cyclic;
+#[path = "loop_latency/procs.rs"]
 mod procs;
+#[path = "loop_latency/report.rs"]
 mod report;
+#[path = "loop_latency/stats.rs"]
 mod stats;
 
 use armd_round::{Monitors, RoundInfo};
@@ -112,7 +117,14 @@ fn compare(
     let mut note = None;
     for i in 0..ROUNDS {
         eprintln!("{case}: round {}/{ROUNDS}: armd {secs} s", i + 1);
-        armd.add(armd_round_logged(prefix, &Monitors::One, secs, case, ctx, i == 0));
+        armd.add(armd_round_logged(
+            prefix,
+            &Monitors::One,
+            secs,
+            case,
+            ctx,
+            i == 0,
+        ));
         if cyclictest {
             eprintln!("{case}: round {}/{ROUNDS}: cyclictest {secs} s", i + 1);
             let (p, n) = cyclic::round(secs);
@@ -126,7 +138,9 @@ fn compare(
         ctx.push(pool_line(case, "cyclictest", c));
     }
     if let Some(n) = note.filter(|_| case == "idle") {
-        ctx.push(format!("cyclictest: {n} while it runs (armd does not touch it)"));
+        ctx.push(format!(
+            "cyclictest: {n} while it runs (armd does not touch it)"
+        ));
     }
     (a, c)
 }
@@ -180,11 +194,28 @@ fn scaling(prefix: &str, secs: u64, one: &Summary, ctx: &mut Vec<String>) -> Vec
                 armctl: path.clone(),
                 count: WATCHERS,
             };
-            many.add(armd_round_logged(prefix, &m, secs, "16 monitors", ctx, i == 0));
+            many.add(armd_round_logged(
+                prefix,
+                &m,
+                secs,
+                "16 monitors",
+                ctx,
+                i == 0,
+            ));
         }
-        eprintln!("scaling: round {}/2: armd with a stuck monitor {secs} s", i + 1);
+        eprintln!(
+            "scaling: round {}/2: armd with a stuck monitor {secs} s",
+            i + 1
+        );
         let s = Monitors::Stuck;
-        stuck.add(armd_round_logged(prefix, &s, secs, "stuck monitor", ctx, i == 0));
+        stuck.add(armd_round_logged(
+            prefix,
+            &s,
+            secs,
+            "stuck monitor",
+            ctx,
+            i == 0,
+        ));
     }
     let mut rows = Vec::new();
     if armctl.is_some() {
@@ -212,7 +243,10 @@ fn armctl() -> Option<PathBuf> {
     if path.exists() {
         Some(path)
     } else {
-        println!("no {}: build it with `cargo build --release -p armctl`", path.display());
+        println!(
+            "no {}: build it with `cargo build --release -p armctl`",
+            path.display()
+        );
         None
     }
 }
@@ -253,7 +287,12 @@ fn context_header(opts: &Opts) -> Vec<String> {
             .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
             .unwrap_or_default()
     };
-    let read = |p: &str| std::fs::read_to_string(p).unwrap_or_default().trim().to_string();
+    let read = |p: &str| {
+        std::fs::read_to_string(p)
+            .unwrap_or_default()
+            .trim()
+            .to_string()
+    };
     // SAFETY: sysconf has no preconditions.
     let cpus = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) };
     vec![

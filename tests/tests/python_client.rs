@@ -26,12 +26,22 @@ fn python_example_reads_contiguous_state() {
     }
     let armd = Armd::start("python", &[]);
     let out = Command::new("python3")
-        .args(["../clients/python/read_state.py", "--prefix", &armd.prefix, "--count", "200"])
+        .args([
+            "../clients/python/read_state.py",
+            "--prefix",
+            &armd.prefix,
+            "--count",
+            "200",
+        ])
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", stderr(&out));
     let lines: Vec<String> = stdout(&out).lines().map(str::to_string).collect();
     assert_eq!(lines.len(), 200);
-    assert!(lines[0].contains("disabled") && lines[0].contains("tip +0.000 +0.000 -20.000"), "{}", lines[0]);
+    assert!(
+        lines[0].contains("disabled") && lines[0].contains("tip +0.000 +0.000 -20.000"),
+        "{}",
+        lines[0]
+    );
     assert!(!stderr(&out).contains("gap"), "{}", stderr(&out));
 }

@@ -128,13 +128,9 @@ pub struct StepArgs {
     /// Duration of the move to --from, s.
     #[arg(long = "move-duration", value_name = "S", value_parser = args::positive, default_value_t = 2.0)]
     pub move_s: f64,
-    /// Gains for the step (restored afterwards): one value or a,b,c.
-    #[arg(long, value_name = "K", value_parser = args::gains)]
-    pub kp: Option<[f64; 3]>,
-    #[arg(long, value_name = "K", value_parser = args::gains)]
-    pub kd: Option<[f64; 3]>,
-    #[arg(long, value_name = "K", value_parser = args::gains)]
-    pub ki: Option<[f64; 3]>,
+    /// Gains for the step, restored afterwards.
+    #[command(flatten)]
+    pub gains: GainFlags,
     /// How long to record the response, s.
     #[arg(long, value_name = "S", value_parser = args::positive, default_value_t = 1.5)]
     pub duration: f64,
@@ -205,6 +201,13 @@ pub struct MoveArgs {
 pub struct GainsArgs {
     #[command(flatten)]
     pub daemon: DaemonArgs,
+    #[command(flatten)]
+    pub gains: GainFlags,
+}
+
+/// `--kp --kd --ki`, shared by `sim`, `gains` and `step`.
+#[derive(Debug, Clone, Copy, clap::Args)]
+pub struct GainFlags {
     /// Proportional gain: one value for all joints or three separated by commas
     /// (ctc: outer-loop gain in 1/s²).
     #[arg(long, value_name = "K", value_parser = args::gains)]
@@ -212,9 +215,20 @@ pub struct GainsArgs {
     /// Derivative gain (ctc: outer-loop gain in 1/s).
     #[arg(long, value_name = "K", value_parser = args::gains)]
     pub kd: Option<[f64; 3]>,
-    /// Integral gain (must be 0 for ctc).
+    /// Integral gain (not used by ctc: must be 0 or absent).
     #[arg(long, value_name = "K", value_parser = args::gains)]
     pub ki: Option<[f64; 3]>,
+}
+
+impl GainFlags {
+    /// `current` with the given flags replacing their values.
+    pub fn over(&self, current: armd_client::Gains) -> armd_client::Gains {
+        armd_client::Gains {
+            kp: self.kp.unwrap_or(current.kp),
+            kd: self.kd.unwrap_or(current.kd),
+            ki: self.ki.unwrap_or(current.ki),
+        }
+    }
 }
 
 #[derive(Debug, clap::Args)]
@@ -256,16 +270,8 @@ pub struct SimArgs {
     /// Control law.
     #[arg(long, value_name = "NAME", value_parser = parse_controller)]
     pub controller: ControllerKind,
-    /// Proportional gain: one value for all joints or three separated by commas
-    /// (ctc: outer-loop gain in 1/s²).
-    #[arg(long, value_name = "K", value_parser = args::gains)]
-    pub kp: Option<[f64; 3]>,
-    /// Derivative gain (ctc: outer-loop gain in 1/s).
-    #[arg(long, value_name = "K", value_parser = args::gains)]
-    pub kd: Option<[f64; 3]>,
-    /// Integral gain (not used by ctc).
-    #[arg(long, value_name = "K", value_parser = args::gains)]
-    pub ki: Option<[f64; 3]>,
+    #[command(flatten)]
+    pub gains: GainFlags,
     /// Trajectory.
     #[arg(long, value_enum)]
     pub traj: TrajKind,

@@ -5,7 +5,7 @@ use crate::stats::Pool;
 use armd_client::{Connection, StateSubscriber};
 use armd_ipc_types::{service, State};
 use iceoryx2::prelude::*;
-use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubService;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -117,7 +117,10 @@ impl Extras {
     }
 
     fn check_alive(&mut self) {
-        let dead = self.watchers.iter_mut().filter(|w| !w.alive()).count();
+        let mut dead = 0;
+        for w in &mut self.watchers {
+            dead += usize::from(!w.alive());
+        }
         if dead > 0 {
             eprintln!("{dead} armctl watch processes exited during the round");
         }
@@ -199,7 +202,7 @@ impl Recorder {
 /// The daemon's state service seen from outside, to count its subscribers.
 struct Probe {
     // Service before node: the node must outlive it.
-    svc: Option<PortFactory<ipc::Service, State, ()>>,
+    svc: Option<PubSubService<ipc::Service, State, ()>>,
     _node: Node<ipc::Service>,
 }
 

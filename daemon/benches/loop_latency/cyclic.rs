@@ -51,7 +51,11 @@ fn parse(text: &str) -> Pool {
 }
 
 fn header(line: &str, key: &str) -> Option<u64> {
-    line.strip_prefix(key)?.split_whitespace().next()?.parse().ok()
+    line.strip_prefix(key)?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
 }
 
 fn bucket(line: &str) -> Option<(u64, u64)> {

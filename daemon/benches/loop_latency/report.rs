@@ -101,7 +101,12 @@ pub fn latency_rows(case: &str, armd: &Summary, cyc: Option<&Summary>) -> Vec<Ro
 
 /// A compute-time row against an absolute target (ns).
 fn target_row(case: &str, metric: &str, ours: u64, target: u64) -> Row {
-    let mut r = row(case, metric, fmt_ns(ours), format!("{} (target)", fmt_ns(target)));
+    let mut r = row(
+        case,
+        metric,
+        fmt_ns(ours),
+        format!("{} (target)", fmt_ns(target)),
+    );
     r.ratio = ratio(ours as f64, target as f64);
     r.target = format!("< {} {}", fmt_ns(target), verdict(ours < target));
     r
@@ -117,7 +122,12 @@ pub fn scaling_rows(case: &str, s: &Summary, one: &Summary, limit: Option<f64>) 
     pairs
         .into_iter()
         .map(|(metric, ours, base)| {
-            let mut r = row(case, metric, fmt_ns(ours), format!("{} (1 monitor)", fmt_ns(base)));
+            let mut r = row(
+                case,
+                metric,
+                fmt_ns(ours),
+                format!("{} (1 monitor)", fmt_ns(base)),
+            );
             r.ratio = ratio(ours as f64, base as f64);
             if let Some(l) = limit {
                 let pass = ours as f64 <= l * base as f64;

@@ -191,10 +191,7 @@ pub fn gains(args: &GainsArgs) -> anyhow::Result<()> {
     let d = &args.daemon;
     let conn = connect(d)?;
     let current = request(&conn, d, "status", command(CommandCode::GetStatus))?;
-    let mut g = Gains::from_values(&current.gains);
-    g.kp = args.kp.unwrap_or(g.kp);
-    g.kd = args.kd.unwrap_or(g.kd);
-    g.ki = args.ki.unwrap_or(g.ki);
+    let g = args.gains.over(Gains::from_values(&current.gains));
     request(&conn, d, "gains", set_gains(&g))?;
     println!("ok");
     Ok(())

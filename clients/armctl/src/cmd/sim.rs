@@ -51,15 +51,15 @@ fn config(args: &SimArgs) -> anyhow::Result<Config> {
     }
     let c = &mut cfg.controller;
     if args.controller == ControllerKind::Ctc {
-        if args.ki.is_some() {
+        if args.gains.ki.is_some() {
             return Err(input_error("--ki: the ctc controller has no integral term"));
         }
-        c.ctc_kp = args.kp.unwrap_or(c.ctc_kp);
-        c.ctc_kd = args.kd.unwrap_or(c.ctc_kd);
+        c.ctc_kp = args.gains.kp.unwrap_or(c.ctc_kp);
+        c.ctc_kd = args.gains.kd.unwrap_or(c.ctc_kd);
     } else {
-        c.kp = args.kp.unwrap_or(c.kp);
-        c.kd = args.kd.unwrap_or(c.kd);
-        c.ki = args.ki.unwrap_or(c.ki);
+        c.kp = args.gains.kp.unwrap_or(c.kp);
+        c.kd = args.gains.kd.unwrap_or(c.kd);
+        c.ki = args.gains.ki.unwrap_or(c.ki);
     }
     cfg.validate()
         .map_err(|(key, reason)| input_error(format!("`{key}`: {reason}")))?;

@@ -75,10 +75,7 @@ pub fn run(args: &StepArgs) -> anyhow::Result<()> {
         wait_for_hold(&conn, Duration::from_secs_f64(args.move_s + 2.0))?;
     }
     let old = Gains::from_values(&status.gains);
-    let mut new = old;
-    new.kp = args.kp.unwrap_or(old.kp);
-    new.kd = args.kd.unwrap_or(old.kd);
-    new.ki = args.ki.unwrap_or(old.ki);
+    let new = args.gains.over(old);
     let changed = new != old;
     if changed {
         request(&conn, args, "gains", set_gains(&new))?;

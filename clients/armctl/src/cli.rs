@@ -110,6 +110,18 @@ pub enum Command {
     Completions { shell: clap_complete::Shell },
     /// Print the man page (roff) on standard output.
     Man,
+    /// The whole system at work: circle and figure-eight with pid-ff and ctc, recorded
+    /// and plotted (starts armd on the simulated plant if none is running).
+    Demo(DemoArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct DemoArgs {
+    #[command(flatten)]
+    pub daemon: DaemonArgs,
+    /// Directory for the recordings and plots (default: the current directory).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
 }
 
 #[derive(Debug, clap::Args)]

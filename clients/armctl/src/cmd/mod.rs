@@ -1,6 +1,7 @@
 //! Subcommands and the exit-code policy: 0 success, 2 for input that cannot be acted on
 //! (bad values, unreachable targets, invalid configuration), 1 for anything else.
 
+mod demo;
 mod kin;
 mod live;
 mod plot_csv;
@@ -58,5 +59,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Record { args } => tools::record(&args),
         Command::Completions { shell } => tools::completions(shell),
         Command::Man => tools::man(),
+        Command::Demo(args) => demo::run(&args),
     }
 }

@@ -5,6 +5,7 @@ use super::input_error;
 use crate::cli::{PlotArgs, PlotKind};
 use crate::plot;
 use anyhow::Context;
+use std::path::Path;
 
 /// The columns of one CSV, by header name.
 struct Table {
@@ -67,17 +68,22 @@ impl Table {
 }
 
 pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
-    let origin = args.csv.display().to_string();
-    let text =
-        std::fs::read_to_string(&args.csv).with_context(|| format!("cannot read {origin}"))?;
+    plot_file(&args.csv, args.kind, &args.out)?;
+    println!("wrote {}", args.out.display());
+    Ok(())
+}
+
+/// Draws `csv` as `kind` into `out` (.png or .svg).
+pub fn plot_file(csv: &Path, kind: PlotKind, out: &Path) -> anyhow::Result<()> {
+    let origin = csv.display().to_string();
+    let text = std::fs::read_to_string(csv).with_context(|| format!("cannot read {origin}"))?;
     let table = Table::parse(&text, &origin)?;
-    let title = args
-        .csv
+    let title = csv
         .file_stem()
         .map_or("log".into(), |s| s.to_string_lossy().into_owned());
-    let drawn = match args.kind {
+    let drawn = match kind {
         PlotKind::Xz => plot::plot_xz(
-            &args.out,
+            out,
             &title,
             &table.pairs("x_des", "z_des")?,
             &table.pairs("x", "z")?,
@@ -86,13 +92,11 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
             let t = table.column("t")?;
             let (q, qd) = (table.triples("q")?, table.triples("q_des")?);
             if kind == PlotKind::Step {
-                plot::plot_step(&args.out, &title, &t, &q, &qd)
+                plot::plot_step(out, &title, &t, &q, &qd)
             } else {
-                plot::plot_joints(&args.out, &title, &t, &q, &qd)
+                plot::plot_joints(out, &title, &t, &q, &qd)
             }
         }
     };
-    drawn.map_err(input_error)?;
-    println!("wrote {}", args.out.display());
-    Ok(())
+    drawn.map_err(input_error)
 }

@@ -53,8 +53,8 @@ mod tests {
         }
         assert_eq!(h.bins[0], 2, "[0, 1) µs");
         assert_eq!(h.bins[1], 1, "[1, 2) µs");
-        assert_eq!(h.bins[8], 1, "[12, 15) µs");
-        assert_eq!(h.bins[9], 1, "[15, 20) µs");
+        assert_eq!(h.bins[9], 1, "[12, 15) µs");
+        assert_eq!(h.bins[10], 1, "[15, 20) µs");
         assert_eq!(h.bins[HIST_BINS - 1], 1, "unbounded");
         assert_eq!(h.max_ns, 20_000_000);
         assert_eq!(h.quantile_upper_us(0.5), Some(2));

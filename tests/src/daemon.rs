@@ -5,15 +5,16 @@ use crate::bin;
 use std::os::unix::net::UnixDatagram;
 use std::path::PathBuf;
 use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 pub struct Armd {
     pub child: Child,
     pub prefix: String,
-    notify: UnixDatagram,
     notify_path: PathBuf,
-    /// Every sd_notify datagram received so far.
-    pub notices: Vec<String>,
+    /// Every sd_notify datagram received so far, read by a background thread so that the
+    /// socket's queue never fills.
+    notices: Arc<Mutex<Vec<String>>>,
 }
 
 impl Armd {
@@ -28,9 +29,16 @@ impl Armd {
             std::env::temp_dir().join(format!("armd-notify-{test}-{}", std::process::id()));
         let _ = std::fs::remove_file(&notify_path);
         let notify = UnixDatagram::bind(&notify_path).expect("bind NOTIFY_SOCKET");
-        notify
-            .set_read_timeout(Some(Duration::from_millis(100)))
-            .unwrap();
+        let notices = Arc::new(Mutex::new(Vec::new()));
+        let sink = Arc::clone(&notices);
+        // Ends when the test process does; the socket file is removed on drop.
+        std::thread::spawn(move || {
+            let mut buf = [0u8; 4096];
+            while let Ok(n) = notify.recv(&mut buf) {
+                let text = String::from_utf8_lossy(&buf[..n]).into_owned();
+                sink.lock().unwrap().push(text);
+            }
+        });
         let child = Command::new(bin("armd"))
             // Normal scheduling: tests run in parallel on a shared machine.
             .args([
@@ -46,44 +54,50 @@ impl Armd {
             .env("NOTIFY_SOCKET", &notify_path)
             .env("WATCHDOG_USEC", "200000")
             .stdout(Stdio::null())
-            .stderr(Stdio::piped())
+            // A file, not a pipe nobody reads: a full pipe would block the daemon's logging.
+            .stderr(
+                std::fs::File::create(
+                    std::env::temp_dir().join(format!("armd-{test}-{}.log", std::process::id())),
+                )
+                .expect("log file"),
+            )
             .spawn()
             .expect("spawn armd");
         let mut armd = Armd {
             child,
             prefix: prefix.to_string(),
-            notify,
             notify_path,
-            notices: Vec::new(),
+            notices,
         };
         armd.wait_notice("READY=1", Duration::from_secs(15));
         armd
     }
 
-    /// Reads sd_notify datagrams until one contains `what`; panics after `timeout`.
+    /// Every sd_notify message received so far.
+    pub fn notices(&self) -> Vec<String> {
+        self.notices.lock().unwrap().clone()
+    }
+
+    /// Waits until an sd_notify message contains `what`; panics after `timeout`.
     pub fn wait_notice(&mut self, what: &str, timeout: Duration) {
         let deadline = Instant::now() + timeout;
-        let mut buf = [0u8; 4096];
         while Instant::now() < deadline {
-            if self.notices.iter().any(|n| n.contains(what)) {
+            if self.notices().iter().any(|n| n.contains(what)) {
                 return;
             }
             let exited = self.child.try_wait().ok().flatten();
-            match self.notify.recv(&mut buf) {
-                Ok(n) => self
-                    .notices
-                    .push(String::from_utf8_lossy(&buf[..n]).into_owned()),
-                // Datagrams sent before the exit are still queued: fail only once drained.
-                Err(_) if exited.is_some() => panic!(
+            std::thread::sleep(Duration::from_millis(10));
+            // Messages sent before an exit may still be in flight: look once more.
+            if exited.is_some() && !self.notices().iter().any(|n| n.contains(what)) {
+                panic!(
                     "armd exited with {exited:?} before {what}; got {:?}",
-                    self.notices
-                ),
-                Err(_) => {}
+                    self.notices()
+                );
             }
         }
         panic!(
             "no {what} from armd within {timeout:?}; got {:?}",
-            self.notices
+            self.notices()
         );
     }
 

@@ -186,11 +186,12 @@ fn a_killed_setpoint_client_leads_to_hold_and_control_can_be_taken_again() {
         .find(|&i| states[i].q_des != states[i - 1].q_des)
         .expect("setpoints before the kill");
     let waited_ms = (states[hold].t_ns - states[last_sp].t_ns) as f64 / 1e6;
-    // Timeout 50 ms: the first cycle more than 50 ms after the last setpoint holds (51 ms on
-    // the 1 ms grid); a few skipped deadlines on a loaded machine may add to it.
+    // Timeout 50 ms = 50 cycles: the 51st cycle after the last setpoint holds. Deadlines the
+    // daemon skipped in between (a loaded machine) add to the time, not to the count.
+    let skipped = (states[hold].overruns - states[last_sp].overruns) as f64;
     assert!(
-        (50.0..=60.0).contains(&waited_ms),
-        "hold {waited_ms} ms after the last setpoint"
+        (51.0..=51.0 + skipped).contains(&waited_ms),
+        "hold {waited_ms} ms after the last setpoint ({skipped} deadlines skipped)"
     );
     assert_eq!(
         states[hold].q_des,
@@ -244,7 +245,7 @@ fn a_nan_setpoint_is_rejected_and_counted() {
 #[test]
 fn sd_notify_ready_watchdog_and_stopping_then_exit_0_on_sigterm() {
     let mut armd = Armd::start("notify", &[]);
-    assert!(armd.notices.iter().any(|n| n.contains("READY=1")));
+    assert!(armd.notices().iter().any(|n| n.contains("READY=1")));
     // WATCHDOG_USEC = 200 ms: pings every 100 ms while the loop runs.
     armd.wait_notice("WATCHDOG=1", Duration::from_secs(5));
     let status = armd.terminate();

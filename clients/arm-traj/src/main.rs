@@ -1,1 +1,134 @@
-fn main() {}
+//! `arm-traj`: takes control of armd and streams a trajectory's setpoints at the loop rate,
+//! paced by the daemon's state stream. `main` wires the steps together; the work lives in
+//! `build` (trajectory and checks), `stream` (the daemon side) and `report`.
+
+mod build;
+mod cli;
+mod file;
+mod report;
+mod stream;
+
+use anyhow::Context;
+use armd::Joints;
+use armd_config::{Config, ControllerKind};
+use armd_ipc_types::ControllerCode;
+use clap::Parser;
+use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+use std::io::IsTerminal;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+/// The iceoryx2 node name and the control holder's name that other clients are shown.
+pub const CLIENT_NAME: &str = "arm-traj";
+
+/// Exit code after Ctrl-C (128 + SIGINT).
+const INTERRUPTED: u8 = 130;
+
+/// An error caused by the user's input or a refusal; exits with code 2.
+#[derive(Debug)]
+pub struct InputError(pub String);
+
+impl std::fmt::Display for InputError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for InputError {}
+
+/// Wraps an error as bad input (exit 2).
+pub fn input_error(e: impl std::fmt::Display) -> anyhow::Error {
+    InputError(e.to_string()).into()
+}
+
+fn main() -> ExitCode {
+    let cli = cli::Cli::parse();
+    match run(&cli) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("arm-traj: {e:#}");
+            ExitCode::from(if e.downcast_ref::<InputError>().is_some() {
+                2
+            } else {
+                1
+            })
+        }
+    }
+}
+
+fn run(cli: &cli::Cli) -> anyhow::Result<ExitCode> {
+    let stop = Arc::new(AtomicBool::new(false));
+    // The first signal (Ctrl-C, SIGTERM, or the terminal closing) stops the stream: control
+    // is released and the arm holds. A second one kills a client that is stuck, and the
+    // daemon's setpoint watchdog holds the arm.
+    for sig in [SIGINT, SIGTERM, SIGHUP] {
+        signal_hook::flag::register_conditional_shutdown(sig, INTERRUPTED.into(), stop.clone())
+            .and_then(|_| signal_hook::flag::register(sig, stop.clone()))
+            .context("cannot install the signal handlers")?;
+    }
+    let cfg = match &cli.config {
+        Some(path) => Config::from_file(path).map_err(input_error)?,
+        None => Config::default(),
+    };
+    let refused = |e: String| input_error(format!("trajectory refused: {e}"));
+    let source = build::source(&cli.kind, &cfg).map_err(input_error)?;
+    let timeout = Duration::from_millis(cli.timeout_ms);
+    let conn = stream::connect(&cli.prefix)?;
+    let states = conn.state_subscriber()?;
+    let (status, now) = stream::ready(&conn, &states, &cfg, cli.enable, timeout)?;
+
+    // Everything is checked before control is taken.
+    let plan = build::plan(&source, &cfg, Joints::from(now.q_des)).map_err(refused)?;
+    build::check(&plan, &cfg).map_err(refused)?;
+    let predicted = match controller_kind(status.controller) {
+        Some(kind) => Some(
+            build::predict(&plan, &cfg, kind, &status.gains, Joints::from(now.q))
+                .map_err(refused)?,
+        ),
+        None => None,
+    };
+    if stop.load(Ordering::Relaxed) {
+        return Ok(ExitCode::from(INTERRUPTED));
+    }
+    let publisher = conn.setpoint_publisher()?;
+    let (token, granted_seq) = stream::take(&conn, timeout)?;
+    let mut run = stream::Stream {
+        conn: &conn,
+        states: &states,
+        publisher: &publisher,
+        token,
+        granted_seq,
+        plan: &plan,
+        cfg: &cfg,
+        stop: &stop,
+        progress: !cli.no_progress && std::io::stdout().is_terminal(),
+    }
+    .run();
+    let released = stream::release(&conn, token, timeout);
+
+    if cli.json {
+        println!("{}", report::json(&plan, &run, predicted.as_ref()));
+    } else {
+        print!("{}", report::text(&plan, &run, predicted.as_ref()));
+    }
+    if let Some(e) = run.failure.take() {
+        if let Err(r) = released {
+            eprintln!("arm-traj: {r:#}");
+        }
+        return Err(e);
+    }
+    released?;
+    Ok(if run.interrupted {
+        ExitCode::from(INTERRUPTED)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+/// The configuration's controller kind for the daemon's controller code (None when this
+/// build does not know the code).
+fn controller_kind(code: u32) -> Option<ControllerKind> {
+    ControllerCode::from_code(code).and_then(|c| c.text().parse().ok())
+}

@@ -124,6 +124,11 @@ impl ControlCore {
         self.filter.update(q)
     }
 
+    /// Real-time: the velocity estimate when `periods` periods passed since the last one.
+    pub fn estimate_over(&mut self, q: &Joints, periods: u64) -> Joints {
+        self.filter.update_over(q, periods)
+    }
+
     /// Real-time: the saturated torque for measured `q`, estimated `qd` and desired `des`.
     pub fn control(&mut self, q: &Joints, qd_est: &Joints, des: &Setpoint) -> ControlOutput {
         let input = ControlInput {

@@ -33,7 +33,14 @@ impl VelocityFilter {
 
     /// Real-time: the velocity estimate after measuring `q`.
     pub fn update(&mut self, q: &Joints) -> Joints {
-        let raw = (q - self.q_prev) / self.dt;
+        self.update_over(q, 1)
+    }
+
+    /// Real-time: as `update`, when `periods` control periods passed since the previous
+    /// sample (the loop skipped deadlines): the displacement is divided by the time that
+    /// really passed, not by one period.
+    pub fn update_over(&mut self, q: &Joints, periods: u64) -> Joints {
+        let raw = (q - self.q_prev) / (self.dt * periods.max(1) as f64);
         self.q_prev = *q;
         let w = match self.kind {
             VelocityFilterKind::Raw => raw,
@@ -63,6 +70,13 @@ mod tests {
             f.update(&Joints::repeat(0.001 * (k + 1) as f64));
         }
         assert!((f.update(&Joints::repeat(0.201))[0] - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn skipped_periods_do_not_inflate_the_estimate() {
+        // 1 rad/s sampled after 3 periods instead of 1 is still 1 rad/s.
+        let mut f = VelocityFilter::new(VelocityFilterKind::Raw, 0.001, Joints::zeros());
+        assert!((f.update_over(&Joints::repeat(0.003), 3) - Joints::repeat(1.0)).norm() < 1e-12);
     }
 
     #[test]

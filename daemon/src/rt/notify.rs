@@ -13,6 +13,7 @@
 use std::time::Duration;
 
 use sd_notify::NotifyState;
+use std::os::unix::net::UnixDatagram;
 
 /// Sends systemd notifications, if there is a service manager to send them to.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -96,7 +97,20 @@ impl Notifier {
         if !self.enabled {
             return Ok(());
         }
-        sd_notify::notify(states)
+        match std::env::var_os("NOTIFY_SOCKET") {
+            // sd-notify sends with a blocking socket: when the manager's queue is full (a
+            // manager that stopped reading), the daemon's main thread would hang there and
+            // miss SIGTERM. A path socket is sent to without blocking here; a full queue
+            // drops the message, which for the watchdog means one missed ping.
+            Some(path) if !path.as_encoded_bytes().starts_with(b"@") => {
+                let msg: String = states.iter().map(|s| format!("{s}\n")).collect();
+                let sock = UnixDatagram::unbound()?;
+                sock.set_nonblocking(true)?;
+                sock.send_to(msg.as_bytes(), path).map(|_| ())
+            }
+            // Abstract-namespace sockets need the crate's address handling.
+            _ => sd_notify::notify(states),
+        }
     }
 
     /// Notification is best effort: a daemon must not fail because the service manager's
@@ -112,7 +126,6 @@ impl Notifier {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::os::unix::net::UnixDatagram;
 
     fn recv(sock: &UnixDatagram) -> String {
         let mut buf = [0u8; 4096];

@@ -111,7 +111,7 @@ impl<P: Plant> Daemon<P> {
             Ok(r) => self.q = r.q,
             Err(_) => self.sup.fault(t, fault::LINK),
         }
-        self.qd = self.core.estimate(&self.q);
+        self.qd = self.core.estimate_over(&self.q, 1 + tick.missed);
         self.at_limit = self.sup.check_state(t, &self.q, &self.qd);
         let sup = &mut self.sup;
         services.drain_setpoints(|sp| {

@@ -29,7 +29,8 @@ pub struct Limits {
     pub margin_rad: f64,
     pub safe_min_in: Cartesian,
     pub safe_max_in: Cartesian,
-    pub setpoint_timeout_ns: u64,
+    /// Cycles without a new setpoint after which tracking falls back to hold.
+    pub setpoint_timeout_cycles: u64,
     pub max_jump_rad: f64,
     pub max_move_s: f64,
     pub max_step_rad: f64,
@@ -45,7 +46,10 @@ impl Limits {
             margin_rad: cfg.daemon.joint_limit_margin_rad,
             safe_min_in: l.safe_min_in.into(),
             safe_max_in: l.safe_max_in.into(),
-            setpoint_timeout_ns: (cfg.daemon.setpoint_timeout_ms * 1e6) as u64,
+            setpoint_timeout_cycles: (cfg.daemon.setpoint_timeout_ms
+                * 1e-3
+                * f64::from(cfg.loop_.rate_hz))
+            .ceil() as u64,
             max_jump_rad: cfg.daemon.max_setpoint_jump_rad,
             max_move_s: cfg.daemon.max_move_s,
             max_step_rad: cfg.daemon.max_step_rad,
@@ -95,6 +99,7 @@ pub struct Supervisor {
     /// Pose held in `Hold` (and the fallback of `Tracking` and `Moving`).
     hold: Joints,
     motion: Option<Segment>,
+    /// The newest accepted setpoint and how many cycles ago it arrived.
     last_setpoint: Option<(SetpointIn, u64)>,
     holder: Option<Holder>,
     next_token: u64,
@@ -204,14 +209,18 @@ impl Supervisor {
         }
     }
 
+    /// Staleness is counted in cycles the daemon actually ran, so a stall of the daemon
+    /// itself (skipped deadlines) is not blamed on the client, which had no state to answer.
     fn tracking_setpoint(&mut self, now_ns: u64) -> Setpoint {
-        match self.last_setpoint {
-            Some((sp, rx_ns))
-                if now_ns.saturating_sub(rx_ns) <= self.limits.setpoint_timeout_ns =>
-            {
-                sp.setpoint
-            }
-            Some((sp, _)) => {
+        let timeout = self.limits.setpoint_timeout_cycles;
+        match &mut self.last_setpoint {
+            Some((sp, age)) => {
+                // `age` is 0 in the cycle that accepted the setpoint.
+                let stale = *age > timeout;
+                *age += 1;
+                if !stale {
+                    return sp.setpoint;
+                }
                 // Stale stream: hold the last accepted (validated, so safe) position.
                 self.hold = sp.setpoint.q;
                 self.counters.setpoint_timeouts += 1;

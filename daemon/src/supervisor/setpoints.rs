@@ -24,7 +24,7 @@ impl Supervisor {
         match r {
             Ok(()) => {
                 self.counters.setpoints_accepted += 1;
-                self.last_setpoint = Some((*sp, now_ns));
+                self.last_setpoint = Some((*sp, 0));
                 if self.mode == Mode::Hold {
                     self.set_mode(now_ns, Mode::Tracking);
                 }

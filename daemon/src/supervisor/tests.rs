@@ -65,10 +65,12 @@ fn first_valid_setpoint_starts_tracking_and_the_stream_times_out_into_hold() {
     let q1 = pose() + Joints::repeat(0.01);
     s.offer_setpoint(MS, &sp(token, 1, q1)).unwrap();
     assert_eq!(s.mode(), Mode::Tracking);
-    assert_eq!(s.desired(2 * MS).unwrap().q, q1);
-    // 50 ms timeout: still tracking at 51 ms after the sample, hold at 52.
-    assert_eq!(s.desired(51 * MS).unwrap().q, q1);
-    assert_eq!(s.mode(), Mode::Tracking);
+    // 50 ms at 1 kHz = 50 cycles: the setpoint rules in the cycle that accepted it and 50
+    // more; the 51st after it holds.
+    for k in 0..=50 {
+        assert_eq!(s.desired((1 + k) * MS).unwrap().q, q1, "cycle {k}");
+        assert_eq!(s.mode(), Mode::Tracking);
+    }
     let held = s.desired(52 * MS).unwrap();
     assert_eq!(s.mode(), Mode::Hold);
     assert_eq!(held, Setpoint::rest(q1));

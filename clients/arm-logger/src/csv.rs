@@ -1,0 +1,234 @@
+//! The CSV file: one header row, then one row of plain numbers per state sample, so that
+//! MATLAB's `readtable` (and `readmatrix`, `csvread`, pandas…) read it as is.
+//!
+//! Rows are collected in memory and written with one `write` per flush (the logger flushes
+//! at every poll), so a killed logger leaves whole rows only and loses at most the last
+//! poll's worth.
+
+use armd_ipc_types::State;
+use std::fmt::Write as _;
+use std::fs::File;
+use std::io::Write;
+use std::path::Path;
+
+/// The columns, in order. Angles rad, speeds rad/s, accelerations rad/s², torques N·m,
+/// positions inches, times as named (`t`: s since the segment's first sample; `t_ns`: the
+/// daemon's CLOCK_MONOTONIC deadline, as in the MCAP file's log times); `mode` and
+/// `controller` are armd's codes, `faults` and `flags` its bit sets (`ipc-types/README.md`).
+pub const COLUMNS: [&str; 35] = [
+    "t",
+    "seq",
+    "mode",
+    "q1",
+    "q2",
+    "q3",
+    "qd1",
+    "qd2",
+    "qd3",
+    "q_des1",
+    "q_des2",
+    "q_des3",
+    "qd_des1",
+    "qd_des2",
+    "qd_des3",
+    "qdd_des1",
+    "qdd_des2",
+    "qdd_des3",
+    "tau1",
+    "tau2",
+    "tau3",
+    "x",
+    "y",
+    "z",
+    "x_des",
+    "y_des",
+    "z_des",
+    "wake_latency_us",
+    "cycle_us",
+    "overruns",
+    "faults",
+    "flags",
+    "controller",
+    "setpoints_rejected",
+    "t_ns",
+];
+
+pub struct CsvWriter {
+    file: File,
+    buf: String,
+    flushed: u64,
+}
+
+impl CsvWriter {
+    /// Creates `path` (never overwriting a file) and writes the header row.
+    pub fn create(path: &Path) -> std::io::Result<Self> {
+        let file = File::options().write(true).create_new(true).open(path)?;
+        let mut w = Self {
+            file,
+            buf: String::with_capacity(64 * 1024),
+            flushed: 0,
+        };
+        w.buf.push_str(&COLUMNS.join(","));
+        w.buf.push('\n');
+        w.flush()?;
+        Ok(w)
+    }
+
+    /// Appends one row; `t` is the time since the segment's first sample, s.
+    pub fn row(&mut self, t: f64, s: &State) {
+        format_row(&mut self.buf, t, s);
+    }
+
+    /// Bytes of the file so far, counting rows not yet flushed.
+    pub fn bytes(&self) -> u64 {
+        self.flushed + self.buf.len() as u64
+    }
+
+    /// Writes the collected rows.
+    pub fn flush(&mut self) -> std::io::Result<()> {
+        if !self.buf.is_empty() {
+            self.file.write_all(self.buf.as_bytes())?;
+            self.flushed += self.buf.len() as u64;
+            self.buf.clear();
+        }
+        Ok(())
+    }
+
+    /// Flushes and closes the file, reporting any error the close would swallow.
+    pub fn finish(mut self) -> std::io::Result<()> {
+        self.flush()?;
+        self.file.sync_data()
+    }
+}
+
+/// One row, in the order of [`COLUMNS`], with its newline.
+pub fn format_row(out: &mut String, t: f64, s: &State) {
+    num(out, t);
+    let _ = write!(out, ",{},{}", s.seq, s.mode);
+    for v in [
+        s.q,
+        s.qd,
+        s.q_des,
+        s.qd_des,
+        s.qdd_des,
+        s.tau,
+        s.tip_in,
+        s.tip_des_in,
+    ] {
+        for x in v {
+            out.push(',');
+            num(out, x);
+        }
+    }
+    out.push(',');
+    num(out, s.wake_latency_ns as f64 / 1000.0);
+    out.push(',');
+    num(out, s.cycle_ns as f64 / 1000.0);
+    let _ = writeln!(
+        out,
+        ",{},{},{},{},{},{}",
+        s.overruns, s.faults, s.flags, s.controller, s.setpoints_rejected, s.t_ns
+    );
+}
+
+/// A plain decimal number (Rust prints the shortest text that reads back to the same
+/// double, without an exponent); non-finite values as MATLAB spells them.
+fn num(out: &mut String, x: f64) {
+    if x.is_finite() {
+        let _ = write!(out, "{x}");
+    } else if x.is_nan() {
+        out.push_str("NaN");
+    } else if x > 0.0 {
+        out.push_str("Inf");
+    } else {
+        out.push_str("-Inf");
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample() -> State {
+        State {
+            seq: 42,
+            t_ns: 1_000_000_000,
+            q: [0.1, std::f64::consts::PI, 1e-9],
+            qd: [f64::NAN, f64::INFINITY, f64::NEG_INFINITY],
+            tau: [-5.0, 0.0, 2.5],
+            wake_latency_ns: 12_345,
+            cycle_ns: 3_400,
+            overruns: 7,
+            mode: 2,
+            controller: 3,
+            faults: 0x8,
+            flags: 0x101,
+            protocol_version: 1,
+            ..State::default()
+        }
+    }
+
+    #[test]
+    fn a_row_has_one_plain_number_per_column() {
+        let mut out = String::new();
+        format_row(&mut out, 0.003, &sample());
+        assert!(out.ends_with('\n'));
+        let fields: Vec<&str> = out.trim_end().split(',').collect();
+        assert_eq!(fields.len(), COLUMNS.len());
+        for f in &fields {
+            assert!(
+                !f.contains(['"', 'e', ' ']),
+                "{f}: no quotes, exponents or spaces"
+            );
+            f.parse::<f64>().unwrap();
+        }
+        let col = |name: &str| fields[COLUMNS.iter().position(|c| *c == name).unwrap()];
+        assert_eq!(col("t"), "0.003");
+        assert_eq!(col("seq"), "42");
+        assert_eq!(col("q2"), std::f64::consts::PI.to_string());
+        assert_eq!(col("q3"), "0.000000001");
+        assert_eq!(col("qd1"), "NaN");
+        assert_eq!(col("qd2"), "Inf");
+        assert_eq!(col("qd3"), "-Inf");
+        assert_eq!(col("tau1"), "-5");
+        assert_eq!(col("wake_latency_us"), "12.345");
+        assert_eq!(col("cycle_us"), "3.4");
+        assert_eq!(col("flags"), "257");
+        assert_eq!(col("t_ns"), "1000000000");
+    }
+
+    #[test]
+    fn header_names_are_matlab_identifiers() {
+        for c in COLUMNS {
+            assert!(c.chars().next().unwrap().is_ascii_alphabetic());
+            assert!(c.chars().all(|ch| ch.is_ascii_alphanumeric() || ch == '_'));
+        }
+        let mut unique = COLUMNS.to_vec();
+        unique.sort();
+        unique.dedup();
+        assert_eq!(unique.len(), COLUMNS.len());
+    }
+
+    #[test]
+    fn the_file_never_overwrites_and_counts_its_bytes() {
+        let dir = std::env::temp_dir().join(format!("arm-logger-csv-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("a.csv");
+        let mut w = CsvWriter::create(&path).unwrap();
+        w.row(0.0, &sample());
+        w.row(0.001, &sample());
+        let before = w.bytes();
+        w.flush().unwrap();
+        assert_eq!(w.bytes(), before);
+        w.finish().unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(text.len() as u64, before);
+        assert_eq!(text.lines().count(), 3);
+        assert!(
+            CsvWriter::create(&path).is_err(),
+            "an existing file is kept"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

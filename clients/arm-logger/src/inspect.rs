@@ -1,0 +1,187 @@
+//! `arm-logger inspect FILE.mcap`: reads an MCAP file front to back with the `mcap`
+//! crate's streaming reader, the way a reader of a killed logger's file must (no summary
+//! needed), and prints what it found as one JSON object.
+
+use crate::cli::InspectArgs;
+use anyhow::Context;
+use mcap::io::MessageReader;
+use serde::Serialize;
+use serde_json::Value;
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufReader, Read, Write};
+
+#[derive(Debug, Default, Serialize)]
+pub struct Inspection {
+    pub file: String,
+    /// Read to the end magic without an error: a file closed properly.
+    pub complete: bool,
+    /// Why reading stopped early (a killed logger's file: it ends without a footer).
+    pub error: Option<String>,
+    pub messages: u64,
+    pub channels: Vec<ChannelInfo>,
+    pub first_log_time_ns: Option<u64>,
+    pub last_log_time_ns: Option<u64>,
+    /// From the messages' JSON `seq` fields.
+    pub first_seq: Option<u64>,
+    pub last_seq: Option<u64>,
+    /// Jumps in `seq` between consecutive messages, and the samples missing in them.
+    pub seq_gaps: u64,
+    pub seq_missing: u64,
+    /// Messages whose data is not a JSON object with an integer `seq`.
+    pub invalid: u64,
+    /// The first message's JSON.
+    pub first_message: Option<Value>,
+}
+
+#[derive(Debug, Serialize)]
+pub struct ChannelInfo {
+    pub topic: String,
+    pub message_encoding: String,
+    pub schema_name: Option<String>,
+    pub schema_encoding: Option<String>,
+    pub messages: u64,
+}
+
+pub fn run(args: &InspectArgs) -> anyhow::Result<()> {
+    let file =
+        File::open(&args.file).with_context(|| format!("cannot open {}", args.file.display()))?;
+    let mut out = std::io::stdout().lock();
+    let report = inspect(BufReader::new(file), |data| {
+        if args.messages {
+            // Message data is one JSON object without newlines.
+            out.write_all(data)?;
+            out.write_all(b"\n")?;
+        }
+        Ok(())
+    })?;
+    if report.messages == 0 && report.error.is_some() {
+        anyhow::bail!(
+            "{} is not a readable MCAP file: {}",
+            args.file.display(),
+            report.error.unwrap_or_default()
+        );
+    }
+    if !args.messages {
+        let mut report = report;
+        report.file = args.file.display().to_string();
+        writeln!(out, "{}", serde_json::to_string(&report)?)?;
+    }
+    Ok(())
+}
+
+/// Reads every message, calling `each` on its data.
+pub fn inspect(
+    source: impl Read,
+    mut each: impl FnMut(&[u8]) -> std::io::Result<()>,
+) -> anyhow::Result<Inspection> {
+    let mut r = Inspection::default();
+    let mut channels: BTreeMap<u16, ChannelInfo> = BTreeMap::new();
+    let mut last_seq: Option<u64> = None;
+    for message in MessageReader::new(source) {
+        let m = match message {
+            Ok(m) => m,
+            Err(e) => {
+                r.error = Some(e.to_string());
+                break;
+            }
+        };
+        r.messages += 1;
+        r.first_log_time_ns.get_or_insert(m.log_time);
+        r.last_log_time_ns = Some(m.log_time);
+        channels
+            .entry(m.channel.id)
+            .or_insert_with(|| ChannelInfo {
+                topic: m.channel.topic.clone(),
+                message_encoding: m.channel.message_encoding.clone(),
+                schema_name: m.channel.schema.as_ref().map(|s| s.name.clone()),
+                schema_encoding: m.channel.schema.as_ref().map(|s| s.encoding.clone()),
+                messages: 0,
+            })
+            .messages += 1;
+        each(&m.data)?;
+        let value: Option<Value> = serde_json::from_slice(&m.data).ok();
+        match value
+            .as_ref()
+            .and_then(|v| v.get("seq"))
+            .and_then(Value::as_u64)
+        {
+            Some(seq) => {
+                r.first_seq.get_or_insert(seq);
+                r.last_seq = Some(seq);
+                if let Some(prev) = last_seq {
+                    if seq > prev + 1 {
+                        r.seq_gaps += 1;
+                        r.seq_missing += seq - prev - 1;
+                    }
+                }
+                last_seq = Some(seq);
+            }
+            None => r.invalid += 1,
+        }
+        if r.first_message.is_none() {
+            r.first_message = value;
+        }
+    }
+    r.complete = r.error.is_none();
+    r.channels = channels.into_values().collect();
+    Ok(r)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mcap_out::{Info, McapWriter, TOPIC};
+    use armd_ipc_types::State;
+
+    #[test]
+    fn finished_and_truncated_files() {
+        let dir = std::env::temp_dir().join(format!("arm-logger-inspect-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("a.mcap");
+        let mut w = McapWriter::create(&path, &Info::new()).unwrap();
+        for seq in (0..30).chain(40..50) {
+            let s = State {
+                seq,
+                t_ns: seq * 1000,
+                ..State::default()
+            };
+            w.write(0.0, &s).unwrap();
+            if seq % 10 == 9 {
+                w.flush().unwrap();
+            }
+        }
+        let partial = std::fs::read(&path).unwrap();
+        w.finish().unwrap();
+        let full = std::fs::read(&path).unwrap();
+
+        let r = inspect(&full[..], |_| Ok(())).unwrap();
+        assert!(r.complete, "{r:?}");
+        assert_eq!(
+            (r.messages, r.first_seq, r.last_seq),
+            (40, Some(0), Some(49))
+        );
+        assert_eq!((r.seq_gaps, r.seq_missing, r.invalid), (1, 10, 0));
+        assert_eq!(r.channels.len(), 1);
+        assert_eq!(r.channels[0].topic, TOPIC);
+        assert_eq!(r.channels[0].schema_encoding.as_deref(), Some("jsonschema"));
+        assert_eq!(r.first_message.unwrap()["seq"], 0);
+        assert_eq!(r.last_log_time_ns, Some(49_000));
+
+        let mut lines = 0;
+        let r = inspect(&partial[..], |_| {
+            lines += 1;
+            Ok(())
+        })
+        .unwrap();
+        assert!(!r.complete);
+        assert!(r.error.is_some());
+        assert_eq!((r.messages, lines), (40, 40));
+
+        let r = inspect(&b"not an mcap file"[..], |_| Ok(())).unwrap();
+        assert_eq!(r.messages, 0);
+        assert!(r.error.is_some());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -1,0 +1,448 @@
+//! The recorder: connects to armd, drains the state subscriber every poll, checks the
+//! sequence numbers, follows daemon restarts, and hands the samples to the writer thread.
+//!
+//! The subscriber uses the daemon's safe overflow: when this process falls behind, the
+//! daemon overwrites the oldest unread samples and never waits. Every sample that was lost
+//! shows as a jump in `seq` between two received samples; each jump is reported on stderr
+//! and counted, so that per segment `samples + missing == last_seq − first_seq + 1` holds
+//! exactly. (Samples lost before a segment's first or after its last received sample are
+//! not part of the segment.)
+
+use crate::cli::RecordArgs;
+use crate::output::{self, ToWriter};
+use crate::summary::{SegmentStats, Summary};
+use anyhow::{anyhow, bail, Context};
+use armd_client::{ConnectError, Connection, StateSubscriber};
+use armd_ipc_types::{State, PROTOCOL_VERSION};
+use signal_hook::consts::{SIGINT, SIGTERM};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{sync_channel, SyncSender};
+use std::sync::Arc;
+use std::time::{Duration, Instant, SystemTime};
+
+/// The iceoryx2 node name.
+const CLIENT_NAME: &str = "arm-logger";
+/// Silence after which the logger asks whether the daemon's publisher still exists.
+const SILENCE: Duration = Duration::from_secs(1);
+/// How often a silent subscriber's publisher is checked, and a missing daemon looked for.
+const RETRY: Duration = Duration::from_millis(200);
+
+/// What one sample is, relative to the previous one of the same daemon run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Step {
+    /// The first sample seen.
+    First,
+    /// The next one: `seq` + 1.
+    Next,
+    /// Samples `from..=to` were lost.
+    Gap { from: u64, to: u64, lost: u64 },
+    /// A different daemon run: `seq` (or a counter that only grows within a run) went
+    /// backwards.
+    Restart,
+}
+
+/// Sequence-number checking across consecutive samples.
+#[derive(Debug, Default)]
+pub struct Tracker {
+    /// seq, overruns, setpoints_rejected of the previous sample.
+    last: Option<(u64, u64, u64)>,
+}
+
+impl Tracker {
+    pub fn observe(&mut self, s: &State) -> Step {
+        let step = match self.last {
+            None => Step::First,
+            Some((seq, overruns, rejected))
+                if s.seq <= seq || s.overruns < overruns || s.setpoints_rejected < rejected =>
+            {
+                Step::Restart
+            }
+            Some((seq, _, _)) if s.seq == seq + 1 => Step::Next,
+            Some((seq, _, _)) => Step::Gap {
+                from: seq + 1,
+                to: s.seq - 1,
+                lost: s.seq - seq - 1,
+            },
+        };
+        self.last = Some((s.seq, s.overruns, s.setpoints_rejected));
+        step
+    }
+
+    pub fn reset(&mut self) {
+        self.last = None;
+    }
+}
+
+/// Records until SIGINT/SIGTERM or `--duration`, then prints the summary.
+pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
+    let stop = Arc::new(AtomicBool::new(false));
+    // The first signal ends the recording cleanly; a second one exits at once.
+    for sig in [SIGINT, SIGTERM] {
+        signal_hook::flag::register_conditional_shutdown(sig, 130, stop.clone())
+            .and_then(|_| signal_hook::flag::register(sig, stop.clone()))
+            .context("cannot install the signal handlers")?;
+    }
+    let dir = args.out.clone().expect("clap requires --out");
+    std::fs::create_dir_all(&dir)
+        .with_context(|| format!("cannot create the directory {}", dir.display()))?;
+    let base = args
+        .name
+        .clone()
+        .unwrap_or_else(|| format!("arm-{}", output::utc_stamp(SystemTime::now(), false)));
+    let cfg = output::Config {
+        dir: dir.clone(),
+        base,
+        format: args.format,
+        rotate_bytes: args.rotate_mb.map(|mb| (mb * 1e6).max(1.0) as u64),
+        rotate_ns: args.rotate_s.map(|s| (s * 1e9).max(1.0) as u64),
+        chunk_every: Duration::from_millis(args.mcap_chunk_ms),
+        prefix: args.prefix.clone(),
+    };
+    let (tx, rx) = sync_channel(output::QUEUE);
+    let writer = output::spawn(cfg, rx).context("cannot start the writer thread")?;
+    let mut rec = Recorder {
+        args,
+        stop,
+        tx: Some(tx),
+        tracker: Tracker::default(),
+        segments: Vec::new(),
+        in_segment: false,
+        batch: Vec::new(),
+        started: None,
+        deadline: None,
+    };
+    let recorded = rec.record();
+    // Hand over the last samples and let the writer close the files.
+    let sent = rec.send_batch();
+    rec.tx = None;
+    let report = writer
+        .join()
+        .map_err(|_| anyhow!("the writer thread panicked"))?;
+    // A writer error explains a failed send: report it first.
+    let report = report?;
+    recorded?;
+    sent?;
+    let summary = Summary::new(
+        report.rows,
+        rec.segments,
+        report.files,
+        rec.started.map_or(0.0, |t| t.elapsed().as_secs_f64()),
+    );
+    if args.json {
+        println!("{}", summary.json());
+    } else {
+        print!("{}", summary.text());
+    }
+    Ok(())
+}
+
+enum Followed {
+    /// Stop requested or duration reached.
+    Stopped,
+    /// The daemon's publisher is gone.
+    Gone,
+}
+
+struct Recorder<'a> {
+    args: &'a RecordArgs,
+    stop: Arc<AtomicBool>,
+    tx: Option<SyncSender<ToWriter>>,
+    tracker: Tracker,
+    segments: Vec<SegmentStats>,
+    /// Whether the current connection's samples belong to `segments.last()`.
+    in_segment: bool,
+    batch: Vec<State>,
+    started: Option<Instant>,
+    deadline: Option<Instant>,
+}
+
+impl Recorder<'_> {
+    fn stopping(&self) -> bool {
+        self.stop.load(Ordering::Relaxed) || self.deadline.is_some_and(|d| Instant::now() >= d)
+    }
+
+    /// Sleeps `d`, in slices, returning early when a stop is requested.
+    fn sleep(&self, d: Duration) {
+        let end = Instant::now() + d;
+        while !self.stopping() {
+            let left = end.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return;
+            }
+            std::thread::sleep(left.min(Duration::from_millis(50)));
+        }
+    }
+
+    fn record(&mut self) -> anyhow::Result<()> {
+        let prefix = self.args.prefix.clone();
+        while !self.stopping() {
+            let Some((conn, sub)) = self.connect()? else {
+                return Ok(());
+            };
+            if self.started.is_none() {
+                let now = Instant::now();
+                self.started = Some(now);
+                self.deadline = self.args.duration.map(|s| now + Duration::from_secs_f64(s));
+            }
+            match self.follow(&sub)? {
+                Followed::Stopped => return Ok(()),
+                Followed::Gone => {
+                    drop(sub);
+                    drop(conn);
+                    match self.segments.last() {
+                        Some(seg) if self.in_segment => {
+                            eprintln!(
+                                "arm-logger: armd on prefix `{prefix}` is gone: segment {} \
+                                 closed after seq {}; waiting for it to return",
+                                seg.segment, seg.last_seq
+                            );
+                            self.send_batch()?;
+                            self.send(ToWriter::EndSegment)?;
+                        }
+                        // Connected to a dead daemon's leftovers, and never got a sample.
+                        None if !self.args.wait => {
+                            return Err(ConnectError::NoDaemon { prefix }.into());
+                        }
+                        _ => {}
+                    }
+                    self.in_segment = false;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Connects, retrying every [`RETRY`] while no daemon runs (at the start only with
+    /// `--wait`). `None` when stopped while waiting.
+    fn connect(&mut self) -> anyhow::Result<Option<(Connection, StateSubscriber)>> {
+        let first = self.segments.is_empty();
+        let mut waiting_said = false;
+        let mut last_error = String::new();
+        loop {
+            if self.stopping() {
+                return Ok(None);
+            }
+            let attempt = Connection::connect(&self.args.prefix, CLIENT_NAME).and_then(|c| {
+                let sub = c.state_subscriber_with_buffer(self.args.buffer as usize)?;
+                Ok((c, sub))
+            });
+            match attempt {
+                Ok(ports) => return Ok(Some(ports)),
+                Err(e @ ConnectError::NoDaemon { .. }) if first && !self.args.wait => {
+                    return Err(e.into())
+                }
+                Err(e) if first && !matches!(e, ConnectError::NoDaemon { .. }) => {
+                    return Err(e.into())
+                }
+                Err(ConnectError::NoDaemon { .. }) => {
+                    if first && !waiting_said {
+                        eprintln!(
+                            "arm-logger: waiting for armd on prefix `{}`",
+                            self.args.prefix
+                        );
+                        waiting_said = true;
+                    }
+                }
+                // While a daemon restarts its services may be half there: retry, and say
+                // why once.
+                Err(e) => {
+                    let e = e.to_string();
+                    if e != last_error {
+                        eprintln!("arm-logger: {e} (retrying)");
+                        last_error = e;
+                    }
+                }
+            }
+            self.sleep(RETRY);
+        }
+    }
+
+    /// Drains the subscriber every poll until stopped or the daemon is gone.
+    fn follow(&mut self, sub: &StateSubscriber) -> anyhow::Result<Followed> {
+        let poll = Duration::from_millis(self.args.poll_ms);
+        let mut received: Vec<State> = Vec::with_capacity(sub.buffer_size());
+        let mut next_poll = Instant::now();
+        let mut last_sample = Instant::now();
+        let mut last_check = Instant::now();
+        let mut stall_said = false;
+        self.tracker.reset();
+        loop {
+            next_poll += poll;
+            let now = Instant::now();
+            if next_poll > now {
+                std::thread::sleep(next_poll - now);
+            } else {
+                // Behind (the machine was busy): poll now and keep the period from here.
+                next_poll = now;
+            }
+            // Decided before the drain, so that the last drain takes everything up to now.
+            let stopping = self.stopping();
+            received.clear();
+            sub.drain(|s| received.push(*s));
+            for s in &received {
+                self.take(s)?;
+            }
+            self.send_batch()?;
+            if stopping {
+                return Ok(Followed::Stopped);
+            }
+            let now = Instant::now();
+            if !received.is_empty() {
+                last_sample = now;
+                stall_said = false;
+            } else if now - last_sample >= SILENCE && now - last_check >= RETRY {
+                last_check = now;
+                if !sub.has_publisher() {
+                    return Ok(Followed::Gone);
+                }
+                if !stall_said {
+                    eprintln!(
+                        "arm-logger: no state from armd for {} ms (stalled?)",
+                        (now - last_sample).as_millis()
+                    );
+                    stall_said = true;
+                }
+            }
+        }
+    }
+
+    /// One received sample.
+    fn take(&mut self, s: &State) -> anyhow::Result<()> {
+        let step = self.tracker.observe(s);
+        if !self.in_segment || step == Step::Restart {
+            self.begin_segment(s)?;
+        } else if let Step::Gap { from, to, lost } = step {
+            eprintln!("arm-logger: gap: seq {from}..{to}, {lost} samples lost");
+            let seg = self.segments.last_mut().expect("in a segment");
+            seg.gaps += 1;
+            seg.missing += lost;
+        }
+        let seg = self.segments.last_mut().expect("in a segment");
+        seg.last_seq = s.seq;
+        seg.samples += 1;
+        self.batch.push(*s);
+        Ok(())
+    }
+
+    fn begin_segment(&mut self, s: &State) -> anyhow::Result<()> {
+        if s.protocol_version != PROTOCOL_VERSION {
+            bail!(
+                "armd publishes IPC protocol version {}, this logger reads version \
+                 {PROTOCOL_VERSION}: update one of them",
+                s.protocol_version
+            );
+        }
+        let n = self.segments.len() as u32 + 1;
+        if n == 1 {
+            eprintln!("arm-logger: segment 1: recording from seq {}", s.seq);
+        } else {
+            eprintln!(
+                "arm-logger: daemon restarted: segment {n} from seq {}",
+                s.seq
+            );
+        }
+        // The samples before this one belong to the previous segment.
+        self.send_batch()?;
+        self.send(ToWriter::Segment(n))?;
+        self.segments.push(SegmentStats::new(n, s.seq));
+        self.in_segment = true;
+        Ok(())
+    }
+
+    fn send_batch(&mut self) -> anyhow::Result<()> {
+        if self.batch.is_empty() {
+            return Ok(());
+        }
+        let batch = std::mem::take(&mut self.batch);
+        self.send(ToWriter::Samples(batch))
+    }
+
+    fn send(&self, msg: ToWriter) -> anyhow::Result<()> {
+        let tx = self.tx.as_ref().expect("the writer runs while recording");
+        // Fails only when the writer thread ended on an error, which `run` reports.
+        tx.send(msg)
+            .map_err(|_| anyhow!("the writer thread stopped"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn at(seq: u64) -> State {
+        State {
+            seq,
+            ..State::default()
+        }
+    }
+
+    #[test]
+    fn steps() {
+        let mut t = Tracker::default();
+        assert_eq!(t.observe(&at(5)), Step::First);
+        assert_eq!(t.observe(&at(6)), Step::Next);
+        assert_eq!(
+            t.observe(&at(10)),
+            Step::Gap {
+                from: 7,
+                to: 9,
+                lost: 3
+            }
+        );
+        assert_eq!(
+            t.observe(&at(12)),
+            Step::Gap {
+                from: 11,
+                to: 11,
+                lost: 1
+            }
+        );
+        assert_eq!(t.observe(&at(0)), Step::Restart);
+        assert_eq!(t.observe(&at(1)), Step::Next);
+        assert_eq!(
+            t.observe(&at(1)),
+            Step::Restart,
+            "a repeated seq is not this run's"
+        );
+        let mut s = at(2);
+        s.overruns = 5;
+        assert_eq!(t.observe(&s), Step::Next);
+        // A new run that already counted past the old one's seq: its overruns started anew.
+        let mut s = at(500);
+        s.overruns = 0;
+        assert_eq!(t.observe(&s), Step::Restart);
+        t.reset();
+        assert_eq!(t.observe(&at(3)), Step::First);
+    }
+
+    /// Drops samples pseudo-randomly (like an overflowing buffer) and checks that what
+    /// was kept plus what was reported missing is exactly the range.
+    #[test]
+    fn kept_plus_reported_missing_is_the_whole_range() {
+        let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+        for _ in 0..50 {
+            let mut t = Tracker::default();
+            let (mut kept, mut missing, mut first, mut last) = (0u64, 0u64, None, 0u64);
+            for seq in 1000..6000u64 {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                if x % 5 == 1 {
+                    continue;
+                }
+                match t.observe(&at(seq)) {
+                    Step::First => first = Some(seq),
+                    Step::Next => {}
+                    Step::Gap { from, to, lost } => {
+                        assert_eq!(to - from + 1, lost);
+                        missing += lost;
+                    }
+                    Step::Restart => panic!("no restart"),
+                }
+                kept += 1;
+                last = seq;
+            }
+            assert_eq!(kept + missing, last - first.unwrap() + 1);
+        }
+    }
+}

@@ -1,0 +1,142 @@
+//! What a recording did, printed when it ends: as text or as one JSON object.
+
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+/// One run of the daemon, as this logger saw it.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct SegmentStats {
+    /// 1, 2, … in the order the segments started.
+    pub segment: u32,
+    pub first_seq: u64,
+    pub last_seq: u64,
+    /// Samples recorded.
+    pub samples: u64,
+    /// Gaps in the sequence numbers, and the samples missing in them: always
+    /// `samples + missing == last_seq - first_seq + 1`.
+    pub gaps: u64,
+    pub missing: u64,
+}
+
+impl SegmentStats {
+    pub fn new(segment: u32, seq: u64) -> Self {
+        Self {
+            segment,
+            first_seq: seq,
+            last_seq: seq,
+            samples: 0,
+            gaps: 0,
+            missing: 0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Samples written (to each file format).
+    pub samples: u64,
+    pub gaps: u64,
+    pub missing: u64,
+    /// Segments after the first: daemon restarts seen.
+    pub restarts: u64,
+    pub segments: Vec<SegmentStats>,
+    pub files: Vec<PathBuf>,
+    /// From the first connection to the end, s.
+    pub duration_s: f64,
+}
+
+impl Summary {
+    pub fn new(
+        samples: u64,
+        segments: Vec<SegmentStats>,
+        files: Vec<PathBuf>,
+        duration_s: f64,
+    ) -> Self {
+        Self {
+            samples,
+            gaps: segments.iter().map(|s| s.gaps).sum(),
+            missing: segments.iter().map(|s| s.missing).sum(),
+            restarts: segments.len().saturating_sub(1) as u64,
+            segments,
+            files,
+            duration_s,
+        }
+    }
+
+    pub fn json(&self) -> String {
+        serde_json::to_string(self).expect("a summary serializes")
+    }
+
+    pub fn text(&self) -> String {
+        let plural =
+            |n: u64, one: &str, many: &str| format!("{n} {}", if n == 1 { one } else { many });
+        let mut t = String::new();
+        let _ = writeln!(
+            t,
+            "{} in {:.1} s, {}, {} ({}), {}",
+            plural(self.samples, "sample written", "samples written"),
+            self.duration_s,
+            plural(self.segments.len() as u64, "segment", "segments"),
+            plural(self.gaps, "gap", "gaps"),
+            plural(self.missing, "sample lost", "samples lost"),
+            plural(self.files.len() as u64, "file", "files"),
+        );
+        for s in &self.segments {
+            let _ = writeln!(
+                t,
+                "  segment {}: seq {}..{}, {}, {} ({})",
+                s.segment,
+                s.first_seq,
+                s.last_seq,
+                plural(s.samples, "sample", "samples"),
+                plural(s.gaps, "gap", "gaps"),
+                plural(s.missing, "lost", "lost"),
+            );
+        }
+        for f in &self.files {
+            let _ = writeln!(t, "  {}", f.display());
+        }
+        t
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn totals_add_up_over_segments() {
+        let a = SegmentStats {
+            gaps: 2,
+            missing: 10,
+            samples: 90,
+            last_seq: 99,
+            ..SegmentStats::new(1, 0)
+        };
+        let b = SegmentStats {
+            gaps: 1,
+            missing: 1,
+            samples: 9,
+            last_seq: 9,
+            ..SegmentStats::new(2, 0)
+        };
+        let s = Summary::new(99, vec![a, b], vec!["d/x-001-001.csv".into()], 2.0);
+        assert_eq!((s.gaps, s.missing, s.restarts), (3, 11, 1));
+        let v: serde_json::Value = serde_json::from_str(&s.json()).unwrap();
+        assert_eq!(v["samples"], 99);
+        assert_eq!(v["segments"][1]["missing"], 1);
+        assert_eq!(v["files"][0], "d/x-001-001.csv");
+        let text = s.text();
+        assert!(
+            text.starts_with(
+                "99 samples written in 2.0 s, 2 segments, 3 gaps (11 samples lost), 1 file"
+            ),
+            "{text}"
+        );
+        assert!(
+            text.contains("segment 2: seq 0..9, 9 samples, 1 gap (1 lost)"),
+            "{text}"
+        );
+    }
+}

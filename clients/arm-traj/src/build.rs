@@ -1,0 +1,570 @@
+//! Trajectory construction from the command line, and the checks that refuse a trajectory
+//! before anything moves.
+
+use crate::cli::{Kind, PathArgs};
+use crate::file::{self, Columns};
+use armd::metrics::{TrackingAccumulator, TrackingMetrics};
+use armd::model::Kinematics;
+use armd::sim::Simulation;
+use armd::traj::{
+    CartesianPath, LeadIn, PolySegments, Setpoint, ThreePoint, TrajError, Trajectory,
+};
+use armd::{Cartesian, Joints};
+use armd_config::{Config, ControllerKind, DerivativeKind};
+
+/// A trajectory ready to stream: the lead-in from the held pose, then the motion proper.
+pub struct Plan {
+    pub name: &'static str,
+    pub traj: Box<dyn Trajectory>,
+    /// Seconds of lead-in before the motion proper (0: none).
+    pub lead_s: f64,
+    /// The tip must stay inside the safe volume (Cartesian kinds).
+    pub cartesian: bool,
+    /// For a step: the pose before, the joints stepped and the target.
+    pub step: Option<StepInfo>,
+}
+
+#[derive(Debug, Clone, Copy)]
+pub struct StepInfo {
+    pub from: Joints,
+    pub to: Joints,
+    pub joints: [bool; 3],
+}
+
+impl Plan {
+    pub fn duration(&self) -> f64 {
+        self.traj.duration()
+    }
+}
+
+/// What to build, read and validated from the command line (and the waypoint file) before
+/// the daemon is asked anything.
+pub struct Source {
+    name: &'static str,
+    what: What,
+}
+
+enum What {
+    Step {
+        joints: [bool; 3],
+        size: f64,
+        duration: f64,
+    },
+    Cubic {
+        amplitude: f64,
+    },
+    Path(CartesianPath),
+    File(file::Rows),
+}
+
+/// Reads and validates `kind`'s parameters (and file).
+pub fn source(kind: &Kind, cfg: &Config) -> Result<Source, String> {
+    let kin = Kinematics::new(cfg.model.link_length_in);
+    let what = match kind {
+        Kind::Step {
+            joint,
+            size,
+            duration,
+        } => What::Step {
+            joints: match joint {
+                Some(j) => {
+                    let mut m = [false; 3];
+                    m[usize::from(*j) - 1] = true;
+                    m
+                }
+                None => [true; 3],
+            },
+            size: *size,
+            duration: *duration,
+        },
+        Kind::Cubic { amplitude } => What::Cubic {
+            amplitude: *amplitude,
+        },
+        Kind::Circle(p) => What::Path(cartesian_path(false, p, kin)?),
+        Kind::Infinity(p) => What::Path(cartesian_path(true, p, kin)?),
+        Kind::File { path, cartesian } => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+            What::File(
+                file::parse(&text, *cartesian).map_err(|e| format!("{}: {e}", path.display()))?,
+            )
+        }
+    };
+    Ok(Source {
+        name: kind.name(),
+        what,
+    })
+}
+
+/// The plan for `source`, starting at rest at `from` (the pose the daemon holds).
+pub fn plan(source: &Source, cfg: &Config, from: Joints) -> Result<Plan, String> {
+    let kin = Kinematics::new(cfg.model.link_length_in);
+    let t = &cfg.trajectory;
+    let lead = |inner: Box<dyn Trajectory>| -> Result<(Box<dyn Trajectory>, f64), String> {
+        // The start must be reachable before a lead-in can aim at it.
+        inner.sample(0.0).map_err(|e| refusal_at(0.0, 0.0, &e))?;
+        let led = LeadIn::new(from, inner, t.lead_in_min_s, t.lead_in_max_speed_rad_s)
+            .map_err(|e| e.to_string())?;
+        let lead_s = led.lead_s();
+        Ok((Box::new(led), lead_s))
+    };
+    let (traj, lead_s, cartesian, step) = match &source.what {
+        What::Step {
+            joints,
+            size,
+            duration,
+        } => {
+            let mut to = from;
+            for (i, _) in joints.iter().enumerate().filter(|(_, on)| **on) {
+                to[i] += size;
+            }
+            let step = Step::new(from, to, *duration, cfg);
+            let info = StepInfo {
+                from,
+                to,
+                joints: *joints,
+            };
+            (
+                Box::new(step) as Box<dyn Trajectory>,
+                0.0,
+                false,
+                Some(info),
+            )
+        }
+        What::Cubic { amplitude } => {
+            let (traj, lead_s) = lead(Box::new(PolySegments::report_cubic(from, *amplitude)))?;
+            (traj, lead_s, false, None)
+        }
+        What::Path(path) => {
+            let (traj, lead_s) = lead(with_derivatives(*path, cfg))?;
+            (traj, lead_s, true, None)
+        }
+        What::File(rows) => {
+            let spline = file::spline(&rows.t, &rows.values).map_err(|e| e.to_string())?;
+            match rows.columns {
+                Columns::Joints => {
+                    let (traj, lead_s) = lead(Box::new(spline))?;
+                    (traj, lead_s, false, None)
+                }
+                Columns::Cartesian => {
+                    let inner = with_derivatives(CartesianSpline { spline, kin }, cfg);
+                    let (traj, lead_s) = lead(inner)?;
+                    (traj, lead_s, true, None)
+                }
+            }
+        }
+    };
+    Ok(Plan {
+        name: source.name,
+        traj,
+        lead_s,
+        cartesian,
+        step,
+    })
+}
+
+fn cartesian_path(
+    infinity: bool,
+    args: &PathArgs,
+    kin: Kinematics,
+) -> Result<CartesianPath, String> {
+    let mut path = if infinity {
+        CartesianPath::report_infinity(kin)
+    } else {
+        CartesianPath::report_circle(kin)
+    };
+    if let Some(c) = args.center {
+        path.center_in = Cartesian::from(c);
+    }
+    path.radius_in = args.radius.unwrap_or(path.radius_in);
+    path.period_s = args.period;
+    path.repetitions = f64::from(args.repetitions);
+    path.ramp_s = path.ramp_s.min(path.period_s);
+    path.validate().map_err(|e| e.to_string())?;
+    Ok(path)
+}
+
+fn with_derivatives<T: Trajectory + 'static>(traj: T, cfg: &Config) -> Box<dyn Trajectory> {
+    match cfg.trajectory.derivatives {
+        DerivativeKind::Exact => Box::new(traj),
+        DerivativeKind::ThreePoint => Box::new(ThreePoint {
+            inner: traj,
+            delta_s: cfg.trajectory.delta_s,
+        }),
+    }
+}
+
+/// A step input from `from` to `to` at t = 0 with zero desired speed. The daemon refuses a
+/// setpoint more than `daemon.max_setpoint_jump_rad` from the previous one, so the step is
+/// spread over as few periods as that allows (about 10 ms for 0.5 rad at the defaults):
+/// steep next to the controller's ~70 ms rise time.
+#[derive(Debug, Clone, Copy)]
+pub struct Step {
+    from: Joints,
+    to: Joints,
+    ramp_s: f64,
+    duration_s: f64,
+}
+
+impl Step {
+    pub fn new(from: Joints, to: Joints, duration_s: f64, cfg: &Config) -> Self {
+        // 80 % of the limit leaves room for rounding and a slightly different daemon clock.
+        let per_period = 0.8 * cfg.daemon.max_setpoint_jump_rad;
+        let periods = ((to - from).amax() / per_period).ceil().max(1.0);
+        Self {
+            from,
+            to,
+            ramp_s: periods * cfg.period_s(),
+            duration_s,
+        }
+    }
+}
+
+impl Trajectory for Step {
+    fn sample(&self, t_s: f64) -> Result<Setpoint, TrajError> {
+        let u = (t_s / self.ramp_s).clamp(0.0, 1.0);
+        Ok(Setpoint::rest(self.from + (self.to - self.from) * u))
+    }
+    fn duration(&self) -> f64 {
+        self.duration_s.max(self.ramp_s)
+    }
+}
+
+/// A spline in Cartesian space (inches), followed through inverse kinematics.
+struct CartesianSpline {
+    spline: PolySegments,
+    kin: Kinematics,
+}
+
+impl Trajectory for CartesianSpline {
+    fn sample(&self, t_s: f64) -> Result<Setpoint, TrajError> {
+        let p = self.spline.sample(t_s)?;
+        let fail = |source| TrajError::Unreachable {
+            t_s,
+            point: p.q,
+            source,
+        };
+        let q = self.kin.ik(&p.q).map_err(fail)?;
+        let (qd, qdd) = self.kin.joint_rates(&q, &p.qd, &p.qdd).map_err(fail)?;
+        Ok(Setpoint { q, qd, qdd })
+    }
+    fn duration(&self) -> f64 {
+        self.spline.duration()
+    }
+}
+
+/// "at t = 1.234 s (0.123 s into the path)" for a time `t` of the whole trajectory.
+fn when(t: f64, lead_s: f64) -> String {
+    if lead_s <= 0.0 {
+        format!("at t = {t:.3} s")
+    } else if t < lead_s {
+        format!("at t = {t:.3} s (during the {lead_s:.3} s lead-in)")
+    } else {
+        format!(
+            "at t = {t:.3} s ({:.3} s into the path, after a {lead_s:.3} s lead-in)",
+            t - lead_s
+        )
+    }
+}
+
+fn point(p: &Cartesian) -> String {
+    format!("({:.3}, {:.3}, {:.3}) in", p[0], p[1], p[2])
+}
+
+fn refusal_at(t: f64, lead_s: f64, e: &TrajError) -> String {
+    match e {
+        TrajError::Unreachable {
+            point: p, source, ..
+        } => {
+            format!(
+                "{} the path reaches {}: {source}",
+                when(t, lead_s),
+                point(p)
+            )
+        }
+        TrajError::Invalid(why) => format!("{}: {why}", when(t, lead_s)),
+    }
+}
+
+/// Samples the whole plan every control period and returns the first reason the daemon
+/// would refuse it or the arm could not follow it, naming the time and the point:
+/// reach (inverse kinematics), soft joint limits, speed limits, the setpoint-jump limit
+/// and, for Cartesian paths, the safe volume. The lead-in may start outside the safe volume
+/// (the arm hanging at rest is), as the daemon's own Cartesian moves may, but once the tip
+/// is inside it must stay inside, and the path proper must lie inside entirely.
+pub fn check(plan: &Plan, cfg: &Config) -> Result<(), String> {
+    let kin = Kinematics::new(cfg.model.link_length_in);
+    let l = &cfg.limits;
+    let dt = cfg.period_s();
+    let n = (plan.duration() / dt).ceil() as u64;
+    let mut previous: Option<Joints> = None;
+    let mut entered = false;
+    for k in 0..=n {
+        let t = k as f64 * dt;
+        let s = plan
+            .traj
+            .sample(t)
+            .map_err(|e| refusal_at(t, plan.lead_s, &e))?;
+        let tip = kin.fk(&s.q);
+        let at = when(t, plan.lead_s);
+        for j in 0..3 {
+            if !(s.q[j].is_finite() && s.qd[j].is_finite() && s.qdd[j].is_finite()) {
+                return Err(format!("{at} joint {} is not finite", j + 1));
+            }
+            if s.q[j] < l.q_min_rad[j] || s.q[j] > l.q_max_rad[j] {
+                return Err(format!(
+                    "{at} joint {} would be at {:.4} rad, outside its soft limits [{}, {}] rad \
+                     (limits.q_min_rad, q_max_rad); the tip would be at {}",
+                    j + 1,
+                    s.q[j],
+                    l.q_min_rad[j],
+                    l.q_max_rad[j],
+                    point(&tip)
+                ));
+            }
+            if s.qd[j].abs() > l.qd_max_rad_s[j] {
+                return Err(format!(
+                    "{at} joint {} would move at {:.3} rad/s, over its limit of {} rad/s \
+                     (limits.qd_max_rad_s); the tip would be at {}",
+                    j + 1,
+                    s.qd[j].abs(),
+                    l.qd_max_rad_s[j],
+                    point(&tip)
+                ));
+            }
+        }
+        if let Some(prev) = previous {
+            let jump = (s.q - prev).amax();
+            if jump > cfg.daemon.max_setpoint_jump_rad {
+                return Err(format!(
+                    "{at} the setpoint moves {jump:.4} rad in one period, more than \
+                     daemon.max_setpoint_jump_rad = {} rad; the tip would be at {}",
+                    cfg.daemon.max_setpoint_jump_rad,
+                    point(&tip)
+                ));
+            }
+        }
+        previous = Some(s.q);
+        if plan.cartesian {
+            let inside = (0..3).all(|i| tip[i] >= l.safe_min_in[i] && tip[i] <= l.safe_max_in[i]);
+            entered |= inside;
+            if !inside && (entered || t >= plan.lead_s) {
+                return Err(format!(
+                    "{at} the tip would be at {}, outside the safe volume {} .. {} \
+                     (limits.safe_min_in, safe_max_in)",
+                    point(&tip),
+                    point(&Cartesian::from(l.safe_min_in)),
+                    point(&Cartesian::from(l.safe_max_in))
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// What the offline simulator predicts for a plan.
+#[derive(Debug, Clone, Copy)]
+pub struct Prediction {
+    /// Tracking over the motion proper (after the lead-in).
+    pub path: TrackingMetrics,
+}
+
+/// Longest stretch of a plan the simulator predicts (a periodic path repeats itself).
+const PREDICT_MAX_S: f64 = 120.0;
+
+/// A borrowed trajectory, for the simulator that takes one by value.
+struct ByRef<'a>(&'a dyn Trajectory);
+
+impl Trajectory for ByRef<'_> {
+    fn sample(&self, t_s: f64) -> Result<Setpoint, TrajError> {
+        self.0.sample(t_s)
+    }
+    fn duration(&self) -> f64 {
+        self.0.duration()
+    }
+}
+
+/// Runs the plan through the offline simulator (the daemon's control code against the
+/// simulated arm, from rest at `q0`) with the daemon's controller and `gains` (the
+/// daemon's Kp, Kd, Ki per joint as `get-status` reports them). Refuses a plan whose
+/// simulated response exceeds the speed limits, which would fault the daemon (a large step
+/// does: 0.5 rad already peaks near 9.6 rad/s against the default 10 rad/s).
+pub fn predict(
+    plan: &Plan,
+    cfg: &Config,
+    controller: ControllerKind,
+    gains: &[f64; 9],
+    q0: Joints,
+) -> Result<Prediction, String> {
+    let mut cfg = cfg.clone();
+    let three = |i: usize| [gains[i], gains[i + 1], gains[i + 2]];
+    let c = &mut cfg.controller;
+    if controller == ControllerKind::Ctc {
+        (c.ctc_kp, c.ctc_kd) = (three(0), three(3));
+    } else {
+        (c.kp, c.kd, c.ki) = (three(0), three(3), three(6));
+    }
+    let dt = cfg.period_s();
+    let n = (plan.duration().min(PREDICT_MAX_S) / dt).ceil() as u64 + 1;
+    let mut sim = Simulation::new(&cfg, controller, ByRef(plan.traj.as_ref()), q0);
+    let mut acc = TrackingAccumulator::default();
+    let kin = Kinematics::new(cfg.model.link_length_in);
+    let qd_max = cfg.limits.qd_max_rad_s;
+    for _ in 0..n {
+        let s = sim.step().map_err(|e| e.to_string())?;
+        for (j, max) in qd_max.iter().enumerate() {
+            let v = s.out.qd_est[j].abs();
+            if v > *max {
+                return Err(format!(
+                    "{} the offline simulator predicts joint {} moving at {v:.2} rad/s with \
+                     {controller}, over its limit of {max} rad/s: armd would fault (over-speed); \
+                     use a smaller or slower motion",
+                    when(s.t_s, plan.lead_s),
+                    j + 1,
+                ));
+            }
+        }
+        if s.t_s >= plan.lead_s {
+            acc.add(&kin, &s.q, &s.des.q);
+        }
+    }
+    Ok(Prediction { path: acc.finish() })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cli::Cli;
+    use clap::Parser;
+    use std::f64::consts::{FRAC_PI_2, PI};
+
+    const HANGING: [f64; 3] = [0.0, PI, FRAC_PI_2];
+
+    #[test]
+    fn the_figure_eight_at_the_default_limits_is_refused_naming_joint_2() {
+        let p = plan_of(&["infinity"], HANGING).unwrap();
+        match check(&p, &Config::default()) {
+            // Only while the shipped limits are this tight.
+            Err(e) => assert!(e.contains("joint 2 would be at -0.500"), "{e}"),
+            Ok(()) => assert!(Config::default().limits.q_min_rad[1] < -0.5005),
+        }
+    }
+
+    fn plan_of(args: &[&str], from: [f64; 3]) -> Result<Plan, String> {
+        let cli =
+            Cli::try_parse_from(std::iter::once("arm-traj").chain(args.iter().copied())).unwrap();
+        let cfg = Config::default();
+        plan(&source(&cli.kind, &cfg)?, &cfg, Joints::from(from))
+    }
+
+    #[test]
+    fn the_report_paths_from_the_hanging_pose_pass_the_checks() {
+        let mut cfg = Config::default();
+        // The report's figure-eight reaches θ2 = −0.6435 rad at its left end (4, 0, 8) in,
+        // past the shipped soft limit of −0.5 rad: it is refused there (see below), so
+        // widen the limit here.
+        cfg.limits.q_min_rad[1] = -0.8;
+        for kind in ["circle", "infinity"] {
+            let p = plan_of(&[kind], HANGING).unwrap();
+            assert!(p.lead_s > 1.0, "{kind}: lead-in {}", p.lead_s);
+            check(&p, &cfg).unwrap_or_else(|e| panic!("{kind}: {e}"));
+            let s0 = p.traj.sample(0.0).unwrap();
+            assert!((s0.q - Joints::from(HANGING)).norm() < 1e-12 && s0.qd.norm() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn an_unreachable_circle_is_refused_with_time_and_point() {
+        let p = plan_of(&["circle", "--center", "14,0,8"], HANGING).unwrap();
+        let e = check(&p, &Config::default()).unwrap_err();
+        assert!(e.contains("at t = ") && e.contains("into the path"), "{e}");
+        assert!(e.contains("beyond the reach"), "{e}");
+    }
+
+    #[test]
+    fn a_circle_leaving_the_safe_volume_is_refused() {
+        // Reachable (centre 8 in from the shoulder) but the bottom reaches z = -7 < -5.
+        let p = plan_of(&["circle", "--center", "8,0,-1", "--radius", "6"], HANGING).unwrap();
+        let e = check(&p, &Config::default()).unwrap_err();
+        assert!(e.contains("outside the safe volume"), "{e}");
+    }
+
+    #[test]
+    fn steps_respect_the_jump_limit_and_joint_limits() {
+        let cfg = Config::default();
+        let p = plan_of(&["step", "--joint", "2", "--size", "0.5"], HANGING).unwrap();
+        check(&p, &cfg).unwrap();
+        let end = p.traj.sample(p.duration()).unwrap().q;
+        assert!((end - Joints::new(0.0, PI + 0.5, FRAC_PI_2)).norm() < 1e-12);
+        // π + 1 is beyond q_max = 4 rad.
+        let p = plan_of(&["step", "--joint", "2", "--size", "1"], HANGING).unwrap();
+        let e = check(&p, &cfg).unwrap_err();
+        assert!(
+            e.contains("joint 2 would be at") && e.contains("soft limits"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_big_step_is_predicted_to_fault_and_refused() {
+        let cfg = Config::default();
+        let c = &cfg.controller;
+        let mut gains = [0.0; 9];
+        gains[..3].copy_from_slice(&c.kp);
+        gains[3..6].copy_from_slice(&c.kd);
+        gains[6..].copy_from_slice(&c.ki);
+        let from = Joints::new(0.0, 2.0, 0.5);
+        let small = plan_of(&["step", "--joint", "1", "--size", "0.3"], from.into()).unwrap();
+        predict(&small, &cfg, ControllerKind::PidFf, &gains, from).unwrap();
+        let big = plan_of(&["step", "--joint", "1", "--size", "1.5"], from.into()).unwrap();
+        check(&big, &cfg).unwrap();
+        let e = predict(&big, &cfg, ControllerKind::PidFf, &gains, from).unwrap_err();
+        assert!(e.contains("over-speed"), "{e}");
+    }
+
+    #[test]
+    fn the_prediction_of_the_circle_matches_the_simulator() {
+        // Started on the path, the prediction is `armctl sim --traj circle --duration 11`.
+        let cfg = Config::default();
+        let c = &cfg.controller;
+        let mut gains = [0.0; 9];
+        gains[..3].copy_from_slice(&c.kp);
+        gains[3..6].copy_from_slice(&c.kd);
+        gains[6..].copy_from_slice(&c.ki);
+        let kin = Kinematics::default();
+        let start = kin.ik(&Cartesian::new(10.0, 0.0, 12.0)).unwrap();
+        let p = plan_of(&["circle"], start.into()).unwrap();
+        assert_eq!(p.lead_s, 0.0);
+        let m = predict(&p, &cfg, ControllerKind::PidFf, &gains, start)
+            .unwrap()
+            .path;
+        assert!((m.rms_cartesian_in - 0.0446).abs() < 0.001, "{m:?}");
+    }
+
+    #[test]
+    fn cartesian_files_are_followed_through_ik() {
+        let dir = std::env::temp_dir().join(format!("arm-traj-unit-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let f = dir.join("xz.csv");
+        std::fs::write(&f, "t,x,y,z\n0,10,0,12\n2,12,0,8\n4,10,0,4\n").unwrap();
+        let path = f.to_str().unwrap();
+        let p = plan_of(&["file", path], HANGING).unwrap();
+        assert!(p.cartesian);
+        check(&p, &Config::default()).unwrap();
+        let kin = Kinematics::default();
+        let end = kin.fk(&p.traj.sample(p.duration()).unwrap().q);
+        assert!((end - Cartesian::new(10.0, 0.0, 4.0)).norm() < 1e-9);
+        std::fs::write(&f, "t,x,y,z\n0,10,0,12\n2,25,0,8\n").unwrap();
+        let e = check(
+            &plan_of(&["file", path], HANGING).unwrap(),
+            &Config::default(),
+        );
+        let e = e.unwrap_err();
+        // Near full stretch the joint speeds blow up before the reach runs out.
+        assert!(e.contains("into the path") && e.contains("rad/s"), "{e}");
+        std::fs::write(&f, "t,x,y,z\n0,10,0,12\n2,12,0\n").unwrap();
+        let e = plan_of(&["file", path], HANGING).err().unwrap();
+        assert!(e.contains("xz.csv: line 3"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

@@ -1,0 +1,201 @@
+//! The command-line interface. Names and flags here are arm-traj's public interface.
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "arm-traj",
+    version,
+    about = "Takes control of armd and streams a trajectory's setpoints at the loop rate",
+    long_about = "Takes control of armd and streams a trajectory's setpoints at the loop rate, \
+paced by the daemon's own state stream. The motion starts from the pose the daemon holds, \
+with a smooth lead-in when the trajectory starts elsewhere. The whole trajectory is checked \
+before anything moves (reach, soft joint limits, speed limits, the setpoint-jump limit and, \
+for Cartesian paths, the safe volume). Control is released at the end or on Ctrl-C (the arm \
+then holds), and the tracking metrics are printed.\n\n\
+Exit codes: 0 done, 1 runtime failure (daemon gone, faulted, stream broken), 2 refused \
+(bad input, trajectory out of bounds, daemon not enabled, control held by another client), \
+130 interrupted."
+)]
+#[command(
+    propagate_version = true,
+    subcommand_value_name = "KIND",
+    subcommand_help_heading = "Kinds"
+)]
+pub struct Cli {
+    /// Service prefix of the daemon ($ARMD_PREFIX sets the default).
+    #[arg(long, value_name = "P", global = true, default_value_t = armd_client::default_prefix())]
+    pub prefix: String,
+    /// Print the final metrics as one JSON object.
+    #[arg(long, global = true)]
+    pub json: bool,
+    /// No progress bar (it is also off when stdout is not a terminal).
+    #[arg(long, global = true)]
+    pub no_progress: bool,
+    /// The daemon's configuration file (limits, rate, lead-in); the shipped defaults when
+    /// absent. Use the file armd runs with, so the checks match the daemon's.
+    #[arg(long, value_name = "FILE", global = true)]
+    pub config: Option<PathBuf>,
+    /// Enable the daemon first if it is disabled (otherwise a disabled daemon is refused).
+    #[arg(long, global = true)]
+    pub enable: bool,
+    /// How long to wait for a reply to a command (and for the first state sample), ms.
+    #[arg(
+        long,
+        value_name = "MS",
+        global = true,
+        default_value_t = 1000,
+        value_parser = clap::value_parser!(u64).range(1..)
+    )]
+    pub timeout_ms: u64,
+    #[command(subcommand)]
+    pub kind: Kind,
+}
+
+#[derive(Debug, Clone, Subcommand)]
+pub enum Kind {
+    /// A step of --size rad on one joint (--joint) or all of them, as steep as the daemon's
+    /// setpoint-jump limit allows, then a hold; prints step metrics too.
+    #[command(allow_negative_numbers = true)]
+    Step {
+        /// Joint to step, 1..3 (default: all joints).
+        #[arg(long, value_name = "N", value_parser = clap::value_parser!(u8).range(1..=3))]
+        joint: Option<u8>,
+        /// Step size, rad (relative to the held pose).
+        #[arg(long, value_name = "RAD", value_parser = finite, default_value_t = 0.5)]
+        size: f64,
+        /// Time from the step to the end of the run, s.
+        #[arg(long, value_name = "S", value_parser = positive, default_value_t = 2.0)]
+        duration: f64,
+    },
+    /// The report's cubic on every joint: +--amplitude rad at 1 s, back at 2 s.
+    #[command(allow_negative_numbers = true)]
+    Cubic {
+        /// Amplitude, rad (relative to the held pose).
+        #[arg(long, value_name = "RAD", value_parser = finite, default_value_t = 0.5)]
+        amplitude: f64,
+    },
+    /// The report's circle in the x–z plane (centre 10,0,8 in, radius 4 in, period 10 s).
+    Circle(PathArgs),
+    /// The report's figure-eight in the x–z plane (centre 10,0,8 in, radius 6 in, period 10 s).
+    Infinity(PathArgs),
+    /// Waypoints from a CSV file, interpolated smoothly (quintic; at rest at both ends).
+    ///
+    /// The header is `t,q1,q2,q3` (joint angles, rad) or `t,x,y,z` (tip positions, in);
+    /// without a header the rows are joint angles unless --cartesian is given. Times are
+    /// seconds from the first row and must increase. Blank lines and lines starting with `#`
+    /// are skipped. Cartesian waypoints are interpolated in Cartesian space and followed
+    /// through inverse kinematics.
+    File {
+        /// The CSV file.
+        path: PathBuf,
+        /// The rows are tip positions x,y,z in inches.
+        #[arg(long)]
+        cartesian: bool,
+    },
+}
+
+impl Kind {
+    /// The name printed in progress and reports.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Kind::Step { .. } => "step",
+            Kind::Cubic { .. } => "cubic",
+            Kind::Circle(_) => "circle",
+            Kind::Infinity(_) => "infinity",
+            Kind::File { .. } => "file",
+        }
+    }
+}
+
+#[derive(Debug, Clone, clap::Args)]
+#[command(allow_negative_numbers = true)]
+pub struct PathArgs {
+    /// Centre, inches (default 10,0,8).
+    #[arg(long, value_name = "X,Y,Z", value_parser = triple, allow_hyphen_values = true)]
+    pub center: Option<[f64; 3]>,
+    /// Radius, inches (default 4 for the circle, 6 for infinity).
+    #[arg(long, value_name = "IN", value_parser = positive)]
+    pub radius: Option<f64>,
+    /// Period of one lap, s.
+    #[arg(long, value_name = "S", value_parser = positive, default_value_t = 10.0)]
+    pub period: f64,
+    /// Laps.
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 1,
+        value_parser = clap::value_parser!(u32).range(1..=100)
+    )]
+    pub repetitions: u32,
+}
+
+/// A finite number.
+pub fn finite(s: &str) -> Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}` is not a number"))?;
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!("`{s}` is not finite"))
+    }
+}
+
+/// A finite number > 0.
+pub fn positive(s: &str) -> Result<f64, String> {
+    let v = finite(s)?;
+    if v > 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("`{s}` must be > 0"))
+    }
+}
+
+/// Exactly three finite numbers separated by commas.
+pub fn triple(s: &str) -> Result<[f64; 3], String> {
+    let parts: Vec<&str> = s.split(',').collect();
+    if parts.len() != 3 {
+        return Err(format!(
+            "`{s}` must be three comma-separated numbers, like 10,0,8"
+        ));
+    }
+    let mut out = [0.0; 3];
+    for (o, p) in out.iter_mut().zip(parts) {
+        *o = finite(p)?;
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    #[test]
+    fn the_interface_is_consistent() {
+        Cli::command().debug_assert();
+    }
+
+    #[test]
+    fn global_flags_go_before_or_after_the_kind() {
+        let a = Cli::try_parse_from(["arm-traj", "--json", "circle", "--center", "-2,0,8"]);
+        let a = a.unwrap();
+        assert!(a.json);
+        match a.kind {
+            Kind::Circle(p) => assert_eq!(p.center, Some([-2.0, 0.0, 8.0])),
+            other => panic!("{other:?}"),
+        }
+        let b = Cli::try_parse_from([
+            "arm-traj", "step", "--joint", "2", "--size", "-0.3", "--json",
+        ])
+        .unwrap();
+        assert!(b.json);
+        assert!(matches!(b.kind, Kind::Step { joint: Some(2), size, .. } if size == -0.3));
+        assert!(Cli::try_parse_from(["arm-traj", "step", "--joint", "4"]).is_err());
+        assert!(Cli::try_parse_from(["arm-traj", "circle", "--radius", "nan"]).is_err());
+        assert!(Cli::try_parse_from(["arm-traj", "circle", "--center", "1,2"]).is_err());
+    }
+}

@@ -156,7 +156,7 @@ fn track(
         .or_else(|| summary["lost"].as_u64())
         .unwrap_or(0);
     let plot = out.join(format!("{name}.png"));
-    plot_csv::plot_file(&csv, PlotKind::Xz, &plot)?;
+    plot_csv::plot_file(&csv, PlotKind::Xz, &plot, &format!("{traj} — {controller}"))?;
     let mcap = csv.with_extension("mcap");
     Ok(Run {
         controller,

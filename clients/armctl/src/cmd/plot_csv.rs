@@ -68,13 +68,17 @@ impl Table {
 }
 
 pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
-    plot_file(&args.csv, args.kind, &args.out)?;
+    let title = args
+        .csv
+        .file_stem()
+        .map_or("log".into(), |s| s.to_string_lossy().into_owned());
+    plot_file(&args.csv, args.kind, &args.out, &title)?;
     println!("wrote {}", args.out.display());
     Ok(())
 }
 
 /// Draws `csv` as `kind` into `out` (.png or .svg).
-pub fn plot_file(csv: &Path, kind: PlotKind, out: &Path) -> anyhow::Result<()> {
+pub fn plot_file(csv: &Path, kind: PlotKind, out: &Path, title: &str) -> anyhow::Result<()> {
     let origin = csv.display().to_string();
     let text = std::fs::read_to_string(csv).with_context(|| format!("cannot read {origin}"))?;
     let table = Table::parse(&text, &origin)?;
@@ -92,9 +96,9 @@ pub fn plot_file(csv: &Path, kind: PlotKind, out: &Path) -> anyhow::Result<()> {
             let t = table.column("t")?;
             let (q, qd) = (table.triples("q")?, table.triples("q_des")?);
             if kind == PlotKind::Step {
-                plot::plot_step(out, &title, &t, &q, &qd)
+                plot::plot_step(out, title, &t, &q, &qd)
             } else {
-                plot::plot_joints(out, &title, &t, &q, &qd)
+                plot::plot_joints(out, title, &t, &q, &qd)
             }
         }
     };

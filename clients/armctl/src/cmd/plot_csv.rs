@@ -82,13 +82,10 @@ pub fn plot_file(csv: &Path, kind: PlotKind, out: &Path, title: &str) -> anyhow:
     let origin = csv.display().to_string();
     let text = std::fs::read_to_string(csv).with_context(|| format!("cannot read {origin}"))?;
     let table = Table::parse(&text, &origin)?;
-    let title = csv
-        .file_stem()
-        .map_or("log".into(), |s| s.to_string_lossy().into_owned());
     let drawn = match kind {
         PlotKind::Xz => plot::plot_xz(
             out,
-            &title,
+            title,
             &table.pairs("x_des", "z_des")?,
             &table.pairs("x", "z")?,
         ),

@@ -19,6 +19,7 @@ pub struct Config {
     pub limits: LimitsConfig,
     pub daemon: DaemonConfig,
     pub rt: RtConfig,
+    pub serial: SerialConfig,
 }
 
 /// `[loop]`: the control loop.
@@ -64,6 +65,28 @@ impl Default for ModelConfig {
 #[serde(rename_all = "kebab-case")]
 pub enum PlantKind {
     Sim,
+    /// The motor board over the serial link (`[serial]`, docs/serial-protocol.md).
+    Serial,
+}
+
+impl PlantKind {
+    /// The name used in config files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            PlantKind::Sim => "sim",
+            PlantKind::Serial => "serial",
+        }
+    }
+}
+
+impl FromStr for PlantKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        [PlantKind::Sim, PlantKind::Serial]
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| format!("unknown plant `{s}` (expected sim or serial)"))
+    }
 }
 
 /// `[plant]`: the simulated plant and its optional sensor effects.
@@ -240,7 +263,7 @@ pub struct LimitsConfig {
 impl Default for LimitsConfig {
     fn default() -> Self {
         Self {
-            q_min_rad: [-3.0, -0.5, -2.5],
+            q_min_rad: [-3.0, -1.0, -2.5],
             q_max_rad: [3.0, 4.0, 2.5],
             qd_max_rad_s: [10.0; 3],
             safe_min_in: [0.0, -20.0, -5.0],
@@ -307,6 +330,48 @@ impl Default for RtConfig {
             cpu: 1,
             lock_memory: true,
             required: false,
+        }
+    }
+}
+
+/// `[serial]`: the link to the motor board when `plant.kind = "serial"`
+/// (docs/serial-protocol.md).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SerialConfig {
+    /// Device path, e.g. `/dev/ttyUSB0` (or the pseudo-terminal that `arm-vdev` prints).
+    pub port: String,
+    /// Line rate, baud (8N1).
+    pub baud: u32,
+    /// The handshake (Hello → Info, first sensor frame) must complete within this, ms.
+    pub handshake_timeout_ms: f64,
+    /// The link faults after this many consecutive cycles without a valid sensor frame.
+    pub link_timeout_periods: u32,
+    /// After the link is lost, reopen the port and handshake again (the daemon stays
+    /// faulted until `reset`).
+    pub reconnect: bool,
+    /// Time between reconnection attempts, ms.
+    pub reconnect_interval_ms: f64,
+    /// Encoder counts per joint revolution; must equal what the device reports.
+    pub encoder_counts_per_rev: [u32; 3],
+    /// Joint angle at encoder count 0, rad (the device counts from the hanging pose).
+    pub encoder_offset_rad: PerJoint,
+    /// Torque per DAC count, N·m.
+    pub torque_nm_per_count: PerJoint,
+}
+
+impl Default for SerialConfig {
+    fn default() -> Self {
+        Self {
+            port: "/dev/ttyUSB0".into(),
+            baud: 921_600,
+            handshake_timeout_ms: 1000.0,
+            link_timeout_periods: 20,
+            reconnect: true,
+            reconnect_interval_ms: 500.0,
+            encoder_counts_per_rev: [1 << 20; 3],
+            encoder_offset_rad: [0.0, PI, FRAC_PI_2],
+            torque_nm_per_count: [0.0002; 3],
         }
     }
 }

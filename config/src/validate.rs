@@ -69,7 +69,63 @@ impl Config {
         self.trajectory.validate()?;
         self.limits.validate()?;
         self.daemon.validate()?;
-        self.rt.validate()
+        self.rt.validate()?;
+        self.serial
+            .validate(self.plant.kind, &self.controller.tau_max_nm)
+    }
+}
+
+impl SerialConfig {
+    fn validate(&self, kind: PlantKind, tau_max: &PerJoint) -> Result<(), Invalid> {
+        if kind == PlantKind::Serial && self.port.is_empty() {
+            return Err(("serial.port".into(), "must name the serial device".into()));
+        }
+        if self.baud == 0 {
+            return Err(("serial.baud".into(), "must be > 0".into()));
+        }
+        positive("serial.handshake_timeout_ms", self.handshake_timeout_ms)?;
+        if !(1..=10_000).contains(&self.link_timeout_periods) {
+            return Err((
+                "serial.link_timeout_periods".into(),
+                format!(
+                    "must be between 1 and 10000, got {}",
+                    self.link_timeout_periods
+                ),
+            ));
+        }
+        positive("serial.reconnect_interval_ms", self.reconnect_interval_ms)?;
+        for (i, &c) in self.encoder_counts_per_rev.iter().enumerate() {
+            if c == 0 || c > i32::MAX as u32 {
+                return Err((
+                    format!("serial.encoder_counts_per_rev[{i}]"),
+                    format!("must be between 1 and {}, got {c}", i32::MAX),
+                ));
+            }
+        }
+        each(
+            "serial.encoder_offset_rad",
+            &self.encoder_offset_rad,
+            finite,
+        )?;
+        each(
+            "serial.torque_nm_per_count",
+            &self.torque_nm_per_count,
+            positive,
+        )?;
+        // The controller's saturation must fit the i16 torque field, or the wire would clip
+        // torques the controller believes it commands.
+        for (i, (&tau, &scale)) in tau_max.iter().zip(&self.torque_nm_per_count).enumerate() {
+            let full_scale = f64::from(i16::MAX) * scale;
+            if kind == PlantKind::Serial && tau > full_scale {
+                return Err((
+                    format!("serial.torque_nm_per_count[{i}]"),
+                    format!(
+                        "full scale {full_scale} N·m is below controller.tau_max_nm[{i}] = {tau}"
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 }
 
@@ -262,6 +318,11 @@ mod tests {
                 "model.p",
             ),
             ("[plant]\nsubsteps = 0\n", "plant.substeps"),
+            (
+                "[plant]\nkind = \"serial\"\n[serial]\ntorque_nm_per_count = [0.0001, 0.0002, 0.0002]\n",
+                "serial.torque_nm_per_count[0]",
+            ),
+            ("[serial]\nlink_timeout_periods = 0\n", "serial.link_timeout_periods"),
         ];
         for (text, key) in cases {
             let e = err(text);

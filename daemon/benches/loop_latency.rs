@@ -10,6 +10,8 @@
 
 #[path = "loop_latency/armd_round.rs"]
 mod armd_round;
+#[path = "loop_latency/context.rs"]
+mod context;
 #[path = "loop_latency/cyclic.rs"]
 mod cyclic;
 #[path = "loop_latency/procs.rs"]
@@ -28,6 +30,8 @@ use std::time::Duration;
 
 /// Rounds per side in each A/B comparison.
 const ROUNDS: usize = 3;
+/// The bench's own SCHED_FIFO priority, far below the loops measured (80).
+const RECORDER_PRIORITY: i32 = 10;
 /// Monitors in the scaling case: the bench's subscriber plus this many `armctl watch`.
 const WATCHERS: usize = 15;
 
@@ -76,19 +80,29 @@ fn main() {
     if !cyclictest {
         println!("install rt-tests (apt-get install rt-tests)");
     }
-    let mut ctx = context_header(&opts);
+    let mut ctx = context::header(opts.round_s, ROUNDS, opts.resource_s);
+    ctx.push(if procs::recorder_priority(RECORDER_PRIORITY) {
+        format!(
+            "recorder (this bench, drains every 5 ms): SCHED_FIFO {RECORDER_PRIORITY}, \
+             children start at SCHED_OTHER"
+        )
+    } else {
+        "recorder (this bench): SCHED_OTHER (SCHED_FIFO refused)".into()
+    });
     let prefix = format!("bench_lat_{}/", std::process::id());
     let rows = run_all(&opts, &prefix, cyclictest, &mut ctx);
+    ctx.push(format!("load average at end: {}", context::load_average()));
     let table = report::text(&rows);
     println!("\n{table}");
     for l in &ctx {
         println!("{l}");
     }
-    write_markdown(&rows, &ctx);
+    context::write_markdown(&report::markdown(&rows), &ctx);
 }
 
 fn run_all(opts: &Opts, prefix: &str, cyclictest: bool, ctx: &mut Vec<String>) -> Vec<Row> {
     let secs = opts.round_s;
+    let armctl = armctl();
     let (idle_armd, idle_cyc) = compare(prefix, secs, cyclictest, "idle", ctx);
     let (busy_armd, busy_cyc) = {
         let _busy = procs::spawn_busy_loop();
@@ -100,8 +114,8 @@ fn run_all(opts: &Opts, prefix: &str, cyclictest: bool, ctx: &mut Vec<String>) -
         &busy_armd,
         busy_cyc.as_ref(),
     ));
-    rows.extend(scaling(prefix, secs, &idle_armd, ctx));
-    rows.extend(resources(prefix, opts.resource_s, ctx));
+    rows.extend(scaling(prefix, secs, armctl.as_deref(), ctx));
+    rows.extend(resources(prefix, opts.resource_s, idle_cyc.as_ref(), ctx));
     rows
 }
 
@@ -134,9 +148,12 @@ fn compare(
     }
     let (a, c) = (armd.summary(), cyclictest.then(|| cyc.summary()));
     ctx.push(pool_line(case, "armd", &a));
+    let mut cpu = format!("{case}: CPU share: armd {:.2} %", a.cpu_percent);
     if let Some(c) = &c {
         ctx.push(pool_line(case, "cyclictest", c));
+        cpu += &format!(", cyclictest {:.2} %", c.cpu_percent);
     }
+    ctx.push(cpu);
     if let Some(n) = note.filter(|_| case == "idle") {
         ctx.push(format!(
             "cyclictest: {n} while it runs (armd does not touch it)"
@@ -155,10 +172,19 @@ fn armd_round_logged(
     first: bool,
 ) -> Pool {
     let (pool, info) = armd_round::round(prefix, monitors, Duration::from_secs(secs));
+    if info.subscribers < monitors.expected() {
+        ctx.push(format!(
+            "WARNING {case}: only {} of {} state subscribers were attached",
+            info.subscribers,
+            monitors.expected()
+        ));
+    }
     if first {
         ctx.push(format!(
-            "{case}: {}; {} state subscriber(s); VmLck {} kB",
+            "{case}: armd-rt {}, {} involuntary context switches while measured; \
+             {} state subscriber(s); VmLck {} kB",
             info.rt_thread,
+            info.involuntary,
             info.subscribers,
             info.vm_lck_kb.unwrap_or(0)
         ));
@@ -167,73 +193,62 @@ fn armd_round_logged(
 }
 
 fn pool_line(case: &str, who: &str, s: &Summary) -> String {
-    let lost = if who == "armd" {
-        format!(", {} lost by the subscriber", s.lost)
+    let armd_only = if who == "armd" {
+        format!(
+            "; overruns counter {}; {} lost by the subscriber; cycle max {}",
+            s.overruns,
+            s.lost,
+            report::fmt_ns(s.cycle_max)
+        )
     } else {
         String::new()
     };
     format!(
-        "{case}: {who}: {} samples in {} rounds ({:.0} s){lost}, wakes ≥ 1 ms late: {}, \
-         cycle max {}",
-        s.samples,
-        s.rounds,
-        s.seconds,
-        s.late_wakes,
-        report::fmt_ns(s.cycle_max)
+        "{case}: {who}: {} samples in {} rounds ({:.0} s); {} wakes ≥ 1 ms late, \
+         skipping {} deadlines{armd_only}",
+        s.samples, s.rounds, s.seconds, s.late_wakes, s.wake_skips
     )
 }
 
-/// 16 monitors and a never-read monitor, alternated, against the idle one-monitor rounds.
-fn scaling(prefix: &str, secs: u64, one: &Summary, ctx: &mut Vec<String>) -> Vec<Row> {
-    let armctl = armctl();
-    let (mut many, mut stuck) = (Pool::default(), Pool::default());
+/// One monitor, 16 monitors and one never-read monitor, alternated in the same phase.
+fn scaling(prefix: &str, secs: u64, armctl: Option<&Path>, ctx: &mut Vec<String>) -> Vec<Row> {
+    let mut cases = vec![("1 monitor", Monitors::One, Pool::default())];
+    if let Some(path) = armctl {
+        let m = Monitors::Watchers {
+            armctl: path.to_path_buf(),
+            count: WATCHERS,
+        };
+        cases.push(("16 monitors", m, Pool::default()));
+    }
+    cases.push(("+1 never-read monitor", Monitors::Stuck, Pool::default()));
     for i in 0..2 {
-        if let Some(path) = &armctl {
-            eprintln!("scaling: round {}/2: armd with 16 monitors {secs} s", i + 1);
-            let m = Monitors::Watchers {
-                armctl: path.clone(),
-                count: WATCHERS,
-            };
-            many.add(armd_round_logged(
-                prefix,
-                &m,
-                secs,
-                "16 monitors",
-                ctx,
-                i == 0,
-            ));
+        for (case, monitors, pool) in &mut cases {
+            eprintln!("scaling: round {}/2: armd, {case}, {secs} s", i + 1);
+            pool.add(armd_round_logged(prefix, monitors, secs, case, ctx, i == 0));
         }
-        eprintln!(
-            "scaling: round {}/2: armd with a stuck monitor {secs} s",
-            i + 1
-        );
-        let s = Monitors::Stuck;
-        stuck.add(armd_round_logged(
-            prefix,
-            &s,
-            secs,
-            "stuck monitor",
-            ctx,
-            i == 0,
-        ));
     }
+    let summaries: Vec<(&str, Summary)> = cases
+        .into_iter()
+        .map(|(case, _, pool)| (case, pool.summary()))
+        .collect();
+    let one = &summaries[0].1;
     let mut rows = Vec::new();
-    if armctl.is_some() {
-        let m = many.summary();
-        ctx.push(pool_line("16 monitors", "armd", &m));
-        rows.extend(report::scaling_rows("16 monitors", &m, one, Some(1.1)));
+    for (case, s) in &summaries {
+        ctx.push(pool_line(&format!("scaling, {case}"), "armd", s));
+        if *case == "16 monitors" {
+            rows.extend(report::scaling_rows(case, s, one, Some(1.1)));
+        } else if *case != "1 monitor" {
+            rows.extend(report::scaling_rows(case, s, one, None));
+        }
     }
-    let s = stuck.summary();
-    ctx.push(pool_line("1 + 1 never-read monitor", "armd", &s));
-    rows.extend(report::scaling_rows("+1 never-read monitor", &s, one, None));
-    ctx.push("scaling rows compare against the idle armd rounds above".into());
     rows
 }
 
-/// `target/release/armctl`, built if missing.
+/// `target/release/armctl`, built if missing or too old to have `watch`.
 fn armctl() -> Option<PathBuf> {
     let path = Path::new(env!("CARGO_BIN_EXE_armd")).with_file_name("armctl");
-    if !path.exists() {
+    let usable = |p: &Path| procs::succeeds(p, &["watch", "--help"]);
+    if !usable(&path) {
         eprintln!("building armctl: cargo build --release -p armctl");
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
         let _ = Command::new(cargo)
@@ -252,7 +267,9 @@ fn armctl() -> Option<PathBuf> {
 }
 
 /// CPU share and memory of the daemon over one long idle round.
-fn resources(prefix: &str, secs: u64, ctx: &mut Vec<String>) -> Vec<Row> {
+/// `cyclic` (cyclictest's idle rounds, if run) gives the reference CPU share: the cost of a
+/// bare 1 kHz wake-up on this machine.
+fn resources(prefix: &str, secs: u64, cyclic: Option<&Summary>, ctx: &mut Vec<String>) -> Vec<Row> {
     eprintln!("resources: armd {secs} s");
     let (pool, info) = armd_round::round(prefix, &Monitors::One, Duration::from_secs(secs));
     let s = pool.summary();
@@ -262,11 +279,16 @@ fn resources(prefix: &str, secs: u64, ctx: &mut Vec<String>) -> Vec<Row> {
         report::fmt_ns(s.lat_p99),
         report::fmt_ns(s.cycle_p99)
     ));
+    ctx.push(format!(
+        "{secs} s run: CPU time since start: {}",
+        info.threads
+    ));
     let case = format!("CPU share over {secs} s");
+    let cyc = cyclic.map(|c| (c.cpu_percent, "cyclictest, idle rounds"));
     vec![
-        report::resource_row(&case, cpu_percent(&info), 5.0, "%"),
-        report::resource_row("VmRSS", mb(info.vm_rss_kb), 30.0, "MB"),
-        report::resource_row("VmHWM", mb(info.vm_hwm_kb), 30.0, "MB"),
+        report::resource_row(&case, cpu_percent(&info), cyc, 5.0, "%"),
+        report::resource_row("VmRSS", mb(info.vm_rss_kb), None, 30.0, "MB"),
+        report::resource_row("VmHWM", mb(info.vm_hwm_kb), None, 30.0, "MB"),
     ]
 }
 
@@ -277,58 +299,4 @@ fn cpu_percent(info: &RoundInfo) -> f64 {
 
 fn mb(kb: Option<u64>) -> f64 {
     kb.unwrap_or(0) as f64 / 1024.0
-}
-
-fn context_header(opts: &Opts) -> Vec<String> {
-    let sh = |cmd: &str, args: &[&str]| {
-        Command::new(cmd)
-            .args(args)
-            .output()
-            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-            .unwrap_or_default()
-    };
-    let read = |p: &str| {
-        std::fs::read_to_string(p)
-            .unwrap_or_default()
-            .trim()
-            .to_string()
-    };
-    // SAFETY: sysconf has no preconditions.
-    let cpus = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) };
-    vec![
-        format!(
-            "kernel {}, {cpus} CPUs, {}",
-            sh("uname", &["-r"]),
-            sh("date", &["-u", "+%Y-%m-%d %H:%M UTC"])
-        ),
-        format!(
-            "cpuidle {}, sched_rt_runtime_us {}; rounds of {} s, A/B alternated {ROUNDS}×; \
-             CPU/RSS over {} s",
-            read("/sys/devices/system/cpu/cpuidle/current_driver"),
-            read("/proc/sys/kernel/sched_rt_runtime_us"),
-            opts.round_s,
-            opts.resource_s
-        ),
-        "armd --priority 80 --cpu 1 (mlock on); cyclictest -m -p 80 -a 1 -i 1000 -q -h 10000; \
-         cyclictest reports whole µs"
-            .into(),
-    ]
-}
-
-fn write_markdown(rows: &[Row], ctx: &[String]) {
-    let target = Path::new(env!("CARGO_BIN_EXE_armd"))
-        .parent()
-        .and_then(Path::parent)
-        .map_or_else(|| PathBuf::from("target"), Path::to_path_buf);
-    let path = target.join("loop_latency.md");
-    let mut md = String::from("# armd loop latency\n\n");
-    md += &report::markdown(rows);
-    md += "\n";
-    for l in ctx {
-        md += &format!("- {l}\n");
-    }
-    match std::fs::write(&path, md) {
-        Ok(()) => println!("\nwritten to {}", path.display()),
-        Err(e) => eprintln!("cannot write {}: {e}", path.display()),
-    }
 }

@@ -28,10 +28,24 @@ pub enum Monitors {
     Stuck,
 }
 
+impl Monitors {
+    /// State subscribers attached in this case, the bench's own included.
+    pub fn expected(&self) -> usize {
+        match self {
+            Monitors::One => 1,
+            Monitors::Watchers { count, .. } => 1 + count,
+            Monitors::Stuck => 2,
+        }
+    }
+}
+
 /// What one round saw besides the samples.
 #[derive(Debug, Default, Clone)]
 pub struct RoundInfo {
+    /// Scheduling of the `armd-rt` thread.
     pub rt_thread: String,
+    /// Involuntary context switches of `armd-rt` while measured.
+    pub involuntary: u64,
     pub subscribers: usize,
     pub exit_code: Option<i32>,
     pub vm_lck_kb: Option<u64>,
@@ -42,6 +56,8 @@ pub struct RoundInfo {
     /// VmRSS and VmHWM at the end of the window, kB.
     pub vm_rss_kb: Option<u64>,
     pub vm_hwm_kb: Option<u64>,
+    /// How the daemon's CPU time since start splits over its threads.
+    pub threads: String,
 }
 
 /// Runs the daemon for `measure` after its warm-up and returns its pooled samples.
@@ -57,23 +73,30 @@ pub fn round(prefix: &str, monitors: &Monitors, measure: Duration) -> (Pool, Rou
         sub.next(Duration::from_secs(2))
             .expect("armd publishes no state");
         let mut extras = attach(monitors, &conn, prefix);
-        probe.wait_for(1 + extras.count());
+        probe.wait_for(monitors.expected());
         let mut rec = Recorder::default();
         drain_for(&sub, &mut rec, WARM_UP);
         rec.start();
-        info.rt_thread = procs::rt_thread_info(armd.pid());
+        let rt_dir = procs::rt_thread_dir(armd.pid()).unwrap_or_default();
+        info.rt_thread = procs::describe_task(&rt_dir);
         info.subscribers = probe.subscribers();
+        let invol0 = procs::involuntary_switches(&rt_dir);
         let (t0, ticks0) = (Instant::now(), procs::cpu_ticks(armd.pid()));
         drain_for(&sub, &mut rec, measure);
         let ticks1 = procs::cpu_ticks(armd.pid());
+        let invol1 = procs::involuntary_switches(&rt_dir);
+        info.involuntary = invol1.zip(invol0).map_or(0, |(b, a)| b - a);
         info.wall = t0.elapsed();
         info.cpu_ticks = ticks1.zip(ticks0).map_or(0, |(b, a)| b - a);
         let status = format!("/proc/{}/status", armd.pid());
         info.vm_rss_kb = procs::status_kb(&status, "VmRSS");
         info.vm_hwm_kb = procs::status_kb(&status, "VmHWM");
         info.vm_lck_kb = procs::status_kb(&status, "VmLck");
+        info.threads = procs::thread_shares(armd.pid());
         extras.check_alive();
-        rec.finish()
+        let mut pool = rec.finish();
+        pool.cpu_ns = info.cpu_ticks * 1_000_000_000 / procs::clock_ticks_per_s();
+        pool
     };
     info.exit_code = armd.terminate(Duration::from_secs(5));
     if info.exit_code != Some(0) {
@@ -108,14 +131,10 @@ pub fn drain_for(sub: &StateSubscriber, rec: &mut Recorder, span: Duration) {
 /// The extra monitors of a round; dropping them stops them.
 struct Extras {
     watchers: Vec<Proc>,
-    stuck: Option<StateSubscriber>,
+    _stuck: Option<StateSubscriber>,
 }
 
 impl Extras {
-    fn count(&self) -> usize {
-        self.watchers.len() + usize::from(self.stuck.is_some())
-    }
-
     fn check_alive(&mut self) {
         let mut dead = 0;
         for w in &mut self.watchers {
@@ -143,7 +162,7 @@ impl Drop for Extras {
 fn attach(monitors: &Monitors, conn: &Connection, prefix: &str) -> Extras {
     let mut extras = Extras {
         watchers: Vec::new(),
-        stuck: None,
+        _stuck: None,
     };
     match monitors {
         Monitors::One => {}
@@ -153,7 +172,7 @@ fn attach(monitors: &Monitors, conn: &Connection, prefix: &str) -> Extras {
                 .collect();
         }
         Monitors::Stuck => {
-            extras.stuck = Some(conn.state_subscriber_with_buffer(BUFFER).expect("stuck"));
+            extras._stuck = Some(conn.state_subscriber_with_buffer(BUFFER).expect("stuck"));
         }
     }
     extras

@@ -1,7 +1,7 @@
 //! One cyclictest round and the parsing of its histogram.
 
-use crate::procs::Proc;
-use crate::stats::{Pool, NS_PER_US};
+use crate::procs::{self, Proc};
+use crate::stats::{wake_skips, Pool, NS_PER_US};
 use std::process::{Command, Stdio};
 
 /// The histogram's range, µs: later samples count as overflows.
@@ -16,8 +16,11 @@ pub fn round(secs: u64) -> (Pool, Option<String>) {
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped());
+    let before = procs::children_cpu_ns();
     let out = Proc::spawn("cyclictest", &mut cmd).output();
     let mut pool = parse(&out);
+    // cyclictest is the only child reaped in between.
+    pool.cpu_ns = procs::children_cpu_ns() - before;
     pool.duration_ns = secs * 1_000_000_000;
     pool.rounds = 1;
     let note = out
@@ -29,7 +32,8 @@ pub fn round(secs: u64) -> (Pool, Option<String>) {
 
 /// Histogram lines `<µs> <count>`, then `# Max Latencies: <µs>` and
 /// `# Histogram Overflows: <n>`. Every sample is kept (µs → ns); an overflow is counted at
-/// the round's maximum, an upper bound. Overruns: samples at least one period (1000 µs) late.
+/// the round's maximum, an upper bound. Overruns: the deadlines its late wake-ups skipped
+/// (cyclictest, like armd, skips rather than catches up).
 fn parse(text: &str) -> Pool {
     let mut pool = Pool::default();
     let mut overflows = 0;
@@ -46,7 +50,7 @@ fn parse(text: &str) -> Pool {
     let max = pool.max_latency;
     pool.latency
         .extend(std::iter::repeat_n(max, overflows as usize));
-    pool.overruns = pool.latency.iter().filter(|&&l| l >= 1_000_000).count() as u64;
+    pool.overruns = wake_skips(&pool.latency);
     pool
 }
 

@@ -90,10 +90,24 @@ impl Drop for Proc {
 pub fn spawn_armd(prefix: &str) -> Proc {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_armd"));
     cmd.args(["--prefix", prefix, "--priority", "80", "--cpu", "1"])
-        .env("ARMD_LOG", "warn")
+        .env("ARMD_LOG", "warn,iceoryx2=error")
         .stdin(Stdio::null())
         .stdout(Stdio::null());
     Proc::spawn("armd", &mut cmd)
+}
+
+/// Puts the bench's (single) thread at SCHED_FIFO `priority` so that its recorder drains in
+/// time on a busy machine; its children (armd, cyclictest, monitors) start at normal
+/// scheduling (`SCHED_RESET_ON_FORK`). Returns whether it worked.
+pub fn recorder_priority(priority: i32) -> bool {
+    let param = libc::sched_param {
+        sched_priority: priority,
+    };
+    // SAFETY: pid 0 is the calling thread; `param` is a valid sched_param.
+    let rc = unsafe {
+        libc::sched_setscheduler(0, libc::SCHED_FIFO | libc::SCHED_RESET_ON_FORK, &param)
+    };
+    rc == 0
 }
 
 /// A shell busy loop pinned to CPU 0 at normal priority.
@@ -123,6 +137,16 @@ pub fn have(prog: &str) -> bool {
         .is_ok()
 }
 
+/// Whether `prog args…` runs and exits with success.
+pub fn succeeds(prog: &Path, args: &[&str]) -> bool {
+    Command::new(prog)
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
 /// The fields of `/proc/.../stat` after the command name: `rest[i]` is field `i + 3`.
 fn stat_fields(path: &str) -> Option<Vec<String>> {
     let text = std::fs::read_to_string(path).ok()?;
@@ -134,6 +158,45 @@ fn stat_fields(path: &str) -> Option<Vec<String>> {
 pub fn cpu_ticks(pid: u32) -> Option<u64> {
     let f = stat_fields(&format!("/proc/{pid}/stat"))?;
     Some(f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?)
+}
+
+/// CPU time (user + system) of all reaped children so far, ns (`getrusage`).
+pub fn children_cpu_ns() -> u64 {
+    // SAFETY: an all-zero rusage is a valid value to be overwritten.
+    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: `ru` is a valid, writable rusage.
+    unsafe { libc::getrusage(libc::RUSAGE_CHILDREN, &mut ru) };
+    let ns = |t: libc::timeval| t.tv_sec as u64 * 1_000_000_000 + t.tv_usec as u64 * 1_000;
+    ns(ru.ru_utime) + ns(ru.ru_stime)
+}
+
+/// Each thread's share of the process's CPU time since it started, e.g.
+/// `armd-rt 95 %, armd 5 %`.
+pub fn thread_shares(pid: u32) -> String {
+    let mut threads = Vec::new();
+    if let Ok(tasks) = std::fs::read_dir(format!("/proc/{pid}/task")) {
+        for task in tasks.flatten() {
+            let dir = task.path().display().to_string();
+            let comm = std::fs::read_to_string(format!("{dir}/comm")).unwrap_or_default();
+            let f = stat_fields(&format!("{dir}/stat")).unwrap_or_default();
+            let ticks = |i: usize| f.get(i).and_then(|v| v.parse::<u64>().ok()).unwrap_or(0);
+            threads.push((comm.trim().to_string(), ticks(11), ticks(12)));
+        }
+    }
+    let total = threads.iter().map(|t| t.1 + t.2).sum::<u64>().max(1) as f64;
+    let parts: Vec<String> = threads
+        .iter()
+        .map(|(c, u, s)| {
+            let pct = |v: u64| 100.0 * v as f64 / total;
+            format!(
+                "{c} {:.0} % (user {:.0} %, system {:.0} %)",
+                pct(u + s),
+                pct(*u),
+                pct(*s)
+            )
+        })
+        .collect();
+    parts.join(", ")
 }
 
 /// Clock ticks per second (`sysconf(_SC_CLK_TCK)`).
@@ -159,22 +222,25 @@ fn status_field(path: &str, key: &str) -> Option<String> {
         .map(|v| v.trim().to_string())
 }
 
-/// How the kernel schedules the daemon's `armd-rt` thread.
-pub fn rt_thread_info(pid: u32) -> String {
-    let Ok(tasks) = std::fs::read_dir(format!("/proc/{pid}/task")) else {
-        return "armd-rt: process gone".into();
-    };
-    for task in tasks.flatten() {
+/// The `/proc/<pid>/task/<tid>` directory of the daemon's `armd-rt` thread.
+pub fn rt_thread_dir(pid: u32) -> Option<String> {
+    let tasks = std::fs::read_dir(format!("/proc/{pid}/task")).ok()?;
+    tasks.flatten().find_map(|task| {
         let dir = task.path().display().to_string();
-        let comm = std::fs::read_to_string(format!("{dir}/comm")).unwrap_or_default();
-        if comm.trim() == "armd-rt" {
-            return describe_task(&dir);
-        }
-    }
-    "armd-rt thread not found".into()
+        let comm = std::fs::read_to_string(format!("{dir}/comm")).ok()?;
+        (comm.trim() == "armd-rt").then_some(dir)
+    })
 }
 
-fn describe_task(dir: &str) -> String {
+/// The thread's involuntary context switches so far.
+pub fn involuntary_switches(dir: &str) -> Option<u64> {
+    status_field(&format!("{dir}/status"), "nonvoluntary_ctxt_switches")?
+        .parse()
+        .ok()
+}
+
+/// How the kernel schedules a thread: policy, priority, allowed and last CPU.
+pub fn describe_task(dir: &str) -> String {
     let f = stat_fields(&format!("{dir}/stat")).unwrap_or_default();
     let field = |i: usize| f.get(i - 3).cloned().unwrap_or_else(|| "?".into());
     let policy = match field(41).as_str() {
@@ -183,12 +249,9 @@ fn describe_task(dir: &str) -> String {
         "2" => "SCHED_RR".to_string(),
         p => format!("policy {p}"),
     };
-    let status = format!("{dir}/status");
-    let cpus = status_field(&status, "Cpus_allowed_list").unwrap_or_default();
-    let invol = status_field(&status, "nonvoluntary_ctxt_switches").unwrap_or_default();
+    let cpus = status_field(&format!("{dir}/status"), "Cpus_allowed_list").unwrap_or_default();
     format!(
-        "armd-rt: {policy} priority {}, CPUs allowed {cpus}, last ran on CPU {}, \
-         involuntary context switches {invol}",
+        "{policy} priority {}, CPUs allowed {cpus}, last ran on CPU {}",
         field(40),
         field(39)
     )

@@ -90,7 +90,10 @@ pub fn latency_rows(case: &str, armd: &Summary, cyc: Option<&Summary>) -> Vec<Ro
         "—".into(),
     );
     if let Some(c) = cyc {
-        r.reference = format!("{:.1} (cyclictest, wakes ≥ 1 ms late)", c.overruns_per_min);
+        r.reference = format!(
+            "{:.1} (cyclictest, skipped by late wakes)",
+            c.overruns_per_min
+        );
         r.ratio = ratio(armd.overruns_per_min, c.overruns_per_min);
     }
     rows.push(r);
@@ -138,15 +141,23 @@ pub fn scaling_rows(case: &str, s: &Summary, one: &Summary, limit: Option<f64>) 
         .collect()
 }
 
-/// A resource row against an upper bound.
-pub fn resource_row(metric: &str, ours: f64, limit: f64, unit: &str) -> Row {
+/// A resource row against an upper bound, with a reference figure `(value, who)` if there
+/// is one (else the bound stands in the reference column).
+pub fn resource_row(
+    metric: &str,
+    ours: f64,
+    reference: Option<(f64, &str)>,
+    limit: f64,
+    unit: &str,
+) -> Row {
+    let (value, who) = reference.unwrap_or((limit, "target"));
     let mut r = row(
         "1 monitor",
         metric,
         format!("{ours:.2} {unit}"),
-        format!("{limit} {unit} (target)"),
+        format!("{value:.2} {unit} ({who})"),
     );
-    r.ratio = ratio(ours, limit);
+    r.ratio = ratio(ours, value);
     r.target = format!("< {limit} {unit} {}", verdict(ours < limit));
     r
 }

@@ -1,5 +1,6 @@
 //! Command-line arguments of `armd`.
 
+use armd_config::PlantKind;
 use clap::Parser;
 use std::path::PathBuf;
 
@@ -28,4 +29,10 @@ pub struct Args {
     /// Do not lock memory (overrides rt.lock_memory).
     #[arg(long)]
     pub no_mlock: bool,
+    /// The plant: `sim` (in-process simulation) or `serial` (overrides plant.kind).
+    #[arg(long, value_name = "sim|serial")]
+    pub plant: Option<PlantKind>,
+    /// Serial device, e.g. /dev/ttyUSB0 or arm-vdev's /dev/pts/N (overrides serial.port).
+    #[arg(long, value_name = "PATH")]
+    pub port: Option<String>,
 }

@@ -3,12 +3,13 @@
 
 use super::Failure;
 use crate::model::ArmModel;
-use crate::plant::SimPlant;
+use crate::plant::serial::LinkError;
+use crate::plant::{Plant, SerialPlant, SimPlant};
 use crate::rt::{self, ShutdownFlag, Ticker};
 use crate::runloop::Daemon;
 use crate::services::{ServiceError, Services};
 use crate::Joints;
-use armd_config::Config;
+use armd_config::{Config, PlantKind};
 use std::sync::atomic::AtomicU64;
 use std::sync::{mpsc, Arc};
 use std::thread::JoinHandle;
@@ -71,6 +72,15 @@ fn body(cfg: &Config, shutdown: &ShutdownFlag, ready: Ready) -> Result<(), Failu
             return Ok(());
         }
     };
+    // The plant before the real-time settings: the serial helper thread must not inherit
+    // SCHED_FIFO and the CPU pinning.
+    let plant = match open_plant(cfg) {
+        Ok(p) => p,
+        Err(failure) => {
+            let _ = ready.send(Err(failure));
+            return Ok(());
+        }
+    };
     match rt::setup::apply(&rt_settings(cfg)) {
         Ok(report) => {
             for w in report.warnings() {
@@ -85,21 +95,77 @@ fn body(cfg: &Config, shutdown: &ShutdownFlag, ready: Ready) -> Result<(), Failu
         }
     }
     rt::prefault_stack();
-    let q0 = Joints::from(cfg.plant.initial_q_rad);
-    let plant = SimPlant::new(
-        ArmModel::from_config(&cfg.model),
-        &cfg.plant,
-        cfg.period_s(),
-        q0,
-    );
+    match plant {
+        AnyPlant::Sim(p, q0) => run(cfg, &services, shutdown, ready, p, q0),
+        AnyPlant::Serial(p, q0) => run(cfg, &services, shutdown, ready, *p, q0),
+    }
+}
+
+enum AnyPlant {
+    Sim(SimPlant, Joints),
+    Serial(Box<SerialPlant>, Joints),
+}
+
+/// The configured plant and the pose the loop starts from (the device's first reading on
+/// the serial link).
+fn open_plant(cfg: &Config) -> Result<AnyPlant, Failure> {
+    match cfg.plant.kind {
+        PlantKind::Sim => {
+            let q0 = Joints::from(cfg.plant.initial_q_rad);
+            let model = ArmModel::from_config(&cfg.model);
+            let plant = SimPlant::new(model, &cfg.plant, cfg.period_s(), q0);
+            Ok(AnyPlant::Sim(plant, q0))
+        }
+        PlantKind::Serial => {
+            let plant = SerialPlant::open(&cfg.serial).map_err(|e| match e {
+                // Retrying cannot fix these: exit 2, which systemd does not restart.
+                LinkError::Version { .. } | LinkError::Encoder { .. } => {
+                    Failure::Config(e.to_string())
+                }
+                _ => Failure::Runtime(e.to_string()),
+            })?;
+            let i = plant.info();
+            tracing::info!(
+                "serial device on {}: protocol v{}, device id {}, firmware {:#06x}, {} Hz, \
+                 device watchdog {} ms, encoder counts/rev {:?}",
+                cfg.serial.port,
+                i.protocol_version,
+                i.device_id,
+                i.firmware_version,
+                i.rate_hz,
+                i.watchdog_ms,
+                i.counts_per_rev
+            );
+            if u32::from(i.rate_hz) != cfg.loop_.rate_hz {
+                tracing::warn!(
+                    "the device expects {} Hz, the loop runs at {} Hz (loop.rate_hz)",
+                    i.rate_hz,
+                    cfg.loop_.rate_hz
+                );
+            }
+            let q0 = plant.q();
+            Ok(AnyPlant::Serial(Box::new(plant), q0))
+        }
+    }
+}
+
+/// Runs the loop on `plant` until shutdown is requested.
+fn run<P: Plant>(
+    cfg: &Config,
+    services: &Services,
+    shutdown: &ShutdownFlag,
+    ready: Ready,
+    plant: P,
+    q0: Joints,
+) -> Result<(), Failure> {
     let mut daemon = Daemon::new(cfg, plant, q0, rt::now_ns());
     let _ = ready.send(Ok(daemon.heartbeat()));
     let period_ns = 1_000_000_000 / u64::from(cfg.loop_.rate_hz);
     let mut ticker = Ticker::new(period_ns, rt::now_ns());
     while !shutdown.requested() {
         let tick = ticker.wait();
-        daemon.cycle(&services, &tick, rt::now_ns);
+        daemon.cycle(services, &tick, rt::now_ns);
     }
-    daemon.shut_down(&services, rt::now_ns());
+    daemon.shut_down(services, rt::now_ns());
     Ok(())
 }

@@ -1,8 +1,10 @@
 //! The `armd` process: configuration, the real-time thread, systemd notification and
 //! shutdown. `bin/armd.rs` only calls [`main`].
 //!
-//! Exit codes: 0 clean shutdown (SIGTERM/SIGINT), 1 runtime failure, 2 bad configuration or
-//! arguments, 3 another daemon already runs on the prefix.
+//! Exit codes: 0 clean shutdown (SIGTERM/SIGINT), 1 runtime failure (including a serial
+//! device that cannot be opened or does not answer), 2 bad configuration or arguments
+//! (including a serial device of another protocol version or encoder resolution: retrying
+//! cannot fix it), 3 another daemon already runs on the prefix.
 
 mod args;
 mod control_thread;
@@ -11,7 +13,7 @@ mod housekeeping;
 pub use args::Args;
 
 use crate::rt::{signals, Notifier};
-use armd_config::Config;
+use armd_config::{Config, PlantKind};
 use clap::Parser;
 use std::process::ExitCode;
 
@@ -93,6 +95,12 @@ fn load_config(args: &Args) -> Result<Config, Failure> {
     if args.no_mlock {
         cfg.rt.lock_memory = false;
     }
+    if let Some(kind) = args.plant {
+        cfg.plant.kind = kind;
+    }
+    if let Some(port) = &args.port {
+        cfg.serial.port = port.clone();
+    }
     let origin = args
         .config
         .as_ref()
@@ -114,11 +122,15 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         .map_err(|e| Failure::Runtime(format!("cannot install signal handlers: {e}")))?;
     let notifier = Notifier::from_env();
     let handle = control_thread::spawn(cfg.clone(), shutdown.clone())?;
+    let plant = match cfg.plant.kind {
+        PlantKind::Sim => "the simulated plant".to_string(),
+        PlantKind::Serial => format!("the serial device on {}", cfg.serial.port),
+    };
     tracing::info!(
         prefix = %cfg.daemon.service_prefix,
         rate_hz = cfg.loop_.rate_hz,
         controller = %cfg.controller.kind,
-        "armd {} running on the simulated plant",
+        "armd {} running on {plant}",
         env!("CARGO_PKG_VERSION")
     );
     notifier.ready();

@@ -1,10 +1,12 @@
-//! What the control loop drives. One trait; the simulated plant here, the serial link later.
+//! What the control loop drives. One trait; the simulated plant and the serial link.
 //!
 //! Both methods run in the real-time cycle: implementations must not allocate, and block only
 //! on their own device I/O.
 
+pub mod serial;
 mod sim;
 
+pub use serial::SerialPlant;
 pub use sim::SimPlant;
 
 use crate::Joints;
@@ -21,6 +23,26 @@ pub struct SensorReading {
 pub enum PlantError {
     #[error("the plant link is down")]
     LinkDown,
+    #[error("no sensor reading within the link timeout")]
+    Timeout,
+    /// The device reports a fault (its status bits).
+    #[error("the device reports a fault (status {0:#04x})")]
+    Device(u8),
+    /// The device's hardware e-stop input is active.
+    #[error("the hardware e-stop is pressed")]
+    HardwareEStop,
+}
+
+impl PlantError {
+    /// The daemon's fault bits for this error (`armd_ipc_types::fault`).
+    pub fn fault_bits(&self) -> u32 {
+        use armd_ipc_types::fault;
+        match self {
+            PlantError::LinkDown | PlantError::Timeout => fault::LINK,
+            PlantError::Device(_) => fault::DEVICE,
+            PlantError::HardwareEStop => fault::ESTOP,
+        }
+    }
 }
 
 /// A plant in the loop's read → update → write cycle.

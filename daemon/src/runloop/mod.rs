@@ -10,7 +10,7 @@ mod publish;
 
 use crate::control::{ControlCore, ControlOutput};
 use crate::model::{ArmModel, Kinematics};
-use crate::plant::Plant;
+use crate::plant::{Plant, PlantError};
 use crate::rt::Tick;
 use crate::services::Services;
 use crate::supervisor::{Limits, SetpointIn, Supervisor};
@@ -18,7 +18,7 @@ use crate::timing::Histogram;
 use crate::traj::Setpoint;
 use crate::Joints;
 use armd_config::Config;
-use armd_ipc_types::fault;
+use armd_ipc_types::Mode;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
@@ -109,7 +109,7 @@ impl<P: Plant> Daemon<P> {
         self.plant.elapse(tick.missed);
         match self.plant.read() {
             Ok(r) => self.q = r.q,
-            Err(_) => self.sup.fault(t, fault::LINK),
+            Err(e) => self.plant_failed(t, e),
         }
         self.qd = self.core.estimate_over(&self.q, 1 + tick.missed);
         self.at_limit = self.sup.check_state(t, &self.q, &self.qd);
@@ -129,8 +129,8 @@ impl<P: Plant> Daemon<P> {
         });
         services.handle_commands(|cmd| self.dispatch(cmd, t));
         self.control(t);
-        if self.plant.write(&self.out.tau).is_err() {
-            self.sup.fault(t, fault::LINK);
+        if let Err(e) = self.plant.write(&self.out.tau) {
+            self.plant_failed(t, e);
         }
         self.publish(services, tick);
         self.seq += 1;
@@ -138,6 +138,18 @@ impl<P: Plant> Daemon<P> {
         self.last_cycle_ns = now_ns().saturating_sub(start);
         self.cycle_time.record(self.last_cycle_ns);
         self.out.tau
+    }
+
+    /// A plant error faults the daemon (zero torque from the next step on); a hardware
+    /// e-stop latches the e-stop, as the command does.
+    fn plant_failed(&mut self, t: u64, e: PlantError) {
+        if e == PlantError::HardwareEStop {
+            if self.sup.mode() != Mode::EStopped {
+                self.sup.estop(t);
+            }
+        } else {
+            self.sup.fault(t, e.fault_bits());
+        }
     }
 
     fn control(&mut self, t: u64) {

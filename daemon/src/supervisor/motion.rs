@@ -140,12 +140,10 @@ impl Supervisor {
         if self.mode != Mode::Hold {
             return Err((ReplyStatus::WrongMode, "a step needs the daemon in hold"));
         }
-        let index = match joint {
-            j if j == 1.0 => 0,
-            j if j == 2.0 => 1,
-            j if j == 3.0 => 2,
-            _ => return Err((ReplyStatus::BadValue, "joint must be 1, 2 or 3")),
-        };
+        let index = [1.0, 2.0, 3.0]
+            .iter()
+            .position(|&j| j == joint)
+            .ok_or((ReplyStatus::BadValue, "joint must be 1, 2 or 3"))?;
         if !size_rad.is_finite() || size_rad.abs() > self.limits.max_step_rad {
             return Err((
                 ReplyStatus::OutsideLimits,

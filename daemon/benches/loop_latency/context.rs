@@ -1,0 +1,70 @@
+//! The context printed under the table, and the Markdown copy of the result.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// Kernel, CPUs, date, load and the settings of the run.
+pub fn header(round_s: u64, rounds: usize, resource_s: u64) -> Vec<String> {
+    let sh = |cmd: &str, args: &[&str]| {
+        Command::new(cmd)
+            .args(args)
+            .output()
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+            .unwrap_or_default()
+    };
+    let read = |p: &str| {
+        std::fs::read_to_string(p)
+            .unwrap_or_default()
+            .trim()
+            .to_string()
+    };
+    // SAFETY: sysconf has no preconditions.
+    let cpus = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) };
+    vec![
+        format!(
+            "kernel {}, {cpus} CPUs, {}; load average at start {}",
+            sh("uname", &["-r"]),
+            sh("date", &["-u", "+%Y-%m-%d %H:%M UTC"]),
+            load_average()
+        ),
+        format!(
+            "cpuidle {}, sched_rt_runtime_us {}; rounds of {} s, A/B alternated {rounds}×; \
+             CPU/RSS over {} s",
+            read("/sys/devices/system/cpu/cpuidle/current_driver"),
+            read("/proc/sys/kernel/sched_rt_runtime_us"),
+            round_s,
+            resource_s
+        ),
+        "armd --priority 80 --cpu 1 (mlock on); cyclictest -m -p 80 -a 1 -i 1000 -q -h 10000; \
+         cyclictest reports whole µs"
+            .into(),
+    ]
+}
+
+/// The 1, 5 and 15 minute load averages: other work on the machine disturbs both sides.
+pub fn load_average() -> String {
+    let text = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+    text.split_whitespace()
+        .take(3)
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// `target/loop_latency.md`: the table and the context lines.
+pub fn write_markdown(table: &str, ctx: &[String]) {
+    let target = Path::new(env!("CARGO_BIN_EXE_armd"))
+        .parent()
+        .and_then(Path::parent)
+        .map_or_else(|| PathBuf::from("target"), Path::to_path_buf);
+    let path = target.join("loop_latency.md");
+    let mut md = String::from("# armd loop latency\n\n");
+    md += table;
+    md += "\n";
+    for l in ctx {
+        md += &format!("- {l}\n");
+    }
+    match std::fs::write(&path, md) {
+        Ok(()) => println!("\nwritten to {}", path.display()),
+        Err(e) => eprintln!("cannot write {}: {e}", path.display()),
+    }
+}

@@ -1,0 +1,203 @@
+//! Connecting: Hello → Info (version, encoders), then one disabled torque frame → the first
+//! sensor frame (the initial pose). Blocking, with a deadline: it runs before the loop
+//! starts and on the helper thread when reconnecting, never in the control cycle.
+
+use super::port::Port;
+use armd_config::SerialConfig;
+use armd_serial_proto::msg::kind;
+use armd_serial_proto::{
+    encode, Decoder, Hello, Info, Message, Sensor, Torque, MAX_WIRE, PROTOCOL_VERSION,
+};
+use std::time::{Duration, Instant};
+
+/// Why a connection could not be made.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LinkError {
+    #[error("{0}")]
+    Open(String),
+    #[error(
+        "serial device on {port}: no {what} within {ms} ms (is the device on and at {baud} baud?)"
+    )]
+    NoAnswer {
+        port: String,
+        what: &'static str,
+        ms: f64,
+        baud: u32,
+    },
+    #[error("serial device on {port} speaks protocol version {device}, armd speaks version {host}: update the firmware or armd so that they match")]
+    Version {
+        port: String,
+        device: u16,
+        host: u16,
+    },
+    #[error("serial device on {port}: joint {joint} has {device} encoder counts per revolution, the configuration says {config} (serial.encoder_counts_per_rev)")]
+    Encoder {
+        port: String,
+        joint: usize,
+        device: u32,
+        config: u32,
+    },
+    #[error("serial device on {port}: {reason}")]
+    Io { port: String, reason: String },
+}
+
+/// A connected device: the port, what it said, and its first reading.
+pub struct Link {
+    pub port: Port,
+    pub info: Info,
+    pub first: Sensor,
+}
+
+/// Hello is repeated this often until the Info arrives (a device may still be booting).
+const HELLO_EVERY: Duration = Duration::from_millis(100);
+
+/// Opens `cfg.port` and runs the handshake within `cfg.handshake_timeout_ms`.
+pub fn connect(cfg: &SerialConfig) -> Result<Link, LinkError> {
+    let mut port = Port::open(&cfg.port, cfg.baud).map_err(LinkError::Open)?;
+    let deadline = Instant::now() + Duration::from_secs_f64(cfg.handshake_timeout_ms / 1e3);
+    let info = hello(&mut port, cfg, deadline)?;
+    let first = first_sensor(&mut port, cfg, deadline)?;
+    Ok(Link { port, info, first })
+}
+
+fn send(port: &mut Port, cfg: &SerialConfig, msg: &Message) -> Result<(), LinkError> {
+    // A leading 0x00 ends whatever partial frame the device holds.
+    let mut buf = [0u8; MAX_WIRE + 1];
+    let n = encode(msg, &mut buf[1..]).expect("MAX_WIRE holds any frame") + 1;
+    match port.write(&buf[..n]) {
+        Ok(k) if k == n => Ok(()),
+        Ok(_) => Err(LinkError::Io {
+            port: cfg.port.clone(),
+            reason: "output buffer full during the handshake".into(),
+        }),
+        Err(e) => Err(LinkError::Io {
+            port: cfg.port.clone(),
+            reason: e.to_string(),
+        }),
+    }
+}
+
+/// Receives until `want` returns something or the deadline passes.
+fn receive<T>(
+    port: &mut Port,
+    cfg: &SerialConfig,
+    dec: &mut Decoder,
+    until: Instant,
+    mut want: impl FnMut(Message) -> Option<Result<T, LinkError>>,
+) -> Option<Result<T, LinkError>> {
+    let mut buf = [0u8; 256];
+    while Instant::now() < until {
+        let left = until.saturating_duration_since(Instant::now());
+        port.wait_readable(left.as_millis().clamp(1, 50) as i32);
+        let n = match port.read(&mut buf) {
+            Ok(n) => n,
+            Err(e) => {
+                return Some(Err(LinkError::Io {
+                    port: cfg.port.clone(),
+                    reason: e.to_string(),
+                }))
+            }
+        };
+        for &b in &buf[..n] {
+            if let Some(Ok(m)) = dec.push(b) {
+                if let Some(r) = want(m) {
+                    return Some(r);
+                }
+            }
+        }
+    }
+    None
+}
+
+fn hello(port: &mut Port, cfg: &SerialConfig, deadline: Instant) -> Result<Info, LinkError> {
+    // The nonce tells this session's Info from a stale one still in a buffer.
+    let nonce = (crate::rt::now_ns() as u32) ^ std::process::id().rotate_left(16);
+    let mut dec = Decoder::new();
+    while Instant::now() < deadline {
+        let hello = Message::Hello(Hello {
+            protocol_version: PROTOCOL_VERSION,
+            nonce,
+        });
+        send(port, cfg, &hello)?;
+        let until = deadline.min(Instant::now() + HELLO_EVERY);
+        let got = receive(port, cfg, &mut dec, until, |m| match m {
+            Message::Info(i) if i.nonce == nonce => Some(check_info(cfg, i)),
+            Message::Foreign {
+                kind: kind::INFO,
+                protocol_version,
+                nonce: n,
+            } if n == nonce => Some(Err(version_error(cfg, protocol_version))),
+            _ => None,
+        });
+        if let Some(r) = got {
+            return r;
+        }
+    }
+    Err(LinkError::NoAnswer {
+        port: cfg.port.clone(),
+        what: "Info in answer to Hello",
+        ms: cfg.handshake_timeout_ms,
+        baud: cfg.baud,
+    })
+}
+
+fn version_error(cfg: &SerialConfig, device: u16) -> LinkError {
+    LinkError::Version {
+        port: cfg.port.clone(),
+        device,
+        host: PROTOCOL_VERSION,
+    }
+}
+
+fn check_info(cfg: &SerialConfig, i: Info) -> Result<Info, LinkError> {
+    if i.protocol_version != PROTOCOL_VERSION {
+        return Err(version_error(cfg, i.protocol_version));
+    }
+    for (joint, (&device, &config)) in i
+        .counts_per_rev
+        .iter()
+        .zip(&cfg.encoder_counts_per_rev)
+        .enumerate()
+    {
+        if device != config {
+            return Err(LinkError::Encoder {
+                port: cfg.port.clone(),
+                joint: joint + 1,
+                device,
+                config,
+            });
+        }
+    }
+    Ok(i)
+}
+
+/// Torque frame 0 (zero, disabled) and its answer: the pose the loop starts from.
+fn first_sensor(
+    port: &mut Port,
+    cfg: &SerialConfig,
+    deadline: Instant,
+) -> Result<Sensor, LinkError> {
+    let zero = Message::Torque(Torque {
+        seq: 0,
+        tau: [0; 3],
+        flags: 0,
+    });
+    let mut dec = Decoder::new();
+    while Instant::now() < deadline {
+        send(port, cfg, &zero)?;
+        let until = deadline.min(Instant::now() + HELLO_EVERY);
+        let got = receive(port, cfg, &mut dec, until, |m| match m {
+            Message::Sensor(s) if s.ack == 0 => Some(Ok(s)),
+            _ => None,
+        });
+        if let Some(r) = got {
+            return r;
+        }
+    }
+    Err(LinkError::NoAnswer {
+        port: cfg.port.clone(),
+        what: "sensor frame after the handshake",
+        ms: cfg.handshake_timeout_ms,
+        baud: cfg.baud,
+    })
+}

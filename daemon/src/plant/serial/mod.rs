@@ -1,0 +1,358 @@
+//! The serial plant: the motor board over the link of `docs/serial-protocol.md`.
+//!
+//! Each cycle `read` takes whatever bytes are waiting (non-blocking), decodes them and
+//! returns the newest valid sensor frame; `write` sends one torque frame. The host's clock
+//! paces the loop: the device answers each torque frame with one sensor frame, so the
+//! sensor samples lie on the host's 1 kHz grid (see the doc for why).
+//!
+//! Faults (each makes `read` return `Err`, which the loop latches as `fault::LINK` with zero
+//! torque): no valid sensor frame for `serial.link_timeout_periods` cycles after a torque
+//! frame, a device status fault bit, or a failing port. CRC errors, sequence gaps and late
+//! frames alone are only counted ([`stats`]). After a loss the helper thread reconnects
+//! (`serial.reconnect`); the daemon stays faulted until `reset`.
+//!
+//! Steady state allocates nothing: the buffers live in the struct, the counters are atomics.
+
+mod handshake;
+mod helper;
+mod port;
+pub mod stats;
+
+pub use handshake::LinkError;
+
+use super::{Plant, PlantError, SensorReading};
+use crate::Joints;
+use armd_config::SerialConfig;
+use armd_serial_proto::{
+    encode, status, torque_flags, Decoder, Info, Message, Sensor, Torque, MAX_WIRE,
+};
+use handshake::Link;
+use port::Port;
+use stats::{add, set, LinkState, Shared};
+use std::f64::consts::TAU;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{self, Receiver, SyncSender};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+
+/// Names the set bits of a sensor status byte, for messages.
+pub fn describe_status(s: u8) -> String {
+    let names = [
+        (status::AMP_FAULT, "amplifier fault"),
+        (status::ESTOP, "hardware e-stop"),
+        (status::WATCHDOG, "device watchdog tripped"),
+        (status::ENABLED, "enabled"),
+    ];
+    let set: Vec<_> = names
+        .iter()
+        .filter(|(bit, _)| s & bit != 0)
+        .map(|(_, n)| *n)
+        .collect();
+    format!(
+        "{s:#04x}: {}",
+        if set.is_empty() {
+            "none".into()
+        } else {
+            set.join(", ")
+        }
+    )
+}
+
+/// Counts ↔ SI units, from the configuration.
+#[derive(Debug, Clone, Copy)]
+struct Scale {
+    rad_per_count: [f64; 3],
+    offset_rad: [f64; 3],
+    nm_per_count: [f64; 3],
+}
+
+impl Scale {
+    fn new(cfg: &SerialConfig) -> Self {
+        Self {
+            rad_per_count: cfg.encoder_counts_per_rev.map(|c| TAU / f64::from(c)),
+            offset_rad: cfg.encoder_offset_rad,
+            nm_per_count: cfg.torque_nm_per_count,
+        }
+    }
+
+    fn q(&self, counts: &[i32; 3]) -> Joints {
+        Joints::from_fn(|i, _| self.offset_rad[i] + f64::from(counts[i]) * self.rad_per_count[i])
+    }
+
+    /// Rounded to the nearest count, clipped to ±32767; NaN becomes 0 (Rust's saturating
+    /// float → int cast).
+    fn dac(&self, tau: &Joints) -> [i16; 3] {
+        std::array::from_fn(|i| {
+            (tau[i] / self.nm_per_count[i])
+                .round()
+                .clamp(-32767.0, 32767.0) as i16
+        })
+    }
+}
+
+/// The serial link as a [`Plant`].
+pub struct SerialPlant {
+    port: Option<Port>,
+    dec: Decoder,
+    rx: [u8; 1024],
+    tx: [u8; MAX_WIRE],
+    scale: Scale,
+    /// `seq` of the last torque frame sent.
+    tx_seq: u16,
+    /// `seq` of the newest sensor frame taken.
+    rx_seq: u16,
+    q: Joints,
+    /// A torque frame went out since the last read, so an answer is due.
+    awaiting: bool,
+    /// Consecutive reads that found no answer.
+    stale: u32,
+    timeout_periods: u32,
+    reconnect: bool,
+    info: Info,
+    shared: Arc<Shared>,
+    offered: Arc<AtomicBool>,
+    links: Receiver<Link>,
+    dead: SyncSender<Port>,
+    stop: Arc<AtomicBool>,
+    helper: Option<JoinHandle<()>>,
+}
+
+impl SerialPlant {
+    /// Opens the port and runs the handshake (blocking, before the loop starts); then starts
+    /// the helper thread. Call it before the real-time settings, so that the helper thread
+    /// does not inherit them.
+    pub fn open(cfg: &SerialConfig) -> Result<Self, LinkError> {
+        let link = handshake::connect(cfg)?;
+        let shared = Arc::new(Shared::default());
+        let stop = Arc::new(AtomicBool::new(false));
+        let offered = Arc::new(AtomicBool::new(false));
+        // Capacity > 0: the channel's slots are allocated here, so sends never allocate.
+        let (links_tx, links) = mpsc::sync_channel(1);
+        let (dead, dead_rx) = mpsc::sync_channel(4);
+        let helper = helper::Helper {
+            cfg: cfg.clone(),
+            shared: Arc::clone(&shared),
+            stop: Arc::clone(&stop),
+            dead: dead_rx,
+            links: links_tx,
+            offered: Arc::clone(&offered),
+        };
+        let helper = std::thread::Builder::new()
+            .name("armd-serial".into())
+            .spawn(move || helper.run())
+            .map_err(|e| LinkError::Io {
+                port: cfg.port.clone(),
+                reason: format!("cannot start the serial helper thread: {e}"),
+            })?;
+        let scale = Scale::new(cfg);
+        let info = link.info;
+        let mut plant = Self {
+            port: None,
+            dec: Decoder::new(),
+            rx: [0; 1024],
+            tx: [0; MAX_WIRE],
+            scale,
+            tx_seq: 0,
+            rx_seq: 0,
+            q: Joints::zeros(),
+            awaiting: false,
+            stale: 0,
+            timeout_periods: cfg.link_timeout_periods,
+            reconnect: cfg.reconnect,
+            info,
+            shared,
+            offered,
+            links,
+            dead,
+            stop,
+            helper: Some(helper),
+        };
+        plant.adopt(link);
+        // `adopt` counts re-established links; the first one is not a reconnection.
+        set(&plant.shared.counters.reconnects, 0);
+        Ok(plant)
+    }
+
+    /// The device's answer to the handshake.
+    pub fn info(&self) -> &Info {
+        &self.info
+    }
+
+    /// The pose of the last sensor frame taken (after `open`: the initial pose).
+    pub fn q(&self) -> Joints {
+        self.q
+    }
+
+    /// The link counters now.
+    pub fn counters(&self) -> stats::Snapshot {
+        self.shared.counters.snapshot()
+    }
+
+    fn adopt(&mut self, link: Link) {
+        self.port = Some(link.port);
+        self.info = link.info;
+        self.dec.reset();
+        // The handshake sent torque frame 0 and took its answer.
+        self.tx_seq = 0;
+        self.rx_seq = link.first.seq;
+        self.q = self.scale.q(&link.first.counts);
+        self.awaiting = false;
+        self.stale = 0;
+        self.shared.has_port.store(true, Ordering::Release);
+        self.shared.set_state(LinkState::Up);
+        add(&self.shared.counters.reconnects, 1);
+    }
+
+    /// Gives up the port (closed by the helper thread) after `why`.
+    fn lose(&mut self, state: LinkState, errno: i32) {
+        if let Some(mut port) = self.port.take() {
+            port.discard_output();
+            if let Err(mpsc::TrySendError::Full(p) | mpsc::TrySendError::Disconnected(p)) =
+                self.dead.try_send(port)
+            {
+                drop(p);
+            }
+        }
+        self.shared.errno.store(errno, Ordering::Relaxed);
+        self.shared.has_port.store(false, Ordering::Release);
+        self.shared.set_state(state);
+    }
+
+    fn publish_decoder_counters(&self) {
+        let d = self.dec.counters();
+        let c = &self.shared.counters;
+        set(&c.crc_errors, u64::from(d.crc_errors));
+        set(&c.framing_errors, u64::from(d.framing_errors));
+        set(&c.malformed, u64::from(d.malformed));
+    }
+
+    /// Takes a sensor frame if it is newer than the last one taken.
+    fn take(&mut self, s: Sensor, newest: &mut Option<Sensor>) {
+        let c = &self.shared.counters;
+        let d = armd_serial_proto::seq_distance(self.rx_seq, s.seq);
+        if d == 0 || d >= 0x8000 {
+            add(&c.stale_seq, 1);
+            return;
+        }
+        add(&c.seq_gaps, u64::from(d - 1));
+        add(&c.sensor_frames, 1);
+        self.rx_seq = s.seq;
+        *newest = Some(s);
+    }
+}
+
+impl Plant for SerialPlant {
+    fn read(&mut self) -> Result<SensorReading, PlantError> {
+        if self.port.is_none() {
+            match self.links.try_recv() {
+                Ok(link) => {
+                    self.offered.store(false, Ordering::Release);
+                    self.adopt(link);
+                }
+                Err(_) => return Err(PlantError::LinkDown),
+            }
+        }
+        let mut newest = None;
+        while let Some(port) = self.port.as_mut() {
+            let n = match port.read(&mut self.rx) {
+                Ok(n) => n,
+                Err(gone) => {
+                    self.lose(LinkState::Lost, gone.0);
+                    return Err(PlantError::LinkDown);
+                }
+            };
+            for i in 0..n {
+                if let Some(Ok(Message::Sensor(s))) = self.dec.push(self.rx[i]) {
+                    self.take(s, &mut newest);
+                }
+            }
+            if n < self.rx.len() {
+                break;
+            }
+        }
+        self.publish_decoder_counters();
+        let c = &self.shared.counters;
+        let awaiting = std::mem::replace(&mut self.awaiting, false);
+        let Some(s) = newest else {
+            if !awaiting {
+                return Ok(SensorReading { q: self.q });
+            }
+            add(&c.stale_cycles, 1);
+            self.stale += 1;
+            if self.stale < self.timeout_periods {
+                return Ok(SensorReading { q: self.q });
+            }
+            if self.stale == self.timeout_periods {
+                add(&c.timeouts, 1);
+            }
+            if self.reconnect {
+                // Start afresh: the device may have rebooted and wait for a Hello.
+                self.lose(LinkState::TimedOut, 0);
+            } else {
+                self.shared.set_state(LinkState::TimedOut);
+            }
+            return Err(PlantError::Timeout);
+        };
+        self.stale = 0;
+        if s.ack != self.tx_seq {
+            add(&c.late, 1);
+        }
+        set(&c.device_rx_errors, u64::from(s.rx_errors));
+        self.shared.status.store(s.status, Ordering::Relaxed);
+        self.q = self.scale.q(&s.counts);
+        if s.status & status::FAULTS != 0 {
+            self.shared.set_state(LinkState::DeviceFault);
+            if s.status & status::ESTOP != 0 {
+                return Err(PlantError::HardwareEStop);
+            }
+            return Err(PlantError::Device(s.status));
+        }
+        self.shared.set_state(LinkState::Up);
+        Ok(SensorReading { q: self.q })
+    }
+
+    fn write(&mut self, tau_nm: &Joints) -> Result<(), PlantError> {
+        let Some(port) = self.port.as_mut() else {
+            return Err(PlantError::LinkDown);
+        };
+        let seq = self.tx_seq.wrapping_add(1);
+        // Zero torque is sent disabled: the loop commands exactly zero only when it does not
+        // control (disabled, faulted, e-stopped), and the device then switches off.
+        let enable = tau_nm.iter().any(|&t| t != 0.0);
+        let frame = Message::Torque(Torque {
+            seq,
+            tau: self.scale.dac(tau_nm),
+            flags: if enable { torque_flags::ENABLE } else { 0 },
+        });
+        let n = encode(&frame, &mut self.tx).unwrap_or(0);
+        let c = &self.shared.counters;
+        match port.write(&self.tx[..n]) {
+            Ok(k) if k == n => add(&c.torque_frames, 1),
+            // The device resynchronises at the next delimiter after a partial frame.
+            Ok(_) => add(&c.tx_dropped, 1),
+            Err(gone) => {
+                self.lose(LinkState::Lost, gone.0);
+                return Err(PlantError::LinkDown);
+            }
+        }
+        self.tx_seq = seq;
+        self.awaiting = true;
+        Ok(())
+    }
+}
+
+impl Drop for SerialPlant {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Release);
+        if let Some(h) = self.helper.take() {
+            let _ = h.join();
+        }
+        tracing::info!(
+            "serial link counters at shutdown: {}",
+            self.shared.counters.snapshot()
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,103 @@
+//! Counters of the link, shared lock-free between the control thread (which updates them
+//! with relaxed atomic stores, allocation-free) and the serial helper thread (which logs
+//! them). The daemon's Diagnostics payload has no room for them yet (that would change
+//! ipc-types), so they go to the log on every link fault and at shutdown.
+
+use std::fmt;
+use std::sync::atomic::{AtomicBool, AtomicI32, AtomicU64, AtomicU8, Ordering::Relaxed};
+
+/// Where the link stands, as seen by the control thread.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum LinkState {
+    Up = 0,
+    /// No valid sensor frame for `link_timeout_periods` cycles.
+    TimedOut = 1,
+    /// The device reports a fault status bit (amplifier, e-stop, its watchdog).
+    DeviceFault = 2,
+    /// The port failed (unplugged, closed by the device).
+    Lost = 3,
+}
+
+impl LinkState {
+    fn from_u8(v: u8) -> Self {
+        match v {
+            0 => LinkState::Up,
+            1 => LinkState::TimedOut,
+            2 => LinkState::DeviceFault,
+            _ => LinkState::Lost,
+        }
+    }
+}
+
+macro_rules! counters {
+    ($($name:ident: $doc:literal),* $(,)?) => {
+        /// Live counters (atomics).
+        #[derive(Debug, Default)]
+        pub struct Counters { $(#[doc = $doc] pub $name: AtomicU64,)* }
+        /// A copy of the counters at one instant.
+        #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+        pub struct Snapshot { $(#[doc = $doc] pub $name: u64,)* }
+        impl Counters {
+            pub fn snapshot(&self) -> Snapshot {
+                Snapshot { $($name: self.$name.load(Relaxed),)* }
+            }
+        }
+        impl fmt::Display for Snapshot {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                let mut sep = "";
+                $( write!(f, "{sep}{}={}", stringify!($name), self.$name)?; sep = " "; )*
+                Ok(())
+            }
+        }
+    };
+}
+
+counters! {
+    sensor_frames: "Valid sensor frames received.",
+    crc_errors: "Frames rejected for a bad CRC.",
+    framing_errors: "Frames rejected for bad COBS, too short or too long.",
+    malformed: "Frames with a good CRC but an unknown type or wrong length.",
+    seq_gaps: "Sensor frames missing by sequence number (lost on the way).",
+    stale_seq: "Sensor frames repeated or older than the newest (ignored).",
+    late: "Sensor frames that answered an older torque frame than the last one sent.",
+    stale_cycles: "Cycles after a torque frame that found no new sensor frame.",
+    torque_frames: "Torque frames written whole.",
+    tx_dropped: "Torque frames not written (or partly): the output buffer was full.",
+    device_rx_errors: "Torque frames the device rejected, as it last reported (wrapping u16).",
+    timeouts: "Link watchdog expiries.",
+    reconnects: "Links re-established after a loss.",
+}
+
+/// Shared between the control thread and the helper thread.
+#[derive(Debug, Default)]
+pub struct Shared {
+    pub counters: Counters,
+    state: AtomicU8,
+    /// The errno of the last port failure (0: end of file).
+    pub errno: AtomicI32,
+    /// The device status byte of the last sensor frame.
+    pub status: AtomicU8,
+    /// The control thread holds an open port (false after a loss, until a new link).
+    pub has_port: AtomicBool,
+}
+
+impl Shared {
+    pub fn state(&self) -> LinkState {
+        LinkState::from_u8(self.state.load(Relaxed))
+    }
+
+    pub fn set_state(&self, s: LinkState) {
+        self.state.store(s as u8, Relaxed);
+    }
+}
+
+/// Real-time: `counter += n`.
+pub fn add(counter: &AtomicU64, n: u64) {
+    counter.fetch_add(n, Relaxed);
+}
+
+/// Real-time: `counter = v`.
+pub fn set(counter: &AtomicU64, v: u64) {
+    counter.store(v, Relaxed);
+}

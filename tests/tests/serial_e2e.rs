@@ -1,0 +1,473 @@
+//! The real `armd` on the serial plant, over a real pseudo-terminal to `arm-vdev` (the
+//! simulated arm behind the device side of docs/serial-protocol.md): a Cartesian move,
+//! corruption that is counted but never applied, a device stall that trips the link
+//! watchdog, a device that disappears, and a device of the wrong protocol version.
+//!
+//! The tests run one at a time (a lock): each runs a 1 kHz daemon and a 1 kHz device, and
+//! the link watchdog (20 ms) must not see this machine's scheduling as a dead link.
+//! `ARMD_LONG_TESTS=1` runs the corruption test for 100 000 frames instead of 5 000.
+
+use armd_client::Connection;
+use armd_ipc_types::{fault, Mode, State};
+use armd_tests::{bin, stderr, stdout};
+use serde_json::Value;
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc::{self, Receiver};
+use std::sync::{Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+fn one_at_a_time() -> MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// A running `arm-vdev`: its pseudo-terminal path and its stdout lines (JSON events).
+struct Vdev {
+    child: Child,
+    path: String,
+    lines: Receiver<String>,
+    seen: Vec<Value>,
+}
+
+impl Vdev {
+    fn start(args: &[&str]) -> Vdev {
+        let mut child = Command::new(bin("arm-vdev"))
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("spawn arm-vdev");
+        let (tx, lines) = mpsc::channel();
+        let out = child.stdout.take().unwrap();
+        std::thread::spawn(move || {
+            for line in BufReader::new(out).lines().map_while(Result::ok) {
+                if tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+        let path = lines
+            .recv_timeout(Duration::from_secs(10))
+            .expect("arm-vdev prints its path first");
+        assert!(path.starts_with("/dev/"), "{path}");
+        Vdev {
+            child,
+            path,
+            lines,
+            seen: Vec::new(),
+        }
+    }
+
+    /// Waits for the JSON event `name`.
+    fn event(&mut self, name: &str, timeout: Duration) -> Value {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(v) = self.seen.iter().find(|v| v["event"] == name) {
+                return v.clone();
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            match self.lines.recv_timeout(left) {
+                Ok(line) => self
+                    .seen
+                    .push(serde_json::from_str(&line).expect("a JSON line")),
+                Err(_) => panic!("no {name} event from arm-vdev; got {:?}", self.seen),
+            }
+        }
+    }
+
+    /// Stops the device (SIGTERM) and returns its final counters.
+    fn stop(&mut self) -> Value {
+        // SAFETY: signalling our own child.
+        unsafe { libc::kill(self.child.id() as libc::pid_t, libc::SIGTERM) };
+        let stats = self.event("stats", Duration::from_secs(5));
+        let _ = self.child.wait();
+        stats
+    }
+}
+
+impl Drop for Vdev {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// `armd --plant serial` on its own prefix. Not `armd_tests::daemon::Armd`: that harness
+/// never reads its NOTIFY_SOCKET after READY=1, and once about ten watchdog pings queue up
+/// (a second) the daemon's housekeeping thread blocks in its next send, so the daemon
+/// cannot finish a clean shutdown. This one sets no NOTIFY_SOCKET and waits for `armctl
+/// status` instead; it collects the log as it comes.
+struct SerialArmd {
+    child: Child,
+    prefix: String,
+    log: std::sync::Arc<Mutex<String>>,
+}
+
+impl SerialArmd {
+    fn start(test: &str, vdev: &Vdev, extra: &[&str]) -> SerialArmd {
+        let prefix = format!("t_{test}_{}/", std::process::id());
+        let mut child = Command::new(bin("armd"))
+            .args(["--prefix", &prefix, "--priority", "0", "--cpu", "-1"])
+            .args(["--no-mlock", "--plant", "serial", "--port", &vdev.path])
+            .args(extra)
+            .env_remove("NOTIFY_SOCKET")
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("spawn armd");
+        let log = std::sync::Arc::new(Mutex::new(String::new()));
+        let err = child.stderr.take().unwrap();
+        let sink = std::sync::Arc::clone(&log);
+        std::thread::spawn(move || {
+            for line in BufReader::new(err).lines().map_while(Result::ok) {
+                let mut l = sink.lock().unwrap();
+                l.push_str(&line);
+                l.push('\n');
+            }
+        });
+        let armd = SerialArmd { child, prefix, log };
+        let deadline = Instant::now() + Duration::from_secs(15);
+        while !armd.armctl("status", &[]).status.success() {
+            assert!(Instant::now() < deadline, "armd not up:\n{}", armd.log());
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        armd
+    }
+
+    fn armctl(&self, sub: &str, args: &[&str]) -> std::process::Output {
+        Command::new(bin("armctl"))
+            .arg(sub)
+            .args(["--prefix", &self.prefix])
+            .args(args)
+            .output()
+            .expect("spawn armctl")
+    }
+
+    fn log(&self) -> String {
+        self.log.lock().unwrap().clone()
+    }
+}
+
+impl Drop for SerialArmd {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn serial_armd(test: &str, vdev: &Vdev) -> SerialArmd {
+    SerialArmd::start(test, vdev, &[])
+}
+
+fn ok(out: &std::process::Output) {
+    assert!(
+        out.status.success(),
+        "stdout: {}\nstderr: {}",
+        stdout(out),
+        stderr(out)
+    );
+}
+
+/// Stops armd (SIGTERM), checks the clean exit and returns what it logged.
+fn log_of(mut armd: SerialArmd) -> String {
+    // SAFETY: signalling our own child.
+    unsafe { libc::kill(armd.child.id() as libc::pid_t, libc::SIGTERM) };
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let status = loop {
+        if let Some(s) = armd.child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "armd ignores SIGTERM:\n{}",
+            armd.log()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    // The log thread ends with the pipe.
+    std::thread::sleep(Duration::from_millis(100));
+    let log = armd.log();
+    assert_eq!(
+        status.code(),
+        Some(0),
+        "armd exits cleanly ({status:?}):\n{log}"
+    );
+    log
+}
+
+/// The value of `name=N` in armd's shutdown counters line.
+fn counter(log: &str, name: &str) -> u64 {
+    let line = log
+        .lines()
+        .find(|l| l.contains("serial link counters at shutdown"))
+        .unwrap_or_else(|| panic!("no counters in the log:\n{log}"));
+    let key = format!("{name}=");
+    let at = line.find(&key).unwrap_or_else(|| panic!("{name}: {line}")) + key.len();
+    line[at..]
+        .split(|c: char| !c.is_ascii_digit())
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap()
+}
+
+/// Collects states until `cond` holds for one (returned with everything before it).
+fn states_until(
+    conn: &Connection,
+    timeout: Duration,
+    what: &str,
+    cond: impl Fn(&State) -> bool,
+) -> Vec<State> {
+    let sub = conn.state_subscriber().unwrap();
+    let deadline = Instant::now() + timeout;
+    let mut got = Vec::new();
+    while Instant::now() < deadline {
+        let mut done = false;
+        sub.drain(|s| {
+            if !done {
+                got.push(*s);
+                done = cond(s);
+            }
+        });
+        if done {
+            return got;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    panic!("{what}: not within {timeout:?}; last {:?}", got.last());
+}
+
+fn dist_to(s: &State, p: [f64; 3]) -> f64 {
+    (0..3)
+        .map(|i| (s.tip_in[i] - p[i]).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
+#[test]
+fn move_xyz_over_the_serial_link_reaches_the_target() {
+    let _one = one_at_a_time();
+    let mut vdev = Vdev::start(&[]);
+    let armd = serial_armd("ser_move", &vdev);
+    ok(&armd.armctl("enable", &[]));
+    ok(&armd.armctl("controller", &["model-ff"]));
+    ok(&armd.armctl("move", &["--xyz", "13.5,0,8", "--duration", "2", "--wait"]));
+    let conn = Connection::connect(&armd.prefix, "ser-move").unwrap();
+    let got = states_until(&conn, Duration::from_secs(5), "tip within 0.01 in", |s| {
+        dist_to(s, [13.5, 0.0, 8.0]) < 0.01
+    });
+    let s = got.last().unwrap();
+    assert_eq!(s.mode, Mode::Hold.code());
+    assert_eq!(s.faults, 0);
+    // State flows every period, with contiguous sequence numbers.
+    let more = states_until(&conn, Duration::from_secs(2), "500 states", {
+        let first = s.seq;
+        move |x| x.seq >= first + 500
+    });
+    assert!(more.windows(2).all(|w| w[1].seq == w[0].seq + 1));
+    assert!(more.iter().all(|x| x.faults == 0));
+    let log = log_of(armd);
+    let stats = vdev.stop();
+    assert!(stats["torque_frames"].as_u64().unwrap() > 2500, "{stats}");
+    assert!(counter(&log, "sensor_frames") > 2500, "{log}");
+    assert_eq!(counter(&log, "crc_errors"), 0);
+}
+
+#[test]
+fn corrupted_frames_are_counted_never_applied_and_never_fault_the_daemon() {
+    let _one = one_at_a_time();
+    let long = std::env::var_os("ARMD_LONG_TESTS").is_some_and(|v| v == "1");
+    let frames: u64 = if long { 100_000 } else { 5_000 };
+    // This test is about corruption, not scheduling: a loaded machine can take the CPU from
+    // either process for tens of milliseconds, which the two watchdogs would rightly call a
+    // dead link. Both get room for that here (the stall test checks the watchdogs).
+    let mut vdev = Vdev::start(&["--corrupt", "0.01", "--seed", "7", "--watchdog-ms", "500"]);
+    let dir = armd_tests::scratch_dir("ser_corrupt");
+    let cfg = dir.join("armd.toml");
+    std::fs::write(&cfg, "[serial]\nlink_timeout_periods = 500\n").unwrap();
+    let armd = SerialArmd::start("ser_corrupt", &vdev, &["--config", cfg.to_str().unwrap()]);
+    ok(&armd.armctl("enable", &[]));
+    ok(&armd.armctl("controller", &["model-ff"]));
+    // Held away from the hanging pose, so that every torque frame carries real torque.
+    ok(&armd.armctl(
+        "move",
+        &["--joint", "0.3,2.0,1.0", "--duration", "1", "--wait"],
+    ));
+    let conn = Connection::connect(&armd.prefix, "ser-corrupt").unwrap();
+    let sub = conn.state_subscriber().unwrap();
+    let start = sub.fresh(Duration::from_secs(2)).unwrap().seq;
+    let mut prev: Option<State> = None;
+    let mut worst_step = 0.0f64;
+    let mut n = 0u64;
+    let deadline = Instant::now() + Duration::from_secs(frames / 1000 + 30);
+    while n < frames {
+        assert!(Instant::now() < deadline, "only {n} of {frames} cycles");
+        sub.drain(|s| {
+            assert_eq!(s.faults, 0, "faulted at seq {}: {s:?}", s.seq);
+            assert_eq!(s.mode, Mode::Hold.code());
+            if let Some(p) = prev {
+                // A corrupted angle taken as valid would show as a jump.
+                for i in 0..3 {
+                    worst_step = worst_step.max((s.q[i] - p.q[i]).abs());
+                }
+            }
+            prev = Some(*s);
+            n = s.seq - start;
+        });
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    assert!(
+        worst_step < 1e-3,
+        "angle jumped {worst_step} rad in one period"
+    );
+    let log = log_of(armd);
+    let stats = vdev.stop();
+    let get = |k: &str| stats[k].as_u64().unwrap();
+    // The device's side: it corrupted about 1 % of the torque frames it received, the CRC
+    // rejected them all (a flipped delimiter merges two frames into one rejection), and
+    // none of the corrupted frames was applied.
+    assert!(get("torque_frames") >= frames, "{stats}");
+    let corrupted = get("rx_corrupted");
+    assert!(
+        corrupted as f64 > 0.005 * get("torque_frames") as f64,
+        "{stats}"
+    );
+    assert_eq!(get("corrupt_accepted"), 0, "{stats}");
+    assert!(get("rx_rejected") >= corrupted / 2, "{stats}");
+    // The host's side: about as many sensor frames rejected as the device corrupted.
+    let host_rejected = counter(&log, "crc_errors") + counter(&log, "framing_errors");
+    let tx_corrupted = get("tx_corrupted");
+    let host = log.lines().find(|l| l.contains("counters at shutdown"));
+    eprintln!("device: {stats}\nhost: {host:?}");
+    assert!(
+        host_rejected >= tx_corrupted / 2 && host_rejected <= tx_corrupted * 2,
+        "host rejected {host_rejected}, device corrupted {tx_corrupted}\n{log}"
+    );
+    assert_eq!(counter(&log, "timeouts"), 0);
+}
+
+#[test]
+fn a_device_stall_faults_the_link_within_the_timeout_with_zero_torque() {
+    let _one = one_at_a_time();
+    // 20 cycles of link timeout (the default); a 300 ms stall 4 s after the device starts,
+    // well after the daemon has started (about a second) and the move has ended.
+    let mut vdev = Vdev::start(&["--stall-ms", "300", "--stall-after-s", "4"]);
+    let armd = serial_armd("ser_stall", &vdev);
+    ok(&armd.armctl("enable", &[]));
+    ok(&armd.armctl(
+        "move",
+        &["--joint", "0.3,2.0,1.0", "--duration", "0.5", "--wait"],
+    ));
+    let conn = Connection::connect(&armd.prefix, "ser-stall").unwrap();
+    let got = states_until(&conn, Duration::from_secs(6), "link fault", |s| {
+        s.faults & fault::LINK != 0
+    });
+    let stall = vdev.event("stall_begin", Duration::from_secs(1))["t_ns"]
+        .as_u64()
+        .unwrap();
+    let faulted = got.last().unwrap();
+    let before = &got[got.len() - 2];
+    assert_eq!(before.faults, 0, "healthy until the stall");
+    assert!(
+        before.tau.iter().any(|t| t.abs() > 0.05),
+        "holding: {before:?}"
+    );
+    // Both clocks are CLOCK_MONOTONIC. The last answer came at most a period before the
+    // stall; 20 unanswered cycles later the link faults.
+    let after_ms = (faulted.t_ns as f64 - stall as f64) / 1e6;
+    assert!(
+        (18.0..=30.0).contains(&after_ms),
+        "faulted {after_ms} ms after the stall began"
+    );
+    eprintln!("link fault {after_ms:.1} ms after the device stalled");
+    assert_eq!(faulted.mode, Mode::Faulted.code());
+    assert_eq!(faulted.tau, [0.0; 3], "zero torque in the faulting cycle");
+    let later = states_until(&conn, Duration::from_secs(2), "after the stall", |s| {
+        s.t_ns > stall + 1_000_000_000
+    });
+    assert!(later
+        .iter()
+        .all(|s| s.tau == [0.0; 3] && s.faults & fault::LINK != 0));
+    // The device came back and the link reconnected, but the fault stays latched until
+    // reset; after the reset the arm can be enabled again.
+    let status = armd.armctl("status", &["--json"]);
+    ok(&status);
+    assert!(stdout(&status).contains("faulted"), "{}", stdout(&status));
+    ok(&armd.armctl("reset", &[]));
+    ok(&armd.armctl("enable", &[]));
+    let s = states_until(&conn, Duration::from_secs(1), "hold", |s| {
+        s.mode == Mode::Hold.code()
+    });
+    assert_eq!(s.last().unwrap().faults, 0);
+    let log = log_of(armd);
+    assert!(log.contains("no valid sensor frame for 20 cycles"), "{log}");
+    assert!(log.contains("serial link re-established"), "{log}");
+    let stats = vdev.stop();
+    assert_eq!(
+        stats["watchdog_trips"], 1,
+        "the device's own watchdog: {stats}"
+    );
+}
+
+#[test]
+fn a_vanished_port_leaves_the_daemon_alive_and_faulted() {
+    let _one = one_at_a_time();
+    let mut vdev = Vdev::start(&["--close-after-s", "1.5"]);
+    let armd = serial_armd("ser_close", &vdev);
+    ok(&armd.armctl("enable", &[]));
+    vdev.event("closed", Duration::from_secs(5));
+    let conn = Connection::connect(&armd.prefix, "ser-close").unwrap();
+    let got = states_until(&conn, Duration::from_secs(1), "link fault", |s| {
+        s.faults & fault::LINK != 0
+    });
+    assert_eq!(got.last().unwrap().tau, [0.0; 3]);
+    // Reconnection attempts fail (the device is gone); the daemon keeps running.
+    std::thread::sleep(Duration::from_millis(1200));
+    let status = armd.armctl("status", &["--json"]);
+    ok(&status);
+    let v: Value = serde_json::from_str(&stdout(&status)).unwrap();
+    assert_eq!(v["mode"], "faulted", "{v}");
+    assert!(v["faults"].to_string().contains("link"), "{v}");
+    let log = log_of(armd);
+    assert!(log.contains("serial port"), "{log}");
+    assert!(log.contains("serial reconnect failed"), "{log}");
+}
+
+#[test]
+fn a_device_of_another_protocol_version_is_refused_naming_both_versions() {
+    let _one = one_at_a_time();
+    let vdev = Vdev::start(&["--version", "2"]);
+    let out = Command::new(bin("armd"))
+        .args([
+            "--prefix",
+            &format!("t_ser_version_{}/", std::process::id()),
+        ])
+        .args(["--priority", "0", "--cpu", "-1", "--no-mlock"])
+        .args(["--plant", "serial", "--port", &vdev.path])
+        .output()
+        .unwrap();
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("protocol version 2, armd speaks version 1"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_missing_port_is_a_clear_runtime_failure() {
+    let out = Command::new(bin("armd"))
+        .args([
+            "--prefix",
+            &format!("t_ser_missing_{}/", std::process::id()),
+        ])
+        .args(["--priority", "0", "--cpu", "-1", "--no-mlock"])
+        .args(["--plant", "serial", "--port", "/dev/does-not-exist"])
+        .output()
+        .unwrap();
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("cannot open /dev/does-not-exist"), "{err}");
+}

@@ -1,5 +1,6 @@
 //! Proves that the control step allocates nothing: a counting global allocator watches
-//! thousands of simulated periods of every controller on every trajectory kind.
+//! thousands of simulated periods of every controller on every trajectory kind. It counts
+//! only on the thread under test, so the test harness's own threads cannot interfere.
 
 use armd::model::Kinematics;
 use armd::sim::Simulation;
@@ -7,22 +8,42 @@ use armd::traj::{CartesianPath, Hold, LeadIn, PolySegments, ThreePoint, Trajecto
 use armd::Joints;
 use armd_config::{Config, ControllerKind};
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::cell::Cell;
 
 struct Counting;
 
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
+// Both per thread: tests run in parallel, and one test's allocations must not show up in
+// another's count.
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+}
+
+fn count_here() {
+    if COUNTING.with(|c| c.get()) {
+        ALLOCATIONS.with(|n| n.set(n.get() + 1));
+    }
+}
+
+/// Runs `f` with counting on for this thread; returns its result and the allocations.
+fn counted<R>(f: impl FnOnce() -> R) -> (R, u64) {
+    let before = ALLOCATIONS.with(|n| n.get());
+    COUNTING.with(|c| c.set(true));
+    let r = f();
+    COUNTING.with(|c| c.set(false));
+    (r, ALLOCATIONS.with(|n| n.get()) - before)
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count_here();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count_here();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -58,12 +79,13 @@ fn simulation_steps_allocate_nothing() {
             let q0 = traj.sample(0.0).unwrap().q;
             let mut sim = Simulation::new(&cfg, kind, traj, q0);
             sim.step().unwrap(); // warm-up outside the measured window
-            let before = ALLOCATIONS.load(Ordering::Relaxed);
-            let mut last = 0.0;
-            for _ in 0..5_000 {
-                last = sim.step().unwrap().out.tau[1];
-            }
-            let n = ALLOCATIONS.load(Ordering::Relaxed) - before;
+            let (last, n) = counted(|| {
+                let mut last = 0.0;
+                for _ in 0..5_000 {
+                    last = sim.step().unwrap().out.tau[1];
+                }
+                last
+            });
             assert_eq!(n, 0, "{kind} on {name}: {n} allocations in 5000 steps");
             assert!(last.is_finite());
         }
@@ -73,7 +95,6 @@ fn simulation_steps_allocate_nothing() {
 #[test]
 fn the_counter_sees_allocations() {
     // Guards the test above against a counter that cannot count.
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
-    let v: Vec<u64> = std::hint::black_box(vec![1, 2, 3]);
-    assert!(ALLOCATIONS.load(Ordering::Relaxed) > before && v.len() == 3);
+    let (v, n) = counted(|| std::hint::black_box(vec![1u64, 2, 3]));
+    assert!(n > 0 && v.len() == 3);
 }

@@ -321,6 +321,9 @@ pub struct RtConfig {
     pub lock_memory: bool,
     /// Fail at start when priority, pinning or locking is not permitted (otherwise warn).
     pub required: bool,
+    /// Hold the CPUs' wake-up latency at or below this many µs (`/dev/cpu_dma_latency`);
+    /// -1 leaves the kernel's power management alone.
+    pub cpu_dma_latency_us: i32,
 }
 
 impl Default for RtConfig {
@@ -330,6 +333,7 @@ impl Default for RtConfig {
             cpu: 1,
             lock_memory: true,
             required: false,
+            cpu_dma_latency_us: 0,
         }
     }
 }

@@ -164,6 +164,15 @@ impl RtConfig {
                 ),
             ));
         }
+        if self.cpu_dma_latency_us < -1 {
+            return Err((
+                "rt.cpu_dma_latency_us".into(),
+                format!(
+                    "must be >= 0 µs or -1 (leave alone), got {}",
+                    self.cpu_dma_latency_us
+                ),
+            ));
+        }
         if self.cpu < -1 {
             return Err((
                 "rt.cpu".into(),

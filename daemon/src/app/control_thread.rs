@@ -95,6 +95,13 @@ fn body(cfg: &Config, shutdown: &ShutdownFlag, ready: Ready) -> Result<(), Failu
         }
     }
     rt::prefault_stack();
+    let _latency = match hold_latency(cfg) {
+        Ok(guard) => guard,
+        Err(e) => {
+            let _ = ready.send(Err(e));
+            return Ok(());
+        }
+    };
     match plant {
         AnyPlant::Sim(p, q0) => run(cfg, &services, shutdown, ready, p, q0),
         AnyPlant::Serial(p, q0) => run(cfg, &services, shutdown, ready, *p, q0),
@@ -168,4 +175,22 @@ fn run<P: Plant>(
     }
     daemon.shut_down(services, rt::now_ns());
     Ok(())
+}
+
+/// Holds `rt.cpu_dma_latency_us` for the loop's lifetime; where not permitted, warns once
+/// (or fails with `rt.required`).
+fn hold_latency(cfg: &Config) -> Result<Option<rt::CpuLatencyGuard>, Failure> {
+    let Ok(us) = u32::try_from(cfg.rt.cpu_dma_latency_us) else {
+        return Ok(None);
+    };
+    match rt::hold_cpu_latency(us) {
+        Ok(guard) => Ok(Some(guard)),
+        Err(e) if cfg.rt.required => Err(Failure::Runtime(format!(
+            "cannot hold /dev/cpu_dma_latency at {us} µs (rt.required = true): {e}"
+        ))),
+        Err(e) => {
+            tracing::warn!("cannot hold /dev/cpu_dma_latency at {us} µs ({e}); wake-ups from idle will be slower");
+            Ok(None)
+        }
+    }
 }

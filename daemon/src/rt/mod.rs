@@ -26,10 +26,12 @@
 
 pub mod clock;
 pub mod notify;
+mod pm_qos;
 pub mod setup;
 pub mod signals;
 
 pub use clock::{now_ns, sleep_until_ns, Tick, Ticker};
 pub use notify::Notifier;
+pub use pm_qos::{hold_cpu_latency, CpuLatencyGuard};
 pub use setup::{prefault_stack, RtError, RtItem, RtReport, RtSettings};
 pub use signals::ShutdownFlag;

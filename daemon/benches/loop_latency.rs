@@ -1,12 +1,14 @@
 //! Wake-up latency of the real `armd` at 1 kHz against cyclictest, alternated in short rounds
 //! (idle, and with the other CPU busy); compute time per cycle; the cost of 16 monitors and
-//! of one monitor that never reads; the daemon's CPU share and memory. One table, printed
-//! and written to `target/loop_latency.md`.
+//! of one monitor that never reads; the daemon's CPU share and memory; the serial path (armd
+//! on the pseudo-terminal of the virtual device `arm-vdev`) against the built-in simulator.
+//! One table, printed and written to `target/loop_latency.md`.
 //!
-//! Run as root on Linux: `cargo bench -p armd --bench loop_latency` (about 4 minutes),
-//! `-- --quick` (about 1.5 minutes), `-- --seconds N` per round. Needs cyclictest
-//! (`apt-get install rt-tests`) for the comparison rows and `target/release/armctl` for the
-//! 16-monitor rows (built if missing).
+//! Run as root on Linux: `cargo bench -p armd --bench loop_latency` (about 5 minutes),
+//! `-- --quick` (about 2 minutes), `-- --seconds N` per round, `-- --serial` for the serial
+//! comparison alone (3 × 10 s per side; 2 × 5 s with `--quick`). Needs cyclictest
+//! (`apt-get install rt-tests`) for the comparison rows, `target/release/armctl` for the
+//! 16-monitor rows and `target/release/arm-vdev` for the serial rows (both built if missing).
 
 #[path = "loop_latency/armd_round.rs"]
 mod armd_round;
@@ -18,10 +20,12 @@ mod cyclic;
 mod procs;
 #[path = "loop_latency/report.rs"]
 mod report;
+#[path = "loop_latency/serial.rs"]
+mod serial;
 #[path = "loop_latency/stats.rs"]
 mod stats;
 
-use armd_round::{Monitors, RoundInfo};
+use armd_round::{Monitors, Plant, RoundInfo};
 use report::Row;
 use stats::{Pool, Summary};
 use std::path::{Path, PathBuf};
@@ -38,6 +42,10 @@ const WATCHERS: usize = 15;
 struct Opts {
     round_s: u64,
     resource_s: u64,
+    /// The cyclictest, scaling and resource phases (all but `--serial`).
+    main: bool,
+    /// The serial comparison: after the others, or alone with `--serial`.
+    serial: serial::Settings,
 }
 
 impl Opts {
@@ -45,20 +53,46 @@ impl Opts {
         let mut o = Opts {
             round_s: 10,
             resource_s: 60,
+            main: true,
+            serial: serial::Settings {
+                rounds: ROUNDS,
+                secs: 10,
+            },
         };
         let mut seconds = None;
         let mut args = std::env::args().skip(1);
         while let Some(a) = args.next() {
             match a.as_str() {
-                "--quick" => (o.round_s, o.resource_s) = (2, 30),
+                "--quick" => {
+                    (o.round_s, o.resource_s) = (2, 30);
+                    o.serial = serial::Settings { rounds: 2, secs: 5 };
+                }
                 "--seconds" => seconds = args.next().and_then(|s| s.parse().ok()),
+                "--serial" => o.main = false,
                 _ => {} // `cargo bench` passes `--bench`
             }
         }
         if let Some(s) = seconds.filter(|&s| s > 0) {
             o.round_s = s;
+            o.serial.secs = s;
         }
         o
+    }
+
+    /// The rounds of the phases run, for the context lines.
+    fn settings(&self) -> String {
+        let mut parts = Vec::new();
+        if self.main {
+            parts.push(format!(
+                "rounds of {} s, A/B alternated {ROUNDS}×; CPU/RSS over {} s",
+                self.round_s, self.resource_s
+            ));
+        }
+        parts.push(format!(
+            "serial: rounds of {} s, sim/serial alternated {}×",
+            self.serial.secs, self.serial.rounds
+        ));
+        parts.join("; ")
     }
 }
 
@@ -76,11 +110,14 @@ fn main() {
         std::process::exit(1);
     }
     let opts = Opts::parse();
-    let cyclictest = procs::have("cyclictest");
-    if !cyclictest {
+    let cyclictest = opts.main && procs::have("cyclictest");
+    if opts.main && !cyclictest {
         println!("install rt-tests (apt-get install rt-tests)");
     }
-    let mut ctx = context::header(opts.round_s, ROUNDS, opts.resource_s);
+    let mut ctx = context::header(&opts.settings());
+    if opts.main {
+        ctx.push(context::INVOCATION.into());
+    }
     ctx.push(if procs::recorder_priority(RECORDER_PRIORITY) {
         format!(
             "recorder (this bench, drains every 5 ms): SCHED_FIFO {RECORDER_PRIORITY}, \
@@ -90,7 +127,12 @@ fn main() {
         "recorder (this bench): SCHED_OTHER (SCHED_FIFO refused)".into()
     });
     let prefix = format!("bench_lat_{}/", std::process::id());
-    let rows = run_all(&opts, &prefix, cyclictest, &mut ctx);
+    let mut rows = if opts.main {
+        run_all(&opts, &prefix, cyclictest, &mut ctx)
+    } else {
+        Vec::new()
+    };
+    rows.extend(serial::compare(&prefix, opts.serial, &mut ctx));
     ctx.push(format!("load average at end: {}", context::load_average()));
     let table = report::text(&rows);
     println!("\n{table}");
@@ -134,6 +176,7 @@ fn compare(
         armd.add(armd_round_logged(
             prefix,
             &Monitors::One,
+            &Plant::Sim,
             secs,
             case,
             ctx,
@@ -166,12 +209,13 @@ fn compare(
 fn armd_round_logged(
     prefix: &str,
     monitors: &Monitors,
+    plant: &Plant,
     secs: u64,
     case: &str,
     ctx: &mut Vec<String>,
     first: bool,
 ) -> Pool {
-    let (pool, info) = armd_round::round(prefix, monitors, Duration::from_secs(secs));
+    let (pool, info) = armd_round::round(prefix, monitors, Duration::from_secs(secs), plant);
     if info.subscribers < monitors.expected() {
         ctx.push(format!(
             "WARNING {case}: only {} of {} state subscribers were attached",
@@ -224,7 +268,15 @@ fn scaling(prefix: &str, secs: u64, armctl: Option<&Path>, ctx: &mut Vec<String>
     for i in 0..2 {
         for (case, monitors, pool) in &mut cases {
             eprintln!("scaling: round {}/2: armd, {case}, {secs} s", i + 1);
-            pool.add(armd_round_logged(prefix, monitors, secs, case, ctx, i == 0));
+            pool.add(armd_round_logged(
+                prefix,
+                monitors,
+                &Plant::Sim,
+                secs,
+                case,
+                ctx,
+                i == 0,
+            ));
         }
     }
     let summaries: Vec<(&str, Summary)> = cases
@@ -271,7 +323,12 @@ fn armctl() -> Option<PathBuf> {
 /// bare 1 kHz wake-up on this machine.
 fn resources(prefix: &str, secs: u64, cyclic: Option<&Summary>, ctx: &mut Vec<String>) -> Vec<Row> {
     eprintln!("resources: armd {secs} s");
-    let (pool, info) = armd_round::round(prefix, &Monitors::One, Duration::from_secs(secs));
+    let (pool, info) = armd_round::round(
+        prefix,
+        &Monitors::One,
+        Duration::from_secs(secs),
+        &Plant::Sim,
+    );
     let s = pool.summary();
     ctx.push(pool_line(&format!("{secs} s run"), "armd", &s));
     ctx.push(format!(

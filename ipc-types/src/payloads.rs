@@ -244,6 +244,31 @@ pub struct Diagnostics {
     pub cycle_hist: [u64; HIST_BINS],
     pub latency_max_ns: u64,
     pub cycle_max_ns: u64,
+    /// Plant link counters (serial plant; all 0 on the simulated plant).
+    pub link: LinkCounters,
+}
+
+/// Counters of the serial link, totals since start (part of [`Diagnostics`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("armd::LinkCounters")]
+pub struct LinkCounters {
+    /// Valid sensor frames received.
+    pub sensor_frames: u64,
+    /// Frames rejected for a bad CRC.
+    pub crc_errors: u64,
+    /// Frames rejected for bad framing, length or type.
+    pub framing_errors: u64,
+    /// Sensor frames missing by sequence number.
+    pub seq_gaps: u64,
+    /// Sensor frames that answered an older torque frame than the last one sent.
+    pub late_frames: u64,
+    /// Link watchdog expiries.
+    pub timeouts: u64,
+    /// Links re-established after a loss.
+    pub reconnects: u64,
+    /// Torque frames not written whole (output buffer full).
+    pub tx_dropped: u64,
 }
 
 #[cfg(test)]
@@ -269,7 +294,9 @@ mod tests {
         assert_eq!(offset_of!(Reply, message), 120);
         assert_eq!(offset_of!(Reply, holder_name), 216);
         assert_eq!(size_of::<Event>(), 32);
-        assert_eq!(size_of::<Diagnostics>(), 648);
+        assert_eq!(size_of::<Diagnostics>(), 712);
+        assert_eq!(offset_of!(Diagnostics, link), 648);
+        assert_eq!(size_of::<LinkCounters>(), 64);
         assert_eq!(offset_of!(Diagnostics, latency_hist), 120);
         assert_eq!(offset_of!(Diagnostics, cycle_hist), 376);
         assert_eq!(offset_of!(Diagnostics, latency_max_ns), 632);

@@ -17,6 +17,31 @@ const DRAIN_EVERY: Duration = Duration::from_millis(5);
 const WARM_UP: Duration = Duration::from_millis(500);
 const START_TIMEOUT: Duration = Duration::from_secs(10);
 
+/// The plant the daemon drives.
+#[derive(Debug, Clone)]
+pub enum Plant {
+    /// The built-in simulator (the default configuration: no extra arguments).
+    Sim,
+    /// `--plant serial --port PATH`, e.g. arm-vdev's pseudo-terminal.
+    Serial { port: String },
+}
+
+impl Plant {
+    fn args(&self) -> Vec<String> {
+        match self {
+            Plant::Sim => Vec::new(),
+            Plant::Serial { port } => {
+                vec![
+                    "--plant".into(),
+                    "serial".into(),
+                    "--port".into(),
+                    port.clone(),
+                ]
+            }
+        }
+    }
+}
+
 /// Who watches the state besides the bench's own draining subscriber.
 #[derive(Debug, Clone)]
 pub enum Monitors {
@@ -60,9 +85,15 @@ pub struct RoundInfo {
     pub threads: String,
 }
 
-/// Runs the daemon for `measure` after its warm-up and returns its pooled samples.
-pub fn round(prefix: &str, monitors: &Monitors, measure: Duration) -> (Pool, RoundInfo) {
-    let armd = procs::spawn_armd(prefix);
+/// Runs the daemon on `plant` for `measure` after its warm-up and returns its pooled
+/// samples.
+pub fn round(
+    prefix: &str,
+    monitors: &Monitors,
+    measure: Duration,
+    plant: &Plant,
+) -> (Pool, RoundInfo) {
+    let mut armd = procs::spawn_armd(prefix, &plant.args());
     let mut info = RoundInfo::default();
     let pool = {
         let conn = connect(prefix, &armd);
@@ -70,8 +101,7 @@ pub fn round(prefix: &str, monitors: &Monitors, measure: Duration) -> (Pool, Rou
         let sub = conn
             .state_subscriber_with_buffer(BUFFER)
             .expect("state subscriber");
-        sub.next(Duration::from_secs(2))
-            .expect("armd publishes no state");
+        wait_for_state(&sub, &mut armd);
         let mut extras = attach(monitors, &conn, prefix);
         probe.wait_for(monitors.expected());
         let mut rec = Recorder::default();
@@ -115,6 +145,21 @@ fn connect(prefix: &str, armd: &Proc) -> Connection {
                 panic!("armd (pid {}) did not come up: {e}", armd.pid())
             }
             Err(_) => std::thread::sleep(Duration::from_millis(20)),
+        }
+    }
+}
+
+/// Waits until the state flows. The services exist before the plant is open, so on the
+/// serial plant this also waits out the handshake (up to `serial.handshake_timeout_ms`);
+/// a failed handshake ends the daemon.
+fn wait_for_state(sub: &StateSubscriber, armd: &mut Proc) {
+    let start = Instant::now();
+    while sub.next(Duration::from_millis(100)).is_none() {
+        if !armd.alive() {
+            panic!("armd (pid {}) exited before publishing state", armd.pid());
+        }
+        if start.elapsed() > START_TIMEOUT {
+            panic!("armd (pid {}) publishes no state", armd.pid());
         }
     }
 }
@@ -206,6 +251,7 @@ impl Recorder {
         self.pool.latency.push(s.wake_latency_ns);
         self.pool.cycle.push(s.cycle_ns);
         self.pool.max_latency = self.pool.max_latency.max(s.wake_latency_ns);
+        self.pool.faults |= s.faults;
     }
 
     fn finish(mut self) -> Pool {

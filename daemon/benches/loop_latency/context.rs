@@ -3,8 +3,13 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// Kernel, CPUs, date, load and the settings of the run.
-pub fn header(round_s: u64, rounds: usize, resource_s: u64) -> Vec<String> {
+/// How the idle/busy, scaling and resource phases start the measured loops.
+pub const INVOCATION: &str =
+    "armd --priority 80 --cpu 1 (mlock on); cyclictest -m -p 80 -a 1 -i 1000 -q -h 10000; \
+     cyclictest reports whole µs";
+
+/// Kernel, CPUs, date, load and `settings`, the rounds of the phases run.
+pub fn header(settings: &str) -> Vec<String> {
     let sh = |cmd: &str, args: &[&str]| {
         Command::new(cmd)
             .args(args)
@@ -28,16 +33,10 @@ pub fn header(round_s: u64, rounds: usize, resource_s: u64) -> Vec<String> {
             load_average()
         ),
         format!(
-            "cpuidle {}, sched_rt_runtime_us {}; rounds of {} s, A/B alternated {rounds}×; \
-             CPU/RSS over {} s",
+            "cpuidle {}, sched_rt_runtime_us {}; {settings}",
             read("/sys/devices/system/cpu/cpuidle/current_driver"),
             read("/proc/sys/kernel/sched_rt_runtime_us"),
-            round_s,
-            resource_s
         ),
-        "armd --priority 80 --cpu 1 (mlock on); cyclictest -m -p 80 -a 1 -i 1000 -q -h 10000; \
-         cyclictest reports whole µs"
-            .into(),
     ]
 }
 

@@ -1,7 +1,7 @@
 //! Child processes (killed when dropped) and what `/proc` says about them.
 
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, ChildStderr, ChildStdout, Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// A child process that is killed (SIGKILL) and reaped when dropped, so a panicking bench
@@ -24,6 +24,16 @@ impl Proc {
 
     pub fn pid(&self) -> u32 {
         self.child.as_ref().map_or(0, Child::id)
+    }
+
+    /// The child's stdout, if it was piped (once).
+    pub fn take_stdout(&mut self) -> Option<ChildStdout> {
+        self.child.as_mut()?.stdout.take()
+    }
+
+    /// The child's stderr, if it was piped (once).
+    pub fn take_stderr(&mut self) -> Option<ChildStderr> {
+        self.child.as_mut()?.stderr.take()
     }
 
     /// Whether the process is still running.
@@ -86,10 +96,12 @@ impl Drop for Proc {
     }
 }
 
-/// The daemon at FIFO 80 on CPU 1 (memory locked: the default).
-pub fn spawn_armd(prefix: &str) -> Proc {
+/// The daemon at FIFO 80 on CPU 1 (memory locked: the default), with `extra` arguments
+/// (the plant).
+pub fn spawn_armd(prefix: &str, extra: &[String]) -> Proc {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_armd"));
     cmd.args(["--prefix", prefix, "--priority", "80", "--cpu", "1"])
+        .args(extra)
         .env("ARMD_LOG", "warn,iceoryx2=error")
         .stdin(Stdio::null())
         .stdout(Stdio::null());
@@ -125,6 +137,17 @@ pub fn spawn_watcher(armctl: &Path, prefix: &str) -> Proc {
         .stdin(Stdio::null())
         .stdout(Stdio::null());
     Proc::spawn("armctl watch", &mut cmd)
+}
+
+/// The virtual device `arm-vdev` with its defaults, at normal scheduling (the bench's
+/// children start at SCHED_OTHER) and not pinned; stdout (the pty path, then JSON events)
+/// and stderr piped.
+pub fn spawn_vdev(bin: &Path) -> Proc {
+    let mut cmd = Command::new(bin);
+    cmd.stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    Proc::spawn("arm-vdev", &mut cmd)
 }
 
 /// Whether `prog` runs (`prog --help` could be started at all).

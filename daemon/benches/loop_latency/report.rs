@@ -37,6 +37,15 @@ pub fn fmt_ns(ns: u64) -> String {
     }
 }
 
+/// A signed difference of two ns values, e.g. `+8.1 µs`.
+pub fn fmt_delta(ours: u64, reference: u64) -> String {
+    if ours >= reference {
+        format!("+{}", fmt_ns(ours - reference))
+    } else {
+        format!("−{}", fmt_ns(reference - ours))
+    }
+}
+
 fn ratio(ours: f64, reference: f64) -> String {
     if reference > 0.0 {
         format!("{:.2}×", ours / reference)
@@ -139,6 +148,46 @@ pub fn scaling_rows(case: &str, s: &Summary, one: &Summary, limit: Option<f64>) 
             r
         })
         .collect()
+}
+
+/// The serial path (armd on arm-vdev's pseudo-terminal) against the built-in simulator:
+/// wake-up latency, compute time and overruns, then how much longer the cycle is (inside
+/// it the serial plant's read and write system calls take the place of the simulator's
+/// RK4 step).
+pub fn serial_rows(serial: &Summary, sim: &Summary) -> Vec<Row> {
+    const CASE: &str = "serial (pty)";
+    let reference = |v: String| format!("{v} (sim, built-in)");
+    let pairs = [
+        ("wake-up p50", serial.lat_p50, sim.lat_p50),
+        ("wake-up p99", serial.lat_p99, sim.lat_p99),
+        ("wake-up max", serial.lat_max, sim.lat_max),
+        ("cycle p50", serial.cycle_p50, sim.cycle_p50),
+        ("cycle p99", serial.cycle_p99, sim.cycle_p99),
+    ];
+    let mut rows: Vec<Row> = pairs
+        .into_iter()
+        .map(|(metric, ours, base)| {
+            let mut r = row(CASE, metric, fmt_ns(ours), reference(fmt_ns(base)));
+            r.ratio = ratio(ours as f64, base as f64);
+            r
+        })
+        .collect();
+    let mut r = row(
+        CASE,
+        "overruns /min",
+        format!("{:.1}", serial.overruns_per_min),
+        reference(format!("{:.1}", sim.overruns_per_min)),
+    );
+    r.ratio = ratio(serial.overruns_per_min, sim.overruns_per_min);
+    rows.push(r);
+    for (metric, ours, base) in [
+        ("cycle p50 Δ", serial.cycle_p50, sim.cycle_p50),
+        ("cycle p99 Δ", serial.cycle_p99, sim.cycle_p99),
+    ] {
+        let why = "serial − sim (pty I/O vs RK4 step)".to_string();
+        rows.push(row(CASE, metric, fmt_delta(ours, base), why));
+    }
+    rows
 }
 
 /// A resource row against an upper bound, with a reference figure `(value, who)` if there

@@ -39,6 +39,8 @@ pub struct Pool {
     pub cpu_ns: u64,
     /// Rounds pooled.
     pub rounds: u32,
+    /// `State::faults` bits seen while measuring (armd only), ORed.
+    pub faults: u32,
 }
 
 impl Pool {
@@ -51,6 +53,7 @@ impl Pool {
         self.lost += other.lost;
         self.cpu_ns += other.cpu_ns;
         self.rounds += other.rounds;
+        self.faults |= other.faults;
     }
 
     pub fn summary(mut self) -> Summary {
@@ -78,6 +81,7 @@ impl Pool {
             cpu_percent: 100.0 * self.cpu_ns as f64 / (self.duration_ns.max(1) as f64),
             rounds: self.rounds,
             seconds: self.duration_ns as f64 / 1e9,
+            faults: self.faults,
         }
     }
 }
@@ -105,4 +109,6 @@ pub struct Summary {
     pub cpu_percent: f64,
     pub rounds: u32,
     pub seconds: f64,
+    /// `State::faults` bits seen while measuring, ORed.
+    pub faults: u32,
 }

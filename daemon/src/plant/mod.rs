@@ -57,4 +57,22 @@ pub trait Plant {
     fn elapse(&mut self, periods: u64) {
         let _ = periods;
     }
+    /// Real-time: the link's counters for diagnostics (none for an in-process plant).
+    fn link_counters(&self) -> armd_ipc_types::LinkCounters {
+        armd_ipc_types::LinkCounters::default()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::PlantError;
+    use armd_ipc_types::fault;
+
+    #[test]
+    fn each_plant_error_has_its_fault_bit() {
+        assert_eq!(PlantError::LinkDown.fault_bits(), fault::LINK);
+        assert_eq!(PlantError::Timeout.fault_bits(), fault::LINK);
+        assert_eq!(PlantError::Device(0x01).fault_bits(), fault::DEVICE);
+        assert_eq!(PlantError::HardwareEStop.fault_bits(), fault::ESTOP);
+    }
 }

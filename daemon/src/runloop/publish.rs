@@ -85,6 +85,7 @@ impl<P: Plant> Daemon<P> {
             cycle_hist: self.cycle_time.bins,
             latency_max_ns: self.latency.max_ns,
             cycle_max_ns: self.cycle_time.max_ns,
+            link: self.plant.link_counters(),
         }
     }
 }

@@ -242,6 +242,21 @@ impl SerialPlant {
 }
 
 impl Plant for SerialPlant {
+    /// Relaxed loads of the shared atomics: no allocation, no lock.
+    fn link_counters(&self) -> armd_ipc_types::LinkCounters {
+        let c = self.shared.counters.snapshot();
+        armd_ipc_types::LinkCounters {
+            sensor_frames: c.sensor_frames,
+            crc_errors: c.crc_errors,
+            framing_errors: c.framing_errors + c.malformed,
+            seq_gaps: c.seq_gaps,
+            late_frames: c.late,
+            timeouts: c.timeouts,
+            reconnects: c.reconnects,
+            tx_dropped: c.tx_dropped,
+        }
+    }
+
     fn read(&mut self) -> Result<SensorReading, PlantError> {
         if self.port.is_none() {
             match self.links.try_recv() {

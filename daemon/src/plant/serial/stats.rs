@@ -1,7 +1,7 @@
 //! Counters of the link, shared lock-free between the control thread (which updates them
 //! with relaxed atomic stores, allocation-free) and the serial helper thread (which logs
-//! them). The daemon's Diagnostics payload has no room for them yet (that would change
-//! ipc-types), so they go to the log on every link fault and at shutdown.
+//! them on every link fault and at shutdown). The loop also publishes them in
+//! `Diagnostics.link` at the diagnostics rate.
 
 use std::fmt;
 use std::sync::atomic::{AtomicBool, AtomicI32, AtomicU64, AtomicU8, Ordering::Relaxed};

@@ -131,43 +131,7 @@ pub struct PathArgs {
     pub repetitions: u32,
 }
 
-/// A finite number.
-pub fn finite(s: &str) -> Result<f64, String> {
-    let v: f64 = s
-        .trim()
-        .parse()
-        .map_err(|_| format!("`{s}` is not a number"))?;
-    if v.is_finite() {
-        Ok(v)
-    } else {
-        Err(format!("`{s}` is not finite"))
-    }
-}
-
-/// A finite number > 0.
-pub fn positive(s: &str) -> Result<f64, String> {
-    let v = finite(s)?;
-    if v > 0.0 {
-        Ok(v)
-    } else {
-        Err(format!("`{s}` must be > 0"))
-    }
-}
-
-/// Exactly three finite numbers separated by commas.
-pub fn triple(s: &str) -> Result<[f64; 3], String> {
-    let parts: Vec<&str> = s.split(',').collect();
-    if parts.len() != 3 {
-        return Err(format!(
-            "`{s}` must be three comma-separated numbers, like 10,0,8"
-        ));
-    }
-    let mut out = [0.0; 3];
-    for (o, p) in out.iter_mut().zip(parts) {
-        *o = finite(p)?;
-    }
-    Ok(out)
-}
+pub use armd_client::args::{finite, positive, triple};
 
 #[cfg(test)]
 mod tests {

@@ -1,6 +1,6 @@
 //! The command-line interface. Names and flags here are armctl's public interface.
 
-use crate::args;
+use armd_client::args;
 use armd_config::ControllerKind;
 use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;

@@ -1,7 +1,6 @@
 //! `armctl`: the command line of armd. `main` only parses and hands off; each subcommand
 //! lives in `cmd/`.
 
-mod args;
 mod cli;
 mod cmd;
 mod plot;

@@ -10,6 +10,7 @@
 //! iceoryx2's ports (`ipc::Service`) are not `Send`, so neither are [`Connection`] and the
 //! port wrappers: keep each client on one thread.
 
+pub mod args;
 mod commands;
 mod ports;
 

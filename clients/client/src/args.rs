@@ -1,4 +1,4 @@
-//! Value parsers for the command line: they reject NaN, infinities and malformed lists with
+//! Value parsers for the clients' command lines (clap `value_parser`s): they reject NaN, infinities and malformed lists with
 //! a message that names the value.
 
 /// A finite number.

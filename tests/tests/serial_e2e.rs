@@ -270,8 +270,16 @@ fn move_xyz_over_the_serial_link_reaches_the_target() {
     assert!(more.iter().all(|x| x.faults == 0));
     let log = log_of(armd);
     let stats = vdev.stop();
-    assert!(stats["torque_frames"].as_u64().unwrap() > 2500, "{stats}");
-    assert!(counter(&log, "sensor_frames") > 2500, "{log}");
+    // Frames flowed all along (how many depends on how long the move and checks took on
+    // this machine), and the sensor frames the device sent were received, but for the few
+    // in flight when armd stopped first.
+    let sent = stats["sensor_sent"].as_u64().unwrap();
+    assert!(stats["torque_frames"].as_u64().unwrap() > 1000, "{stats}");
+    let received = counter(&log, "sensor_frames");
+    assert!(
+        received <= sent && sent - received <= 10,
+        "device sent {sent}, daemon got {received}\n{log}"
+    );
     assert_eq!(counter(&log, "crc_errors"), 0);
 }
 

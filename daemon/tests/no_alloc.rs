@@ -7,49 +7,9 @@ use armd::sim::Simulation;
 use armd::traj::{CartesianPath, Hold, LeadIn, PolySegments, ThreePoint, Trajectory};
 use armd::Joints;
 use armd_config::{Config, ControllerKind};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 
-struct Counting;
-
-// Both per thread: tests run in parallel, and one test's allocations must not show up in
-// another's count.
-thread_local! {
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-fn count_here() {
-    if COUNTING.with(|c| c.get()) {
-        ALLOCATIONS.with(|n| n.set(n.get() + 1));
-    }
-}
-
-/// Runs `f` with counting on for this thread; returns its result and the allocations.
-fn counted<R>(f: impl FnOnce() -> R) -> (R, u64) {
-    let before = ALLOCATIONS.with(|n| n.get());
-    COUNTING.with(|c| c.set(true));
-    let r = f();
-    COUNTING.with(|c| c.set(false));
-    (r, ALLOCATIONS.with(|n| n.get()) - before)
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count_here();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count_here();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+mod support;
+use support::counted;
 
 fn trajectories() -> Vec<(&'static str, Box<dyn Trajectory>)> {
     let k = Kinematics::default();

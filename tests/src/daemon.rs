@@ -2,6 +2,8 @@
 //! that collects its sd_notify messages, stopped with SIGTERM when dropped.
 
 use crate::bin;
+use armd_client::Connection;
+use armd_ipc_types::State;
 use std::os::unix::net::UnixDatagram;
 use std::path::PathBuf;
 use std::process::{Child, Command, ExitStatus, Stdio};
@@ -140,4 +142,25 @@ impl Drop for Armd {
         }
         let _ = std::fs::remove_file(&self.notify_path);
     }
+}
+
+/// Polls the daemon's state until `cond` holds; panics with `what` after `timeout`.
+pub fn wait_state(
+    conn: &Connection,
+    timeout: Duration,
+    what: &str,
+    cond: impl Fn(&State) -> bool,
+) -> State {
+    let sub = conn.state_subscriber_with_buffer(1).unwrap();
+    let deadline = Instant::now() + timeout;
+    let mut last = None;
+    while Instant::now() < deadline {
+        if let Some(s) = sub.next(Duration::from_millis(50)) {
+            if cond(&s) {
+                return s;
+            }
+            last = Some(s);
+        }
+    }
+    panic!("{what}: not reached within {timeout:?}; last state {last:?}");
 }

@@ -3,8 +3,8 @@
 //! streamers, a trajectory refused before anything moves, Ctrl-C, and an e-stop mid-run.
 
 use armd_client::{check, release_control, take_control, Connection};
-use armd_ipc_types::{EventKind, Mode, State};
-use armd_tests::daemon::Armd;
+use armd_ipc_types::{EventKind, Mode};
+use armd_tests::daemon::{wait_state, Armd};
 use armd_tests::{bin, scratch_dir, stderr, stdout};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -88,27 +88,6 @@ fn num(v: &Value, key: &str) -> f64 {
     v[key]
         .as_f64()
         .unwrap_or_else(|| panic!("no number `{key}` in {v}"))
-}
-
-/// Polls state until `cond` holds; panics with `what` after `timeout`.
-fn wait_state(
-    conn: &Connection,
-    timeout: Duration,
-    what: &str,
-    cond: impl Fn(&State) -> bool,
-) -> State {
-    let sub = conn.state_subscriber_with_buffer(1).unwrap();
-    let deadline = Instant::now() + timeout;
-    let mut last = None;
-    while Instant::now() < deadline {
-        if let Some(s) = sub.next(Duration::from_millis(50)) {
-            if cond(&s) {
-                return s;
-            }
-            last = Some(s);
-        }
-    }
-    panic!("{what}: not reached within {timeout:?}; last state {last:?}");
 }
 
 fn status(armd: &Armd) -> Value {

@@ -4,33 +4,12 @@
 
 use armd_client::{check, command, take_control, Connection};
 use armd_ipc_types::{CommandCode, EventKind, Mode, ReplyStatus, Setpoint, State};
-use armd_tests::daemon::Armd;
+use armd_tests::daemon::{wait_state, Armd};
 use armd_tests::{bin, stderr, stdout};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 const T: Duration = Duration::from_secs(2);
-
-/// Polls state until `cond` holds; panics with `what` after `timeout`.
-fn wait_state(
-    conn: &Connection,
-    timeout: Duration,
-    what: &str,
-    cond: impl Fn(&State) -> bool,
-) -> State {
-    let sub = conn.state_subscriber_with_buffer(1).unwrap();
-    let deadline = Instant::now() + timeout;
-    let mut last = None;
-    while Instant::now() < deadline {
-        if let Some(s) = sub.next(Duration::from_millis(50)) {
-            if cond(&s) {
-                return s;
-            }
-            last = Some(s);
-        }
-    }
-    panic!("{what}: not reached within {timeout:?}; last state {last:?}");
-}
 
 fn ok(out: &std::process::Output) {
     assert!(

@@ -118,13 +118,7 @@ pub struct RecordArgs {
     pub mcap_chunk_ms: u64,
 }
 
-fn positive(s: &str) -> Result<f64, String> {
-    match s.parse::<f64>() {
-        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
-        Ok(_) => Err("must be a positive number".to_string()),
-        Err(e) => Err(e.to_string()),
-    }
-}
+use armd_client::args::positive;
 
 fn base_name(s: &str) -> Result<String, String> {
     if s.is_empty() {

@@ -63,7 +63,7 @@ fn run(prefix: &str, s: Settings, bin: &Path, ctx: &mut Vec<String>) -> Vec<Row>
             "serial: round {}/{rounds}: armd, built-in simulator, {secs} s",
             i + 1
         );
-        sim.add(crate::armd_round_logged(
+        sim.add(crate::latency::armd_round_logged(
             prefix,
             &Monitors::One,
             &Plant::Sim,
@@ -87,7 +87,7 @@ fn run(prefix: &str, s: Settings, bin: &Path, ctx: &mut Vec<String>) -> Vec<Row>
         let plant = Plant::Serial {
             port: dev.path.clone(),
         };
-        let pool = crate::armd_round_logged(
+        let pool = crate::latency::armd_round_logged(
             prefix,
             &Monitors::One,
             &plant,
@@ -106,8 +106,16 @@ fn run(prefix: &str, s: Settings, bin: &Path, ctx: &mut Vec<String>) -> Vec<Row>
 }
 
 fn summarise(sim: &Summary, serial: &Summary, vdev: &VdevTotals, ctx: &mut Vec<String>) {
-    ctx.push(crate::pool_line("serial, sim (built-in)", "armd", sim));
-    ctx.push(crate::pool_line("serial, serial (pty)", "armd", serial));
+    ctx.push(crate::latency::pool_line(
+        "serial, sim (built-in)",
+        "armd",
+        sim,
+    ));
+    ctx.push(crate::latency::pool_line(
+        "serial, serial (pty)",
+        "armd",
+        serial,
+    ));
     ctx.push(format!(
         "serial: cycle time serial − sim: p50 {}, p99 {}, max {} (inside the cycle the \
          serial plant reads and writes the pty, encoding and decoding frames, where the \

@@ -1,6 +1,5 @@
 //! The context printed under the table, and the Markdown copy of the result.
 
-use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// How the idle/busy, scaling and resource phases start the measured loops.
@@ -25,10 +24,23 @@ pub fn header(settings: &str) -> Vec<String> {
     };
     // SAFETY: sysconf has no preconditions.
     let cpus = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) };
+    let cpuinfo = read("/proc/cpuinfo");
+    let model = cpuinfo
+        .lines()
+        .find_map(|l| l.strip_prefix("model name")?.split(':').nth(1))
+        .unwrap_or("?")
+        .trim()
+        .to_string();
+    let virt = if cpuinfo.contains(" hypervisor") {
+        ", virtual machine"
+    } else {
+        ""
+    };
     vec![
         format!(
-            "kernel {}, {cpus} CPUs, {}; load average at start {}",
+            "{model}{virt}, {cpus} CPUs, kernel {} ({}), {}; load average at start {}",
             sh("uname", &["-r"]),
+            sh("uname", &["-v"]),
             sh("date", &["-u", "+%Y-%m-%d %H:%M UTC"]),
             load_average()
         ),
@@ -47,23 +59,4 @@ pub fn load_average() -> String {
         .take(3)
         .collect::<Vec<_>>()
         .join(" ")
-}
-
-/// `target/loop_latency.md`: the table and the context lines.
-pub fn write_markdown(table: &str, ctx: &[String]) {
-    let target = Path::new(env!("CARGO_BIN_EXE_armd"))
-        .parent()
-        .and_then(Path::parent)
-        .map_or_else(|| PathBuf::from("target"), Path::to_path_buf);
-    let path = target.join("loop_latency.md");
-    let mut md = String::from("# armd loop latency\n\n");
-    md += table;
-    md += "\n";
-    for l in ctx {
-        md += &format!("- {l}\n");
-    }
-    match std::fs::write(&path, md) {
-        Ok(()) => println!("\nwritten to {}", path.display()),
-        Err(e) => eprintln!("cannot write {}: {e}", path.display()),
-    }
 }

@@ -46,8 +46,10 @@ pub fn fmt_delta(ours: u64, reference: u64) -> String {
     }
 }
 
-fn ratio(ours: f64, reference: f64) -> String {
-    if reference > 0.0 {
+pub fn ratio(ours: f64, reference: f64) -> String {
+    if reference > 0.0 && ours / reference < 0.01 && ours > 0.0 {
+        format!("{:.1e}×", ours / reference)
+    } else if reference > 0.0 {
         format!("{:.2}×", ours / reference)
     } else if ours == 0.0 {
         "—".into()
@@ -56,7 +58,7 @@ fn ratio(ours: f64, reference: f64) -> String {
     }
 }
 
-fn verdict(pass: bool) -> &'static str {
+pub fn verdict(pass: bool) -> &'static str {
     if pass {
         "PASS"
     } else {
@@ -75,6 +77,9 @@ fn row(case: &str, metric: &str, ours: String, reference: String) -> Row {
     }
 }
 
+/// The wake-up latency target: p50 and p99 at most this many times cyclictest's.
+pub const LATENCY_LIMIT: f64 = 1.1;
+
 /// Wake-up latency and compute rows of one load case: armd against cyclictest (if run).
 pub fn latency_rows(case: &str, armd: &Summary, cyc: Option<&Summary>) -> Vec<Row> {
     let mut rows = Vec::new();
@@ -89,6 +94,10 @@ pub fn latency_rows(case: &str, armd: &Summary, cyc: Option<&Summary>) -> Vec<Ro
         if let Some(v) = reference {
             r.reference = format!("{} (cyclictest)", fmt_ns(v));
             r.ratio = ratio(ours as f64, v as f64);
+            if matches!(metric, "wake-up p50" | "wake-up p99") {
+                let pass = ours as f64 <= LATENCY_LIMIT * v as f64;
+                r.target = format!("≤ {LATENCY_LIMIT}× {}", verdict(pass));
+            }
         }
         rows.push(r);
     }
@@ -193,6 +202,7 @@ pub fn serial_rows(serial: &Summary, sim: &Summary) -> Vec<Row> {
 /// A resource row against an upper bound, with a reference figure `(value, who)` if there
 /// is one (else the bound stands in the reference column).
 pub fn resource_row(
+    case: &str,
     metric: &str,
     ours: f64,
     reference: Option<(f64, &str)>,
@@ -201,7 +211,7 @@ pub fn resource_row(
 ) -> Row {
     let (value, who) = reference.unwrap_or((limit, "target"));
     let mut r = row(
-        "1 monitor",
+        case,
         metric,
         format!("{ours:.2} {unit}"),
         format!("{value:.2} {unit} ({who})"),

@@ -1,148 +1,35 @@
-//! Wake-up latency of the real `armd` at 1 kHz against cyclictest, alternated in short rounds
-//! (idle, and with the other CPU busy); compute time per cycle; the cost of 16 monitors and
-//! of one monitor that never reads; the daemon's CPU share and memory; the serial path (armd
-//! on the pseudo-terminal of the virtual device `arm-vdev`) against the built-in simulator.
-//! One table, printed and written to `target/loop_latency.md`.
-//!
-//! Run as root on Linux: `cargo bench -p armd --bench loop_latency` (about 5 minutes),
-//! `-- --quick` (about 2 minutes), `-- --seconds N` per round, `-- --serial` for the serial
-//! comparison alone (3 × 10 s per side; 2 × 5 s with `--quick`). Needs cyclictest
-//! (`apt-get install rt-tests`) for the comparison rows, `target/release/armctl` for the
-//! 16-monitor rows and `target/release/arm-vdev` for the serial rows (both built if missing).
+//! The live daemon: wake-up latency of the real `armd` at 1 kHz against cyclictest,
+//! alternated in short rounds (idle, and with the other CPU busy); compute time per cycle;
+//! the cost of 4 and 16 monitors and of one monitor that never reads; the daemon's CPU
+//! share and memory. Needs root (SCHED_FIFO 80, mlockall), cyclictest for the comparison
+//! rows and `target/release/armctl` for the monitor rows (built if missing).
 
-#[path = "loop_latency/armd_round.rs"]
-mod armd_round;
-#[path = "loop_latency/context.rs"]
-mod context;
-#[path = "loop_latency/cyclic.rs"]
-mod cyclic;
-#[path = "loop_latency/procs.rs"]
-mod procs;
-#[path = "loop_latency/report.rs"]
-mod report;
-#[path = "loop_latency/serial.rs"]
-mod serial;
-#[path = "loop_latency/stats.rs"]
-mod stats;
-
-use armd_round::{Monitors, Plant, RoundInfo};
-use report::Row;
-use stats::{Pool, Summary};
+use crate::armd_round::{self, Monitors, Plant, RoundInfo};
+use crate::report::{self, Row};
+use crate::stats::{Pool, Summary};
+use crate::{cyclic, procs};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
 
 /// Rounds per side in each A/B comparison.
-const ROUNDS: usize = 3;
+pub const ROUNDS: usize = 3;
 /// The bench's own SCHED_FIFO priority, far below the loops measured (80).
-const RECORDER_PRIORITY: i32 = 10;
-/// Monitors in the scaling case: the bench's subscriber plus this many `armctl watch`.
-const WATCHERS: usize = 15;
+pub const RECORDER_PRIORITY: i32 = 10;
 
-struct Opts {
-    round_s: u64,
-    resource_s: u64,
-    /// The cyclictest, scaling and resource phases (all but `--serial`).
-    main: bool,
-    /// The serial comparison: after the others, or alone with `--serial`.
-    serial: serial::Settings,
+/// The scaling target: wake-up p99 with 16 monitors at most this many times one's.
+const SCALING_LIMIT: f64 = 1.1;
+
+/// Round lengths of the live phases.
+#[derive(Debug, Clone, Copy)]
+pub struct Settings {
+    pub round_s: u64,
+    pub resource_s: u64,
 }
 
-impl Opts {
-    fn parse() -> Self {
-        let mut o = Opts {
-            round_s: 10,
-            resource_s: 60,
-            main: true,
-            serial: serial::Settings {
-                rounds: ROUNDS,
-                secs: 10,
-            },
-        };
-        let mut seconds = None;
-        let mut args = std::env::args().skip(1);
-        while let Some(a) = args.next() {
-            match a.as_str() {
-                "--quick" => {
-                    (o.round_s, o.resource_s) = (2, 30);
-                    o.serial = serial::Settings { rounds: 2, secs: 5 };
-                }
-                "--seconds" => seconds = args.next().and_then(|s| s.parse().ok()),
-                "--serial" => o.main = false,
-                _ => {} // `cargo bench` passes `--bench`
-            }
-        }
-        if let Some(s) = seconds.filter(|&s| s > 0) {
-            o.round_s = s;
-            o.serial.secs = s;
-        }
-        o
-    }
-
-    /// The rounds of the phases run, for the context lines.
-    fn settings(&self) -> String {
-        let mut parts = Vec::new();
-        if self.main {
-            parts.push(format!(
-                "rounds of {} s, A/B alternated {ROUNDS}×; CPU/RSS over {} s",
-                self.round_s, self.resource_s
-            ));
-        }
-        parts.push(format!(
-            "serial: rounds of {} s, sim/serial alternated {}×",
-            self.serial.secs, self.serial.rounds
-        ));
-        parts.join("; ")
-    }
-}
-
-fn main() {
-    if !cfg!(target_os = "linux") {
-        println!("loop_latency measures Linux real-time scheduling: nothing to do here");
-        return;
-    }
-    // SAFETY: geteuid has no preconditions.
-    if unsafe { libc::geteuid() } != 0 {
-        eprintln!(
-            "loop_latency must run as root (SCHED_FIFO 80, mlockall): \
-             sudo -E cargo bench -p armd --bench loop_latency"
-        );
-        std::process::exit(1);
-    }
-    let opts = Opts::parse();
-    let cyclictest = opts.main && procs::have("cyclictest");
-    if opts.main && !cyclictest {
-        println!("install rt-tests (apt-get install rt-tests)");
-    }
-    let mut ctx = context::header(&opts.settings());
-    if opts.main {
-        ctx.push(context::INVOCATION.into());
-    }
-    ctx.push(if procs::recorder_priority(RECORDER_PRIORITY) {
-        format!(
-            "recorder (this bench, drains every 5 ms): SCHED_FIFO {RECORDER_PRIORITY}, \
-             children start at SCHED_OTHER"
-        )
-    } else {
-        "recorder (this bench): SCHED_OTHER (SCHED_FIFO refused)".into()
-    });
-    let prefix = format!("bench_lat_{}/", std::process::id());
-    let mut rows = if opts.main {
-        run_all(&opts, &prefix, cyclictest, &mut ctx)
-    } else {
-        Vec::new()
-    };
-    rows.extend(serial::compare(&prefix, opts.serial, &mut ctx));
-    ctx.push(format!("load average at end: {}", context::load_average()));
-    let table = report::text(&rows);
-    println!("\n{table}");
-    for l in &ctx {
-        println!("{l}");
-    }
-    context::write_markdown(&report::markdown(&rows), &ctx);
-}
-
-fn run_all(opts: &Opts, prefix: &str, cyclictest: bool, ctx: &mut Vec<String>) -> Vec<Row> {
+/// Idle and busy A/B rounds against cyclictest, the monitor scaling and the resource
+/// round; their rows, in that order.
+pub fn rows(opts: &Settings, prefix: &str, cyclictest: bool, ctx: &mut Vec<String>) -> Vec<Row> {
     let secs = opts.round_s;
     let armctl = armctl();
     let (idle_armd, idle_cyc) = compare(prefix, secs, cyclictest, "idle", ctx);
@@ -206,7 +93,7 @@ fn compare(
 }
 
 /// One armd round; the first of a case records how the kernel schedules `armd-rt`.
-fn armd_round_logged(
+pub fn armd_round_logged(
     prefix: &str,
     monitors: &Monitors,
     plant: &Plant,
@@ -236,7 +123,7 @@ fn armd_round_logged(
     pool
 }
 
-fn pool_line(case: &str, who: &str, s: &Summary) -> String {
+pub fn pool_line(case: &str, who: &str, s: &Summary) -> String {
     let armd_only = if who == "armd" {
         format!(
             "; overruns counter {}; {} lost by the subscriber; cycle max {}",
@@ -254,17 +141,25 @@ fn pool_line(case: &str, who: &str, s: &Summary) -> String {
     )
 }
 
-/// One monitor, 16 monitors and one never-read monitor, alternated in the same phase.
+/// One monitor, 4 and 16 monitors and one never-read monitor, alternated in the same
+/// phase; 16 against one has the target.
 fn scaling(prefix: &str, secs: u64, armctl: Option<&Path>, ctx: &mut Vec<String>) -> Vec<Row> {
-    let mut cases = vec![("1 monitor", Monitors::One, Pool::default())];
+    let mut cases = vec![("1 monitor".to_string(), Monitors::One, Pool::default())];
     if let Some(path) = armctl {
-        let m = Monitors::Watchers {
-            armctl: path.to_path_buf(),
-            count: WATCHERS,
-        };
-        cases.push(("16 monitors", m, Pool::default()));
+        for count in [4, 16] {
+            // The bench's own subscriber is one of them.
+            let m = Monitors::Watchers {
+                armctl: path.to_path_buf(),
+                count: count - 1,
+            };
+            cases.push((format!("{count} monitors"), m, Pool::default()));
+        }
     }
-    cases.push(("+1 never-read monitor", Monitors::Stuck, Pool::default()));
+    cases.push((
+        "+1 never-read monitor".into(),
+        Monitors::Stuck,
+        Pool::default(),
+    ));
     for i in 0..2 {
         for (case, monitors, pool) in &mut cases {
             eprintln!("scaling: round {}/2: armd, {case}, {secs} s", i + 1);
@@ -279,7 +174,7 @@ fn scaling(prefix: &str, secs: u64, armctl: Option<&Path>, ctx: &mut Vec<String>
             ));
         }
     }
-    let summaries: Vec<(&str, Summary)> = cases
+    let summaries: Vec<(String, Summary)> = cases
         .into_iter()
         .map(|(case, _, pool)| (case, pool.summary()))
         .collect();
@@ -287,10 +182,9 @@ fn scaling(prefix: &str, secs: u64, armctl: Option<&Path>, ctx: &mut Vec<String>
     let mut rows = Vec::new();
     for (case, s) in &summaries {
         ctx.push(pool_line(&format!("scaling, {case}"), "armd", s));
-        if *case == "16 monitors" {
-            rows.extend(report::scaling_rows(case, s, one, Some(1.1)));
-        } else if *case != "1 monitor" {
-            rows.extend(report::scaling_rows(case, s, one, None));
+        let limit = (case == "16 monitors").then_some(SCALING_LIMIT);
+        if case != "1 monitor" {
+            rows.extend(report::scaling_rows(case, s, one, limit));
         }
     }
     rows
@@ -340,12 +234,12 @@ fn resources(prefix: &str, secs: u64, cyclic: Option<&Summary>, ctx: &mut Vec<St
         "{secs} s run: CPU time since start: {}",
         info.threads
     ));
-    let case = format!("CPU share over {secs} s");
+    let case = format!("daemon, {secs} s at 1 kHz");
     let cyc = cyclic.map(|c| (c.cpu_percent, "cyclictest, idle rounds"));
     vec![
-        report::resource_row(&case, cpu_percent(&info), cyc, 5.0, "%"),
-        report::resource_row("VmRSS", mb(info.vm_rss_kb), None, 30.0, "MB"),
-        report::resource_row("VmHWM", mb(info.vm_hwm_kb), None, 30.0, "MB"),
+        report::resource_row(&case, "CPU share", cpu_percent(&info), cyc, 5.0, "%"),
+        report::resource_row(&case, "VmRSS", mb(info.vm_rss_kb), None, 30.0, "MB"),
+        report::resource_row(&case, "VmHWM (peak)", mb(info.vm_hwm_kb), None, 30.0, "MB"),
     ]
 }
 

@@ -5,6 +5,7 @@
 //! executables in the target directory.
 
 pub mod daemon;
+pub mod vdev;
 
 use std::path::PathBuf;
 use std::process::{Command, Output};

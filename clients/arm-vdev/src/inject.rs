@@ -1,13 +1,18 @@
-//! The wire between host and device, with injected faults: each frame (in either
-//! direction) is lost with probability `drop` or has one byte XORed with a random non-zero
-//! value with probability `corrupt` (the byte may be the delimiter, which merges two frames).
+//! The wire between host and device, with injected faults: while faults are active, each
+//! frame (in either direction) is lost with probability `drop` or has one byte XORed with
+//! a random non-zero value with probability `corrupt` (the byte may be the delimiter, which
+//! merges two frames), and bursts of random bytes go out between frames.
 //!
 //! Incoming bytes are cut into frames at each 0x00 before injection, so the device knows
 //! which frames it corrupted; `corrupt_accepted` counts decoded frames that contained a
 //! flipped byte (the CRC should make it 0, always).
+//!
+//! Outgoing bytes, as written, also go through [`Wire`], a model of the host's decoder: it
+//! counts what a host that reads every byte must count (valid frames, CRC and framing
+//! errors, sensor sequence gaps), so tests can hold the daemon's counters to it exactly.
 
 use crate::pty::Pty;
-use armd_serial_proto::{encode, Decoder, Message, MAX_WIRE};
+use armd_serial_proto::{encode, seq_distance, Decoder, Message, MAX_WIRE};
 
 #[derive(Debug, Default, Clone, Copy)]
 pub struct Counts {
@@ -20,18 +25,112 @@ pub struct Counts {
     pub tx_corrupted: u64,
     pub tx_dropped: u64,
     pub tx_full: u64,
+    pub garbage_bursts: u64,
+    pub garbage_bytes: u64,
+}
+
+/// What the host's serial plant must count, given the bytes written: from the answer to
+/// the handshake's torque frame 0 (where the host's plant decoder takes over) until the next
+/// Info (a new handshake), summed over sessions.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct WireCounts {
+    pub frames: u64,
+    pub crc_errors: u64,
+    /// Framing errors and malformed frames, as `Diagnostics.link.framing_errors`.
+    pub framing_errors: u64,
+    pub seq_gaps: u64,
+}
+
+/// The host's decoder, modelled on the written bytes.
+struct Wire {
+    dec: Decoder,
+    /// Counting: the host's plant holds the link (between the first sensor frame of a
+    /// session and the next Info).
+    synced: bool,
+    last_seq: u16,
+    seq_gaps: u64,
+    /// The decoder's counters when counting last stopped, and what counted before.
+    mark: armd_serial_proto::DecodeCounters,
+    before: WireCounts,
+}
+
+impl Wire {
+    fn new() -> Self {
+        Self {
+            dec: Decoder::new(),
+            synced: false,
+            last_seq: 0,
+            seq_gaps: 0,
+            mark: Default::default(),
+            before: WireCounts::default(),
+        }
+    }
+
+    fn counts(&self) -> WireCounts {
+        let mut c = self.before;
+        if self.synced {
+            let d = self.dec.counters();
+            c.frames += u64::from(d.frames.wrapping_sub(self.mark.frames));
+            c.crc_errors += u64::from(d.crc_errors.wrapping_sub(self.mark.crc_errors));
+            c.framing_errors += u64::from(d.framing_errors.wrapping_sub(self.mark.framing_errors))
+                + u64::from(d.malformed.wrapping_sub(self.mark.malformed));
+        }
+        c.seq_gaps = self.seq_gaps;
+        c
+    }
+
+    /// Before a frame goes out: an Info starts a handshake (the host stops counting).
+    fn before_send(&mut self, m: &Message) {
+        if matches!(m, Message::Info(_)) && self.synced {
+            self.before = self.counts();
+            self.synced = false;
+        }
+    }
+
+    /// After a frame went out whole: the answer to torque frame 0 ends the handshake, and
+    /// the host's plant reads from the next byte on, with a fresh decoder.
+    fn after_send(&mut self, m: &Message) {
+        if let Message::Sensor(s) = m {
+            if s.ack == 0 {
+                self.before = self.counts();
+                self.dec.reset();
+                self.mark = self.dec.counters();
+                self.synced = true;
+                self.last_seq = s.seq;
+            }
+        }
+    }
+
+    fn written(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            let r = self.dec.push(b);
+            if !self.synced {
+                continue;
+            }
+            if let Some(Ok(Message::Sensor(s))) = r {
+                let d = seq_distance(self.last_seq, s.seq);
+                if d != 0 && d < 0x8000 {
+                    self.seq_gaps += u64::from(d - 1);
+                    self.last_seq = s.seq;
+                }
+            }
+        }
+    }
 }
 
 pub struct Injector {
     rng: fastrand::Rng,
     corrupt: f64,
     drop: f64,
+    /// Faults apply only while active (the `--faults-*` window).
+    pub active: bool,
     dec: Decoder,
     seg: [u8; 64],
     seg_len: usize,
     /// A flipped byte went into the decoder since its last delimiter.
     tainted: bool,
     counts: Counts,
+    wire: Wire,
 }
 
 impl Injector {
@@ -40,11 +139,13 @@ impl Injector {
             rng: fastrand::Rng::with_seed(seed),
             corrupt,
             drop,
+            active: true,
             dec: Decoder::new(),
             seg: [0; 64],
             seg_len: 0,
             tainted: false,
             counts: Counts::default(),
+            wire: Wire::new(),
         }
     }
 
@@ -57,8 +158,12 @@ impl Injector {
         }
     }
 
+    pub fn wire(&self) -> WireCounts {
+        self.wire.counts()
+    }
+
     fn chance(&mut self, p: f64) -> bool {
-        p > 0.0 && self.rng.f64() < p
+        self.active && p > 0.0 && self.rng.f64() < p
     }
 
     /// One byte from the host. `handle` gets each valid frame (and the device's count of
@@ -128,6 +233,7 @@ impl Injector {
     pub fn send(&mut self, pty: &Pty, m: &Message) {
         let mut buf = [0u8; MAX_WIRE];
         let Some(n) = encode(m, &mut buf) else { return };
+        self.wire.before_send(m);
         if self.chance(self.drop) {
             self.counts.tx_dropped += 1;
             return;
@@ -137,10 +243,36 @@ impl Injector {
             buf[i] ^= self.rng.u8(1..=255);
             self.counts.tx_corrupted += 1;
         }
-        if pty.write(&buf[..n]) {
+        let k = pty.write(&buf[..n]);
+        self.wire.written(&buf[..k]);
+        if k == n {
             self.counts.sent += 1;
+            self.wire.after_send(m);
         } else {
             self.counts.tx_full += 1;
         }
+    }
+
+    /// Writes `n` random bytes (0x00 among them, unless `nonzero`) between frames.
+    pub fn garbage(&mut self, pty: &Pty, n: usize, nonzero: bool) {
+        let mut buf = [0u8; 4096];
+        let n = n.min(buf.len());
+        for b in &mut buf[..n] {
+            *b = if nonzero {
+                self.rng.u8(1..=255)
+            } else {
+                self.rng.u8(..)
+            };
+        }
+        let k = pty.write(&buf[..n]);
+        self.wire.written(&buf[..k]);
+        self.counts.garbage_bytes += k as u64;
+    }
+
+    /// A burst of 1–64 random bytes (between frames, so the next frame may be lost).
+    pub fn garbage_burst(&mut self, pty: &Pty) {
+        let n = self.rng.usize(1..=64);
+        self.garbage(pty, n, false);
+        self.counts.garbage_bursts += 1;
     }
 }

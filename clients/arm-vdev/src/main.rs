@@ -5,14 +5,18 @@
 //! ```sh
 //! arm-vdev                                   # → /dev/pts/7
 //! armd --plant serial --port /dev/pts/7      # in another terminal
+//! arm-vdev --link /tmp/ttyARM                # a stable path: restart it to "replug"
 //! ```
 //!
-//! Later stdout lines are JSON events (`stall_begin`, `stall_end`, `watchdog`, `closed`) and,
-//! at exit (SIGTERM, SIGINT, or after `--close-after-s`), one `stats` line.
+//! Later stdout lines are JSON events (`usr1`, `faults_begin`, `faults_end`, `stall_begin`,
+//! `stall_end`, `flood_begin`, `flood_end`, `watchdog`, `closed`) and, at exit (SIGTERM,
+//! SIGINT, or after `--close-after-s`), one `stats` line.
 
 mod device;
 mod inject;
+mod link;
 mod pty;
+mod timeline;
 
 use armd::model::ArmModel;
 use armd::plant::SimPlant;
@@ -25,6 +29,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
+use timeline::{event, Timeline};
 
 /// A virtual motor board behind a pseudo-terminal, for armd's serial plant.
 #[derive(Debug, Parser)]
@@ -46,24 +51,56 @@ struct Args {
     /// Announce this protocol version (a wrong one makes armd refuse the device).
     #[arg(long, value_name = "V", default_value_t = device::VERSION)]
     version: u16,
+    /// Also reach the pseudo-terminal at PATH (a symbolic link, replaced if it exists and
+    /// removed at exit): a restarted arm-vdev reappears at the same path.
+    #[arg(long, value_name = "PATH")]
+    link: Option<PathBuf>,
     /// Fraction of frames (each direction) with one byte flipped on the wire.
     #[arg(long, value_name = "FRACTION", default_value_t = 0.0)]
     corrupt: f64,
     /// Fraction of frames (each direction) lost on the wire.
     #[arg(long, value_name = "FRACTION", default_value_t = 0.0)]
     drop: f64,
+    /// Bursts of 1–64 random bytes (0x00 among them) sent between frames, per second.
+    #[arg(long, value_name = "N", default_value_t = 0.0)]
+    garbage_bursts: f64,
+    /// --corrupt, --drop and --garbage-bursts start this many seconds after the start...
+    #[arg(long, value_name = "S", default_value_t = 0.0)]
+    faults_after_s: f64,
+    /// ...and last this long (default: to the end), s.
+    #[arg(long, value_name = "S")]
+    faults_for_s: Option<f64>,
     /// Stall (read nothing, send nothing) for this long, once, ms...
     #[arg(long, value_name = "MS")]
     stall_ms: Option<u64>,
     /// ...this many seconds after the start (default 1).
     #[arg(long, value_name = "S", default_value_t = 1.0)]
     stall_after_s: f64,
+    /// Babble for this long, once, ms: send only random bytes, answer nothing...
+    #[arg(long, value_name = "MS")]
+    flood_ms: Option<u64>,
+    /// ...this many seconds after the start (default 1)...
+    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    flood_after_s: f64,
+    /// ...at this many bytes per second (921 600 baud carries 92 160)...
+    #[arg(long, value_name = "BYTES", default_value_t = 200_000)]
+    flood_rate: u64,
+    /// ...with no 0x00 among them (one endless frame instead of many short ones).
+    #[arg(long)]
+    flood_nonzero: bool,
     /// Close the port (as if unplugged) and exit after this many seconds.
     #[arg(long, value_name = "S")]
     close_after_s: Option<f64>,
+    /// Count every `--…-after-s` from the first SIGUSR1 instead of from the start.
+    #[arg(long)]
+    after_usr1: bool,
     /// Seed of the fault injection (default: from the clock).
     #[arg(long)]
     seed: Option<u64>,
+    /// SCHED_FIFO priority, 0 for normal scheduling: a motor board answers in time, so on a
+    /// busy machine run it as armd runs (a warning where not permitted).
+    #[arg(long, value_name = "P", default_value_t = 0)]
+    priority: u8,
 }
 
 fn now_ns() -> u64 {
@@ -115,69 +152,151 @@ fn run(args: &Args) -> Result<(), String> {
         fraction("corrupt", args.corrupt)?,
         fraction("drop", args.drop)?,
     );
+    if !(args.garbage_bursts >= 0.0 && args.garbage_bursts <= 1e6) {
+        return Err(format!(
+            "--garbage-bursts must be between 0 and 1000000 per second, got {}",
+            args.garbage_bursts
+        ));
+    }
+    let rt = armd::rt::setup::apply(&armd::rt::RtSettings {
+        priority: args.priority,
+        ..Default::default()
+    })
+    .map_err(|e| e.to_string())?;
+    for w in rt.warnings() {
+        eprintln!("arm-vdev: {w}");
+    }
     let term = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
         signal_hook::flag::register(sig, Arc::clone(&term)).map_err(|e| e.to_string())?;
     }
+    let usr1 = Arc::new(AtomicBool::new(false));
+    signal_hook::flag::register(signal_hook::consts::SIGUSR1, Arc::clone(&usr1))
+        .map_err(|e| e.to_string())?;
     let pty = pty::Pty::open().map_err(|e| format!("cannot open a pseudo-terminal: {e}"))?;
+    let link = match &args.link {
+        Some(p) => Some(
+            link::Link::create(p, &pty.path)
+                .map_err(|e| format!("cannot make the link {}: {e}", p.display()))?,
+        ),
+        None => None,
+    };
     println!("{}", pty.path);
+    let port = args
+        .link
+        .as_ref()
+        .map_or(pty.path.clone(), |p| p.display().to_string());
     eprintln!(
-        "arm-vdev: virtual device on {} (protocol v{}, {} Hz, watchdog {} ms); run: armd --plant serial --port {}",
-        pty.path, spec.version, rate, spec.watchdog_ms, pty.path
+        "arm-vdev: virtual device on {} (protocol v{}, {} Hz, watchdog {} ms); run: armd --plant serial --port {port}",
+        pty.path, spec.version, rate, spec.watchdog_ms
     );
     let start = now_ns();
-    let secs = |s: f64| start + (s * 1e9) as u64;
-    let mut stall_at = args.stall_ms.map(|ms| (secs(args.stall_after_s), ms));
-    let close_at = args.close_after_s.map(secs);
     let mut dev = Device::new(spec, plant, start);
-    let mut buf = [0u8; 4096];
+    let mut timeline = Timeline::new(
+        timeline::Plan {
+            after_usr1: args.after_usr1,
+            stall: args.stall_ms.map(|ms| (args.stall_after_s, ms)),
+            flood: args.flood_ms.map(|ms| (args.flood_after_s, ms)),
+            close_after_s: args.close_after_s,
+            faults_after_s: args.faults_after_s,
+            faults_for_s: args.faults_for_s,
+            garbage_bursts: args.garbage_bursts,
+        },
+        start,
+    );
     while !term.load(Ordering::Relaxed) {
         let now = now_ns();
-        if close_at.is_some_and(|t| now >= t) {
+        if usr1.load(Ordering::Relaxed) {
+            timeline.usr1(now);
+        }
+        if timeline.close_due(now) {
+            // Unplugged: the link goes first, as udev removes it.
+            drop(link);
             drop(pty);
             event("closed", now);
             break;
         }
-        if let Some((t, ms)) = stall_at.filter(|(t, _)| now >= *t) {
-            let _ = t;
-            stall_at = None;
+        if let Some(ms) = timeline.stall_due(now) {
             event("stall_begin", now);
             std::thread::sleep(std::time::Duration::from_millis(ms));
             event("stall_end", now_ns());
             continue;
         }
-        let wait = dev.next_tick_ns().saturating_sub(now).min(1_000_000);
-        if pty.wait(wait) {
-            let n = pty.read(&mut buf);
-            for &b in &buf[..n] {
-                inj.receive(b, |m, rx_errors| {
-                    let t = now_ns();
-                    dev.on_frame(m, t, rx_errors)
-                })
-                .into_iter()
-                .for_each(|reply| inj.send(&pty, &reply));
-            }
+        if let Some(ms) = timeline.flood_due(now) {
+            flood(args, &pty, &mut inj, &mut dev, ms, &term);
+            continue;
         }
-        if dev.on_clock(now_ns()) {
-            event("watchdog", now_ns());
+        timeline.faults(now, &mut inj);
+        if timeline.burst_due(now) {
+            inj.garbage_burst(&pty);
         }
+        serve(&pty, &mut inj, &mut dev);
     }
     stats(&dev, &inj);
     Ok(())
 }
 
-fn event(name: &str, t_ns: u64) {
-    println!("{{\"event\":\"{name}\",\"t_ns\":{t_ns}}}");
+/// One turn of the normal service: answers what arrived (waiting up to the next period),
+/// and runs the device's clock and watchdog.
+fn serve(pty: &pty::Pty, inj: &mut Injector, dev: &mut Device) {
+    let mut buf = [0u8; 4096];
+    let wait = dev.next_tick_ns().saturating_sub(now_ns()).min(1_000_000);
+    if pty.wait(wait) {
+        let n = pty.read(&mut buf);
+        for &b in &buf[..n] {
+            inj.receive(b, |m, rx_errors| dev.on_frame(m, now_ns(), rx_errors))
+                .into_iter()
+                .for_each(|reply| inj.send(pty, &reply));
+        }
+    }
+    if dev.on_clock(now_ns()) {
+        event("watchdog", now_ns());
+    }
+}
+
+/// A babbling device: for `ms`, random bytes at `--flood-rate`, read input thrown away,
+/// nothing answered. The arm keeps its clock (and the device its watchdog).
+fn flood(
+    args: &Args,
+    pty: &pty::Pty,
+    inj: &mut Injector,
+    dev: &mut Device,
+    ms: u64,
+    term: &AtomicBool,
+) {
+    let begin = now_ns();
+    event("flood_begin", begin);
+    let end = begin + ms * 1_000_000;
+    let mut buf = [0u8; 4096];
+    let mut sent_ns = begin;
+    while now_ns() < end && !term.load(Ordering::Relaxed) {
+        while pty.read(&mut buf) > 0 {}
+        // Bytes due since the last write, at the rate (at most one buffer at a time).
+        let now = now_ns();
+        let due = (now - sent_ns) * args.flood_rate / 1_000_000_000;
+        if due > 0 {
+            inj.garbage(pty, due as usize, args.flood_nonzero);
+            sent_ns = now;
+        }
+        if dev.on_clock(now) {
+            event("watchdog", now);
+        }
+        std::thread::sleep(std::time::Duration::from_micros(500));
+    }
+    event("flood_end", now_ns());
 }
 
 fn stats(dev: &Device, inj: &Injector) {
     let c = dev.counts;
     let r = inj.counts();
+    let w = inj.wire();
     println!(
         "{{\"event\":\"stats\",\"torque_frames\":{},\"torque_ignored\":{},\"hellos\":{},\
          \"watchdog_trips\":{},\"rx_rejected\":{},\"rx_crc_errors\":{},\"rx_corrupted\":{},\
          \"rx_dropped\":{},\"corrupt_accepted\":{},\"sensor_sent\":{},\"tx_corrupted\":{},\
-         \"tx_dropped\":{},\"tx_full\":{}}}",
+         \"tx_dropped\":{},\"tx_full\":{},\"garbage_bursts\":{},\"garbage_bytes\":{},\
+         \"wire_frames\":{},\"wire_crc_errors\":{},\"wire_framing_errors\":{},\
+         \"wire_seq_gaps\":{}}}",
         c.torque_frames,
         c.torque_ignored,
         c.hellos,
@@ -190,6 +309,12 @@ fn stats(dev: &Device, inj: &Injector) {
         r.sent,
         r.tx_corrupted,
         r.tx_dropped,
-        r.tx_full
+        r.tx_full,
+        r.garbage_bursts,
+        r.garbage_bytes,
+        w.frames,
+        w.crc_errors,
+        w.framing_errors,
+        w.seq_gaps
     );
 }

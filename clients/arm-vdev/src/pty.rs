@@ -89,10 +89,11 @@ impl Pty {
         n.max(0) as usize
     }
 
-    /// Non-blocking write; false if it did not all fit (the host is not reading).
-    pub fn write(&self, buf: &[u8]) -> bool {
+    /// Non-blocking write; returns how many bytes fit (fewer than all: the host is not
+    /// reading).
+    pub fn write(&self, buf: &[u8]) -> usize {
         // SAFETY: `buf` is valid for reads of its length.
         let n = unsafe { libc::write(self.master.as_raw_fd(), buf.as_ptr().cast(), buf.len()) };
-        n == buf.len() as isize
+        n.max(0) as usize
     }
 }

@@ -18,7 +18,9 @@ mod ports;
 mod tests;
 
 pub use commands::*;
-pub use ports::{EventSubscriber, PublishError, SetpointPublisher, StateSubscriber};
+pub use ports::{
+    DiagnosticsSubscriber, EventSubscriber, PublishError, SetpointPublisher, StateSubscriber,
+};
 
 use armd_ipc_types::{self as ipc_types, service, Command, Reply, PROTOCOL_VERSION};
 use iceoryx2::port::client::Client;
@@ -255,6 +257,18 @@ impl Connection {
             .open()
             .map_err(|e| open_error(&self.prefix, &name, classify_event(e)))?;
         EventSubscriber::new(&name, samples, wakeups)
+    }
+
+    /// A subscriber to the daemon's diagnostics (counters and timing histograms).
+    pub fn diagnostics_subscriber(&self) -> Result<DiagnosticsSubscriber, ConnectError> {
+        let name = self.service_name(service::DIAGNOSTICS)?;
+        let svc = self
+            .node
+            .service_builder(&name)
+            .publish_subscribe::<ipc_types::Diagnostics>()
+            .open()
+            .map_err(|e| open_error(&self.prefix, &name, classify_pubsub(e)))?;
+        DiagnosticsSubscriber::new(&name, &svc)
     }
 
     fn service_name(&self, suffix: &str) -> Result<ServiceName, ConnectError> {

@@ -2,7 +2,7 @@
 //! once, so a client never holds more than one of the daemon's borrowed-sample slots.
 
 use crate::ConnectError;
-use armd_ipc_types::{Event, Setpoint, State};
+use armd_ipc_types::{Diagnostics, Event, Setpoint, State};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::{Subscriber, SubscriberCreateError};
@@ -15,6 +15,10 @@ use std::time::{Duration, Instant};
 pub(crate) const STATE_BUFFER: usize = 1024;
 /// Events a subscriber can hold unread; the daemon raises at most 16 per cycle.
 const EVENT_BUFFER: usize = 64;
+/// Diagnostics samples a subscriber can hold unread (the most the daemon offers).
+const DIAGNOSTICS_BUFFER: usize = 8;
+/// Sleep between polls in [`DiagnosticsSubscriber::next`]: diagnostics come at 10 Hz.
+const DIAGNOSTICS_POLL: Duration = Duration::from_millis(5);
 /// Sleep between polls in [`StateSubscriber::next`]: a fifth of the daemon's period.
 const STATE_POLL: Duration = Duration::from_micros(200);
 
@@ -121,6 +125,42 @@ impl StateSubscriber {
     /// How many samples this subscriber can hold unread before losing the oldest.
     pub fn buffer_size(&self) -> usize {
         self.sub.buffer_size()
+    }
+}
+
+/// Subscriber to `<prefix>diagnostics` (published at `daemon.diagnostics_hz`).
+pub struct DiagnosticsSubscriber {
+    sub: Subscriber<ipc::Service, Diagnostics, ()>,
+}
+
+impl DiagnosticsSubscriber {
+    pub(crate) fn new(
+        name: &ServiceName,
+        service: &PubSubService<ipc::Service, Diagnostics, ()>,
+    ) -> Result<Self, ConnectError> {
+        let sub = subscriber(name.as_str(), service, DIAGNOSTICS_BUFFER)?;
+        Ok(Self { sub })
+    }
+
+    /// The newest unread sample, discarding the older ones.
+    pub fn latest(&self) -> Option<Diagnostics> {
+        let mut last = None;
+        drain(&self.sub, |d| last = Some(*d));
+        last
+    }
+
+    /// The oldest unread sample, waiting up to `timeout` for one.
+    pub fn next(&self, timeout: Duration) -> Option<Diagnostics> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Ok(Some(sample)) = self.sub.receive() {
+                return Some(*sample.payload());
+            }
+            if Instant::now() >= deadline {
+                return None;
+            }
+            std::thread::sleep(DIAGNOSTICS_POLL);
+        }
     }
 }
 

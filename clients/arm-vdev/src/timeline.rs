@@ -1,0 +1,117 @@
+//! When the timed faults happen: the fault window (`--faults-after-s`, `--faults-for-s`),
+//! garbage bursts within it, the stall, the flood and the close, each at an offset from
+//! the start or (`--after-usr1`) from the first SIGUSR1, so a test can place them after its
+//! own set-up whatever the machine's speed.
+
+use crate::inject::Injector;
+
+/// The command line's schedule: offsets in seconds, durations in ms.
+pub struct Plan {
+    pub after_usr1: bool,
+    pub stall: Option<(f64, u64)>,
+    pub flood: Option<(f64, u64)>,
+    pub close_after_s: Option<f64>,
+    pub faults_after_s: f64,
+    pub faults_for_s: Option<f64>,
+    /// Per second.
+    pub garbage_bursts: f64,
+}
+
+/// When the timed faults happen: offsets from the start, or (`--after-usr1`) from the
+/// first SIGUSR1.
+pub struct Timeline {
+    origin: Option<u64>,
+    stall: Option<(f64, u64)>,
+    flood: Option<(f64, u64)>,
+    close_after_s: Option<f64>,
+    faults_after_s: f64,
+    faults_for_s: Option<f64>,
+    /// 0: not begun, 1: active, 2: ended.
+    faults_phase: u8,
+    burst_every_ns: Option<u64>,
+    next_burst_ns: u64,
+}
+
+impl Timeline {
+    pub fn new(plan: Plan, start: u64) -> Self {
+        Self {
+            origin: (!plan.after_usr1).then_some(start),
+            stall: plan.stall,
+            flood: plan.flood,
+            close_after_s: plan.close_after_s,
+            faults_after_s: plan.faults_after_s,
+            faults_for_s: plan.faults_for_s,
+            faults_phase: 0,
+            burst_every_ns: (plan.garbage_bursts > 0.0)
+                .then(|| (1e9 / plan.garbage_bursts).max(1.0) as u64),
+            next_burst_ns: 0,
+        }
+    }
+
+    pub fn usr1(&mut self, now: u64) {
+        if self.origin.is_none() {
+            self.origin = Some(now);
+            event("usr1", now);
+        }
+    }
+
+    fn due(&self, now: u64, after_s: f64) -> bool {
+        self.origin
+            .is_some_and(|o| now >= o + (after_s.max(0.0) * 1e9) as u64)
+    }
+
+    pub fn close_due(&self, now: u64) -> bool {
+        self.close_after_s.is_some_and(|s| self.due(now, s))
+    }
+
+    pub fn stall_due(&mut self, now: u64) -> Option<u64> {
+        let (after, ms) = self.stall?;
+        self.due(now, after).then(|| {
+            self.stall = None;
+            ms
+        })
+    }
+
+    pub fn flood_due(&mut self, now: u64) -> Option<u64> {
+        let (after, ms) = self.flood?;
+        self.due(now, after).then(|| {
+            self.flood = None;
+            ms
+        })
+    }
+
+    /// Switches the injected faults on and off at the window's edges.
+    pub fn faults(&mut self, now: u64, inj: &mut Injector) {
+        let begun = self.due(now, self.faults_after_s);
+        let ended = self
+            .faults_for_s
+            .is_some_and(|d| self.due(now, self.faults_after_s + d));
+        let phase = u8::from(begun) + u8::from(begun && ended);
+        if phase != self.faults_phase {
+            if self.faults_phase == 0 {
+                event("faults_begin", now);
+            }
+            if phase == 2 {
+                event("faults_end", now);
+            }
+            self.faults_phase = phase;
+        }
+        inj.active = phase == 1;
+    }
+
+    pub fn burst_due(&mut self, now: u64) -> bool {
+        let Some(every) = self.burst_every_ns else {
+            return false;
+        };
+        if self.faults_phase != 1 || now < self.next_burst_ns {
+            return false;
+        }
+        self.next_burst_ns = now + every;
+        true
+    }
+}
+
+/// One JSON event line on stdout.
+pub fn event(name: &str, t_ns: u64) {
+    println!("{{\"event\":\"{name}\",\"t_ns\":{t_ns}}}");
+}

@@ -1,0 +1,350 @@
+//! Serial faults from the virtual device, end to end: the real `armd --plant serial` over a
+//! real pseudo-terminal to `arm-vdev`, which injects the fault. Frames lost on the wire, a
+//! device that sends garbage between frames, a device that floods nothing but garbage, and
+//! a device unplugged and plugged back in at the same path. (serial_e2e.rs has corruption,
+//! a stall, a vanished port and a wrong protocol version.)
+//!
+//! The counters are read where clients read them, in `Diagnostics.link`, and held to what
+//! the device says went over the wire: arm-vdev runs a model of the host's decoder on the
+//! bytes it wrote (`wire_*` in its stats). Fault windows start on SIGUSR1 (`--after-usr1`),
+//! once the arm holds its pose, whatever this machine's speed.
+//!
+//! The tests run one at a time (see `one_at_a_time`).
+
+use armd_client::Connection;
+use armd_ipc_types::{fault, Diagnostics, Mode, State};
+use armd_tests::stdout;
+use armd_tests::vdev::{
+    diagnostics_until, dist_to, log_of, ok, one_at_a_time, states_until, states_until_on,
+    SerialArmd, Vdev,
+};
+use serde_json::Value;
+use std::time::{Duration, Instant};
+
+/// armd on `port` with a link watchdog of `periods` cycles (the default is 20). These
+/// tests are about what the daemon counts and how it recovers, not about the watchdog's
+/// timing (serial_e2e's stall test is): on a machine busy with builds, even real-time
+/// processes wait tens of milliseconds for the kernel's own (normal priority) worker that
+/// moves bytes across a pseudo-terminal, which 20 cycles would rightly call a dead link.
+fn armd_with_timeout(test: &str, port: &str, periods: u32) -> SerialArmd {
+    let dir = armd_tests::scratch_dir(test);
+    let cfg = dir.join("armd.toml");
+    std::fs::write(
+        &cfg,
+        format!("[serial]\nlink_timeout_periods = {periods}\n"),
+    )
+    .unwrap();
+    SerialArmd::start_on(test, port, &["--config", cfg.to_str().unwrap()])
+}
+
+/// The device's own command watchdog, relaxed for the same reason (the stall test checks
+/// it at 50 ms).
+const DEVICE_WATCHDOG: [&str; 2] = ["--watchdog-ms", "500"];
+
+/// Enables the daemon and moves the arm to a pose it then holds, away from the hanging pose
+/// so that every torque frame carries real torque.
+fn hold(armd: &SerialArmd) {
+    ok(&armd.armctl("enable", &[]));
+    ok(&armd.armctl(
+        "move",
+        &["--joint", "0.3,2.0,1.0", "--duration", "0.5", "--wait"],
+    ));
+}
+
+fn get(stats: &Value, key: &str) -> u64 {
+    stats[key]
+        .as_u64()
+        .unwrap_or_else(|| panic!("no {key} in {stats}"))
+}
+
+/// What states said while the device's fault window was open.
+struct Window {
+    states: u64,
+    gaps: u64,
+    /// Largest change of a joint angle from the first state of the window, rad.
+    worst_drift: f64,
+    /// Largest change of a joint angle in one period, rad: a bad reading taken as valid
+    /// would show as a jump.
+    worst_step: f64,
+}
+
+fn max_diff(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    a.iter().zip(b).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max)
+}
+
+/// Sends SIGUSR1 (the fault window opens) and watches every state until the window
+/// closes: the arm must hold its pose, unfaulted, all along. Returns the window's end.
+fn hold_through_faults(vdev: &mut Vdev, conn: &Connection) -> (u64, Window) {
+    let sub = conn.state_subscriber().unwrap();
+    vdev.signal(libc::SIGUSR1);
+    let mut w = Window {
+        states: 0,
+        gaps: 0,
+        worst_drift: 0.0,
+        worst_step: 0.0,
+    };
+    let mut last: Option<State> = None;
+    let mut first: Option<[f64; 3]> = None;
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let end = loop {
+        assert!(Instant::now() < deadline, "no faults_end from arm-vdev");
+        sub.drain(|s| {
+            assert_eq!(s.faults, 0, "faulted at seq {}: {s:?}", s.seq);
+            assert_eq!(s.mode, Mode::Hold.code(), "{s:?}");
+            let q0 = *first.get_or_insert(s.q);
+            w.worst_drift = w.worst_drift.max(max_diff(&s.q, &q0));
+            if let Some(p) = last {
+                w.gaps += s.seq - p.seq - 1;
+                w.worst_step = w.worst_step.max(max_diff(&s.q, &p.q));
+            }
+            last = Some(*s);
+            w.states += 1;
+        });
+        if let Some(e) = vdev.try_event("faults_end") {
+            break e["t_ns"].as_u64().unwrap();
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    (end, w)
+}
+
+/// The arm held its pose through the window: no jump, no sag towards the hanging pose
+/// (about a radian away per joint).
+fn holds(w: &Window) {
+    assert!(
+        w.worst_step < 1e-3,
+        "angle jumped {} rad in a period",
+        w.worst_step
+    );
+    assert!(w.worst_drift < 0.02, "drifted {} rad", w.worst_drift);
+}
+
+/// The first diagnostics published at least `after_ms` after `t_ns`: by then the counters
+/// of a fault window that ended at `t_ns` have settled.
+fn diagnostics_after(conn: &Connection, t_ns: u64, after_ms: u64) -> Diagnostics {
+    diagnostics_until(conn, Duration::from_secs(5), "diagnostics", |d| {
+        d.t_ns > t_ns + after_ms * 1_000_000
+    })
+}
+
+#[test]
+fn dropped_frames_are_counted_as_sequence_gaps_in_diagnostics_and_the_arm_holds() {
+    let _one = one_at_a_time();
+    // 2 % of the frames lost in each direction for 5 s.
+    let mut vdev = Vdev::start(&[
+        "--drop",
+        "0.02",
+        "--seed",
+        "11",
+        "--faults-for-s",
+        "5",
+        "--after-usr1",
+        DEVICE_WATCHDOG[0],
+        DEVICE_WATCHDOG[1],
+    ]);
+    let armd = armd_with_timeout("ser_drop", &vdev.path, 200);
+    hold(&armd);
+    let conn = Connection::connect(&armd.prefix, "ser-drop").unwrap();
+    let (end, w) = hold_through_faults(&mut vdev, &conn);
+    let d = diagnostics_after(&conn, end, 200);
+    let log = log_of(armd);
+    let stats = vdev.stop();
+    eprintln!(
+        "device: {stats}\nhost: {:?}\n{} states ({} lost by this subscriber), worst drift \
+         {:.2e} rad, worst step {:.2e} rad",
+        d.link, w.states, w.gaps, w.worst_drift, w.worst_step
+    );
+    // The device lost sensor frames and torque frames (which it then did not answer).
+    let lost = get(&stats, "tx_dropped");
+    assert!(lost > 20 && get(&stats, "rx_dropped") > 20, "{stats}");
+    // Every lost sensor frame is a gap in the sequence numbers the host saw: exactly.
+    assert_eq!(get(&stats, "wire_seq_gaps"), lost, "{stats}");
+    assert_eq!(d.link.seq_gaps, lost, "{:?}\n{stats}", d.link);
+    // Losses are counted, nothing else: no rejected frame, no watchdog expiry.
+    assert_eq!((d.link.crc_errors, d.link.framing_errors), (0, 0));
+    assert_eq!((d.link.timeouts, d.link.reconnects), (0, 0));
+    // Every sensor frame the host took was one the device sent whole.
+    assert!(
+        d.link.sensor_frames <= get(&stats, "wire_frames"),
+        "{stats}"
+    );
+    // The arm held its pose all through.
+    holds(&w);
+    assert!(log.contains("serial link counters at shutdown"), "{log}");
+}
+
+#[test]
+fn garbage_between_frames_is_rejected_and_counted_exactly_and_the_decoder_resynchronises() {
+    let _one = one_at_a_time();
+    // 50 bursts a second of 1–64 random bytes (0x00 among them) for 4 s: each burst costs
+    // the frame it runs into, unless it happens to end on a 0x00.
+    let mut vdev = Vdev::start(&[
+        "--garbage-bursts",
+        "50",
+        "--seed",
+        "5",
+        "--faults-for-s",
+        "4",
+        "--after-usr1",
+        DEVICE_WATCHDOG[0],
+        DEVICE_WATCHDOG[1],
+    ]);
+    let armd = armd_with_timeout("ser_garbage", &vdev.path, 200);
+    hold(&armd);
+    let conn = Connection::connect(&armd.prefix, "ser-garbage").unwrap();
+    let (end, w) = hold_through_faults(&mut vdev, &conn);
+    let d = diagnostics_after(&conn, end, 200);
+    // After the garbage, clean frames again: the decoder is back in sync.
+    let later = diagnostics_after(&conn, end, 700);
+    drop(log_of(armd));
+    let stats = vdev.stop();
+    eprintln!("device: {stats}\nhost: {:?}", d.link);
+    let bursts = get(&stats, "garbage_bursts");
+    assert!(bursts >= 100, "{stats}");
+    // The host rejected exactly what the device's model of the host's decoder rejected on
+    // the bytes it wrote, and counted the lost frames as sequence gaps.
+    assert_eq!(d.link.crc_errors, get(&stats, "wire_crc_errors"), "{stats}");
+    assert_eq!(
+        d.link.framing_errors,
+        get(&stats, "wire_framing_errors"),
+        "{stats}"
+    );
+    assert_eq!(d.link.seq_gaps, get(&stats, "wire_seq_gaps"), "{stats}");
+    let rejected = d.link.crc_errors + d.link.framing_errors;
+    assert!(
+        rejected >= bursts * 9 / 10,
+        "{bursts} bursts, {rejected} rejected"
+    );
+    // Rejections alone never fault the link.
+    assert_eq!((d.link.timeouts, d.link.reconnects), (0, 0));
+    holds(&w);
+    assert_eq!(
+        (later.link.crc_errors, later.link.framing_errors),
+        (d.link.crc_errors, d.link.framing_errors)
+    );
+    // Every cycle since got its answer (but the few in flight).
+    let cycles = later.cycles - d.cycles;
+    let answers = later.link.sensor_frames - d.link.sensor_frames;
+    assert!(
+        answers + 10 >= cycles,
+        "{answers} answers in {cycles} cycles"
+    );
+}
+
+#[test]
+fn a_device_flooding_garbage_faults_the_link_with_zero_torque_and_recovers_after_reset() {
+    let _one = one_at_a_time();
+    // 500 ms of nothing but random bytes at 200 kB/s (twice what 921 600 baud carries),
+    // no answer to anything; a link watchdog of 100 cycles.
+    let mut vdev = Vdev::start(&[
+        "--flood-ms",
+        "500",
+        "--flood-after-s",
+        "0",
+        "--after-usr1",
+        DEVICE_WATCHDOG[0],
+        DEVICE_WATCHDOG[1],
+    ]);
+    let armd = armd_with_timeout("ser_flood", &vdev.path, 100);
+    hold(&armd);
+    let conn = Connection::connect(&armd.prefix, "ser-flood").unwrap();
+    let before = diagnostics_after(&conn, 0, 0);
+    let states = conn.state_subscriber().unwrap();
+    vdev.signal(libc::SIGUSR1);
+    let got = states_until_on(&states, Duration::from_secs(5), "link fault", |s| {
+        s.faults & fault::LINK != 0
+    });
+    let flood = vdev.event_t_ns("flood_begin", Duration::from_secs(1));
+    let faulted = got.last().unwrap();
+    assert_eq!(got[got.len() - 2].faults, 0, "healthy until the flood");
+    // The last answer came at most a period before the flood; 100 cycles without a valid
+    // frame later the link faults (cycles the daemon skipped do not count, hence the
+    // margin above).
+    let after_ms = (faulted.t_ns as f64 - flood as f64) / 1e6;
+    assert!(
+        (98.0..=250.0).contains(&after_ms),
+        "faulted {after_ms} ms after the flood began"
+    );
+    assert_eq!(faulted.mode, Mode::Faulted.code());
+    assert_eq!(faulted.tau, [0.0; 3], "zero torque in the faulting cycle");
+    // The loop ran on through the flood, publishing every cycle, with zero torque.
+    let end = vdev.event_t_ns("flood_end", Duration::from_secs(5));
+    let through = states_until(&conn, Duration::from_secs(2), "after the flood", |s| {
+        s.t_ns > end
+    });
+    assert!(through.iter().all(|s| s.tau == [0.0; 3]));
+    // The garbage was counted as rejected frames; after it the helper thread reconnects,
+    // and the daemon stays faulted until reset.
+    let d = diagnostics_until(&conn, Duration::from_secs(10), "reconnected", |d| {
+        d.link.reconnects == 1
+    });
+    eprintln!("before {:?}\nafter  {:?}", before.link, d.link);
+    let rejected = |d: &Diagnostics| d.link.crc_errors + d.link.framing_errors;
+    assert!(rejected(&d) > rejected(&before) + 5, "{:?}", d.link);
+    assert_eq!(d.link.timeouts, before.link.timeouts + 1);
+    let status = armd.armctl("status", &["--json"]);
+    ok(&status);
+    assert!(stdout(&status).contains("faulted"), "{}", stdout(&status));
+    ok(&armd.armctl("reset", &[]));
+    move_reaches_the_target(&armd, &conn);
+    let log = log_of(armd);
+    assert!(log.contains("serial link re-established"), "{log}");
+    let stats = vdev.stop();
+    assert!(get(&stats, "garbage_bytes") > 20_000, "{stats}");
+}
+
+/// Enables the daemon and moves the tip to 13.5, 0, 8 in: it gets there, unfaulted.
+fn move_reaches_the_target(armd: &SerialArmd, conn: &Connection) {
+    ok(&armd.armctl("enable", &[]));
+    ok(&armd.armctl("move", &["--xyz", "13.5,0,8", "--duration", "1", "--wait"]));
+    let got = states_until(conn, Duration::from_secs(5), "tip within 0.01 in", |s| {
+        dist_to(s, [13.5, 0.0, 8.0]) < 0.01
+    });
+    let s = got.last().unwrap();
+    assert_eq!((s.mode, s.faults), (Mode::Hold.code(), 0), "{s:?}");
+}
+
+#[test]
+fn an_unplugged_device_plugged_back_at_the_same_path_reconnects_and_works_after_reset() {
+    let _one = one_at_a_time();
+    // The daemon opens a stable link (like /dev/serial/by-id/…), not the pty itself.
+    let dir = armd_tests::scratch_dir("ser_replug");
+    let link = dir.join("ttyARM");
+    let link_s = link.to_str().unwrap();
+    let mut first = Vdev::start(&["--link", link_s, DEVICE_WATCHDOG[0], DEVICE_WATCHDOG[1]]);
+    let armd = armd_with_timeout("ser_replug", link_s, 200);
+    hold(&armd);
+    let conn = Connection::connect(&armd.prefix, "ser-replug").unwrap();
+    // Unplugged: the device and its link go.
+    let gone = first.stop();
+    assert!(!link.exists(), "the link outlived its device");
+    let got = states_until(&conn, Duration::from_secs(2), "link fault", |s| {
+        s.faults & fault::LINK != 0
+    });
+    assert_eq!(got.last().unwrap().tau, [0.0; 3]);
+    armd.wait_log("serial reconnect failed", Duration::from_secs(5));
+    // Plugged back in: a new device (a fresh arm at the hanging pose) at the same path.
+    let mut second = Vdev::start(&["--link", link_s, DEVICE_WATCHDOG[0], DEVICE_WATCHDOG[1]]);
+    let d = diagnostics_until(&conn, Duration::from_secs(10), "reconnected", |d| {
+        d.link.reconnects == 1
+    });
+    // Faulted until reset, whatever the new device reports: zero torque all along.
+    let after = states_until(&conn, Duration::from_secs(2), "300 states", {
+        let t = d.t_ns;
+        move |s| s.t_ns > t + 300_000_000
+    });
+    assert!(
+        after
+            .iter()
+            .all(|s| s.tau == [0.0; 3] && s.mode == Mode::Faulted.code()),
+        "moved before reset"
+    );
+    ok(&armd.armctl("reset", &[]));
+    move_reaches_the_target(&armd, &conn);
+    let log = log_of(armd);
+    assert!(log.contains("serial link re-established"), "{log}");
+    let stats = second.stop();
+    eprintln!("first device: {gone}\nsecond device: {stats}");
+    assert!(get(&stats, "hellos") >= 1, "{stats}");
+    assert!(get(&stats, "torque_frames") > 500, "{stats}");
+}

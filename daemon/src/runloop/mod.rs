@@ -6,6 +6,8 @@
 //! inside iceoryx2's request-response port.
 
 mod commands;
+#[cfg(feature = "fuzzing")]
+pub mod offline;
 mod publish;
 
 use crate::control::{ControlCore, ControlOutput};
@@ -103,6 +105,21 @@ impl<P: Plant> Daemon<P> {
     /// tests run cycles back to back). Returns the commanded torque.
     pub fn cycle(&mut self, services: &Services, tick: &Tick, now_ns: impl Fn() -> u64) -> Joints {
         let start = now_ns();
+        let t = self.sense(tick);
+        services.drain_setpoints(|sp| self.offer(t, sp));
+        services.handle_commands(|cmd| self.dispatch(cmd, t));
+        self.actuate(t);
+        self.publish(services, tick);
+        self.seq += 1;
+        self.heartbeat.store(self.seq, Ordering::Release);
+        self.last_cycle_ns = now_ns().saturating_sub(start);
+        self.cycle_time.record(self.last_cycle_ns);
+        self.out.tau
+    }
+
+    /// The cycle's first part: read the plant, estimate velocity, check the limits.
+    /// Returns the cycle's time, ns.
+    fn sense(&mut self, tick: &Tick) -> u64 {
         let t = tick.deadline_ns;
         self.overruns += tick.missed;
         self.latency.record(tick.latency_ns);
@@ -113,31 +130,30 @@ impl<P: Plant> Daemon<P> {
         }
         self.qd = self.core.estimate_over(&self.q, 1 + tick.missed);
         self.at_limit = self.sup.check_state(t, &self.q, &self.qd);
-        let sup = &mut self.sup;
-        services.drain_setpoints(|sp| {
-            let sp = SetpointIn {
-                token: sp.token,
-                seq: sp.seq,
-                setpoint: Setpoint {
-                    q: sp.q.into(),
-                    qd: sp.qd.into(),
-                    qdd: sp.qdd.into(),
-                },
-            };
-            // Rejections are counted by the supervisor and published in diagnostics.
-            let _ = sup.offer_setpoint(t, &sp);
-        });
-        services.handle_commands(|cmd| self.dispatch(cmd, t));
+        t
+    }
+
+    /// One received setpoint, as the client wrote it into shared memory.
+    fn offer(&mut self, t: u64, sp: &armd_ipc_types::Setpoint) {
+        let sp = SetpointIn {
+            token: sp.token,
+            seq: sp.seq,
+            setpoint: Setpoint {
+                q: sp.q.into(),
+                qd: sp.qd.into(),
+                qdd: sp.qdd.into(),
+            },
+        };
+        // Rejections are counted by the supervisor and published in diagnostics.
+        let _ = self.sup.offer_setpoint(t, &sp);
+    }
+
+    /// After setpoints and commands: control law, saturation, write to the plant.
+    fn actuate(&mut self, t: u64) {
         self.control(t);
         if let Err(e) = self.plant.write(&self.out.tau) {
             self.plant_failed(t, e);
         }
-        self.publish(services, tick);
-        self.seq += 1;
-        self.heartbeat.store(self.seq, Ordering::Release);
-        self.last_cycle_ns = now_ns().saturating_sub(start);
-        self.cycle_time.record(self.last_cycle_ns);
-        self.out.tau
     }
 
     /// A plant error faults the daemon (zero torque from the next step on); a hardware

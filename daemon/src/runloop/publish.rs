@@ -32,7 +32,7 @@ impl<P: Plant> Daemon<P> {
         }
     }
 
-    fn state(&self, tick: &Tick) -> State {
+    pub(super) fn state(&self, tick: &Tick) -> State {
         let mut flags = self.at_limit << flag::AT_LIMIT_SHIFT;
         for (i, &s) in self.out.saturated.iter().enumerate() {
             if s {

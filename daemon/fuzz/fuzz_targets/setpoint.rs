@@ -1,0 +1,6 @@
+//! See `armd_fuzz::run_setpoint` for the input format and the harness for the checks.
+//! Run: `cd daemon/fuzz && cargo +nightly fuzz run setpoint`.
+
+#![no_main]
+
+libfuzzer_sys::fuzz_target!(|data: &[u8]| armd_fuzz::run_setpoint(data));

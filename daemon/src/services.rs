@@ -21,8 +21,9 @@ pub enum ServiceError {
     Iceoryx { what: String, detail: String },
 }
 
-/// Subscribers of the state service at most (monitors, loggers, trajectory clients).
-pub const MAX_STATE_SUBSCRIBERS: usize = 48;
+/// Subscribers of the state service at most (monitors, loggers, trajectory clients): room
+/// for fifty clients at once plus a logger and a trajectory client (faults_lifecycle.rs).
+pub const MAX_STATE_SUBSCRIBERS: usize = 64;
 /// Samples a state subscriber may buffer: 256 ms at 1 kHz.
 pub const STATE_BUFFER: usize = 256;
 /// Nodes that may open one service (each client process has one).

@@ -119,6 +119,12 @@ impl Armd {
         }
     }
 
+    /// SIGKILL, as a crash would: no shutdown, no cleanup. Waits for the exit.
+    pub fn kill(&mut self) -> ExitStatus {
+        self.signal(libc::SIGKILL);
+        self.child.wait().expect("wait")
+    }
+
     pub fn signal(&self, sig: libc::c_int) {
         // SAFETY: sending a signal to our own child process.
         unsafe { libc::kill(self.child.id() as libc::pid_t, sig) };

@@ -173,7 +173,10 @@ fn run<P: Plant>(
         let tick = ticker.wait();
         daemon.cycle(services, &tick, rt::now_ns);
     }
-    daemon.shut_down(services, rt::now_ns());
+    // On the grid like every cycle: torque drops to zero where the next cycle would have
+    // written it.
+    let tick = ticker.wait();
+    daemon.shut_down(services, &tick);
     Ok(())
 }
 

@@ -191,19 +191,33 @@ impl<P: Plant> Daemon<P> {
         }
     }
 
-    /// Zeroes the torque and tells the clients: the last act before exit.
-    pub fn shut_down(&mut self, services: &Services, now: u64) {
+    /// The last cycle before exit, on the grid deadline `tick`: zero torque, `Disabled`
+    /// (latched modes stay as they are, already at zero torque), and a last state that
+    /// shows it, so a subscriber sees the arm let go before the publisher disappears.
+    /// Setpoints and commands are left unread: nothing may re-enable the arm now.
+    pub fn shut_down(&mut self, services: &Services, tick: &Tick) {
+        let t = tick.deadline_ns;
         // Zero torque first; a failing link can do no more than that anyway.
         let _ = self.plant.write(&Joints::zeros());
-        self.out.tau = Joints::zeros();
+        self.overruns += tick.missed;
+        let _ = self.sup.disable(t);
+        self.was_enabled = false;
+        self.des = Setpoint::rest(self.q);
+        self.out = ControlOutput {
+            qd_est: self.qd,
+            tau: Joints::zeros(),
+            saturated: [false; 3],
+        };
         self.sup.events.push(
-            now,
+            t,
             armd_ipc_types::EventKind::ShuttingDown,
             self.sup.mode(),
             self.sup.faults(),
             0,
         );
-        self.publish_events(services);
+        self.publish(services, tick);
+        self.seq += 1;
+        self.heartbeat.store(self.seq, Ordering::Release);
     }
 }
 

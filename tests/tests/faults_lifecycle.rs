@@ -1,0 +1,675 @@
+//! Fault matrix, process lifecycle: clients SIGKILLed at every point of their life (while
+//! streaming, while holding control, while their reply waits unread, as monitors), fifty
+//! clients churning through a trajectory, `armd` itself SIGKILLed and restarted, and SIGTERM
+//! in the middle of a trajectory. After each: the loop kept its rate, nothing stale blocks
+//! the next client, and control can be taken again.
+
+use armd_client::{command, take_control, Connection};
+use armd_ipc_types::{flag, service, CommandCode, EventKind, Mode, ReplyStatus, State};
+use armd_tests::daemon::{wait_state, Armd};
+use armd_tests::{bin, scratch_dir, stderr, stdout};
+use iceoryx2::prelude::*;
+use std::io::{BufRead, BufReader};
+use std::path::PathBuf;
+use std::process::{Child, ChildStderr, ChildStdout, Command, Output, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{mpsc, Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+const T: Duration = Duration::from_secs(5);
+const PERIOD_NS: u64 = 1_000_000;
+/// The state service's subscriber ports (daemon/src/services.rs MAX_STATE_SUBSCRIBERS).
+const STATE_SUBSCRIBER_PORTS: usize = 64;
+
+/// The arm-traj tests' daemon configuration (see arm_traj_e2e.rs): a speed limit of 40 rad/s,
+/// because after tens of skipped deadlines on this shared machine the velocity estimate of
+/// the simulated arm spikes and would latch an over-speed fault mid-circle.
+const TRAJ_CONFIG: &str = "[limits]\nqd_max_rad_s = [40.0, 40.0, 40.0]\n";
+
+fn ok(out: &Output) {
+    assert!(
+        out.status.success(),
+        "{}\nstdout: {}\nstderr: {}",
+        out.status,
+        stdout(out),
+        stderr(out)
+    );
+}
+
+fn traj_daemon(test: &str, extra_config: &str) -> (Armd, PathBuf) {
+    let config = scratch_dir(test).join("armd.toml");
+    std::fs::write(&config, format!("{TRAJ_CONFIG}{extra_config}")).unwrap();
+    let armd = Armd::start(test, &["--config", config.to_str().unwrap()]);
+    (armd, config)
+}
+
+fn spawn_traj(armd: &Armd, config: &std::path::Path) -> Child {
+    Command::new(bin("arm-traj"))
+        .args([
+            "--prefix",
+            &armd.prefix,
+            "--no-progress",
+            "--json",
+            "--config",
+        ])
+        .arg(config)
+        .arg("circle")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn arm-traj")
+}
+
+/// Waits for `child` to exit, killing it (and failing) after `timeout`.
+fn finish(mut child: Child, timeout: Duration, what: &str) -> Output {
+    let deadline = Instant::now() + timeout;
+    while child.try_wait().unwrap().is_none() {
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            let out = child.wait_with_output().unwrap();
+            panic!(
+                "{what} did not finish within {timeout:?}\nstdout: {}\nstderr: {}",
+                stdout(&out),
+                stderr(&out)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.wait_with_output().unwrap()
+}
+
+fn sigkill(child: &mut Child) {
+    child.kill().unwrap();
+    // Reaped, so the pid is really gone (a zombie still answers kill(pid, 0)).
+    child.wait().unwrap();
+}
+
+/// Reads lines from `out` until one contains `what`; panics when the stream ends first or
+/// after `timeout`. The reading thread drains the rest, so the child never sees a closed
+/// pipe.
+fn wait_line(out: ChildStdout, what: &'static str, timeout: Duration) {
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(out).lines().map_while(Result::ok) {
+            if line.contains(what) {
+                let _ = tx.send(());
+            }
+        }
+    });
+    rx.recv_timeout(timeout)
+        .unwrap_or_else(|_| panic!("no `{what}` line within {timeout:?}"));
+}
+
+/// A child's stderr, collected line by line.
+struct Lines(Arc<Mutex<Vec<String>>>);
+
+impl Lines {
+    fn collect(err: ChildStderr) -> Lines {
+        let lines = Arc::new(Mutex::new(Vec::new()));
+        let sink = Arc::clone(&lines);
+        std::thread::spawn(move || {
+            for line in BufReader::new(err).lines().map_while(Result::ok) {
+                sink.lock().unwrap().push(line);
+            }
+        });
+        Lines(lines)
+    }
+
+    /// The first line containing `what`, waiting up to `timeout`.
+    fn wait(&self, what: &str, timeout: Duration) -> String {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(l) = self.0.lock().unwrap().iter().find(|l| l.contains(what)) {
+                return l.clone();
+            }
+            assert!(
+                Instant::now() < deadline,
+                "no `{what}` within {timeout:?}:\n{}",
+                self.0.lock().unwrap().join("\n")
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+}
+
+/// Every state sample, recorded by a thread of its own (subscriber buffer 256 ms, drained
+/// every 2 ms) until stopped or until the daemon has gone.
+struct Recorder {
+    stop: Arc<AtomicBool>,
+    handle: JoinHandle<Vec<State>>,
+}
+
+impl Recorder {
+    fn start(prefix: &str) -> Recorder {
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = Arc::clone(&stop);
+        let prefix = prefix.to_string();
+        let (ready_tx, ready_rx) = mpsc::channel();
+        let handle = std::thread::spawn(move || {
+            let conn = Connection::connect(&prefix, "lc-recorder").unwrap();
+            let sub = conn.state_subscriber().unwrap();
+            let mut got = Vec::with_capacity(60_000);
+            while got.is_empty() {
+                got.extend(sub.next(T));
+            }
+            ready_tx.send(()).unwrap();
+            while !flag.load(Ordering::Relaxed) {
+                if sub.drain(|s| got.push(*s)) == 0 && !sub.has_publisher() {
+                    break;
+                }
+                std::thread::sleep(Duration::from_millis(2));
+            }
+            sub.drain(|s| got.push(*s));
+            got
+        });
+        ready_rx.recv_timeout(T).expect("recorder got no state");
+        Recorder { stop, handle }
+    }
+
+    fn stop(self) -> Vec<State> {
+        self.stop.store(true, Ordering::Relaxed);
+        self.handle.join().unwrap()
+    }
+}
+
+/// What the recorded states say about the loop's rate.
+#[derive(Debug)]
+struct Rate {
+    cycles: u64,
+    /// Grid deadlines the loop skipped (the machine did not run it in time).
+    skipped: u64,
+    /// The most deadlines skipped in one go.
+    longest_skip: u64,
+    /// Samples the recorder missed (its thread starved for longer than its buffer).
+    lost: u64,
+    /// The daemon's compute time per cycle (read to publish, preemption included), µs:
+    /// median, 99th percentile, max.
+    cycle_us: [u64; 3],
+    /// Wake-up latency after the deadline, µs: median, 99th percentile, max.
+    wake_us: [u64; 3],
+}
+
+/// Median, 99th percentile and max of `v`, ns → µs.
+fn spread(mut v: Vec<u64>) -> [u64; 3] {
+    v.sort_unstable();
+    let at = |q: f64| v[((v.len() - 1) as f64 * q) as usize] / 1000;
+    [at(0.5), at(0.99), at(1.0)]
+}
+
+/// The loop ran on its grid, published every cycle and accounted for every deadline: each
+/// sample's time is the previous one's plus one period per cycle run and per deadline
+/// counted as skipped, and no stall lasted a second (a daemon stuck on a dead client's
+/// resource stays stuck). How many deadlines this shared, loaded 2-core machine makes the
+/// normal-priority test daemon skip, and how many samples the recorder's starved thread
+/// misses, are the machine's: printed, not asserted.
+fn assert_kept_rate(states: &[State], what: &str) -> Rate {
+    assert!(states.len() > 100, "{what}: only {} states", states.len());
+    let (mut longest_skip, mut lost) = (0, 0);
+    for w in states.windows(2) {
+        assert!(w[1].seq > w[0].seq, "{what}: seq out of order");
+        lost += w[1].seq - w[0].seq - 1;
+        let skipped = w[1].overruns - w[0].overruns;
+        assert_eq!(
+            w[1].t_ns - w[0].t_ns,
+            PERIOD_NS * (w[1].seq - w[0].seq + skipped),
+            "{what}: seq {} off the grid",
+            w[1].seq
+        );
+        longest_skip = longest_skip.max(skipped);
+    }
+    let (first, last) = (states[0], states[states.len() - 1]);
+    let rate = Rate {
+        cycles: last.seq - first.seq,
+        skipped: last.overruns - first.overruns,
+        longest_skip,
+        lost,
+        cycle_us: spread(states.iter().map(|s| s.cycle_ns).collect()),
+        wake_us: spread(states.iter().map(|s| s.wake_latency_ns).collect()),
+    };
+    eprintln!("{what}: {rate:?}");
+    assert!(rate.longest_skip < 1000, "{what}: {rate:?}");
+    rate
+}
+
+/// A new client takes control and its setpoint stream is followed: the daemon tracks, the
+/// holder is the new client, and the desired pose moves with its setpoints.
+fn assert_next_client_takes_control_and_streams(armd: &Armd) {
+    let conn = Connection::connect(&armd.prefix, "lc-next").unwrap();
+    let mut streamer = Command::new(bin("setpoint-stream"))
+        .arg(&armd.prefix)
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_line(streamer.stdout.take().unwrap(), "streaming", T);
+    let first = wait_state(&conn, T, "tracking the new client", |s| {
+        s.mode == Mode::Tracking.code() && s.flags & flag::CONTROL_HELD != 0
+    });
+    let status = conn.request(command(CommandCode::GetStatus), T).unwrap();
+    assert_eq!(
+        status.holder_pid,
+        streamer.id(),
+        "the new client holds control"
+    );
+    wait_state(&conn, T, "q_des following the stream", |s| {
+        s.mode == Mode::Tracking.code() && s.q_des != first.q_des
+    });
+    sigkill(&mut streamer);
+}
+
+fn is_stopped(pid: u32) -> bool {
+    // /proc/PID/stat: "pid (comm) S …"; the state follows the last ')'.
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .ok()
+        .and_then(|s| {
+            s.rsplit_once(')')
+                .map(|(_, rest)| rest.trim_start().starts_with('T'))
+        })
+        .unwrap_or(false)
+}
+
+fn poll_until(timeout: Duration, what: &str, mut cond: impl FnMut() -> bool) {
+    let deadline = Instant::now() + timeout;
+    while !cond() {
+        assert!(Instant::now() < deadline, "{what}: not within {timeout:?}");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+/// Ports on the daemon's services as iceoryx2 counts them (a dead process's ports count
+/// until its node is cleaned up): (state publishers, state subscribers, command servers,
+/// command clients).
+fn ports(prefix: &str) -> (usize, usize, usize, usize) {
+    let node = NodeBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .unwrap();
+    let state = node
+        .service_builder(&ServiceName::new(&service::name(prefix, service::STATE)).unwrap())
+        .publish_subscribe::<State>()
+        .open()
+        .unwrap();
+    let cmd = node
+        .service_builder(&ServiceName::new(&service::name(prefix, service::COMMAND)).unwrap())
+        .request_response::<armd_ipc_types::Command, armd_ipc_types::Reply>()
+        .open()
+        .unwrap();
+    let (s, c) = (state.dynamic_config(), cmd.dynamic_config());
+    (
+        s.number_of_publishers(),
+        s.number_of_subscribers(),
+        c.number_of_servers(),
+        c.number_of_clients(),
+    )
+}
+
+#[test]
+fn a_killed_setpoint_streamer_costs_the_loop_nothing_and_the_next_client_streams() {
+    // daemon_e2e.rs `a_killed_setpoint_client_leads_to_hold_and_control_can_be_taken_again`
+    // proves the hold and its timing; this adds the loop's rate and a next stream.
+    let armd = Armd::start("lc_stream", &[]);
+    ok(&armd.armctl("enable", &[]));
+    let rec = Recorder::start(&armd.prefix);
+    let conn = Connection::connect(&armd.prefix, "lc-stream-test").unwrap();
+    let mut first = Command::new(bin("setpoint-stream"))
+        .arg(&armd.prefix)
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_line(first.stdout.take().unwrap(), "streaming", T);
+    wait_state(&conn, T, "tracking", |s| s.mode == Mode::Tracking.code());
+    sigkill(&mut first);
+    wait_state(&conn, T, "hold after the stream died", |s| {
+        s.mode == Mode::Hold.code()
+    });
+    assert_next_client_takes_control_and_streams(&armd);
+    assert_kept_rate(&rec.stop(), "streamer killed");
+}
+
+#[test]
+fn a_client_killed_while_holding_control_leaves_the_arm_holding_and_control_free() {
+    let armd = Armd::start("lc_hold", &[]);
+    ok(&armd.armctl("enable", &[]));
+    let rec = Recorder::start(&armd.prefix);
+    let conn = Connection::connect(&armd.prefix, "lc-hold-test").unwrap();
+    let mut holder = Command::new(bin("lifecycle-client"))
+        .args(["hold", &armd.prefix])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_line(holder.stdout.take().unwrap(), "holding", T);
+    let refused = conn.request(take_control(), T).unwrap();
+    assert_eq!(refused.status, ReplyStatus::ControlHeld.code());
+    assert_eq!(refused.holder_pid, holder.id());
+    let before = wait_state(&conn, T, "state", |_| true);
+    sigkill(&mut holder);
+    // The holder never streamed, so nothing times out: the arm keeps holding its pose, and the dead holder's control goes to the next client that asks.
+    let after = wait_state(&conn, T, "a state after the kill", |s| {
+        s.seq > before.seq + 50
+    });
+    assert_eq!(after.mode, Mode::Hold.code());
+    assert_eq!(after.q_des, before.q_des);
+    assert_next_client_takes_control_and_streams(&armd);
+    assert_kept_rate(&rec.stop(), "holder killed");
+}
+
+#[test]
+fn clients_killed_before_reading_their_reply_leave_no_stale_ports() {
+    let armd = Armd::start("lc_reply", &[]);
+    ok(&armd.armctl("enable", &[]));
+    let rec = Recorder::start(&armd.prefix);
+    let conn = Connection::connect(&armd.prefix, "lc-reply-test").unwrap();
+    // More than the command service's 64 client ports: stale ones would run out.
+    for i in 0..72 {
+        let mut c = Command::new(bin("lifecycle-client"))
+            .args(["request-then-stop", &armd.prefix])
+            .spawn()
+            .unwrap();
+        poll_until(T, "the client stopped itself after its request", || {
+            is_stopped(c.id())
+        });
+        // The daemon handled the take-control and sent its reply: the stopped client holds
+        // control, its reply unread.
+        poll_until(T, "control granted to the stopped client", || {
+            let s = conn.request(command(CommandCode::GetStatus), T).unwrap();
+            s.holder_pid == c.id()
+        });
+        sigkill(&mut c);
+        if i == 0 {
+            let (_, _, servers, clients) = ports(&armd.prefix);
+            assert_eq!(servers, 1);
+            eprintln!("command clients right after the first kill: {clients}");
+        }
+    }
+    // Creating a node cleans up the dead ones: only this test's client is left.
+    let (pubs, _, servers, clients) = ports(&armd.prefix);
+    assert_eq!((pubs, servers, clients), (1, 1, 1));
+    assert_next_client_takes_control_and_streams(&armd);
+    assert_kept_rate(&rec.stop(), "clients killed before their reply");
+}
+
+#[test]
+fn killed_monitors_give_their_subscriber_ports_back() {
+    let armd = Armd::start("lc_monitor", &[]);
+    ok(&armd.armctl("enable", &[]));
+    let rec = Recorder::start(&armd.prefix);
+    // Three waves of 24: 72 monitors SIGKILLed, more than the state service's ports.
+    let mut killed = 0;
+    while killed <= STATE_SUBSCRIBER_PORTS {
+        let mut wave: Vec<Child> = (0..24)
+            .map(|_| {
+                Command::new(bin("armctl"))
+                    .args(["watch", "--prefix", &armd.prefix, "--rate", "50"])
+                    .stdout(Stdio::piped())
+                    .stderr(Stdio::piped())
+                    .spawn()
+                    .unwrap()
+            })
+            .collect();
+        for m in &mut wave {
+            wait_line(m.stdout.take().unwrap(), "seq", T * 2);
+        }
+        for m in &mut wave {
+            sigkill(m);
+        }
+        killed += wave.len();
+    }
+    let (pubs, subs, _, _) = ports(&armd.prefix);
+    assert_eq!((pubs, subs), (1, 1), "only the recorder is subscribed");
+    let watch = armd.armctl("watch", &["--count", "3"]);
+    ok(&watch);
+    assert_eq!(stdout(&watch).lines().count(), 3);
+    assert_next_client_takes_control_and_streams(&armd);
+    assert_kept_rate(&rec.stop(), "monitors killed");
+}
+
+/// Sets the nice value of every thread of process `pid` (on Linux, nice is per thread).
+/// The test runs as root here; elsewhere it panics naming the reason.
+fn renice(pid: u32, nice: i32) {
+    for task in std::fs::read_dir(format!("/proc/{pid}/task")).unwrap() {
+        let tid: u32 = task.unwrap().file_name().to_string_lossy().parse().unwrap();
+        // SAFETY: setpriority on a thread of our own child.
+        let r = unsafe { libc::setpriority(libc::PRIO_PROCESS, tid, nice) };
+        assert_eq!(
+            r,
+            0,
+            "renice {tid} to {nice}: {}",
+            std::io::Error::last_os_error()
+        );
+    }
+}
+
+fn spawn_churner(prefix: &str) -> Child {
+    // 100 ms between rounds: each of the fifty reconnects up to 10 times a second.
+    Command::new(bin("lifecycle-client"))
+        .args(["churn", prefix, "100"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// `armctl sim`'s metrics for the same circle, run offline (no daemon, no load).
+fn offline_circle() -> serde_json::Value {
+    let out = Command::new(bin("armctl"))
+        .args(["sim", "--controller", "pid-ff", "--traj", "circle"])
+        .args(["--duration", "11", "--metrics", "--json"])
+        .output()
+        .unwrap();
+    ok(&out);
+    serde_json::from_str(stdout(&out).trim()).unwrap()
+}
+
+fn num(v: &serde_json::Value, key: &str) -> f64 {
+    v[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("no number `{key}` in {v}"))
+}
+
+#[test]
+fn fifty_clients_churning_through_a_trajectory_leave_its_rate_and_tracking_alone() {
+    // The stream may pause for as long as the machine starves arm-traj (a normal-priority
+    // process next to fifty others): the test is about the daemon, whose own timeout is
+    // proven in daemon_e2e.rs.
+    let (armd, config) = traj_daemon("lc_churn", "[daemon]\nsetpoint_timeout_ms = 1000.0\n");
+    ok(&armd.armctl("enable", &[]));
+    ok(&armd.armctl("controller", &["pid-ff"]));
+    // Priorities as on a controller (armd SCHED_FIFO, the trajectory client above the
+    // monitors), as far as nice can: on this shared 2-core machine, at load 20-30 from
+    // other builds, a starved arm-traj resumes its timeline with a position jump the daemon
+    // rightly rejects, and the circle ends in hold. Churners run at nice 10 themselves.
+    renice(armd.child.id(), -10);
+    let rec = Recorder::start(&armd.prefix);
+    let mut churners: Vec<Child> = (0..50).map(|_| spawn_churner(&armd.prefix)).collect();
+    let traj = spawn_traj(&armd, &config);
+    renice(traj.id(), -5);
+    let conn = Connection::connect(&armd.prefix, "lc-churn-test").unwrap();
+    wait_state(&conn, T * 4, "tracking the circle", |s| {
+        s.mode == Mode::Tracking.code()
+    });
+    // Ten churners SIGKILLed at arbitrary points of their rounds, spread over the circle's
+    // 17 s, and replaced: fifty keep churning.
+    for i in 0..10 {
+        std::thread::sleep(Duration::from_millis(800));
+        sigkill(&mut churners[i]);
+        churners.push(spawn_churner(&armd.prefix));
+    }
+    let out = finish(traj, Duration::from_secs(180), "arm-traj");
+    assert_kept_rate(&rec.stop(), "fifty clients churning");
+    ok(&out);
+    let live: serde_json::Value = serde_json::from_str(stdout(&out).trim()).unwrap();
+    assert_eq!(live["completed"], true, "{live}");
+    assert_eq!(live["rejected"].as_u64(), Some(0), "{live}");
+    let mut rounds = 0;
+    for mut c in churners.drain(10..) {
+        drop(c.stdin.take());
+        let out = finish(c, T * 2, "a churner");
+        ok(&out);
+        let line = stdout(&out);
+        let (n, failures) = line
+            .trim()
+            .strip_prefix("churn rounds=")
+            .and_then(|r| r.split_once(" failures="))
+            .unwrap_or_else(|| panic!("churner said {line}"));
+        assert_eq!(failures, "0", "{line}\n{}", stderr(&out));
+        rounds += n.parse::<u64>().unwrap();
+    }
+    // Normal tracking: the circle is followed. arm_traj_e2e.rs allows the live RMS 30 %
+    // over the offline run's and the max 5 times; here twice that, for the load of fifty
+    // extra processes on two cores (skipped deadlines add error, the plant running on
+    // with the held torque).
+    let off = offline_circle();
+    let (rms, rms_off) = (
+        num(&live, "rms_cartesian_in"),
+        num(&off, "rms_cartesian_in"),
+    );
+    let (max, max_off) = (
+        num(&live, "max_cartesian_in"),
+        num(&off, "max_cartesian_in"),
+    );
+    eprintln!(
+        "churn: {rounds} connect/subscribe/status rounds by 60 clients; circle RMS \
+         {rms:.4} in (offline {rms_off:.4}), max {max:.4} in (offline {max_off:.4})"
+    );
+    assert!(rounds >= 500, "{rounds} rounds");
+    assert!(rms <= 1.6 * rms_off, "{rms} vs {rms_off}");
+    assert!(max <= 10.0 * max_off, "{max} vs {max_off}");
+    // Every churner's port is back, the killed ones' included.
+    let (pubs, subs, servers, _) = ports(&armd.prefix);
+    assert_eq!((pubs, subs, servers), (1, 0, 1));
+    assert_next_client_takes_control_and_streams(&armd);
+}
+
+#[test]
+fn armd_sigkilled_and_restarted_comes_up_clean_and_clients_reconnect() {
+    let mut armd = Armd::start("lc_restart", &[]);
+    let prefix = armd.prefix.clone();
+    ok(&armd.armctl("enable", &[]));
+    let dir = scratch_dir("lc_restart");
+    let mut logger = Command::new(bin("arm-logger"))
+        .args(["--prefix", &prefix, "--name", "r", "--json", "--out"])
+        .arg(&dir)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let log = Lines::collect(logger.stderr.take().unwrap());
+    log.wait("segment 1: recording", T);
+    let mut watch = Command::new(bin("armctl"))
+        .args(["watch", "--prefix", &prefix])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_line(watch.stdout.take().unwrap(), "seq", T);
+    // A client in control and one subscribed keep the dead daemon's services open.
+    let mut holder = Command::new(bin("lifecycle-client"))
+        .args(["hold", &prefix])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_line(holder.stdout.take().unwrap(), "holding", T);
+    let old_conn = Connection::connect(&prefix, "lc-restart-old").unwrap();
+    let old = wait_state(&old_conn, T, "a second of state", |s| s.seq > 1000);
+    let _old_sub = old_conn.state_subscriber().unwrap();
+
+    armd.kill();
+    let dead = armd.armctl("status", &[]);
+    assert_eq!(dead.status.code(), Some(1), "{}", stderr(&dead));
+    assert!(
+        stderr(&dead).contains("no armd is running"),
+        "{}",
+        stderr(&dead)
+    );
+    let watched = finish(watch, T * 2, "armctl watch");
+    assert!(!watched.status.success());
+    assert!(
+        stderr(&watched).contains("stopped publishing state"),
+        "{}",
+        stderr(&watched)
+    );
+    log.wait("is gone: segment 1 closed", T * 2);
+
+    let armd = Armd::start_on(&prefix, "lc_restart2", &[]);
+    // The dead daemon's publisher and server are gone (each service allows one), though
+    // live clients still hold the services open.
+    let (pubs, _, servers, _) = ports(&prefix);
+    assert_eq!((pubs, servers), (1, 1));
+    let status = armd.armctl("status", &["--json"]);
+    ok(&status);
+    let status: serde_json::Value = serde_json::from_str(stdout(&status).trim()).unwrap();
+    assert_eq!(
+        status["mode"], "disabled",
+        "a new daemon starts without torque"
+    );
+    assert!(
+        status["control"].is_null(),
+        "control did not survive: {status}"
+    );
+    let conn = Connection::connect(&prefix, "lc-restart-new").unwrap();
+    let fresh = wait_state(&conn, T, "state from the new daemon", |_| true);
+    assert!(
+        fresh.seq < old.seq,
+        "seq restarts: {} after {}",
+        fresh.seq,
+        old.seq
+    );
+    let restarted = log.wait("daemon restarted: segment 2 from seq ", T * 3);
+    let from: u64 = restarted.rsplit(' ').next().unwrap().parse().unwrap();
+    assert!(from < old.seq, "{restarted}");
+    ok(&armd.armctl("watch", &["--count", "2"]));
+    ok(&armd.armctl("enable", &[]));
+    assert_next_client_takes_control_and_streams(&armd);
+
+    // SAFETY: signalling our own child.
+    unsafe { libc::kill(logger.id() as libc::pid_t, libc::SIGINT) };
+    let out = finish(logger, T * 2, "arm-logger");
+    ok(&out);
+    let summary: serde_json::Value = serde_json::from_str(stdout(&out).trim()).unwrap();
+    assert_eq!(summary["restarts"], 1, "{summary}");
+    let segs = summary["segments"].as_array().unwrap();
+    assert!(
+        segs[0]["last_seq"].as_u64().unwrap() >= old.seq,
+        "{summary}"
+    );
+    assert_eq!(segs[1]["first_seq"].as_u64(), Some(from), "{summary}");
+    sigkill(&mut holder);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn sigterm_during_a_trajectory_publishes_zero_torque_last_then_exits_0_with_stopping() {
+    let (mut armd, config) = traj_daemon("lc_sigterm", "");
+    ok(&armd.armctl("enable", &[]));
+    ok(&armd.armctl("controller", &["pid-ff"]));
+    let rec = Recorder::start(&armd.prefix);
+    let conn = Connection::connect(&armd.prefix, "lc-sigterm-test").unwrap();
+    let events = conn.event_subscriber().unwrap();
+    let traj = spawn_traj(&armd, &config);
+    wait_state(&conn, T * 4, "tracking the circle under torque", |s| {
+        s.mode == Mode::Tracking.code() && s.tau.iter().any(|t| t.abs() > 0.05)
+    });
+    let status = armd.terminate();
+    assert_eq!(status.code(), Some(0), "exit after SIGTERM");
+    armd.wait_notice("STOPPING=1", T);
+    let states = rec.stop();
+    assert_kept_rate(&states, "to the SIGTERM");
+    let (prev, last) = (states[states.len() - 2], states[states.len() - 1]);
+    assert_eq!(prev.mode, Mode::Tracking.code(), "{prev:?}");
+    assert!(prev.tau.iter().any(|t| t.abs() > 0.05), "{prev:?}");
+    assert_eq!(last.tau, [0.0; 3], "the last state has zero torque");
+    assert_eq!(last.mode, Mode::Disabled.code());
+    let kinds: Vec<(u32, u32)> = events.wait(T).iter().map(|e| (e.kind, e.mode)).collect();
+    let disabled = (EventKind::ModeChanged.code(), Mode::Disabled.code());
+    let shutting = (EventKind::ShuttingDown.code(), Mode::Disabled.code());
+    let at = |k| kinds.iter().position(|e| *e == k);
+    assert!(
+        at(disabled) < at(shutting) && at(disabled).is_some(),
+        "{kinds:?}"
+    );
+    // The streaming client is told and stops with its runtime-failure code.
+    let out = finish(traj, T * 2, "arm-traj");
+    assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
+    eprintln!("arm-traj after the SIGTERM: {}", stderr(&out).trim());
+}

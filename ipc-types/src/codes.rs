@@ -147,6 +147,9 @@ code_enum! {
         SetpointTimeout = 5 => "setpoint stream timed out",
         MoveDone = 6 => "move finished",
         ShuttingDown = 7 => "shutting down",
+        /// A streamed setpoint was rejected (detail = its SetpointRejection code); at most
+        /// once a second per reason, the counters count every one.
+        SetpointRejected = 8 => "setpoint rejected",
     }
 }
 

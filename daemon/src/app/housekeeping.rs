@@ -4,7 +4,7 @@
 use super::control_thread::ControlThread;
 use crate::rt::{Notifier, ShutdownFlag};
 use armd_config::Config;
-use armd_ipc_types::{service, Event, EventKind, Mode};
+use armd_ipc_types::{service, Event, EventKind, Mode, SetpointRejection};
 use iceoryx2::prelude::*;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
@@ -69,7 +69,10 @@ impl EventLog {
             let e = s.payload();
             let kind = EventKind::from_code(e.kind).map_or("unknown", |k| k.text());
             let mode = Mode::from_code(e.mode).map_or("unknown", |m| m.text());
-            if e.kind == EventKind::Fault.code() {
+            if e.kind == EventKind::SetpointRejected.code() {
+                let why = SetpointRejection::from_code(e.detail).map_or("unknown", |r| r.text());
+                tracing::warn!("{kind}: {why}; mode {mode}");
+            } else if e.kind == EventKind::Fault.code() {
                 tracing::warn!(
                     faults = format_args!("{:#x}", e.faults),
                     "{kind}; mode {mode}"

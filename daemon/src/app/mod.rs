@@ -101,13 +101,33 @@ fn load_config(args: &Args) -> Result<Config, Failure> {
     if let Some(port) = &args.port {
         cfg.serial.port = port.clone();
     }
-    let origin = args
-        .config
-        .as_ref()
-        .map_or("command line".to_string(), |p| p.display().to_string());
+    let origin = origin(args);
     cfg.validate()
         .map_err(|(key, reason)| Failure::Config(format!("{origin}: `{key}`: {reason}")))?;
     Ok(cfg)
+}
+
+/// Where the configuration came from, for error messages.
+fn origin(args: &Args) -> String {
+    args.config
+        .as_ref()
+        .map_or("command line".to_string(), |p| p.display().to_string())
+}
+
+/// A serial port that does not exist fails before anything starts, naming the key and the
+/// file it came from (opening it later still reports every other failure).
+fn check_serial_port(cfg: &Config, args: &Args) -> Result<(), Failure> {
+    if cfg.plant.kind != PlantKind::Serial {
+        return Ok(());
+    }
+    let port = &cfg.serial.port;
+    std::fs::metadata(port).map(|_| ()).map_err(|e| {
+        let from = match &args.port {
+            Some(_) => "--port".to_string(),
+            None => origin(args),
+        };
+        Failure::Runtime(format!("{from}: `serial.port`: cannot open {port}: {e}"))
+    })
 }
 
 /// Runs the daemon until SIGTERM or SIGINT.
@@ -118,6 +138,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         return Ok(());
     }
     let cfg = load_config(args)?;
+    check_serial_port(&cfg, args)?;
     let shutdown = signals::install()
         .map_err(|e| Failure::Runtime(format!("cannot install signal handlers: {e}")))?;
     let notifier = Notifier::from_env();

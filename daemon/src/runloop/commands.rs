@@ -88,12 +88,16 @@ impl<P: Plant> Daemon<P> {
                 self.sup.move_cartesian(t, &from, &target, v[3]).map(|_| 0)
             }
             CommandCode::SelectController => {
+                self.sup.refuse_if_latched()?;
                 let kind = controller_kind(cmd.arg)
                     .ok_or((ReplyStatus::BadValue, "unknown controller code"))?;
                 self.core.select(kind);
                 Ok(0)
             }
-            CommandCode::SetGains => self.set_gains(v).map(|_| 0),
+            CommandCode::SetGains => {
+                self.sup.refuse_if_latched()?;
+                self.set_gains(v).map(|_| 0)
+            }
             CommandCode::TakeControl => self.sup.take_control(t, cmd.name, cmd.pid, pid_alive),
             CommandCode::ReleaseControl => self.sup.release_control(t, cmd.token).map(|_| 0),
             CommandCode::Step => self.sup.step(v[0], v[1]).map(|_| 0),

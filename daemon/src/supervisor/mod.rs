@@ -20,6 +20,11 @@ use armd_ipc_types::{fault, EventKind, Mode, ReplyStatus};
 /// A refusal: the status code and a sentence naming the reason.
 pub type Refusal = (ReplyStatus, &'static str);
 
+const LATCHED: Refusal = (
+    ReplyStatus::WrongMode,
+    "latched fault or e-stop: reset first",
+);
+
 /// Limits and timeouts, taken from the configuration once.
 #[derive(Debug, Clone, Copy)]
 pub struct Limits {
@@ -103,6 +108,8 @@ pub struct Supervisor {
     last_setpoint: Option<(SetpointIn, u64)>,
     holder: Option<Holder>,
     next_token: u64,
+    /// When each setpoint rejection reason was last reported as an event.
+    rejection_reported_ns: [Option<u64>; 7],
     pub counters: Counters,
     pub events: EventQueue,
 }
@@ -121,6 +128,7 @@ impl Supervisor {
             holder: None,
             // Tokens differ between daemon runs so a stale client cannot reuse an old one.
             next_token: token_seed | 1,
+            rejection_reported_ns: [None; 7],
             counters: Counters::default(),
             events: EventQueue::default(),
         }
@@ -145,6 +153,15 @@ impl Supervisor {
     /// Whether the current mode commands torque.
     pub fn enabled(&self) -> bool {
         matches!(self.mode, Mode::Hold | Mode::Tracking | Mode::Moving)
+    }
+
+    /// Refuses while a fault or e-stop is latched: until `reset`, nothing but status and
+    /// control ownership changes, so the state at the fault stays as it was for inspection.
+    pub fn refuse_if_latched(&self) -> Result<(), Refusal> {
+        match self.mode {
+            Mode::Faulted | Mode::EStopped => Err(LATCHED),
+            _ => Ok(()),
+        }
     }
 
     fn set_mode(&mut self, now_ns: u64, mode: Mode) {
@@ -306,6 +323,7 @@ impl Supervisor {
 
     /// Hold `q_des_now` (the pose being commanded, so holding causes no torque jump).
     pub fn hold(&mut self, now_ns: u64, q_des_now: &Joints) -> Result<(), Refusal> {
+        self.refuse_if_latched()?;
         if !self.enabled() {
             return Err((ReplyStatus::WrongMode, "not enabled"));
         }

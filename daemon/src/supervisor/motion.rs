@@ -32,6 +32,7 @@ impl Supervisor {
         target_in: &Cartesian,
         duration_s: f64,
     ) -> Result<(), Refusal> {
+        self.refuse_if_latched()?;
         if !target_in.iter().all(|v| v.is_finite()) {
             return Err((ReplyStatus::BadValue, "target is not finite"));
         }
@@ -72,6 +73,7 @@ impl Supervisor {
         target: &Joints,
         duration_s: f64,
     ) -> Result<Segment, Refusal> {
+        self.refuse_if_latched()?;
         if !self.enabled() {
             return Err((ReplyStatus::WrongMode, "not enabled"));
         }
@@ -137,6 +139,7 @@ impl Supervisor {
     /// A step input: the held pose of `joint` (1..=3) jumps by `size_rad`. Only from Hold,
     /// so it never interrupts a stream or a move; bounded by `daemon.max_step_rad`.
     pub fn step(&mut self, joint: f64, size_rad: f64) -> Result<(), Refusal> {
+        self.refuse_if_latched()?;
         if self.mode != Mode::Hold {
             return Err((ReplyStatus::WrongMode, "a step needs the daemon in hold"));
         }
@@ -144,7 +147,10 @@ impl Supervisor {
             .iter()
             .position(|&j| j == joint)
             .ok_or((ReplyStatus::BadValue, "joint must be 1, 2 or 3"))?;
-        if !size_rad.is_finite() || size_rad.abs() > self.limits.max_step_rad {
+        if !size_rad.is_finite() {
+            return Err((ReplyStatus::BadValue, "step size is not finite"));
+        }
+        if size_rad.abs() > self.limits.max_step_rad {
             return Err((
                 ReplyStatus::OutsideLimits,
                 "step size beyond daemon.max_step_rad",

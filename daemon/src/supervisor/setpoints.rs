@@ -4,6 +4,9 @@ use super::{Holder, Refusal, Supervisor};
 use crate::traj::Setpoint;
 use armd_ipc_types::{EventKind, Mode, ReplyStatus, SetpointRejection};
 
+/// Shortest interval between two `SetpointRejected` events of the same reason.
+const REJECTION_REPORT_NS: u64 = 1_000_000_000;
+
 /// A setpoint as received from the client in control.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SetpointIn {
@@ -29,9 +32,30 @@ impl Supervisor {
                     self.set_mode(now_ns, Mode::Tracking);
                 }
             }
-            Err(why) => self.counters.setpoints_rejected[why as usize] += 1,
+            Err(why) => {
+                self.counters.setpoints_rejected[why as usize] += 1;
+                self.report_rejection(now_ns, why);
+            }
         }
         r
+    }
+
+    /// An event per rejection reason at most once a second: the counters count every
+    /// rejection, the event tells the operator (and the log) why a stream is ignored
+    /// without letting a flood of bad setpoints flood the events.
+    fn report_rejection(&mut self, now_ns: u64, why: SetpointRejection) {
+        let last = &mut self.rejection_reported_ns[why as usize];
+        if last.is_some_and(|t| now_ns.saturating_sub(t) < REJECTION_REPORT_NS) {
+            return;
+        }
+        *last = Some(now_ns);
+        self.events.push(
+            now_ns,
+            EventKind::SetpointRejected,
+            self.mode,
+            self.faults,
+            why.code(),
+        );
     }
 
     fn validate_setpoint(&self, sp: &SetpointIn) -> Result<(), SetpointRejection> {
@@ -51,13 +75,15 @@ impl Supervisor {
         {
             return Err(SetpointRejection::NonFinite);
         }
-        let previous = match (self.mode, self.last_setpoint) {
-            (Mode::Tracking, Some((last, _))) => {
-                if sp.seq <= last.seq {
-                    return Err(SetpointRejection::OutOfOrder);
-                }
-                last.setpoint.q
+        // Newer than every setpoint accepted since this client took control, also after the
+        // stream timed out into hold or a move: a replayed or late sample is never followed.
+        if let Some((last, _)) = self.last_setpoint {
+            if sp.seq <= last.seq {
+                return Err(SetpointRejection::OutOfOrder);
             }
+        }
+        let previous = match (self.mode, self.last_setpoint) {
+            (Mode::Tracking, Some((last, _))) => last.setpoint.q,
             _ => self.hold,
         };
         if !self.limits.within_joint_limits(&s.q) {

@@ -228,3 +228,65 @@ fn non_finite_sensor_faults() {
     assert_eq!(s.mode(), Mode::Faulted);
     let _ = CommandCode::Enable;
 }
+
+#[test]
+fn an_old_sequence_number_stays_rejected_after_the_stream_timed_out_into_hold() {
+    let (mut s, token) = enabled_with_control();
+    let q1 = pose() + Joints::repeat(0.01);
+    s.offer_setpoint(0, &sp(token, 10, q1)).unwrap();
+    for k in 0..60 {
+        s.desired(k * MS);
+    }
+    assert_eq!(s.mode(), Mode::Hold, "timed out");
+    assert_eq!(
+        s.offer_setpoint(61 * MS, &sp(token, 9, q1)),
+        Err(SetpointRejection::OutOfOrder)
+    );
+    assert_eq!(s.mode(), Mode::Hold, "the replay did not restart tracking");
+    s.offer_setpoint(62 * MS, &sp(token, 11, q1)).unwrap();
+    assert_eq!(s.mode(), Mode::Tracking);
+    // A new holder starts its own numbering.
+    let token = s.take_control(63 * MS, [0; 32], 101, |_| false).unwrap();
+    s.offer_setpoint(64 * MS, &sp(token, 1, q1)).unwrap();
+}
+
+#[test]
+fn rejections_are_reported_once_a_second_per_reason() {
+    let (mut s, token) = enabled_with_control();
+    while s.events.pop().is_some() {}
+    let nan = sp(token, 1, Joints::new(f64::NAN, 0.0, 0.0));
+    let far = sp(token, 1, pose() + Joints::new(0.0, 0.0, 0.2));
+    for k in 0..1000 {
+        let _ = s.offer_setpoint(k * MS, &nan);
+        let _ = s.offer_setpoint(k * MS, &far);
+    }
+    let _ = s.offer_setpoint(1000 * MS, &nan);
+    let mut details = Vec::new();
+    while let Some(e) = s.events.pop() {
+        assert_eq!(e.kind, EventKind::SetpointRejected);
+        details.push(e.detail);
+    }
+    let (n, j) = (
+        SetpointRejection::NonFinite.code(),
+        SetpointRejection::Jump.code(),
+    );
+    assert_eq!(details, [n, j, n]);
+    assert_eq!(s.counters.setpoints_rejected_total(), 2001);
+}
+
+#[test]
+fn a_latched_e_stop_refuses_everything_that_would_change_the_arm() {
+    let (mut s, _) = enabled_with_control();
+    s.estop(10);
+    let from = Setpoint::rest(pose());
+    let latched = Err(LATCHED);
+    assert_eq!(s.hold(11, &pose()), latched);
+    assert_eq!(s.step(2.0, 0.1), latched);
+    assert_eq!(s.move_joint(11, &from, &pose(), 2.0), latched);
+    let target = Cartesian::new(13.5, 0.0, 8.0);
+    assert_eq!(s.move_cartesian(11, &from, &target, 2.0), latched);
+    assert_eq!(s.refuse_if_latched(), latched);
+    assert_eq!(s.mode(), Mode::EStopped);
+    s.reset(12).unwrap();
+    assert_eq!(s.refuse_if_latched(), Ok(()));
+}

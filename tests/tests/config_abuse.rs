@@ -280,23 +280,3 @@ fn a_config_file_that_does_not_exist_is_named() {
         assert_names(&out, flag, &path, 2, &["cannot read", "No such file"]);
     }
 }
-
-/// The table as markdown rows for docs/faults.md: `cargo test --test config_abuse --
-/// --ignored --nocapture config_abuse_table`.
-#[test]
-#[ignore]
-fn config_abuse_table() {
-    for c in CASES {
-        let text = c.text.map_or("(a directory)".to_string(), |t| {
-            String::from_utf8_lossy(t).trim().replace('\n', "; ")
-        });
-        println!(
-            "| config: {} (`{}`) | exit {} / {}, error names file and {} | `every_broken_config_file_exits_non_zero_naming_file_key_and_reason` (config_abuse.rs) |",
-            c.name,
-            text.replace('|', "\\|"),
-            c.check_exit,
-            c.run_exit,
-            c.says.join(", ")
-        );
-    }
-}

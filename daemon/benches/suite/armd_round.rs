@@ -292,10 +292,11 @@ impl Probe {
             .map_or(0, |s| s.dynamic_config().number_of_subscribers())
     }
 
-    /// Waits up to 5 s until `n` subscribers are attached.
+    /// Waits up to 20 s (a loaded machine starts 15 processes slowly) until `n`
+    /// subscribers are attached.
     fn wait_for(&self, n: usize) {
         let start = Instant::now();
-        while self.subscribers() < n && start.elapsed() < Duration::from_secs(5) {
+        while self.subscribers() < n && start.elapsed() < Duration::from_secs(20) {
             std::thread::sleep(Duration::from_millis(20));
         }
     }

@@ -48,6 +48,8 @@ const SUB_PRIORITY: i32 = 70;
 /// Our busy-polling receiver starts polling this long before the next sample is due.
 const POLL_LEAD_NS: u64 = 200_000;
 const PERIOD_NS: u64 = 1_000_000;
+/// How long the ping-pong parent waits for its child's first answer.
+const START: Duration = Duration::from_secs(30);
 /// No sample for this long ends a child or a ping-pong: the other side is gone.
 const SILENCE: Duration = Duration::from_secs(5);
 
@@ -117,7 +119,8 @@ pub fn rows(prefix: &str, s: Settings, ctx: &mut Vec<String>) -> Vec<Row> {
                 s.rounds,
                 mode.name()
             );
-            let (v, total) = ping_pong_round(&pfx, mode, s.iterations, false);
+            // Fresh service names per round: no port of an earlier round can linger.
+            let (v, total) = ping_pong_round(&format!("{pfx}pp/"), mode, s.iterations, false);
             reference.extend(v);
             total_ns += total;
             eprintln!(
@@ -126,7 +129,7 @@ pub fn rows(prefix: &str, s: Settings, ctx: &mut Vec<String>) -> Vec<Row> {
                 s.rounds,
                 mode.name()
             );
-            paced.extend(ping_pong_round(&pfx, mode, s.samples, true).0);
+            paced.extend(ping_pong_round(&format!("{pfx}paced/"), mode, s.samples, true).0);
         }
         ours.sort_unstable();
         reference.sort_unstable();
@@ -390,7 +393,8 @@ fn ping_pong_round(prefix: &str, mode: Mode, iterations: usize, paced: bool) -> 
                 if side.receive(Duration::from_millis(20)).is_some() {
                     break;
                 }
-                assert!(start.elapsed() < SILENCE, "ping-pong child never answered");
+                // A child process can take seconds to start on a loaded machine.
+                assert!(start.elapsed() < START, "ping-pong child never answered");
             }
             // Answers to the other pings of the handshake may still come: let them.
             std::thread::sleep(Duration::from_millis(30));

@@ -149,10 +149,10 @@ fn why(r: &Row, rows: &[Row], load: f64) -> String {
     }
     if m == "CPU share" {
         return format!(
-            "{} of a core ({} as cyclictest's bare 1 kHz loop, if it ran): the wake-ups \
-             themselves cost most of it on this kernel.{note} What would close it: a lower \
-             rate, or a tickless isolated CPU.",
-            r.ours, r.ratio
+            "{} of a core, {} of the reference ({}): on this kernel the 1 kHz wake-ups \
+             themselves (timer interrupt, switch in and out) cost most of it.{note} What \
+             would close it: a lower loop rate, or a tickless isolated CPU.",
+            r.ours, r.ratio, r.reference
         );
     }
     if m.starts_with("VmRSS") || m.starts_with("VmHWM") {

@@ -362,3 +362,54 @@ fn while_e_stopped_only_reset_and_status_are_obeyed_and_torque_stays_zero() {
     check(&r).unwrap();
     assert_eq!((r.mode, r.controller, r.faults), (Mode::Hold.code(), 1, 0));
 }
+
+/// Sends `cmd` exactly as given (no protocol version, pid or name filled in), over a raw
+/// iceoryx2 client, and waits for the reply.
+fn raw_request(prefix: &str, cmd: Command) -> Reply {
+    use iceoryx2::prelude::*;
+    let node = NodeBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .unwrap();
+    let name = armd_ipc_types::service::name(prefix, armd_ipc_types::service::COMMAND);
+    let svc = node
+        .service_builder(&ServiceName::new(&name).unwrap())
+        .request_response::<Command, Reply>()
+        .open()
+        .unwrap();
+    let client = svc.client_builder().create().unwrap();
+    let pending = client.send_copy(cmd).unwrap();
+    let deadline = Instant::now() + T;
+    while Instant::now() < deadline {
+        if let Some(r) = pending.receive().unwrap() {
+            return *r.payload();
+        }
+        std::thread::sleep(Duration::from_micros(200));
+    }
+    panic!("no reply to the raw command");
+}
+
+#[test]
+fn a_command_of_another_protocol_version_is_refused_naming_it_and_changes_nothing() {
+    let armd = Armd::start("cmd_proto", &[]);
+    let conn = Connection::connect(&armd.prefix, "cmd-proto").unwrap();
+    let before = snapshot(&conn);
+    for version in [0, 2, u32::MAX] {
+        let mut enable = command(C::Enable);
+        enable.protocol_version = version;
+        let r = raw_request(&armd.prefix, enable);
+        assert_eq!(r.status, S::ProtocolMismatch.code(), "version {version}");
+        assert!(
+            message(&r).contains("another armd protocol version"),
+            "{}",
+            message(&r)
+        );
+        assert_eq!(r.protocol_version, armd_ipc_types::PROTOCOL_VERSION);
+        assert_eq!(
+            snapshot(&conn),
+            before,
+            "version {version} changed the state"
+        );
+    }
+    assert_eq!(commands_refused(&conn, 3), 3);
+}

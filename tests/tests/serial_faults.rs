@@ -27,7 +27,7 @@ use std::time::{Duration, Instant};
 /// processes wait tens of milliseconds for the kernel's own (normal priority) worker that
 /// moves bytes across a pseudo-terminal, which 20 cycles would rightly call a dead link.
 fn armd_with_timeout(test: &str, port: &str, periods: u32) -> SerialArmd {
-    let dir = armd_tests::scratch_dir(test);
+    let dir = armd_tests::scratch_dir(&format!("{test}_cfg"));
     let cfg = dir.join("armd.toml");
     std::fs::write(
         &cfg,
@@ -44,11 +44,28 @@ const DEVICE_WATCHDOG: [&str; 2] = ["--watchdog-ms", "500"];
 /// Enables the daemon and moves the arm to a pose it then holds, away from the hanging pose
 /// so that every torque frame carries real torque.
 fn hold(armd: &SerialArmd) {
-    ok(&armd.armctl("enable", &[]));
-    ok(&armd.armctl(
+    must(armd, "enable", &[]);
+    // As serial_e2e's moves: the model-based law, which tracks over the link without the
+    // integrator's wind-up.
+    must(armd, "controller", &["model-ff"]);
+    must(
+        armd,
         "move",
         &["--joint", "0.3,2.0,1.0", "--duration", "0.5", "--wait"],
-    ));
+    );
+}
+
+/// Runs an armctl command that must succeed; on failure shows the daemon's state and log.
+fn must(armd: &SerialArmd, sub: &str, args: &[&str]) {
+    let out = armd.armctl(sub, args);
+    if !out.status.success() {
+        let status = stdout(&armd.armctl("status", &["--json"]));
+        panic!(
+            "armctl {sub} {args:?}: {}\nstatus: {status}\nlog:\n{}",
+            armd_tests::stderr(&out),
+            armd.log()
+        );
+    }
 }
 
 fn get(stats: &Value, key: &str) -> u64 {
@@ -69,7 +86,10 @@ struct Window {
 }
 
 fn max_diff(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    a.iter().zip(b).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max)
+    a.iter()
+        .zip(b)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max)
 }
 
 /// Sends SIGUSR1 (the fault window opens) and watches every state until the window
@@ -233,10 +253,22 @@ fn garbage_between_frames_is_rejected_and_counted_exactly_and_the_decoder_resync
 
 #[test]
 fn a_device_flooding_garbage_faults_the_link_with_zero_torque_and_recovers_after_reset() {
+    flood_faults_the_link_and_recovers("ser_flood", false);
+}
+
+#[test]
+fn a_device_flooding_bytes_without_a_delimiter_faults_the_link_and_recovers_after_reset() {
+    // One endless frame: the decoder must drop it, not buffer it.
+    flood_faults_the_link_and_recovers("ser_flood_nz", true);
+}
+
+/// 500 ms of nothing but random bytes at 200 kB/s (twice what 921 600 baud carries), no
+/// answer to anything, against a link watchdog of 100 cycles: the link faults with zero
+/// torque, the loop runs on, and after the flood the daemon reconnects, stays faulted
+/// until reset, and then moves the arm again.
+fn flood_faults_the_link_and_recovers(test: &str, nonzero: bool) {
     let _one = one_at_a_time();
-    // 500 ms of nothing but random bytes at 200 kB/s (twice what 921 600 baud carries),
-    // no answer to anything; a link watchdog of 100 cycles.
-    let mut vdev = Vdev::start(&[
+    let mut args = vec![
         "--flood-ms",
         "500",
         "--flood-after-s",
@@ -244,8 +276,12 @@ fn a_device_flooding_garbage_faults_the_link_with_zero_torque_and_recovers_after
         "--after-usr1",
         DEVICE_WATCHDOG[0],
         DEVICE_WATCHDOG[1],
-    ]);
-    let armd = armd_with_timeout("ser_flood", &vdev.path, 100);
+    ];
+    if nonzero {
+        args.push("--flood-nonzero");
+    }
+    let mut vdev = Vdev::start(&args);
+    let armd = armd_with_timeout(test, &vdev.path, 100);
     hold(&armd);
     let conn = Connection::connect(&armd.prefix, "ser-flood").unwrap();
     let before = diagnostics_after(&conn, 0, 0);
@@ -267,25 +303,32 @@ fn a_device_flooding_garbage_faults_the_link_with_zero_torque_and_recovers_after
     );
     assert_eq!(faulted.mode, Mode::Faulted.code());
     assert_eq!(faulted.tau, [0.0; 3], "zero torque in the faulting cycle");
-    // The loop ran on through the flood, publishing every cycle, with zero torque.
+    // The loop ran on through the flood, with zero torque.
     let end = vdev.event_t_ns("flood_end", Duration::from_secs(5));
-    let through = states_until(&conn, Duration::from_secs(2), "after the flood", |s| {
+    let through = states_until_on(&states, Duration::from_secs(2), "after the flood", |s| {
         s.t_ns > end
     });
     assert!(through.iter().all(|s| s.tau == [0.0; 3]));
-    // The garbage was counted as rejected frames; after it the helper thread reconnects,
-    // and the daemon stays faulted until reset.
+    // After the flood the helper thread reconnects, and the daemon stays faulted until
+    // reset.
     let d = diagnostics_until(&conn, Duration::from_secs(10), "reconnected", |d| {
         d.link.reconnects == 1
     });
     eprintln!("before {:?}\nafter  {:?}", before.link, d.link);
     let rejected = |d: &Diagnostics| d.link.crc_errors + d.link.framing_errors;
-    assert!(rejected(&d) > rejected(&before) + 5, "{:?}", d.link);
+    if nonzero {
+        // The endless frame never ended before the port was closed (it counts as one
+        // framing error only at a delimiter); nothing is taken from it either.
+        assert!(rejected(&d) >= rejected(&before), "{:?}", d.link);
+    } else {
+        // Short garbage frames, each rejected and counted.
+        assert!(rejected(&d) > rejected(&before) + 5, "{:?}", d.link);
+    }
     assert_eq!(d.link.timeouts, before.link.timeouts + 1);
     let status = armd.armctl("status", &["--json"]);
     ok(&status);
     assert!(stdout(&status).contains("faulted"), "{}", stdout(&status));
-    ok(&armd.armctl("reset", &[]));
+    must(&armd, "reset", &[]);
     move_reaches_the_target(&armd, &conn);
     let log = log_of(armd);
     assert!(log.contains("serial link re-established"), "{log}");
@@ -295,8 +338,13 @@ fn a_device_flooding_garbage_faults_the_link_with_zero_torque_and_recovers_after
 
 /// Enables the daemon and moves the tip to 13.5, 0, 8 in: it gets there, unfaulted.
 fn move_reaches_the_target(armd: &SerialArmd, conn: &Connection) {
-    ok(&armd.armctl("enable", &[]));
-    ok(&armd.armctl("move", &["--xyz", "13.5,0,8", "--duration", "1", "--wait"]));
+    must(armd, "enable", &[]);
+    must(armd, "controller", &["model-ff"]);
+    must(
+        armd,
+        "move",
+        &["--xyz", "13.5,0,8", "--duration", "1", "--wait"],
+    );
     let got = states_until(conn, Duration::from_secs(5), "tip within 0.01 in", |s| {
         dist_to(s, [13.5, 0.0, 8.0]) < 0.01
     });
@@ -339,7 +387,7 @@ fn an_unplugged_device_plugged_back_at_the_same_path_reconnects_and_works_after_
             .all(|s| s.tau == [0.0; 3] && s.mode == Mode::Faulted.code()),
         "moved before reset"
     );
-    ok(&armd.armctl("reset", &[]));
+    must(&armd, "reset", &[]);
     move_reaches_the_target(&armd, &conn);
     let log = log_of(armd);
     assert!(log.contains("serial link re-established"), "{log}");

@@ -193,9 +193,11 @@ fn a_device_stall_faults_the_link_within_the_timeout_with_zero_torque() {
 #[test]
 fn a_vanished_port_leaves_the_daemon_alive_and_faulted() {
     let _one = one_at_a_time();
-    let mut vdev = Vdev::start(&["--close-after-s", "1.5"]);
+    // Unplugged on SIGUSR1, once the daemon runs (however long its start takes).
+    let mut vdev = Vdev::start(&["--close-after-s", "0", "--after-usr1"]);
     let armd = serial_armd("ser_close", &vdev);
     ok(&armd.armctl("enable", &[]));
+    vdev.signal(libc::SIGUSR1);
     vdev.event("closed", Duration::from_secs(5));
     let conn = Connection::connect(&armd.prefix, "ser-close").unwrap();
     let got = states_until(&conn, Duration::from_secs(1), "link fault", |s| {

@@ -387,6 +387,17 @@ fn a_long_run_keeps_memory_flat_and_counters_consistent_and_no_overrun_is_the_da
         rss[rss.len() - 1],
         watched.lines().count(),
     );
+    eprintln!(
+        "rejections by reason {:?}; commands ok {}; the daemon's own overruns (cycle_ns, \
+         wake_latency_ns of the cycle before): {:?}",
+        last.setpoints_rejected,
+        last.commands_ok,
+        seen.daemon_overruns
+            .iter()
+            .take(10)
+            .map(|(a, b)| (b.seq, b.cycle_ns, a.wake_latency_ns))
+            .collect::<Vec<_>>()
+    );
     assert_eq!(status.code(), Some(0), "armd's exit");
     assert!(totals.failures.is_empty(), "{:#?}", totals.failures);
     assert!(totals.runs >= 2, "{totals:?}");

@@ -81,6 +81,10 @@ COMMAND_SEEDS = {
                  rec(1, command("move_cartesian", (INF, 0, 0, 1)))],
     "unknown": [rec(1, command(99)), rec(1, command("enable", version=2)),
                 rec(1, command("select", arg=17)), rec(1, command("step", (4, 0.1)))],
+    # A second move while the first runs fast toward joint 1's limit: it used to overshoot.
+    "move-in-motion": [ENABLE, rec(400, command("move_joint", (2.99, Q0[1], Q0[2], 0.6))),
+                       rec(20, command("status")),
+                       rec(1500, command("move_joint", (2.99, Q0[1], Q0[2], 1.0)))],
     "controllers": [ENABLE] + [rec(20, command("select", arg=c)) for c in (0, 1, 2, 3, 4, 5, 3)],
 }
 

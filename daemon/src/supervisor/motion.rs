@@ -101,6 +101,7 @@ impl Supervisor {
                 "too fast for the joint speed limits: give a longer duration",
             ));
         }
+        self.path_within_limits(from, target, duration_s)?;
         let t0 = now_ns as f64 * 1e-9;
         let a = Waypoint {
             t_s: t0,
@@ -111,6 +112,40 @@ impl Supervisor {
             state: Setpoint::rest(*target),
         };
         Ok(Segment::new(Order::Quintic, &a, &b))
+    }
+
+    /// A move that starts in motion (from a stream or another move) can overshoot its
+    /// target and run faster than the same move from rest. The quintic is the rest-to-rest move plus
+    /// h(t) with h(0) = 0, ḣ(0) = q̇, ḧ(0) = q̈ and h = ḣ = ḧ = 0 at the end. Bernstein control
+    /// points bound both: the path lies in the hull of q, q + c1, q + c2 and the target
+    /// (c1 = q̇·T/5, c2 = 2q̇·T/5 + q̈·T²/20), and ḣ in the hull of q̇, q̇ + q̈·T/4 and
+    /// −(2q̇ + q̈·T/4). From rest c1 = c2 = 0 and the checks above are already exact.
+    fn path_within_limits(&self, from: &Setpoint, target: &Joints, t: f64) -> Result<(), Refusal> {
+        let l = &self.limits;
+        for i in 0..3 {
+            let (q, qd, qdd) = (from.q[i], from.qd[i], from.qdd[i]);
+            if qd == 0.0 && qdd == 0.0 {
+                continue;
+            }
+            let (c1, c2) = (qd * t / 5.0, 2.0 * qd * t / 5.0 + qdd * t * t / 20.0);
+            let hull = [q, q + c1, q + c2, target[i]];
+            if hull.iter().any(|&p| !(p >= l.q_min[i] && p <= l.q_max[i])) {
+                return Err((
+                    ReplyStatus::OutsideLimits,
+                    "started in motion, the move would overshoot the soft joint limits",
+                ));
+            }
+            let extra = [qd, qd + qdd * t / 4.0, 2.0 * qd + qdd * t / 4.0];
+            let peak =
+                1.875 * (target[i] - q).abs() / t + extra.iter().fold(0.0, |m, v| v.abs().max(m));
+            if peak.is_nan() || peak > l.qd_max[i] {
+                return Err((
+                    ReplyStatus::OutsideLimits,
+                    "started in motion, the move would exceed the joint speed limits",
+                ));
+            }
+        }
+        Ok(())
     }
 
     fn start(&mut self, now_ns: u64, seg: Segment, target: &Joints) {
@@ -166,5 +201,74 @@ impl Supervisor {
         }
         self.hold = target;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::Kinematics;
+    use crate::supervisor::Limits;
+    use armd_config::Config;
+
+    fn enabled_at(q0: Joints) -> Supervisor {
+        let cfg = Config::default();
+        let mut s = Supervisor::new(Limits::from_config(&cfg), Kinematics::default(), q0, 7);
+        s.enable(0, &q0).unwrap();
+        s
+    }
+
+    /// Found with the fuzz invariant "the reference never leaves the soft limits"
+    /// (daemon/fuzz): a second move, requested while the first still runs fast toward
+    /// joint 1's limit (3 rad), was planned from that speed and overshot to 3.002 rad.
+    #[test]
+    fn a_move_started_in_motion_is_refused_when_it_would_overshoot_the_limits() {
+        let q0 = Joints::new(0.0, 3.0, 1.5);
+        let target = Joints::new(2.99, 3.0, 1.5);
+        let mut s = enabled_at(q0);
+        s.move_joint(0, &Setpoint::rest(q0), &target, 0.6).unwrap();
+        let t_ns = 420_000_000;
+        let from = s.desired(t_ns).unwrap();
+        assert!(from.qd[0] > 2.0, "still moving fast: {from:?}");
+        // Independently: the quintic from this state reaches beyond the limit.
+        let t0 = t_ns as f64 * 1e-9;
+        let a = Waypoint {
+            t_s: t0,
+            state: from,
+        };
+        let b = Waypoint {
+            t_s: t0 + 1.0,
+            state: Setpoint::rest(target),
+        };
+        let seg = Segment::new(Order::Quintic, &a, &b);
+        let peak = (0..=1000)
+            .map(|k| seg.eval(t0 + k as f64 * 1e-3).q[0])
+            .fold(f64::MIN, f64::max);
+        assert!(peak > 3.0, "peak {peak}");
+        let r = s.move_joint(t_ns, &from, &target, 1.0);
+        assert_eq!(r.unwrap_err().0, ReplyStatus::OutsideLimits);
+        // Refused, so the first move carries on.
+        assert_eq!(s.mode(), Mode::Moving);
+        assert_eq!(s.desired(t_ns + 1_000_000).unwrap().q[0], {
+            let mut again = enabled_at(q0);
+            again
+                .move_joint(0, &Setpoint::rest(q0), &target, 0.6)
+                .unwrap();
+            again.desired(t_ns + 1_000_000).unwrap().q[0]
+        });
+    }
+
+    #[test]
+    fn a_move_started_in_slow_motion_away_from_the_limits_is_accepted() {
+        let q0 = Joints::new(0.0, 3.0, 1.5);
+        let mut s = enabled_at(q0);
+        let from = Setpoint {
+            q: q0,
+            qd: Joints::new(0.05, 0.0, 0.0),
+            qdd: Joints::zeros(),
+        };
+        s.move_joint(0, &from, &(q0 + Joints::new(0.5, 0.0, 0.0)), 1.0)
+            .unwrap();
+        assert_eq!(s.mode(), Mode::Moving);
     }
 }

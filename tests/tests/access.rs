@@ -77,6 +77,8 @@ fn a_client_of_another_user_can_neither_command_nor_stream_and_the_daemon_sees_n
     let out = as_user(NOBODY, &armd.prefix);
     // Not even a node: iceoryx2's directory is not writable for another user.
     assert!(out.contains("connect: refused"), "{out}");
+    // ... and the refusal tells the operator whom to run as (the daemon's user, root here).
+    assert!(out.contains("run the client as root"), "{out}");
     assert!(!out.contains(": ok"), "something got through: {out}");
     // Nor can it open the shared memory directly (at least the daemon's files exist).
     let line = out

@@ -10,6 +10,7 @@
 //! iceoryx2's ports (`ipc::Service`) are not `Send`, so neither are [`Connection`] and the
 //! port wrappers: keep each client on one thread.
 
+mod access;
 pub mod args;
 mod commands;
 mod ports;
@@ -54,6 +55,16 @@ pub enum ConnectError {
     InvalidName { what: &'static str, name: String },
     #[error("cannot create the iceoryx2 node: {0}")]
     Node(String),
+    #[error(
+        "cannot use iceoryx2's directory {root}: it belongs to {owner} and this client runs as \
+         {me}. armd's services are open only to the daemon's user: run the client as {owner} \
+         (e.g. `sudo -u {owner} armctl status`)"
+    )]
+    OtherUser {
+        root: String,
+        owner: String,
+        me: String,
+    },
     #[error(
         "service `{service}` does not match this client ({detail}): armd and this client are \
          probably from different versions"
@@ -131,7 +142,7 @@ impl Connection {
             .name(&node_name)
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<ipc::Service>()
-            .map_err(|e| ConnectError::Node(format!("{e:?}")))?;
+            .map_err(|e| access::explain(format!("{e:?}")))?;
         let name = service_name(prefix, service::COMMAND)?;
         let command = node
             .service_builder(&name)

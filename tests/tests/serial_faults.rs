@@ -42,7 +42,8 @@ fn armd_with_timeout(test: &str, port: &str, periods: u32) -> SerialArmd {
 const DEVICE_WATCHDOG: [&str; 2] = ["--watchdog-ms", "500"];
 
 /// Enables the daemon and moves the arm to a pose it then holds, away from the hanging pose
-/// so that every torque frame carries real torque.
+/// so that every torque frame carries real torque. Unhurried (1.5 s): 0.5 s came close enough
+/// to the over-speed limit over the link to trip it now and then.
 fn hold(armd: &SerialArmd) {
     must(armd, "enable", &[]);
     // As serial_e2e's moves: the model-based law, which tracks over the link without the
@@ -51,7 +52,7 @@ fn hold(armd: &SerialArmd) {
     must(
         armd,
         "move",
-        &["--joint", "0.3,2.0,1.0", "--duration", "0.5", "--wait"],
+        &["--joint", "0.3,2.0,1.0", "--duration", "1.5", "--wait"],
     );
 }
 
@@ -337,13 +338,13 @@ fn flood_faults_the_link_and_recovers(test: &str, nonzero: bool) {
 }
 
 /// Enables the daemon and moves the tip to 13.5, 0, 8 in: it gets there, unfaulted.
+/// The controller is still the one [`hold`] selected (a reset keeps it).
 fn move_reaches_the_target(armd: &SerialArmd, conn: &Connection) {
     must(armd, "enable", &[]);
-    must(armd, "controller", &["model-ff"]);
     must(
         armd,
         "move",
-        &["--xyz", "13.5,0,8", "--duration", "1", "--wait"],
+        &["--xyz", "13.5,0,8", "--duration", "2", "--wait"],
     );
     let got = states_until(conn, Duration::from_secs(5), "tip within 0.01 in", |s| {
         dist_to(s, [13.5, 0.0, 8.0]) < 0.01

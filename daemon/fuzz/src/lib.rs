@@ -43,13 +43,6 @@ pub fn command_from(bytes: &[u8; COMMAND_BYTES]) -> Command {
     unsafe { core::ptr::read_unaligned(bytes.as_ptr().cast()) }
 }
 
-/// The bytes of a payload (for writing seed inputs).
-pub fn bytes_of<T: Copy, const N: usize>(v: &T) -> [u8; N] {
-    assert_eq!(core::mem::size_of::<T>(), N);
-    // SAFETY: T is one of the padding-free payloads, N its size.
-    unsafe { core::ptr::read_unaligned((v as *const T).cast()) }
-}
-
 /// How many cycles a count byte stands for: mostly 0..=31 (one record per cycle, a flood, a
 /// short gap), and for one byte value in eight 100..=3200 (a stream timing out, a move
 /// finishing). Inputs stay short, so the fuzzer runs many of them.

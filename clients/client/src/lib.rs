@@ -110,14 +110,18 @@ type CommandService = RequestResponseService<ipc::Service, Command, (), Reply, (
 type CommandClient = Client<ipc::Service, Command, (), Reply, ()>;
 
 /// A client's handle on one daemon: an iceoryx2 node plus the daemon's command service.
+///
+/// Fields drop in declaration order, so the node comes last: dropped before its ports, it
+/// would leave its (emptied) directory behind in iceoryx2's `nodes/` for good, and every
+/// later node creation (each `armctl` call) lists that directory.
 pub struct Connection {
-    node: Node<ipc::Service>,
     prefix: String,
     client_name: String,
-    command: CommandService,
     /// Created on the first request: a watcher never sends one, and client ports are a
     /// limited resource of the service.
     client: OnceCell<CommandClient>,
+    command: CommandService,
+    node: Node<ipc::Service>,
 }
 
 impl std::fmt::Debug for Connection {

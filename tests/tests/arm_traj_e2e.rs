@@ -327,3 +327,34 @@ fn a_disabled_daemon_is_refused_with_the_way_out() {
     assert_eq!(num(&report, "lead_in_s"), 0.0, "{report}");
     assert_eq!(report["rejected"].as_u64(), Some(0), "{report}");
 }
+
+/// A stall of the daemon (here SIGSTOP for 100 ms, as the host or a higher-priority task
+/// might) makes it skip deadlines, and arm-traj then sees the daemon's clock 100 periods
+/// ahead. Skipping the trajectory forward to catch up would put the next setpoint far from
+/// the last one the daemon accepted: refused as a jump, and every later one with it (seen in
+/// the soak test). arm-traj pauses the trajectory by the stall instead, and finishes.
+#[test]
+fn a_daemon_stall_pauses_the_trajectory_instead_of_breaking_the_stream() {
+    let (armd, config) = start("traj_stall");
+    ok(&armd.armctl("enable", &[]));
+    let conn = Connection::connect(&armd.prefix, "traj-stall-test").unwrap();
+    let child = spawn(&armd, &config, &["--json", "circle"]);
+    let s = wait_state(&conn, Duration::from_secs(20), "tracking", |s| {
+        s.mode == Mode::Tracking.code()
+    });
+    wait_state(&conn, Duration::from_secs(20), "tracking for 2 s", |x| {
+        x.t_ns > s.t_ns + 2_000_000_000
+    });
+    let pid = armd.child.id() as libc::pid_t;
+    // SAFETY: signals to our own child process.
+    unsafe { libc::kill(pid, libc::SIGSTOP) };
+    std::thread::sleep(Duration::from_millis(100));
+    unsafe { libc::kill(pid, libc::SIGCONT) };
+    let out = finish(child, Duration::from_secs(60));
+    ok(&out);
+    let report = json(&out);
+    assert_eq!(report["completed"], Value::Bool(true), "{report}");
+    assert_eq!(report["rejected"].as_u64(), Some(0), "{report}");
+    // At least the stall less what the client may catch up (8 periods).
+    assert!(num(&report, "paused_s") >= 0.09, "{report}");
+}

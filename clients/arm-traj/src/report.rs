@@ -43,6 +43,8 @@ pub struct Run {
     pub lost: u64,
     /// Deadlines the daemon missed during the run.
     pub overruns: u64,
+    /// How long this client's own stalls paused the trajectory, s (see stream.rs).
+    pub paused_s: f64,
     step_t: Vec<f64>,
     step_q: Vec<[f64; 3]>,
     pub interrupted: bool,
@@ -62,6 +64,7 @@ impl Run {
             rejected: 0,
             lost: 0,
             overruns: 0,
+            paused_s: 0.0,
             step_t: Vec::new(),
             step_q: Vec::new(),
             interrupted: false,
@@ -137,6 +140,7 @@ pub fn json(plan: &Plan, run: &Run, predicted: Option<&Prediction>) -> Value {
         "rejected": run.rejected,
         "lost_states": run.lost,
         "overruns": run.overruns,
+        "paused_s": run.paused_s,
         "duration_s": plan.duration(),
         "reached_s": run.reached_s,
         "lead_in_s": plan.lead_s,
@@ -225,5 +229,12 @@ pub fn text(plan: &Plan, run: &Run, predicted: Option<&Prediction>) -> String {
         "  setpoints {} sent, {} rejected by armd; {} state samples lost, {} daemon overruns",
         run.setpoints, run.rejected, run.lost, run.overruns
     );
+    if run.paused_s > 0.0 {
+        let _ = writeln!(
+            out,
+            "  paused {:.3} s: this client was descheduled for longer than it can catch up",
+            run.paused_s
+        );
+    }
     out
 }

@@ -24,7 +24,9 @@ const POLL: Duration = Duration::from_micros(100);
 const SILENCE: Duration = Duration::from_millis(500);
 /// Setpoints sent at once to catch up after this client was descheduled, for each missed
 /// cycle in order (so each is within the jump limit of the one before). The daemon's setpoint
-/// subscriber holds 16.
+/// subscriber holds 16. A longer stall pauses the trajectory instead of skipping part of it:
+/// the daemon measures each setpoint's jump from the last one it accepted, so a skip would
+/// be refused, and so would every setpoint after it.
 const MAX_CATCH_UP: u64 = 8;
 /// The daemon must be tracking this long after the first setpoint was due.
 const START_GRACE_NS: u64 = 100_000_000;
@@ -222,22 +224,22 @@ impl Stream<'_> {
         // Trajectory time 0 is the next cycle's deadline.
         let t0_ns = first.t_ns + period_ns;
         let ticks = (self.plan.duration() * 1e9 / period_ns as f64).ceil() as u64;
-        let end_ns = t0_ns + ticks * period_ns;
+        let mut end_ns = t0_ns + ticks * period_ns;
         let rejected0 = first.setpoints_rejected;
         let overruns0 = first.overruns;
         let mut last = first;
         let mut next_ns = t0_ns;
+        let mut paused_ns = 0u64;
         let mut seq = 0u64;
         let mut tracking = false;
         let mut last_rx = Instant::now();
-        self.send_due(
-            &mut next_ns,
-            first.t_ns + period_ns,
+        let mut clock = Clock {
+            next_ns: &mut next_ns,
             t0_ns,
-            end_ns,
-            &mut seq,
-            run,
-        )?;
+            end_ns: &mut end_ns,
+            paused_ns: &mut paused_ns,
+        };
+        self.send_due(&mut clock, first.t_ns + period_ns, &mut seq, run)?;
         loop {
             if self.stop.load(Ordering::Relaxed) {
                 run.interrupted = true;
@@ -263,7 +265,8 @@ impl Stream<'_> {
                     return;
                 }
                 if s.t_ns >= t0_ns && s.t_ns <= end_ns {
-                    run.add(s, (s.t_ns - t0_ns) as f64 * 1e-9);
+                    let t_ns = (s.t_ns - t0_ns).saturating_sub(paused_ns);
+                    run.add(s, t_ns as f64 * 1e-9);
                 }
                 last = *s;
                 newest = Some(*s);
@@ -294,36 +297,39 @@ impl Stream<'_> {
                 // The cycle of the last setpoint has run: it was followed (or rejected).
                 return Ok(());
             }
-            self.send_due(
-                &mut next_ns,
-                s.t_ns + period_ns,
+            let mut clock = Clock {
+                next_ns: &mut next_ns,
                 t0_ns,
-                end_ns,
-                &mut seq,
-                run,
-            )?;
+                end_ns: &mut end_ns,
+                paused_ns: &mut paused_ns,
+            };
+            self.send_due(&mut clock, s.t_ns + period_ns, &mut seq, run)?;
+            run.paused_s = paused_ns as f64 * 1e-9;
             live.update(&s, t0_ns);
         }
     }
 
-    /// Sends the setpoints of every cycle from `next_ns` up to `target_ns` (at most
-    /// [`MAX_CATCH_UP`], the newest ones), never past `end_ns`.
+    /// Sends the setpoints of every cycle from `clock.next_ns` up to `target_ns`, never
+    /// past the end. More than [`MAX_CATCH_UP`] due cycles pause the trajectory by the
+    /// excess (the end moves with it), so that each setpoint stays one period of motion from
+    /// the one before.
     fn send_due(
         &self,
-        next_ns: &mut u64,
+        clock: &mut Clock<'_>,
         target_ns: u64,
-        t0_ns: u64,
-        end_ns: u64,
         seq: &mut u64,
         run: &mut Run,
     ) -> anyhow::Result<()> {
         let period_ns = period_ns(self.cfg);
-        let target_ns = target_ns.min(end_ns);
-        if target_ns >= *next_ns + MAX_CATCH_UP * period_ns {
-            *next_ns = target_ns - (MAX_CATCH_UP - 1) * period_ns;
+        if target_ns >= *clock.next_ns + MAX_CATCH_UP * period_ns {
+            let pause = target_ns - (MAX_CATCH_UP - 1) * period_ns - *clock.next_ns;
+            *clock.next_ns += pause;
+            *clock.paused_ns += pause;
+            *clock.end_ns += pause;
         }
-        while *next_ns <= target_ns {
-            let t = (*next_ns - t0_ns) as f64 * 1e-9;
+        let target_ns = target_ns.min(*clock.end_ns);
+        while *clock.next_ns <= target_ns {
+            let t = (*clock.next_ns - clock.t0_ns - *clock.paused_ns) as f64 * 1e-9;
             let sp = self
                 .plan
                 .traj
@@ -338,10 +344,19 @@ impl Stream<'_> {
                 qdd: sp.qdd.into(),
             })?;
             run.setpoints += 1;
-            *next_ns += period_ns;
+            *clock.next_ns += period_ns;
         }
         Ok(())
     }
+}
+
+/// Where the stream stands: the daemon time of the next setpoint, the trajectory's start
+/// and end in daemon time, and how long stalls of this client have paused it so far.
+struct Clock<'a> {
+    next_ns: &'a mut u64,
+    t0_ns: u64,
+    end_ns: &'a mut u64,
+    paused_ns: &'a mut u64,
 }
 
 /// The newest trajectory time and tracking error, for the progress bar's thread.

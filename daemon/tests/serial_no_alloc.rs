@@ -93,6 +93,11 @@ fn device(master: OwnedFd, answer: Arc<AtomicBool>, stop: Arc<AtomicBool>) {
     }
 }
 
+/// This test counts allocations, not time: the link timeout is long enough that the device
+/// thread, descheduled for tens of ms on a busy machine, never takes the link down early
+/// (a 20-period timeout did, in CI).
+const TIMEOUT_PERIODS: u32 = 200;
+
 #[test]
 fn serial_read_and_write_allocate_nothing() {
     let (master, _slave, path) = pty();
@@ -104,7 +109,7 @@ fn serial_read_and_write_allocate_nothing() {
     };
     let cfg = SerialConfig {
         port: path,
-        link_timeout_periods: 20,
+        link_timeout_periods: TIMEOUT_PERIODS,
         ..SerialConfig::default()
     };
     let mut plant = SerialPlant::open(&cfg).expect("handshake");
@@ -128,11 +133,11 @@ fn serial_read_and_write_allocate_nothing() {
     }
     assert_eq!(total, 0, "allocations in 1000 steady-state periods");
     assert!(plant.counters().sensor_frames > 900);
-    // The device goes silent: 20 unanswered cycles later read fails, still allocation-free.
+    // The device goes silent: TIMEOUT_PERIODS unanswered cycles later read fails, still
+    // allocation-free.
     answer.store(false, Ordering::Relaxed);
-    std::thread::sleep(Duration::from_millis(20));
     let mut result = Ok(());
-    for _ in 0..25 {
+    for _ in 0..TIMEOUT_PERIODS + 25 {
         let (r, n) = counted(|| {
             let r = plant.read();
             let _ = plant.write(&tau);

@@ -111,9 +111,9 @@ type CommandClient = Client<ipc::Service, Command, (), Reply, ()>;
 
 /// A client's handle on one daemon: an iceoryx2 node plus the daemon's command service.
 ///
-/// Fields drop in declaration order, so the node comes last: dropped before its ports, it
-/// would leave its (emptied) directory behind in iceoryx2's `nodes/` for good, and every
-/// later node creation (each `armctl` call) lists that directory.
+/// Fields drop in declaration order: the node last, after the ports and service that were
+/// made from it, as in the daemon's `Services` (tests/tests/iceoryx_resources.rs checks
+/// that a client leaves nothing behind in iceoryx2's directory).
 pub struct Connection {
     prefix: String,
     client_name: String,

@@ -3,7 +3,7 @@
 //! While a process holds that file open with a value written, the kernel keeps every CPU
 //! out of idle states deeper than the value allows. On this VM's `haltpoll` cpuidle driver
 //! that halves the loop's wake-up latency (p50 47 → 32 µs, p99 211 → 117 µs, measured with
-//! the `loop_latency` bench); `cyclictest` does the same by default. The cost: idle CPUs
+//! the benchmark suite's latency section); `cyclictest` does the same by default. The cost: idle CPUs
 //! poll instead of halting, which uses power (on a VM, host CPU).
 
 use std::fs::File;

@@ -156,3 +156,52 @@ fn serial_read_and_write_allocate_nothing() {
     stop.store(true, Ordering::Relaxed);
     dev.join().unwrap();
 }
+
+/// Each reading says how many periods separate it from the previous measurement: 0 for a
+/// read that found no answer (the previous angles again), and the whole gap for the first
+/// answer after unanswered frames, so the velocity estimate divides motion by the time it
+/// took (a late frame once made the loop see a whole gap's motion in one period: a fake
+/// over-speed fault). Whatever the device's timing, the periods of all readings add up to
+/// the reads done, less the age of the newest measurement.
+#[test]
+fn serial_readings_carry_the_periods_between_measurements() {
+    let (master, slave, path) = pty();
+    let answer = Arc::new(AtomicBool::new(true));
+    let stop = Arc::new(AtomicBool::new(false));
+    let dev = {
+        let (a, s) = (Arc::clone(&answer), Arc::clone(&stop));
+        std::thread::spawn(move || device(master, a, s))
+    };
+    let cfg = SerialConfig {
+        port: path,
+        link_timeout_periods: TIMEOUT_PERIODS,
+        ..SerialConfig::default()
+    };
+    let mut plant = SerialPlant::open(&cfg).expect("handshake");
+    let tau = Joints::new(0.1, -0.2, 0.3);
+    let (mut reads, mut sum, mut longest, mut repeats) = (0u64, 0u64, 0u64, 0u64);
+    for i in 0..300 {
+        // Frames 100..130 go unanswered.
+        answer.store(!(100..130).contains(&i), Ordering::Relaxed);
+        let r = plant.read().expect("read");
+        reads += 1;
+        let periods = r.periods.expect("the serial plant knows its sample times");
+        sum += periods;
+        longest = longest.max(periods);
+        repeats += u64::from(periods == 0);
+        plant.write(&tau).unwrap();
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let age = reads - sum;
+    assert!(
+        age < u64::from(TIMEOUT_PERIODS),
+        "{reads} reads, periods add up to {sum}"
+    );
+    assert!(repeats >= 29, "only {repeats} reads without a new measurement");
+    assert!(longest >= 31, "the first answer after the gap spans {longest} periods");
+    stop.store(true, Ordering::Relaxed);
+    // Nothing more is written: closing every slave descriptor ends the device's blocking read.
+    drop(plant);
+    drop(slave);
+    dev.join().unwrap();
+}

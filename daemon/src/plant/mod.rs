@@ -16,6 +16,11 @@ use crate::Joints;
 pub struct SensorReading {
     /// Measured joint angles, rad.
     pub q: Joints,
+    /// Control periods between this measurement and the previous one, when the plant
+    /// knows better than the loop's clock: 0 when nothing new was measured (a late serial
+    /// frame: `q` is the previous reading again). `None`: one per period the loop ran or
+    /// skipped (the simulated plant measures on the loop's own grid).
+    pub periods: Option<u64>,
 }
 
 /// Why a plant could not be read or written.

@@ -106,7 +106,10 @@ impl SimPlant {
 
 impl Plant for SimPlant {
     fn read(&mut self) -> Result<SensorReading, PlantError> {
-        Ok(SensorReading { q: self.measure() })
+        Ok(SensorReading {
+            q: self.measure(),
+            periods: None,
+        })
     }
 
     /// Holds `tau_nm` and advances the simulation by one period.

@@ -7,7 +7,10 @@ struct Still(Joints);
 
 impl Plant for Still {
     fn read(&mut self) -> Result<SensorReading, PlantError> {
-        Ok(SensorReading { q: self.0 })
+        Ok(SensorReading {
+            q: self.0,
+            periods: None,
+        })
     }
     fn write(&mut self, _: &Joints) -> Result<(), PlantError> {
         Ok(())

@@ -29,6 +29,11 @@ use armd_serial_proto::{
 use handshake::Link;
 use port::Port;
 use stats::{add, set, LinkState, Shared};
+
+/// Torque frames whose send period is remembered: 2^16 is a multiple, so `seq` wraps
+/// consistently; longer than an answer can be late before the default link timeout (a
+/// timeout beyond it risks one wrong velocity sample for an answer that late).
+const SENT_RING: usize = 1024;
 use std::f64::consts::TAU;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, Receiver, SyncSender};
@@ -102,6 +107,13 @@ pub struct SerialPlant {
     /// `seq` of the newest sensor frame taken.
     rx_seq: u16,
     q: Joints,
+    /// Control periods since start, counted by read and elapse: the clock of the samples.
+    period: u64,
+    /// The period each torque frame went out in, by `seq` modulo the length: an answer
+    /// (its `ack`) was measured then. Longer than any answer may be late (the link timeout).
+    sent_in: [u64; SENT_RING],
+    /// The period of the measurement last returned.
+    measured_in: u64,
     /// A torque frame went out since the last read, so an answer is due.
     awaiting: bool,
     /// Consecutive reads that found no answer.
@@ -155,6 +167,9 @@ impl SerialPlant {
             tx_seq: 0,
             rx_seq: 0,
             q: Joints::zeros(),
+            period: 0,
+            sent_in: [0; SENT_RING],
+            measured_in: 0,
             awaiting: false,
             stale: 0,
             timeout_periods: cfg.link_timeout_periods,
@@ -196,6 +211,9 @@ impl SerialPlant {
         self.tx_seq = 0;
         self.rx_seq = link.first.seq;
         self.q = self.scale.q(&link.first.counts);
+        // The first answer was measured now.
+        self.sent_in[0] = self.period;
+        self.measured_in = self.period;
         self.awaiting = false;
         self.stale = 0;
         self.shared.has_port.store(true, Ordering::Release);
@@ -257,7 +275,12 @@ impl Plant for SerialPlant {
         }
     }
 
+    fn elapse(&mut self, periods: u64) {
+        self.period += periods;
+    }
+
     fn read(&mut self) -> Result<SensorReading, PlantError> {
+        self.period += 1;
         if self.port.is_none() {
             match self.links.try_recv() {
                 Ok(link) => {
@@ -290,12 +313,12 @@ impl Plant for SerialPlant {
         let awaiting = std::mem::replace(&mut self.awaiting, false);
         let Some(s) = newest else {
             if !awaiting {
-                return Ok(SensorReading { q: self.q });
+                return Ok(self.again());
             }
             add(&c.stale_cycles, 1);
             self.stale += 1;
             if self.stale < self.timeout_periods {
-                return Ok(SensorReading { q: self.q });
+                return Ok(self.again());
             }
             if self.stale == self.timeout_periods {
                 add(&c.timeouts, 1);
@@ -323,7 +346,13 @@ impl Plant for SerialPlant {
             return Err(PlantError::Device(s.status));
         }
         self.shared.set_state(LinkState::Up);
-        Ok(SensorReading { q: self.q })
+        let measured_in = self.sent_in[usize::from(s.ack) % SENT_RING];
+        let periods = measured_in.saturating_sub(self.measured_in);
+        self.measured_in = self.measured_in.max(measured_in);
+        Ok(SensorReading {
+            q: self.q,
+            periods: Some(periods),
+        })
     }
 
     fn write(&mut self, tau_nm: &Joints) -> Result<(), PlantError> {
@@ -351,8 +380,19 @@ impl Plant for SerialPlant {
             }
         }
         self.tx_seq = seq;
+        self.sent_in[usize::from(seq) % SENT_RING] = self.period;
         self.awaiting = true;
         Ok(())
+    }
+}
+
+impl SerialPlant {
+    /// The previous reading again: nothing new was measured.
+    fn again(&self) -> SensorReading {
+        SensorReading {
+            q: self.q,
+            periods: Some(0),
+        }
     }
 }
 

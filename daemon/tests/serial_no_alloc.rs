@@ -197,8 +197,14 @@ fn serial_readings_carry_the_periods_between_measurements() {
         age < u64::from(TIMEOUT_PERIODS),
         "{reads} reads, periods add up to {sum}"
     );
-    assert!(repeats >= 29, "only {repeats} reads without a new measurement");
-    assert!(longest >= 31, "the first answer after the gap spans {longest} periods");
+    assert!(
+        repeats >= 29,
+        "only {repeats} reads without a new measurement"
+    );
+    assert!(
+        longest >= 31,
+        "the first answer after the gap spans {longest} periods"
+    );
     stop.store(true, Ordering::Relaxed);
     // Nothing more is written: closing every slave descriptor ends the device's blocking read.
     drop(plant);

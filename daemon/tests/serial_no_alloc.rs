@@ -98,9 +98,19 @@ fn device(master: OwnedFd, answer: Arc<AtomicBool>, stop: Arc<AtomicBool>) {
 /// (a 20-period timeout did, in CI).
 const TIMEOUT_PERIODS: u32 = 200;
 
-#[test]
-fn serial_read_and_write_allocate_nothing() {
-    let (master, _slave, path) = pty();
+/// The serial plant after its handshake with [`device`] on a fresh pty.
+struct Rig {
+    plant: SerialPlant,
+    /// Whether the device answers torque frames.
+    answer: Arc<AtomicBool>,
+    stop: Arc<AtomicBool>,
+    dev: std::thread::JoinHandle<()>,
+    /// Closing it (with the plant) ends the device's blocking read.
+    slave: OwnedFd,
+}
+
+fn rig() -> Rig {
+    let (master, slave, path) = pty();
     let answer = Arc::new(AtomicBool::new(true));
     let stop = Arc::new(AtomicBool::new(false));
     let dev = {
@@ -112,7 +122,25 @@ fn serial_read_and_write_allocate_nothing() {
         link_timeout_periods: TIMEOUT_PERIODS,
         ..SerialConfig::default()
     };
-    let mut plant = SerialPlant::open(&cfg).expect("handshake");
+    let plant = SerialPlant::open(&cfg).expect("handshake");
+    Rig {
+        plant,
+        answer,
+        stop,
+        dev,
+        slave,
+    }
+}
+
+#[test]
+fn serial_read_and_write_allocate_nothing() {
+    let Rig {
+        mut plant,
+        answer,
+        stop,
+        dev,
+        slave: _slave,
+    } = rig();
     assert_eq!(plant.info().device_id, 9);
     let tau = Joints::new(0.1, -0.2, 0.3);
     // Warm up, then count 1000 periods of read → write.
@@ -165,19 +193,13 @@ fn serial_read_and_write_allocate_nothing() {
 /// the reads done, less the age of the newest measurement.
 #[test]
 fn serial_readings_carry_the_periods_between_measurements() {
-    let (master, slave, path) = pty();
-    let answer = Arc::new(AtomicBool::new(true));
-    let stop = Arc::new(AtomicBool::new(false));
-    let dev = {
-        let (a, s) = (Arc::clone(&answer), Arc::clone(&stop));
-        std::thread::spawn(move || device(master, a, s))
-    };
-    let cfg = SerialConfig {
-        port: path,
-        link_timeout_periods: TIMEOUT_PERIODS,
-        ..SerialConfig::default()
-    };
-    let mut plant = SerialPlant::open(&cfg).expect("handshake");
+    let Rig {
+        mut plant,
+        answer,
+        stop,
+        dev,
+        slave,
+    } = rig();
     let tau = Joints::new(0.1, -0.2, 0.3);
     let (mut reads, mut sum, mut longest, mut repeats) = (0u64, 0u64, 0u64, 0u64);
     for i in 0..300 {

@@ -347,6 +347,15 @@ fn a_long_run_keeps_memory_flat_and_counters_consistent_and_no_overrun_is_the_da
         std::thread::sleep(Duration::from_millis(2));
     }
     stop.store(true, Ordering::Release);
+    // The trajectory thread ends with its current run (up to ~12 s): keep draining, or our
+    // subscriber's 256-sample buffer overflows meanwhile (it did: 7 343 states lost).
+    while !traj.is_finished() {
+        states.drain(|s| seen.state(s));
+        while let Some(d) = diags.next(Duration::ZERO) {
+            seen.diagnostics(&d);
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
     let totals = traj.join().unwrap();
     // The last setpoints have been taken once a diagnostics sample from a later cycle
     // arrives; states keep being checked meanwhile.
@@ -421,8 +430,7 @@ fn a_long_run_keeps_memory_flat_and_counters_consistent_and_no_overrun_is_the_da
     // Counters.
     // The daemon's sequence is whole (cycles = seq + 1, checked above on every diagnostics
     // sample); what this test's own subscriber misses is this process being descheduled
-    // longer than the 256-sample buffer (seen once in CI, for one gap). Rare, or the
-    // daemon's publishing is in question.
+    // longer than the 256-sample buffer. Rare, or the daemon's publishing is in question.
     let first = seen.first_seq.unwrap();
     assert_eq!(seen.states + seen.lost, seen.last.unwrap().seq - first + 1);
     assert!(

@@ -86,7 +86,7 @@ fn compare(
     ctx.push(cpu);
     if let Some(n) = note.filter(|_| case == "idle") {
         ctx.push(format!(
-            "cyclictest: {n} while it runs (armd does not touch it)"
+            "cyclictest: {n} while it runs (as armd does: rt.cpu_dma_latency_us = 0)"
         ));
     }
     (a, c)

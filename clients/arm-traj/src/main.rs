@@ -26,22 +26,8 @@ pub const CLIENT_NAME: &str = "arm-traj";
 /// Exit code after Ctrl-C (128 + SIGINT).
 const INTERRUPTED: u8 = 130;
 
-/// An error caused by the user's input or a refusal; exits with code 2.
-#[derive(Debug)]
-pub struct InputError(pub String);
-
-impl std::fmt::Display for InputError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for InputError {}
-
-/// Wraps an error as bad input (exit 2).
-pub fn input_error(e: impl std::fmt::Display) -> anyhow::Error {
-    InputError(e.to_string()).into()
-}
+use armd_client::exit::exit_code;
+pub use armd_client::exit::input_error;
 
 fn main() -> ExitCode {
     let cli = cli::Cli::parse();
@@ -49,11 +35,7 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(e) => {
             eprintln!("arm-traj: {e:#}");
-            ExitCode::from(if e.downcast_ref::<InputError>().is_some() {
-                2
-            } else {
-                1
-            })
+            ExitCode::from(exit_code(&e))
         }
     }
 }

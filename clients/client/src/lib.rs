@@ -13,6 +13,7 @@
 mod access;
 pub mod args;
 mod commands;
+pub mod exit;
 mod ports;
 
 #[cfg(test)]

@@ -14,30 +14,7 @@ mod watch;
 use crate::cli::{Cli, Command};
 use armd_ipc_types::CommandCode;
 
-/// An error caused by the user's input; exits with code 2.
-#[derive(Debug)]
-pub struct InputError(pub String);
-
-impl std::fmt::Display for InputError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for InputError {}
-
-/// Wraps an error as bad input.
-pub fn input_error(e: impl std::fmt::Display) -> anyhow::Error {
-    InputError(e.to_string()).into()
-}
-
-pub fn exit_code(e: &anyhow::Error) -> u8 {
-    if e.downcast_ref::<InputError>().is_some() {
-        2
-    } else {
-        1
-    }
-}
+pub use armd_client::exit::{exit_code, input_error};
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {

@@ -256,6 +256,9 @@ pub struct LimitsConfig {
     pub q_min_rad: PerJoint,
     pub q_max_rad: PerJoint,
     pub qd_max_rad_s: PerJoint,
+    /// Deceleration that brings the arm to rest when a trajectory's buffer runs dry (or its
+    /// holder lets go mid-trajectory), rad/s².
+    pub qdd_stop_rad_s2: PerJoint,
     pub safe_min_in: PerJoint,
     pub safe_max_in: PerJoint,
 }
@@ -266,6 +269,7 @@ impl Default for LimitsConfig {
             q_min_rad: [-3.0, -1.0, -2.5],
             q_max_rad: [3.0, 4.0, 2.5],
             qd_max_rad_s: [10.0; 3],
+            qdd_stop_rad_s2: [20.0; 3],
             safe_min_in: [0.0, -20.0, -5.0],
             safe_max_in: [20.0, 20.0, 20.0],
         }

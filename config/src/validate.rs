@@ -264,6 +264,7 @@ impl LimitsConfig {
             &self.q_max_rad,
         )?;
         each("limits.qd_max_rad_s", &self.qd_max_rad_s, positive)?;
+        each("limits.qdd_stop_rad_s2", &self.qdd_stop_rad_s2, positive)?;
         ordered(
             "limits.safe_min_in",
             &self.safe_min_in,

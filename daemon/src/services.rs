@@ -2,7 +2,9 @@
 //! real-time safe with iceoryx2 0.9.3 (no heap allocation in loan/send/receive, see
 //! docs/ipc.md), and never wait for a client: slow subscribers lose their oldest samples.
 
-use armd_ipc_types::{service, Command, Diagnostics, Event, Reply, Setpoint, State};
+use armd_ipc_types::{
+    service, Command, Diagnostics, Event, Reply, Setpoint, State, TrajectoryPoint,
+};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::server::Server;
@@ -26,6 +28,12 @@ pub enum ServiceError {
 pub const MAX_STATE_SUBSCRIBERS: usize = 64;
 /// Samples a state subscriber may buffer: 256 ms at 1 kHz.
 pub const STATE_BUFFER: usize = 256;
+/// Trajectory points the daemon's subscriber holds unread: a client may have this many in
+/// flight (sent, not yet seen in `State.traj_seq`) without losing any.
+pub const TRAJECTORY_QUEUE: usize = 1024;
+/// Trajectory points taken from the queue per cycle at most, so that a burst costs the
+/// cycle a bounded time (about 0.1 ms); the rest wait for the next cycle.
+pub const POINTS_PER_CYCLE: usize = 256;
 /// Nodes that may open one service (each client process has one).
 pub const MAX_NODES: usize = 128;
 
@@ -37,6 +45,7 @@ type Pub<T> = Publisher<ipc::Service, T, ()>;
 pub struct Services {
     state: Pub<State>,
     setpoints: Subscriber<ipc::Service, Setpoint, ()>,
+    points: Subscriber<ipc::Service, TrajectoryPoint, ()>,
     commands: Server<ipc::Service, Command, (), Reply, ()>,
     events: Pub<Event>,
     event_notifier: Notifier<ipc::Service>,
@@ -103,6 +112,17 @@ impl Services {
             .enable_safe_overflow(true)
             .open_or_create()
             .map_err(|e| iox("setpoint")(&e))?;
+        let trajectory = node
+            .service_builder(&name(prefix, service::TRAJECTORY)?)
+            .publish_subscribe::<TrajectoryPoint>()
+            .max_publishers(8)
+            .max_subscribers(2)
+            .max_nodes(MAX_NODES)
+            .history_size(0)
+            .subscriber_max_buffer_size(TRAJECTORY_QUEUE)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| iox("trajectory")(&e))?;
         let command = node
             .service_builder(&name(prefix, service::COMMAND)?)
             .request_response::<Command, Reply>()
@@ -152,6 +172,11 @@ impl Services {
                 .subscriber_builder()
                 .create()
                 .map_err(|e| iox("setpoint subscriber")(&e))?,
+            points: trajectory
+                .subscriber_builder()
+                .buffer_size(TRAJECTORY_QUEUE)
+                .create()
+                .map_err(|e| iox("trajectory subscriber")(&e))?,
             commands: command
                 .server_builder()
                 .create()
@@ -197,6 +222,17 @@ impl Services {
     pub fn drain_setpoints(&self, mut f: impl FnMut(&Setpoint)) {
         while let Ok(Some(sample)) = self.setpoints.receive() {
             f(sample.payload());
+        }
+    }
+
+    /// Real-time: hands the trajectory points received since the last call, oldest first
+    /// and at most [`POINTS_PER_CYCLE`], to `f`.
+    pub fn drain_points(&self, mut f: impl FnMut(&TrajectoryPoint)) {
+        for _ in 0..POINTS_PER_CYCLE {
+            match self.points.receive() {
+                Ok(Some(sample)) => f(sample.payload()),
+                _ => break,
+            }
         }
     }
 

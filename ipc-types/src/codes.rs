@@ -13,6 +13,8 @@ macro_rules! code_enum {
         impl $name {
             /// Every variant, in code order.
             pub const ALL: &'static [$name] = &[$($name::$variant,)*];
+            /// How many variants there are.
+            pub const COUNT: usize = Self::ALL.len();
 
             /// The variant with wire code `code`, if any.
             pub fn from_code(code: u32) -> Option<Self> {
@@ -50,7 +52,7 @@ code_enum! {
         Disabled = 0 => "disabled",
         /// Holding a fixed pose.
         Hold = 1 => "hold",
-        /// Following the setpoint stream of the client in control.
+        /// Following the client in control: its buffered trajectory, or its setpoint stream.
         Tracking = 2 => "tracking",
         /// Following a move-to interpolation computed by the daemon.
         Moving = 3 => "moving",
@@ -150,7 +152,42 @@ code_enum! {
         /// A streamed setpoint was rejected (detail = its SetpointRejection code); at most
         /// once a second per reason, the counters count every one.
         SetpointRejected = 8 => "setpoint rejected",
+        /// The trajectory buffer's last point was reached; the arm holds it.
+        TrajectoryDone = 9 => "trajectory finished",
+        /// The trajectory buffer ran dry before a last point: the arm is brought to rest
+        /// along the path, then holds (detail = the low 32 bits of the last point's seq).
+        TrajectoryUnderrun = 10 => "trajectory buffer ran dry",
+        /// A trajectory point was refused (detail = its PointRejection code); at most once a
+        /// second per reason, the counters count every one.
+        PointRejected = 11 => "trajectory point rejected",
     }
+}
+
+code_enum! {
+    /// Why a trajectory point was refused (indexes `Diagnostics::points_rejected`). Codes
+    /// 0..=6 mean what the same `SetpointRejection` codes mean.
+    PointRejection {
+        NonFinite = 0 => "non-finite value",
+        OutsideJointLimits = 1 => "outside the joint limits",
+        OverSpeed = 2 => "over the speed limit",
+        Jump = 3 => "the path to it leaves the joint or speed limits",
+        NotInControl = 4 => "sender does not hold control",
+        WrongMode = 5 => "daemon is not in hold or following a trajectory",
+        OutOfOrder = 6 => "sequence number not newer",
+        Late = 7 => "its time has passed",
+        TimeOrder = 8 => "its time is not after the previous point's",
+        BufferFull = 9 => "the trajectory buffer is full",
+        LastNotAtRest = 10 => "a last point must be at rest",
+        OutsideSafeVolume = 11 => "the tip leaves the Cartesian safe volume",
+    }
+}
+
+/// Bits of `TrajectoryPoint::flags`.
+pub mod point_flag {
+    /// The trajectory ends here: the arm stops at this point (which must be at rest) and
+    /// holds it, and a `TrajectoryDone` event follows. Without it, reaching the last
+    /// buffered point is an underrun.
+    pub const LAST: u32 = 1 << 0;
 }
 
 /// Bits of `State::faults` and `Event::faults`.

@@ -16,6 +16,8 @@ pub mod service {
     pub const STATE: &str = "state";
     /// Pub/sub of [`crate::Setpoint`] from the client in control.
     pub const SETPOINT: &str = "setpoint";
+    /// Pub/sub of [`crate::TrajectoryPoint`] from the client in control, buffered in the loop.
+    pub const TRAJECTORY: &str = "trajectory";
     /// Request-response [`crate::Command`] → [`crate::Reply`].
     pub const COMMAND: &str = "command";
     /// Pub/sub of [`crate::Event`], plus an event service of the same name that is notified
@@ -34,7 +36,7 @@ pub mod service {
 }
 
 /// Version of the IPC protocol; a client refuses to talk to a daemon with another one.
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;
 
 /// Default prefix of every armd service name.
 pub const DEFAULT_SERVICE_PREFIX: &str = "arm/";

@@ -64,7 +64,19 @@ pub struct State {
     pub faults: u32,
     /// [`crate::flag`] bits.
     pub flags: u32,
-    pub reserved: u32,
+    /// CPU time the control thread spent in the previous cycle (CLOCK_THREAD_CPUTIME_ID), ns:
+    /// the daemon's own work, apart from preemption (which `cycle_ns` includes).
+    pub cycle_cpu_ns: u32,
+    /// Seq of the newest trajectory point the daemon took from the holder (accepted or
+    /// refused), 0 before the first since control was taken: a client's flow control.
+    pub traj_seq: u64,
+    /// Trajectory points refused since start, all reasons (per reason:
+    /// `Diagnostics.points_rejected`).
+    pub traj_rejected: u64,
+    /// Points waiting in the trajectory buffer (not yet passed).
+    pub traj_buffered: u32,
+    /// Capacity of the trajectory buffer, points.
+    pub traj_capacity: u32,
 }
 
 /// Client in control → daemon, on `<prefix>setpoint`. The newest valid sample wins each cycle.
@@ -79,6 +91,29 @@ pub struct Setpoint {
     pub q: [f64; 3],
     pub qd: [f64; 3],
     pub qdd: [f64; 3],
+}
+
+/// Client in control → daemon, on `<prefix>trajectory`: one point of a trajectory, stamped
+/// with the daemon-clock time it applies at and sent ahead of time. The daemon buffers the
+/// points and interpolates between them in the loop (quintic in q, q̇, q̈), so a client that
+/// is late by less than its look-ahead changes nothing.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("armd::TrajectoryPoint")]
+pub struct TrajectoryPoint {
+    /// The control token from `take-control`.
+    pub token: u64,
+    /// Strictly increasing per client; a gap is counted as lost points.
+    pub seq: u64,
+    /// When the arm is to be at this point, ns on the daemon's CLOCK_MONOTONIC (`State.t_ns`'s
+    /// clock); strictly increasing and in the future when the daemon receives it.
+    pub t_ns: u64,
+    pub q: [f64; 3],
+    pub qd: [f64; 3],
+    pub qdd: [f64; 3],
+    /// [`crate::point_flag`] bits.
+    pub flags: u32,
+    pub reserved: u32,
 }
 
 /// Client → daemon request on `<prefix>command`.
@@ -233,7 +268,7 @@ pub struct Diagnostics {
     pub overruns: u64,
     pub setpoints_accepted: u64,
     /// Rejections by [`crate::SetpointRejection`] code.
-    pub setpoints_rejected: [u64; 7],
+    pub setpoints_rejected: [u64; crate::SetpointRejection::COUNT],
     pub setpoint_timeouts: u64,
     pub commands_ok: u64,
     pub commands_refused: u64,
@@ -246,6 +281,20 @@ pub struct Diagnostics {
     pub cycle_max_ns: u64,
     /// Plant link counters (serial plant; all 0 on the simulated plant).
     pub link: LinkCounters,
+    /// Control-thread CPU time per cycle (CLOCK_THREAD_CPUTIME_ID), counts per bin of
+    /// [`HIST_EDGES_US`].
+    pub cycle_cpu_hist: [u64; HIST_BINS],
+    pub cycle_cpu_max_ns: u64,
+    /// Trajectory points accepted into the buffer since start.
+    pub points_accepted: u64,
+    /// Trajectory points refused, by [`crate::PointRejection`] code.
+    pub points_rejected: [u64; crate::PointRejection::COUNT],
+    /// Trajectory points missing by sequence number (lost before the daemon saw them).
+    pub points_lost: u64,
+    /// Times the buffer ran dry before a trajectory's last point (the arm stopped smoothly).
+    pub traj_underruns: u64,
+    /// Trajectories executed to their last point.
+    pub traj_completed: u64,
 }
 
 /// Counters of the serial link, totals since start (part of [`Diagnostics`]).
@@ -278,12 +327,17 @@ mod tests {
 
     #[test]
     fn layouts_match_the_readme() {
-        assert_eq!((size_of::<State>(), align_of::<State>()), (264, 8));
+        assert_eq!((size_of::<State>(), align_of::<State>()), (288, 8));
+        assert_eq!(offset_of!(State, cycle_cpu_ns), 260);
+        assert_eq!(offset_of!(State, traj_seq), 264);
+        assert_eq!(offset_of!(State, traj_buffered), 280);
+        assert_eq!(size_of::<TrajectoryPoint>(), 104);
+        assert_eq!(offset_of!(TrajectoryPoint, t_ns), 16);
+        assert_eq!(offset_of!(TrajectoryPoint, flags), 96);
         assert_eq!(offset_of!(State, q), 16);
         assert_eq!(offset_of!(State, tip_des_in), 184);
         assert_eq!(offset_of!(State, wake_latency_ns), 208);
         assert_eq!(offset_of!(State, protocol_version), 240);
-        assert_eq!(offset_of!(State, reserved), 260);
         assert_eq!(size_of::<Setpoint>(), 88);
         assert_eq!(offset_of!(Setpoint, qdd), 64);
         assert_eq!(size_of::<Command>(), 128);
@@ -294,7 +348,9 @@ mod tests {
         assert_eq!(offset_of!(Reply, message), 120);
         assert_eq!(offset_of!(Reply, holder_name), 216);
         assert_eq!(size_of::<Event>(), 32);
-        assert_eq!(size_of::<Diagnostics>(), 712);
+        assert_eq!(size_of::<Diagnostics>(), 712 + 256 + 8 + 8 + 8 * 12 + 24);
+        assert_eq!(offset_of!(Diagnostics, cycle_cpu_hist), 712);
+        assert_eq!(offset_of!(Diagnostics, points_rejected), 984);
         assert_eq!(offset_of!(Diagnostics, link), 648);
         assert_eq!(size_of::<LinkCounters>(), 64);
         assert_eq!(offset_of!(Diagnostics, latency_hist), 120);

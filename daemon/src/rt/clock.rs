@@ -29,6 +29,18 @@ pub fn now_ns() -> u64 {
     ts.tv_sec as u64 * NS_PER_S + ts.tv_nsec as u64
 }
 
+/// CPU time this thread has used, ns (`CLOCK_THREAD_CPUTIME_ID`): what the thread itself
+/// costs, apart from the time it was preempted. Real-time safe: vDSO, no allocation.
+pub fn thread_cpu_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec; the clock exists on every Linux since 2.6.12.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
 /// Sleeps until the absolute `CLOCK_MONOTONIC` time `deadline_ns` with
 /// `clock_nanosleep(TIMER_ABSTIME)`; retries on `EINTR`; returns immediately if the deadline
 /// has passed.

@@ -13,7 +13,7 @@ mod publish;
 use crate::control::{ControlCore, ControlOutput};
 use crate::model::{ArmModel, Kinematics};
 use crate::plant::{Plant, PlantError};
-use crate::rt::Tick;
+use crate::rt::{thread_cpu_ns, Tick};
 use crate::services::Services;
 use crate::supervisor::{Limits, SetpointIn, Supervisor};
 use crate::timing::Histogram;
@@ -48,8 +48,10 @@ pub struct Daemon<P> {
     seq: u64,
     overruns: u64,
     last_cycle_ns: u64,
+    last_cycle_cpu_ns: u64,
     latency: Histogram,
     cycle_time: Histogram,
+    cycle_cpu: Histogram,
     commands: CommandCounters,
     event_seq: u64,
     diag_every: u64,
@@ -83,8 +85,10 @@ impl<P: Plant> Daemon<P> {
             seq: 0,
             overruns: 0,
             last_cycle_ns: 0,
+            last_cycle_cpu_ns: 0,
             latency: Histogram::default(),
             cycle_time: Histogram::default(),
+            cycle_cpu: Histogram::default(),
             commands: CommandCounters::default(),
             event_seq: 0,
             diag_every: ((rate / cfg.daemon.diagnostics_hz).round() as u64).max(1),
@@ -105,15 +109,22 @@ impl<P: Plant> Daemon<P> {
     /// tests run cycles back to back). Returns the commanded torque.
     pub fn cycle(&mut self, services: &Services, tick: &Tick, now_ns: impl Fn() -> u64) -> Joints {
         let start = now_ns();
+        let cpu_start = thread_cpu_ns();
         let t = self.sense(tick);
         services.drain_setpoints(|sp| self.offer(t, sp));
+        // Rejections are counted by the supervisor and published in diagnostics.
+        services.drain_points(|p| {
+            let _ = self.sup.offer_point(t, p);
+        });
         services.handle_commands(|cmd| self.dispatch(cmd, t));
         self.actuate(t);
         self.publish(services, tick);
         self.seq += 1;
         self.heartbeat.store(self.seq, Ordering::Release);
         self.last_cycle_ns = now_ns().saturating_sub(start);
+        self.last_cycle_cpu_ns = thread_cpu_ns().saturating_sub(cpu_start);
         self.cycle_time.record(self.last_cycle_ns);
+        self.cycle_cpu.record(self.last_cycle_cpu_ns);
         self.out.tau
     }
 

@@ -45,6 +45,7 @@ impl<P: Plant> Daemon<P> {
         if tick.missed > 0 {
             flags |= flag::OVERRAN;
         }
+        let traj = self.sup.traj_status();
         State {
             seq: self.seq,
             t_ns: tick.deadline_ns,
@@ -65,12 +66,17 @@ impl<P: Plant> Daemon<P> {
             controller: controller_code(self.core.kind()).code(),
             faults: self.sup.faults(),
             flags,
-            reserved: 0,
+            cycle_cpu_ns: self.last_cycle_cpu_ns.min(u64::from(u32::MAX)) as u32,
+            traj_seq: traj.seq,
+            traj_rejected: self.sup.traj_counters().rejected_total(),
+            traj_buffered: traj.buffered,
+            traj_capacity: traj.capacity,
         }
     }
 
     fn diagnostics(&self, t_ns: u64) -> Diagnostics {
         let c = &self.sup.counters;
+        let t = self.sup.traj_counters();
         Diagnostics {
             t_ns,
             cycles: self.seq + 1,
@@ -86,6 +92,13 @@ impl<P: Plant> Daemon<P> {
             latency_max_ns: self.latency.max_ns,
             cycle_max_ns: self.cycle_time.max_ns,
             link: self.plant.link_counters(),
+            cycle_cpu_hist: self.cycle_cpu.bins,
+            cycle_cpu_max_ns: self.cycle_cpu.max_ns,
+            points_accepted: t.accepted,
+            points_rejected: t.rejected,
+            points_lost: t.lost,
+            traj_underruns: t.underruns,
+            traj_completed: t.completed,
         }
     }
 }

@@ -4,18 +4,24 @@
 //! Pure logic on the loop's monotonic time in nanoseconds: no I/O, no allocation, so the
 //! whole safety behaviour is unit-tested without a clock or a plant.
 
+mod buffer;
 mod events;
 mod motion;
 mod setpoints;
+mod trajectory;
 
+pub use buffer::CAPACITY as TRAJ_CAPACITY;
 pub use events::{EventQueue, PendingEvent};
 pub use setpoints::SetpointIn;
+pub use trajectory::{TrajCounters, TrajStatus};
+
+use buffer::TrajBuffer;
 
 use crate::model::Kinematics;
 use crate::traj::{Segment, Setpoint};
 use crate::{Cartesian, Joints};
 use armd_config::Config;
-use armd_ipc_types::{fault, EventKind, Mode, ReplyStatus};
+use armd_ipc_types::{fault, EventKind, Mode, PointRejection, ReplyStatus, SetpointRejection};
 
 /// A refusal: the status code and a sentence naming the reason.
 pub type Refusal = (ReplyStatus, &'static str);
@@ -31,6 +37,10 @@ pub struct Limits {
     pub q_min: Joints,
     pub q_max: Joints,
     pub qd_max: Joints,
+    /// Deceleration of the stop when a trajectory's buffer runs dry, rad/s².
+    pub qdd_stop: Joints,
+    /// The control period, s.
+    pub period_s: f64,
     pub margin_rad: f64,
     pub safe_min_in: Cartesian,
     pub safe_max_in: Cartesian,
@@ -48,6 +58,8 @@ impl Limits {
             q_min: l.q_min_rad.into(),
             q_max: l.q_max_rad.into(),
             qd_max: l.qd_max_rad_s.into(),
+            qdd_stop: l.qdd_stop_rad_s2.into(),
+            period_s: cfg.period_s(),
             margin_rad: cfg.daemon.joint_limit_margin_rad,
             safe_min_in: l.safe_min_in.into(),
             safe_max_in: l.safe_max_in.into(),
@@ -84,7 +96,7 @@ pub struct Holder {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Counters {
     pub setpoints_accepted: u64,
-    pub setpoints_rejected: [u64; 7],
+    pub setpoints_rejected: [u64; SetpointRejection::COUNT],
     pub setpoint_timeouts: u64,
 }
 
@@ -109,7 +121,17 @@ pub struct Supervisor {
     holder: Option<Holder>,
     next_token: u64,
     /// When each setpoint rejection reason was last reported as an event.
-    rejection_reported_ns: [Option<u64>; 7],
+    rejection_reported_ns: [Option<u64>; SetpointRejection::COUNT],
+    /// The buffered trajectory of the holder, and the stop when it ran dry.
+    buffer: TrajBuffer,
+    stopping: Option<Segment>,
+    /// Seq of the newest trajectory point from the holder, and of the newest accepted.
+    point_seq_seen: u64,
+    point_seq_accepted: u64,
+    point_rejection_reported_ns: [Option<u64>; PointRejection::COUNT],
+    /// What `desired` returned last (where a takeover's stop starts).
+    last_des: Setpoint,
+    traj: TrajCounters,
     pub counters: Counters,
     pub events: EventQueue,
 }
@@ -128,7 +150,14 @@ impl Supervisor {
             holder: None,
             // Tokens differ between daemon runs so a stale client cannot reuse an old one.
             next_token: token_seed | 1,
-            rejection_reported_ns: [None; 7],
+            rejection_reported_ns: [None; SetpointRejection::COUNT],
+            buffer: TrajBuffer::default(),
+            stopping: None,
+            point_seq_seen: 0,
+            point_seq_accepted: 0,
+            point_rejection_reported_ns: [None; PointRejection::COUNT],
+            last_des: Setpoint::rest(hold),
+            traj: TrajCounters::default(),
             counters: Counters::default(),
             events: EventQueue::default(),
         }
@@ -165,6 +194,11 @@ impl Supervisor {
     }
 
     fn set_mode(&mut self, now_ns: u64, mode: Mode) {
+        if mode != Mode::Tracking {
+            // Whatever ends tracking ends the buffered trajectory with it.
+            self.buffer.clear();
+            self.stopping = None;
+        }
         if mode != self.mode {
             self.mode = mode;
             self.events
@@ -218,11 +252,33 @@ impl Supervisor {
 
     /// Real-time: what the controller follows this cycle; `None` means zero torque.
     pub fn desired(&mut self, now_ns: u64) -> Option<Setpoint> {
-        match self.mode {
+        let des = match self.mode {
             Mode::Disabled | Mode::Faulted | Mode::EStopped => None,
             Mode::Hold => Some(Setpoint::rest(self.hold)),
             Mode::Moving => Some(self.motion_setpoint(now_ns)),
-            Mode::Tracking => Some(self.tracking_setpoint(now_ns)),
+            Mode::Tracking => Some(match self.buffered_setpoint(now_ns) {
+                Some(s) => s,
+                None => self.tracking_setpoint(now_ns),
+            }),
+        };
+        if let Some(d) = des {
+            self.last_des = d;
+        }
+        des
+    }
+
+    /// Control changes hands while tracking: a buffered trajectory comes to rest along its
+    /// path, a servo stream holds the pose it was commanding.
+    fn end_tracking(&mut self, now_ns: u64) {
+        if self.mode != Mode::Tracking {
+            return;
+        }
+        if self.buffer.active() {
+            let from = self.last_des;
+            self.begin_stop(now_ns, &from);
+        } else if self.stopping.is_none() {
+            self.hold = self.last_des.q;
+            self.set_mode(now_ns, Mode::Hold);
         }
     }
 

@@ -59,7 +59,9 @@ impl Supervisor {
     }
 
     fn validate_setpoint(&self, sp: &SetpointIn) -> Result<(), SetpointRejection> {
-        if !matches!(self.mode, Mode::Hold | Mode::Tracking) {
+        // A buffered trajectory (or its stop) is not interrupted by a servo stream.
+        let buffered = self.buffer.active() || self.stopping.is_some();
+        if !matches!(self.mode, Mode::Hold | Mode::Tracking) || buffered {
             return Err(SetpointRejection::WrongMode);
         }
         if self.holder.map(|h| h.token) != Some(sp.token) {
@@ -118,11 +120,11 @@ impl Supervisor {
         let token = self.next_token;
         self.next_token = self.next_token.wrapping_add(2);
         self.holder = Some(Holder { token, pid, name });
+        // The new holder starts from the pose the old one left.
+        self.end_tracking(now_ns);
         self.last_setpoint = None;
-        if self.mode == Mode::Tracking {
-            // The new holder starts from the pose the old stream left.
-            self.set_mode(now_ns, Mode::Hold);
-        }
+        self.point_seq_seen = 0;
+        self.point_seq_accepted = 0;
         self.events
             .push(now_ns, EventKind::ControlTaken, self.mode, self.faults, pid);
         Ok(token)
@@ -133,12 +135,7 @@ impl Supervisor {
         match self.holder {
             Some(h) if h.token == token => {
                 self.holder = None;
-                if self.mode == Mode::Tracking {
-                    if let Some((sp, _)) = self.last_setpoint {
-                        self.hold = sp.setpoint.q;
-                    }
-                    self.set_mode(now_ns, Mode::Hold);
-                }
+                self.end_tracking(now_ns);
                 self.last_setpoint = None;
                 self.events.push(
                     now_ns,

@@ -1,0 +1,275 @@
+//! Buffered trajectories: accepting time-stamped points from the client in control, and
+//! following them in the loop. Every check runs when a point is accepted, not when it is
+//! due, so a refused point never changes the motion; an empty buffer before the last point
+//! brings the arm to rest along its path.
+
+use super::buffer::{Point, Sample, CAPACITY};
+use super::{Limits, Supervisor};
+use crate::traj::{Order, Segment, Setpoint, Waypoint};
+use crate::Joints;
+use armd_ipc_types::{point_flag, EventKind, Mode, PointRejection, TrajectoryPoint};
+
+/// Shortest interval between two `PointRejected` events of the same reason.
+const REJECTION_REPORT_NS: u64 = 1_000_000_000;
+/// A last point is at rest when every |q̇| and |q̈| is below these (clients compute the end
+/// of a smooth path in floating point).
+const REST_QD: f64 = 1e-6;
+const REST_QDD: f64 = 1e-4;
+
+/// Counters of the trajectory buffer, published in diagnostics.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct TrajCounters {
+    pub accepted: u64,
+    pub rejected: [u64; PointRejection::COUNT],
+    pub lost: u64,
+    pub underruns: u64,
+    pub completed: u64,
+}
+
+impl TrajCounters {
+    pub fn rejected_total(&self) -> u64 {
+        self.rejected.iter().sum()
+    }
+}
+
+/// Where a trajectory stands, for the state stream.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TrajStatus {
+    /// Seq of the newest point taken from the holder.
+    pub seq: u64,
+    pub buffered: u32,
+    pub capacity: u32,
+}
+
+impl Supervisor {
+    /// Real-time: validates a trajectory point and, if valid, appends it to the buffer. The
+    /// first valid point in `Hold` starts `Tracking` from the held pose at `now_ns`.
+    pub fn offer_point(&mut self, now_ns: u64, p: &TrajectoryPoint) -> Result<(), PointRejection> {
+        let from_holder = self.holder.map(|h| h.token) == Some(p.token);
+        if from_holder && p.seq > self.point_seq_seen {
+            if self.point_seq_seen > 0 {
+                self.traj.lost += p.seq - self.point_seq_seen - 1;
+            }
+            self.point_seq_seen = p.seq;
+        }
+        let point = Point {
+            t_ns: p.t_ns,
+            seq: p.seq,
+            state: Setpoint {
+                q: p.q.into(),
+                qd: p.qd.into(),
+                qdd: p.qdd.into(),
+            },
+            last: p.flags & point_flag::LAST != 0,
+        };
+        let r = self.validate_point(now_ns, p.token, &point);
+        match r {
+            Ok(anchor) => {
+                if let Some(a) = anchor {
+                    self.buffer.start(a);
+                }
+                self.buffer.push(point);
+                self.point_seq_accepted = point.seq;
+                self.traj.accepted += 1;
+                if self.mode == Mode::Hold {
+                    self.set_mode(now_ns, Mode::Tracking);
+                }
+            }
+            Err(why) => {
+                self.traj.rejected[why as usize] += 1;
+                self.report_point_rejection(now_ns, why);
+            }
+        }
+        r.map(|_| ())
+    }
+
+    /// Ok with the anchor to start from when the point starts a trajectory.
+    fn validate_point(
+        &self,
+        now_ns: u64,
+        token: u64,
+        p: &Point,
+    ) -> Result<Option<Point>, PointRejection> {
+        let anchor = match self.mode {
+            Mode::Hold => Some(Point {
+                t_ns: now_ns,
+                seq: 0,
+                state: Setpoint::rest(self.hold),
+                last: false,
+            }),
+            Mode::Tracking if self.buffer.active() && self.stopping.is_none() => None,
+            _ => return Err(PointRejection::WrongMode),
+        };
+        if self.holder.map(|h| h.token) != Some(token) {
+            return Err(PointRejection::NotInControl);
+        }
+        let s = &p.state;
+        if !s.q.iter().chain(&s.qd).chain(&s.qdd).all(|v| v.is_finite()) {
+            return Err(PointRejection::NonFinite);
+        }
+        if p.seq <= self.point_seq_accepted {
+            return Err(PointRejection::OutOfOrder);
+        }
+        if p.t_ns <= now_ns {
+            return Err(PointRejection::Late);
+        }
+        let Some(back) = anchor.as_ref().or(self.buffer.back()) else {
+            return Err(PointRejection::WrongMode);
+        };
+        if p.t_ns <= back.t_ns {
+            return Err(PointRejection::TimeOrder);
+        }
+        if self.buffer.is_full() && anchor.is_none() {
+            return Err(PointRejection::BufferFull);
+        }
+        let l = &self.limits;
+        if !l.within_joint_limits(&s.q) {
+            return Err(PointRejection::OutsideJointLimits);
+        }
+        if (0..3).any(|i| s.qd[i].abs() > l.qd_max[i]) {
+            return Err(PointRejection::OverSpeed);
+        }
+        if p.last && !(s.qd.amax() <= REST_QD && s.qdd.amax() <= REST_QDD) {
+            return Err(PointRejection::LastNotAtRest);
+        }
+        if !path_within_limits(l, back, p) {
+            return Err(PointRejection::Jump);
+        }
+        // As for a Cartesian move: a path may start outside the volume (the arm hanging at
+        // rest does), but once the tip is inside it stays inside.
+        let inside = |q: &Joints| l.within_safe_volume(&self.kinematics.fk(q));
+        if inside(&back.state.q) && !inside(&s.q) {
+            return Err(PointRejection::OutsideSafeVolume);
+        }
+        Ok(anchor)
+    }
+
+    fn report_point_rejection(&mut self, now_ns: u64, why: PointRejection) {
+        let last = &mut self.point_rejection_reported_ns[why as usize];
+        if last.is_some_and(|t| now_ns.saturating_sub(t) < REJECTION_REPORT_NS) {
+            return;
+        }
+        *last = Some(now_ns);
+        self.events.push(
+            now_ns,
+            EventKind::PointRejected,
+            self.mode,
+            self.faults,
+            why.code(),
+        );
+    }
+
+    /// Real-time: the buffered trajectory's setpoint at `now_ns`, or `None` when none is
+    /// under way (the servo stream is followed then).
+    pub(super) fn buffered_setpoint(&mut self, now_ns: u64) -> Option<Setpoint> {
+        if let Some(stop) = self.stopping {
+            if now_ns as f64 * 1e-9 < stop.t1() {
+                return Some(stop.eval(now_ns as f64 * 1e-9));
+            }
+            let end = stop.eval(stop.t1());
+            self.hold = end.q;
+            self.set_mode(now_ns, Mode::Hold);
+            return Some(Setpoint::rest(end.q));
+        }
+        match self.buffer.sample(now_ns)? {
+            Sample::Follow(s) => Some(s),
+            Sample::Done(p) => {
+                self.traj.completed += 1;
+                self.hold = p.state.q;
+                self.events
+                    .push(now_ns, EventKind::TrajectoryDone, Mode::Hold, self.faults, 0);
+                self.set_mode(now_ns, Mode::Hold);
+                Some(Setpoint::rest(p.state.q))
+            }
+            Sample::Dry(p) => {
+                self.traj.underruns += 1;
+                self.events.push(
+                    now_ns,
+                    EventKind::TrajectoryUnderrun,
+                    Mode::Tracking,
+                    self.faults,
+                    p.seq as u32,
+                );
+                self.begin_stop(p.t_ns, &p.state);
+                self.buffered_setpoint(now_ns)
+            }
+        }
+    }
+
+    /// Drops the points ahead and brings the arm to rest from `from` (the state commanded
+    /// at `t_ns`), along its direction of motion; `Hold` follows at rest.
+    pub(super) fn begin_stop(&mut self, t_ns: u64, from: &Setpoint) {
+        self.buffer.clear();
+        self.stopping = Some(stop_segment(&self.limits, t_ns, from));
+    }
+
+    pub fn traj_counters(&self) -> &TrajCounters {
+        &self.traj
+    }
+
+    pub fn traj_status(&self) -> TrajStatus {
+        TrajStatus {
+            seq: self.point_seq_seen,
+            buffered: self.buffer.len() as u32,
+            capacity: CAPACITY as u32,
+        }
+    }
+}
+
+/// Whether the quintic from `a` to `b` stays inside the soft joint limits and the speed
+/// limits. A quintic lies in the convex hull of its Bernstein control points (q0, q0 +
+/// q̇0·T/5, q0 + 2q̇0·T/5 + q̈0·T²/20 and the mirror images at the end), and its derivative in
+/// the hull of 5·(P[k+1] − P[k])/T: checking those bounds the whole path, conservatively by
+/// O(q̈·T) only, so a client may send points as sparse as it likes.
+fn path_within_limits(l: &Limits, a: &Point, b: &Point) -> bool {
+    let t = (b.t_ns - a.t_ns) as f64 * 1e-9;
+    (0..3).all(|i| {
+        let (q0, v0, a0) = (a.state.q[i], a.state.qd[i], a.state.qdd[i]);
+        let (q1, v1, a1) = (b.state.q[i], b.state.qd[i], b.state.qdd[i]);
+        let p = [
+            q0,
+            q0 + v0 * t / 5.0,
+            q0 + 2.0 * v0 * t / 5.0 + a0 * t * t / 20.0,
+            q1 - 2.0 * v1 * t / 5.0 + a1 * t * t / 20.0,
+            q1 - v1 * t / 5.0,
+            q1,
+        ];
+        let inside = p.iter().all(|&x| x >= l.q_min[i] && x <= l.q_max[i]);
+        let slow = p
+            .windows(2)
+            .all(|w| (5.0 * (w[1] - w[0]) / t).abs() <= l.qd_max[i]);
+        inside && slow
+    })
+}
+
+/// The stop from `from` at `t_ns`: a quintic to rest over T, displaced by q̇·T/2 + q̈·T²/12
+/// along the motion. It is linear in (q̇, q̈): the q̇ part's speed falls monotonically to 0
+/// with its deceleration peaking at 1.5·|q̇|/T, so T = 1.5·|q̇|/`qdd_stop` keeps within the
+/// configured deceleration; the q̈ part's acceleration is q̈·(1 − s)(1 − 3s) (s = τ/T), the
+/// path's own at the start and never more, its speed q̈·T·s(1 − s)² never reverses, and
+/// T ≥ |q̈|/`qdd_stop` bounds its jerk. A stop that would cross a soft limit ends on it.
+pub(super) fn stop_segment(l: &Limits, t_ns: u64, from: &Setpoint) -> Segment {
+    let mut t = l.period_s;
+    for i in 0..3 {
+        let (v, a, d) = (from.qd[i].abs(), from.qdd[i].abs(), l.qdd_stop[i]);
+        t = t.max(1.5 * v / d).max(a / d);
+    }
+    let mut target = from.q;
+    for i in 0..3 {
+        let h = from.qd[i] * t / 2.0 + from.qdd[i] * t * t / 12.0;
+        target[i] = (from.q[i] + h).clamp(l.q_min[i], l.q_max[i]);
+    }
+    let t0 = t_ns as f64 * 1e-9;
+    let a = Waypoint {
+        t_s: t0,
+        state: *from,
+    };
+    let b = Waypoint {
+        t_s: t0 + t,
+        state: Setpoint::rest(target),
+    };
+    Segment::new(Order::Quintic, &a, &b)
+}
+
+#[cfg(test)]
+mod tests;

@@ -6,6 +6,7 @@ use crate::file::{self, Columns};
 use armd::metrics::{TrackingAccumulator, TrackingMetrics};
 use armd::model::Kinematics;
 use armd::sim::Simulation;
+use armd::supervisor::{path_within_limits, Limits, TrajPoint};
 use armd::traj::{
     CartesianPath, LeadIn, PolySegments, Setpoint, ThreePoint, TrajError, Trajectory,
 };
@@ -194,10 +195,11 @@ fn with_derivatives<T: Trajectory + 'static>(traj: T, cfg: &Config) -> Box<dyn T
     }
 }
 
-/// A step input from `from` to `to` at t = 0 with zero desired speed. The daemon refuses a
-/// setpoint more than `daemon.max_setpoint_jump_rad` from the previous one, so the step is
-/// spread over as few periods as that allows (about 10 ms for 0.5 rad at the defaults):
-/// steep next to the controller's ~70 ms rise time.
+/// A step from `from` to `to` starting at t = 0, as steep as the daemon accepts: every
+/// point of a buffered trajectory, and the path between points, must keep within the speed
+/// limits, so the step is the rest-to-rest quintic 10u³ − 15u⁴ + 6u⁵ whose peak speed
+/// (1.875·Δq/T) is 80 % of the lowest joint speed limit (about 0.12 s for 0.5 rad at the
+/// defaults, beside the controller's ~70 ms rise time). `armctl step` is a true step.
 #[derive(Debug, Clone, Copy)]
 pub struct Step {
     from: Joints,
@@ -208,13 +210,17 @@ pub struct Step {
 
 impl Step {
     pub fn new(from: Joints, to: Joints, duration_s: f64, cfg: &Config) -> Self {
-        // 80 % of the limit leaves room for rounding and a slightly different daemon clock.
-        let per_period = 0.8 * cfg.daemon.max_setpoint_jump_rad;
-        let periods = ((to - from).amax() / per_period).ceil().max(1.0);
+        let speed = 0.8
+            * cfg
+                .limits
+                .qd_max_rad_s
+                .iter()
+                .fold(f64::MAX, |m, &v| m.min(v));
+        let ramp_s = (1.875 * (to - from).amax() / speed).max(cfg.period_s());
         Self {
             from,
             to,
-            ramp_s: periods * cfg.period_s(),
+            ramp_s,
             duration_s,
         }
     }
@@ -223,7 +229,17 @@ impl Step {
 impl Trajectory for Step {
     fn sample(&self, t_s: f64) -> Result<Setpoint, TrajError> {
         let u = (t_s / self.ramp_s).clamp(0.0, 1.0);
-        Ok(Setpoint::rest(self.from + (self.to - self.from) * u))
+        let (s, ds, dds) = (
+            u * u * u * (10.0 - 15.0 * u + 6.0 * u * u),
+            30.0 * u * u * (1.0 - u) * (1.0 - u) / self.ramp_s,
+            60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / (self.ramp_s * self.ramp_s),
+        );
+        let d = self.to - self.from;
+        Ok(Setpoint {
+            q: self.from + d * s,
+            qd: d * ds,
+            qdd: d * dds,
+        })
     }
     fn duration(&self) -> f64 {
         self.duration_s.max(self.ramp_s)
@@ -288,16 +304,54 @@ fn refusal_at(t: f64, lead_s: f64, e: &TrajError) -> String {
 
 /// Samples the whole plan every control period and returns the first reason the daemon
 /// would refuse it or the arm could not follow it, naming the time and the point:
-/// reach (inverse kinematics), soft joint limits, speed limits, the setpoint-jump limit
-/// and, for Cartesian paths, the safe volume. The lead-in may start outside the safe volume
+/// reach (inverse kinematics), soft joint limits, speed limits, the path between the points
+/// sent every `every_ns` (the daemon's own check) and, for Cartesian paths, the safe volume. The lead-in may start outside the safe volume
 /// (the arm hanging at rest is), as the daemon's own Cartesian moves may, but once the tip
 /// is inside it must stay inside, and the path proper must lie inside entirely.
-pub fn check(plan: &Plan, cfg: &Config) -> Result<(), String> {
+pub fn check(plan: &Plan, cfg: &Config, every_ns: u64) -> Result<(), String> {
+    check_samples(plan, cfg)?;
+    check_points(plan, cfg, every_ns)
+}
+
+/// The daemon's check of the path between consecutive points, on the points this client
+/// will send.
+fn check_points(plan: &Plan, cfg: &Config, every_ns: u64) -> Result<(), String> {
+    let limits = Limits::from_config(cfg);
+    let n = (plan.duration() * 1e9 / every_ns as f64).ceil() as u64;
+    let mut previous: Option<TrajPoint> = None;
+    for k in 0..=n {
+        let t = ((k * every_ns) as f64 * 1e-9).min(plan.duration());
+        let state = plan
+            .traj
+            .sample(t)
+            .map_err(|e| refusal_at(t, plan.lead_s, &e))?;
+        let p = TrajPoint {
+            t_ns: k * every_ns,
+            seq: k,
+            state,
+            last: false,
+        };
+        if let Some(a) = previous {
+            if !path_within_limits(&limits, &a, &p) {
+                return Err(format!(
+                    "{} the path between two points {:.1} ms apart leaves the soft joint or \
+                     speed limits (the daemon would refuse the point): slow the trajectory \
+                     down, or send points more often (--point-hz)",
+                    when(t, plan.lead_s),
+                    every_ns as f64 * 1e-6
+                ));
+            }
+        }
+        previous = Some(p);
+    }
+    Ok(())
+}
+
+fn check_samples(plan: &Plan, cfg: &Config) -> Result<(), String> {
     let kin = Kinematics::new(cfg.model.link_length_in);
     let l = &cfg.limits;
     let dt = cfg.period_s();
     let n = (plan.duration() / dt).ceil() as u64;
-    let mut previous: Option<Joints> = None;
     let mut entered = false;
     for k in 0..=n {
         let t = k as f64 * dt;
@@ -333,18 +387,6 @@ pub fn check(plan: &Plan, cfg: &Config) -> Result<(), String> {
                 ));
             }
         }
-        if let Some(prev) = previous {
-            let jump = (s.q - prev).amax();
-            if jump > cfg.daemon.max_setpoint_jump_rad {
-                return Err(format!(
-                    "{at} the setpoint moves {jump:.4} rad in one period, more than \
-                     daemon.max_setpoint_jump_rad = {} rad; the tip would be at {}",
-                    cfg.daemon.max_setpoint_jump_rad,
-                    point(&tip)
-                ));
-            }
-        }
-        previous = Some(s.q);
         if plan.cartesian {
             let inside = (0..3).all(|i| tip[i] >= l.safe_min_in[i] && tip[i] <= l.safe_max_in[i]);
             entered |= inside;
@@ -439,11 +481,13 @@ mod tests {
     use std::f64::consts::{FRAC_PI_2, PI};
 
     const HANGING: [f64; 3] = [0.0, PI, FRAC_PI_2];
+    /// arm-traj's default point spacing (100 points/s).
+    const EVERY: u64 = 10_000_000;
 
     #[test]
     fn the_figure_eight_at_the_default_limits_is_refused_naming_joint_2() {
         let p = plan_of(&["infinity"], HANGING).unwrap();
-        match check(&p, &Config::default()) {
+        match check(&p, &Config::default(), EVERY) {
             // Only while the shipped limits are this tight.
             Err(e) => assert!(e.contains("joint 2 would be at -0.500"), "{e}"),
             Ok(()) => assert!(Config::default().limits.q_min_rad[1] < -0.5005),
@@ -467,7 +511,7 @@ mod tests {
         for kind in ["circle", "infinity"] {
             let p = plan_of(&[kind], HANGING).unwrap();
             assert!(p.lead_s > 1.0, "{kind}: lead-in {}", p.lead_s);
-            check(&p, &cfg).unwrap_or_else(|e| panic!("{kind}: {e}"));
+            check(&p, &cfg, EVERY).unwrap_or_else(|e| panic!("{kind}: {e}"));
             let s0 = p.traj.sample(0.0).unwrap();
             assert!((s0.q - Joints::from(HANGING)).norm() < 1e-12 && s0.qd.norm() < 1e-12);
         }
@@ -476,7 +520,7 @@ mod tests {
     #[test]
     fn an_unreachable_circle_is_refused_with_time_and_point() {
         let p = plan_of(&["circle", "--center", "14,0,8"], HANGING).unwrap();
-        let e = check(&p, &Config::default()).unwrap_err();
+        let e = check(&p, &Config::default(), EVERY).unwrap_err();
         assert!(e.contains("at t = ") && e.contains("into the path"), "{e}");
         assert!(e.contains("beyond the reach"), "{e}");
     }
@@ -485,28 +529,49 @@ mod tests {
     fn a_circle_leaving_the_safe_volume_is_refused() {
         // Reachable (centre 8 in from the shoulder) but the bottom reaches z = -7 < -5.
         let p = plan_of(&["circle", "--center", "8,0,-1", "--radius", "6"], HANGING).unwrap();
-        let e = check(&p, &Config::default()).unwrap_err();
+        let e = check(&p, &Config::default(), EVERY).unwrap_err();
         assert!(e.contains("outside the safe volume"), "{e}");
     }
 
     #[test]
-    fn steps_respect_the_jump_limit_and_joint_limits() {
+    fn steps_respect_the_speed_and_joint_limits() {
         let cfg = Config::default();
         let p = plan_of(&["step", "--joint", "2", "--size", "0.5"], HANGING).unwrap();
-        check(&p, &cfg).unwrap();
+        check(&p, &cfg, EVERY).unwrap();
+        // Sampled every 0.1 ms: the peak speed is 80 % of the limit, reached mid-step.
+        let peak = (0..=20_000)
+            .map(|k| p.traj.sample(k as f64 * 1e-4).unwrap().qd[1])
+            .fold(0.0, f64::max);
+        assert!(
+            (peak - 0.8 * cfg.limits.qd_max_rad_s[1]).abs() < 1e-3,
+            "{peak}"
+        );
         let end = p.traj.sample(p.duration()).unwrap().q;
         assert!((end - Joints::new(0.0, PI + 0.5, FRAC_PI_2)).norm() < 1e-12);
         // π + 1 is beyond q_max = 4 rad.
         let p = plan_of(&["step", "--joint", "2", "--size", "1"], HANGING).unwrap();
-        let e = check(&p, &cfg).unwrap_err();
+        let e = check(&p, &cfg, EVERY).unwrap_err();
         assert!(
             e.contains("joint 2 would be at") && e.contains("soft limits"),
             "{e}"
         );
     }
 
+    /// A 1.5 rad step spread over 30 ms at rest, as the daemon's old servo stream allowed.
+    struct SteepStep(Joints);
+
+    impl Trajectory for SteepStep {
+        fn sample(&self, t_s: f64) -> Result<Setpoint, TrajError> {
+            let u = (t_s / 0.03).clamp(0.0, 1.0);
+            Ok(Setpoint::rest(self.0 + Joints::new(1.5 * u, 0.0, 0.0)))
+        }
+        fn duration(&self) -> f64 {
+            2.0
+        }
+    }
+
     #[test]
-    fn a_big_step_is_predicted_to_fault_and_refused() {
+    fn a_plan_the_arm_would_follow_too_fast_is_predicted_to_fault_and_refused() {
         let cfg = Config::default();
         let c = &cfg.controller;
         let mut gains = [0.0; 9];
@@ -514,11 +579,18 @@ mod tests {
         gains[3..6].copy_from_slice(&c.kd);
         gains[6..].copy_from_slice(&c.ki);
         let from = Joints::new(0.0, 2.0, 0.5);
-        let small = plan_of(&["step", "--joint", "1", "--size", "0.3"], from.into()).unwrap();
-        predict(&small, &cfg, ControllerKind::PidFf, &gains, from).unwrap();
+        // arm-traj's own step, limited to 80 % of the speed limit, is followed safely.
         let big = plan_of(&["step", "--joint", "1", "--size", "1.5"], from.into()).unwrap();
-        check(&big, &cfg).unwrap();
-        let e = predict(&big, &cfg, ControllerKind::PidFf, &gains, from).unwrap_err();
+        check(&big, &cfg, EVERY).unwrap();
+        predict(&big, &cfg, ControllerKind::PidFf, &gains, from).unwrap();
+        let steep = Plan {
+            name: "steep",
+            traj: Box::new(SteepStep(from)),
+            lead_s: 0.0,
+            cartesian: false,
+            step: None,
+        };
+        let e = predict(&steep, &cfg, ControllerKind::PidFf, &gains, from).unwrap_err();
         assert!(e.contains("over-speed"), "{e}");
     }
 
@@ -550,7 +622,7 @@ mod tests {
         let path = f.to_str().unwrap();
         let p = plan_of(&["file", path], HANGING).unwrap();
         assert!(p.cartesian);
-        check(&p, &Config::default()).unwrap();
+        check(&p, &Config::default(), EVERY).unwrap();
         let kin = Kinematics::default();
         let end = kin.fk(&p.traj.sample(p.duration()).unwrap().q);
         assert!((end - Cartesian::new(10.0, 0.0, 4.0)).norm() < 1e-9);
@@ -558,6 +630,7 @@ mod tests {
         let e = check(
             &plan_of(&["file", path], HANGING).unwrap(),
             &Config::default(),
+            EVERY,
         );
         let e = e.unwrap_err();
         // Near full stretch the joint speeds blow up before the reach runs out.

@@ -7,13 +7,17 @@ use std::path::PathBuf;
 #[command(
     name = "arm-traj",
     version,
-    about = "Takes control of armd and streams a trajectory's setpoints at the loop rate",
-    long_about = "Takes control of armd and streams a trajectory's setpoints at the loop rate, \
-paced by the daemon's own state stream. The motion starts from the pose the daemon holds, \
-with a smooth lead-in when the trajectory starts elsewhere. The whole trajectory is checked \
-before anything moves (reach, soft joint limits, speed limits, the setpoint-jump limit and, \
-for Cartesian paths, the safe volume). Control is released at the end or on Ctrl-C (the arm \
-then holds), and the tracking metrics are printed.\n\n\
+    about = "Takes control of armd and sends a trajectory ahead into its buffer",
+    long_about = "Takes control of armd and sends a trajectory into the daemon's trajectory \
+buffer: points stamped with the daemon-clock time they apply at, --lookahead-s ahead of the \
+arm, which the control loop interpolates (quintic) and follows on its own. A stall of this \
+client shorter than the look-ahead changes nothing; a longer one empties the buffer, and \
+armd brings the arm to rest along the path and holds it (reported as an underrun, exit 1). \
+The motion starts from the pose the daemon holds, with a smooth lead-in when the trajectory \
+starts elsewhere. The whole trajectory is checked before anything moves (reach, soft joint \
+limits, speed limits and, for Cartesian paths, the safe volume), with the daemon's own \
+check of each point. Control is released at the end or on Ctrl-C (the arm then comes to \
+rest along the path and holds), and the tracking metrics are printed.\n\n\
 Exit codes: 0 done, 1 runtime failure (daemon gone, faulted, stream broken), 2 refused \
 (bad input, trajectory out of bounds, daemon not enabled, control held by another client), \
 130 interrupted."
@@ -49,14 +53,25 @@ pub struct Cli {
         value_parser = clap::value_parser!(u64).range(1..)
     )]
     pub timeout_ms: u64,
+    /// Points per second sent to the daemon (at most the loop rate); the loop interpolates
+    /// between them with the quintic through q, q̇, q̈, exact for the built-in paths to well
+    /// under 1e-9 rad at the default.
+    #[arg(long, value_name = "HZ", global = true, value_parser = positive, default_value_t = 100.0)]
+    pub point_hz: f64,
+    /// How far ahead of the arm points are sent, s: the longest this client may be
+    /// descheduled without any effect on the motion. At most the daemon's buffer (4096
+    /// points) at --point-hz; a trajectory shorter than this is sent whole before it starts.
+    #[arg(long, value_name = "S", global = true, value_parser = positive, default_value_t = 2.0)]
+    pub lookahead_s: f64,
     #[command(subcommand)]
     pub kind: Kind,
 }
 
 #[derive(Debug, Clone, Subcommand)]
 pub enum Kind {
-    /// A step of --size rad on one joint (--joint) or all of them, as steep as the daemon's
-    /// setpoint-jump limit allows, then a hold; prints step metrics too.
+    /// A step of --size rad on one joint (--joint) or all of them, as steep as the speed
+    /// limits allow (a rest-to-rest quintic peaking at 80 % of limits.qd_max_rad_s), then a
+    /// hold; prints step metrics too. For a true step input use `armctl step`.
     #[command(allow_negative_numbers = true)]
     Step {
         /// Joint to step, 1..3 (default: all joints).

@@ -1,6 +1,6 @@
-//! `arm-traj`: takes control of armd and streams a trajectory's setpoints at the loop rate,
-//! paced by the daemon's state stream. `main` wires the steps together; the work lives in
-//! `build` (trajectory and checks), `stream` (the daemon side) and `report`.
+//! `arm-traj`: takes control of armd and sends a trajectory ahead into the daemon's
+//! buffer, then follows its execution in the state stream. `main` wires the steps together;
+//! the work lives in `build` (trajectory and checks), `stream` (the daemon side) and `report`.
 
 mod build;
 mod cli;
@@ -57,13 +57,14 @@ fn run(cli: &cli::Cli) -> anyhow::Result<ExitCode> {
     let refused = |e: String| input_error(format!("trajectory refused: {e}"));
     let source = build::source(&cli.kind, &cfg).map_err(input_error)?;
     let timeout = Duration::from_millis(cli.timeout_ms);
+    let pacing = pacing(cli, &cfg).map_err(input_error)?;
     let conn = stream::connect(&cli.prefix)?;
     let states = conn.state_subscriber()?;
     let (status, now) = stream::ready(&conn, &states, &cfg, cli.enable, timeout)?;
 
     // Everything is checked before control is taken.
     let plan = build::plan(&source, &cfg, Joints::from(now.q_des)).map_err(refused)?;
-    build::check(&plan, &cfg).map_err(refused)?;
+    build::check(&plan, &cfg, pacing.every_ns).map_err(refused)?;
     let predicted = match controller_kind(status.controller) {
         Some(kind) => Some(
             build::predict(&plan, &cfg, kind, &status.gains, Joints::from(now.q))
@@ -74,16 +75,19 @@ fn run(cli: &cli::Cli) -> anyhow::Result<ExitCode> {
     if stop.load(Ordering::Relaxed) {
         return Ok(ExitCode::from(INTERRUPTED));
     }
-    let publisher = conn.setpoint_publisher()?;
+    let publisher = conn.trajectory_publisher()?;
+    let events = conn.event_subscriber()?;
     let (token, granted_seq) = stream::take(&conn, timeout)?;
     let mut run = stream::Stream {
         conn: &conn,
         states: &states,
+        events: &events,
         publisher: &publisher,
         token,
         granted_seq,
         plan: &plan,
         cfg: &cfg,
+        pacing,
         stop: &stop,
         progress: !cli.no_progress && std::io::stdout().is_terminal(),
     }
@@ -106,6 +110,32 @@ fn run(cli: &cli::Cli) -> anyhow::Result<ExitCode> {
         ExitCode::from(INTERRUPTED)
     } else {
         ExitCode::SUCCESS
+    })
+}
+
+/// Point spacing and look-ahead from the flags, refused when the buffer cannot hold the
+/// look-ahead or points would come faster than the loop runs.
+fn pacing(cli: &cli::Cli, cfg: &Config) -> Result<stream::Pacing, String> {
+    let rate = f64::from(cfg.loop_.rate_hz);
+    if cli.point_hz > rate {
+        return Err(format!(
+            "--point-hz {} is faster than the loop (loop.rate_hz = {rate})",
+            cli.point_hz
+        ));
+    }
+    let points = cli.lookahead_s * cli.point_hz;
+    let capacity = armd::supervisor::TRAJ_CAPACITY as f64;
+    // A margin for the points in flight, which count against the buffer too.
+    if points > capacity - 64.0 {
+        return Err(format!(
+            "--lookahead-s {} at --point-hz {} is {points:.0} points, more than armd's \
+             trajectory buffer holds ({capacity} points, less 64 in flight): lower one of them",
+            cli.lookahead_s, cli.point_hz
+        ));
+    }
+    Ok(stream::Pacing {
+        every_ns: (1e9 / cli.point_hz).round() as u64,
+        lookahead_ns: (cli.lookahead_s * 1e9).round() as u64,
     })
 }
 

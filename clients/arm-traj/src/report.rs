@@ -36,15 +36,20 @@ pub struct Run {
     pub path: Acc,
     /// Trajectory time of the newest sample, s.
     pub reached_s: f64,
-    pub setpoints: u64,
-    /// Setpoints the daemon rejected during the run (`State.setpoints_rejected` delta).
+    /// Trajectory points sent.
+    pub points: u64,
+    /// Points the daemon refused during the run (`State.traj_rejected` delta), and the
+    /// reason of the newest refusal reported.
     pub rejected: u64,
+    pub rejection: Option<&'static str>,
+    /// Times the daemon's buffer ran dry during the run.
+    pub underruns: u64,
+    /// The least look-ahead seen: time from a cycle to the newest point sent by then, s.
+    pub min_lookahead_s: f64,
     /// State samples this client never received (gaps in `seq`).
     pub lost: u64,
     /// Deadlines the daemon missed during the run.
     pub overruns: u64,
-    /// How long this client's own stalls paused the trajectory, s (see stream.rs).
-    pub paused_s: f64,
     step_t: Vec<f64>,
     step_q: Vec<[f64; 3]>,
     pub interrupted: bool,
@@ -60,11 +65,13 @@ impl Run {
             lead: Acc::default(),
             path: Acc::default(),
             reached_s: 0.0,
-            setpoints: 0,
+            points: 0,
             rejected: 0,
+            rejection: None,
+            underruns: 0,
+            min_lookahead_s: f64::INFINITY,
             lost: 0,
             overruns: 0,
-            paused_s: 0.0,
             step_t: Vec::new(),
             step_q: Vec::new(),
             interrupted: false,
@@ -84,6 +91,12 @@ impl Run {
             self.step_q.push(s.q);
         }
         self.reached_s = t;
+    }
+
+    /// A state sample of the motion while the newest point sent was due at `newest_ns`.
+    pub fn note_lookahead(&mut self, s: &State, newest_ns: u64) {
+        let ahead = newest_ns.saturating_sub(s.t_ns) as f64 * 1e-9;
+        self.min_lookahead_s = self.min_lookahead_s.min(ahead);
     }
 
     fn step_table(&self) -> Vec<StepMetrics> {
@@ -136,11 +149,12 @@ pub fn json(plan: &Plan, run: &Run, predicted: Option<&Prediction>) -> Value {
         "rms_joint_rad": m.rms_joint_rad,
         "max_joint_rad": m.max_joint_rad,
         "samples": run.path.samples,
-        "setpoints": run.setpoints,
+        "points": run.points,
         "rejected": run.rejected,
+        "underruns": run.underruns,
+        "min_lookahead_s": run.min_lookahead_s.is_finite().then_some(run.min_lookahead_s),
         "lost_states": run.lost,
         "overruns": run.overruns,
-        "paused_s": run.paused_s,
         "duration_s": plan.duration(),
         "reached_s": run.reached_s,
         "lead_in_s": plan.lead_s,
@@ -226,14 +240,15 @@ pub fn text(plan: &Plan, run: &Run, predicted: Option<&Prediction>) -> String {
     }
     let _ = writeln!(
         out,
-        "  setpoints {} sent, {} rejected by armd; {} state samples lost, {} daemon overruns",
-        run.setpoints, run.rejected, run.lost, run.overruns
+        "  points {} sent, {} refused by armd; buffer underruns {}; {} state samples lost, {} \
+         daemon overruns",
+        run.points, run.rejected, run.underruns, run.lost, run.overruns
     );
-    if run.paused_s > 0.0 {
+    if run.min_lookahead_s.is_finite() {
         let _ = writeln!(
             out,
-            "  paused {:.3} s: this client was descheduled for longer than it can catch up",
-            run.paused_s
+            "  least look-ahead {:.3} s (the longest this client could have stalled unnoticed)",
+            run.min_lookahead_s
         );
     }
     out

@@ -1,34 +1,39 @@
-//! The daemon side: readiness, control, and the setpoint stream paced by the daemon's own
-//! state stream.
+//! The daemon side: readiness, control, and the trajectory sent ahead into the daemon's
+//! buffer, followed in its state stream.
 
 use crate::build::Plan;
 use crate::report::Run;
 use crate::{input_error, CLIENT_NAME};
 use anyhow::{anyhow, bail, Context};
 use armd::model::Kinematics;
+use armd::traj::Setpoint;
 use armd::Joints;
 use armd_client::{
     check, command, fault_names, mode_text, release_control, take_control, Connection,
-    SetpointPublisher, StateSubscriber,
+    EventSubscriber, StateSubscriber, TrajectoryPublisher,
 };
 use armd_config::Config;
-use armd_ipc_types::{flag, text_str, CommandCode, Mode, Reply, ReplyStatus, Setpoint, State};
+use armd_ipc_types::{
+    flag, point_flag, text_str, CommandCode, EventKind, Mode, PointRejection, Reply, ReplyStatus,
+    State, TrajectoryPoint,
+};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-/// Sleep between polls of the state subscriber: a tenth of the default period, so a
-/// setpoint leaves well before the daemon's next cycle without spinning a core.
-const POLL: Duration = Duration::from_micros(100);
+/// Sleep between two rounds of sending points and reading state: the default period. The
+/// buffer's look-ahead, not this client's punctuality, keeps the arm on its path.
+const WAKE: Duration = Duration::from_millis(1);
 /// No state for this long ends the run: the daemon stalled or exited.
 const SILENCE: Duration = Duration::from_millis(500);
-/// Setpoints sent at once to catch up after this client was descheduled, for each missed
-/// cycle in order (so each is within the jump limit of the one before). The daemon's setpoint
-/// subscriber holds 16. A longer stall pauses the trajectory instead of skipping part of it:
-/// the daemon measures each setpoint's jump from the last one it accepted, so a skip would
-/// be refused, and so would every setpoint after it.
-const MAX_CATCH_UP: u64 = 8;
-/// The daemon must be tracking this long after the first setpoint was due.
+/// Trajectory time 0 is this far after the newest state when control was granted, so that
+/// the first points are still in the future when the daemon reads them even if this client
+/// is descheduled for a couple of the ~100 ms stalls a loaded VM has.
+const START_AHEAD_NS: u64 = 250_000_000;
+/// Points sent but not yet taken by the daemon, at most: the daemon's subscriber holds 1024
+/// (services.rs) and takes 256 a cycle.
+const MAX_IN_FLIGHT: u64 = 512;
+/// The daemon must be tracking this long after the trajectory started.
 const START_GRACE_NS: u64 = 100_000_000;
 /// Progress and live error are redrawn at this interval.
 const REDRAW: Duration = Duration::from_millis(100);
@@ -114,9 +119,9 @@ fn check_rate(
     )
 }
 
-/// The control period in ns.
+/// The control period in ns, as the daemon computes it (integer division).
 fn period_ns(cfg: &Config) -> u64 {
-    (1e9 / f64::from(cfg.loop_.rate_hz)).round() as u64
+    1_000_000_000 / u64::from(cfg.loop_.rate_hz)
 }
 
 /// The newest state from cycle `seq` on (so it reflects the reply's cycle).
@@ -163,37 +168,54 @@ pub fn release(conn: &Connection, token: u64, timeout: Duration) -> anyhow::Resu
     Ok(())
 }
 
-/// Everything the streaming loop needs.
+/// Everything the sending loop needs.
 pub struct Stream<'a> {
     pub conn: &'a Connection,
     pub states: &'a StateSubscriber,
-    pub publisher: &'a SetpointPublisher,
+    pub events: &'a EventSubscriber,
+    pub publisher: &'a TrajectoryPublisher,
     pub token: u64,
-    /// The cycle that granted control: the stream starts from a state at least this new.
+    /// The cycle that granted control: the trajectory starts from a state at least this new.
     pub granted_seq: u64,
     pub plan: &'a Plan,
     pub cfg: &'a Config,
+    pub pacing: Pacing,
     pub stop: &'a AtomicBool,
     pub progress: bool,
 }
 
+/// How points are spaced and how far ahead of the arm they are sent.
+#[derive(Debug, Clone, Copy)]
+pub struct Pacing {
+    /// Spacing of the points, ns.
+    pub every_ns: u64,
+    /// Points are sent until the newest is this far ahead of the daemon's clock, ns.
+    pub lookahead_ns: u64,
+}
+
+/// Where the sending stands.
+struct Sent {
+    /// Seq of the newest point sent (points are numbered from 1).
+    seq: u64,
+    /// Index of the next point of the plan to send.
+    next: u64,
+}
+
 impl Stream<'_> {
-    /// Streams the plan: each time a new state arrives, the setpoint for the next cycle
-    /// (trajectory time of that cycle's deadline), with strictly increasing `seq`. Returns
-    /// when the plan's end has been followed, on Ctrl-C, or on a failure; the caller
-    /// releases control in every case.
+    /// Sends the plan into the daemon's trajectory buffer ahead of time and follows its
+    /// execution in the state stream. Returns when the last point has been reached, on
+    /// Ctrl-C, or on a failure; the caller releases control in every case.
     pub fn run(&self) -> Run {
         let mut run = Run::new(self.plan, Kinematics::new(self.cfg.model.link_length_in));
         let live = Live::default();
-        // The bar is drawn by a thread of its own: a slow terminal must never hold up a
-        // setpoint (the daemon holds after 50 ms without one).
+        // The bar is drawn by a thread of its own, so a slow terminal never delays a point.
         let result = std::thread::scope(|scope| {
             if self.progress {
                 let bar = self.progress_bar();
                 let (live, lead_s, duration_s) = (&live, self.plan.lead_s, self.plan.duration());
                 scope.spawn(move || live.draw_until_done(&bar, lead_s, duration_s));
             }
-            let result = self.stream(&mut run, &live);
+            let result = self.follow(&mut run, &live);
             live.done.store(true, Ordering::Relaxed);
             result
         });
@@ -212,71 +234,78 @@ impl Stream<'_> {
         bar
     }
 
-    fn stream(&self, run: &mut Run, live: &Live) -> anyhow::Result<()> {
-        let period_ns = period_ns(self.cfg);
+    /// Points of the plan: `0..=last_index`, the last one at the plan's end.
+    fn last_index(&self) -> u64 {
+        (self.plan.duration() * 1e9 / self.pacing.every_ns as f64).ceil() as u64
+    }
+
+    fn follow(&self, run: &mut Run, live: &Live) -> anyhow::Result<()> {
         let first = fresh_state(self.states, self.granted_seq, SILENCE)?;
-        // The plan starts at the pose held before control was taken; the first setpoint
-        // must be within the jump limit of the pose held now.
+        // The plan starts at the pose held before control was taken, which the daemon
+        // joins from the held pose: it must not have moved meanwhile.
         let moved = (Joints::from(first.q_des) - self.plan.traj.sample(0.0)?.q).amax();
         if moved > 0.5 * self.cfg.daemon.max_setpoint_jump_rad {
             bail!("the held pose moved by {moved:.4} rad while arm-traj was starting: try again");
         }
-        // Trajectory time 0 is the next cycle's deadline.
-        let t0_ns = first.t_ns + period_ns;
-        let ticks = (self.plan.duration() * 1e9 / period_ns as f64).ceil() as u64;
-        let mut end_ns = t0_ns + ticks * period_ns;
-        let rejected0 = first.setpoints_rejected;
-        let overruns0 = first.overruns;
-        let mut last = first;
-        let mut next_ns = t0_ns;
-        let mut paused_ns = 0u64;
-        let mut seq = 0u64;
+        // Trajectory time 0, in daemon time: far enough ahead that the first points are
+        // still in the future when the daemon reads them, even after a stall of this client.
+        let t0_ns = first.t_ns + START_AHEAD_NS;
+        let last = self.last_index();
+        let end_ns = t0_ns + last * self.pacing.every_ns;
+        let (rejected0, overruns0) = (first.traj_rejected, first.overruns);
+        let mut newest = first;
+        let mut sent = Sent { seq: 0, next: 0 };
         let mut tracking = false;
         let mut last_rx = Instant::now();
-        let mut clock = Clock {
-            next_ns: &mut next_ns,
-            t0_ns,
-            end_ns: &mut end_ns,
-            paused_ns: &mut paused_ns,
-        };
-        self.send_due(&mut clock, first.t_ns + period_ns, &mut seq, run)?;
         loop {
             if self.stop.load(Ordering::Relaxed) {
                 run.interrupted = true;
                 return Ok(());
             }
-            let mut newest = None;
+            self.top_up(&newest, t0_ns, &mut sent, run)?;
+            self.read_events(run)?;
             let mut bad: Option<anyhow::Error> = None;
-            self.states.drain(|s| {
+            let received = self.states.drain(|s| {
                 if bad.is_some() {
                     return;
                 }
-                if s.seq <= last.seq {
+                if s.seq <= newest.seq {
                     bad = Some(anyhow!(
                         "armd's cycle counter went back from {} to {} (the daemon restarted?)",
-                        last.seq,
+                        newest.seq,
                         s.seq
                     ));
                     return;
                 }
-                run.lost += s.seq - last.seq - 1;
-                if let Err(e) = watch_mode(s, t0_ns, &mut tracking) {
-                    bad = Some(e);
-                    return;
-                }
+                run.lost += s.seq - newest.seq - 1;
                 if s.t_ns >= t0_ns && s.t_ns <= end_ns {
-                    let t_ns = (s.t_ns - t0_ns).saturating_sub(paused_ns);
-                    run.add(s, t_ns as f64 * 1e-9);
+                    run.add(s, (s.t_ns - t0_ns) as f64 * 1e-9);
+                    if sent.next <= last {
+                        // Until the last point is sent: after that the look-ahead shrinks
+                        // to nothing by design.
+                        let newest_ns = t0_ns + sent.next.saturating_sub(1) * self.pacing.every_ns;
+                        run.note_lookahead(s, newest_ns);
+                    }
                 }
-                last = *s;
-                newest = Some(*s);
+                if let Err(e) = watch_mode(s, t0_ns, end_ns, &mut tracking) {
+                    bad = Some(e);
+                }
+                newest = *s;
             });
-            run.rejected = last.setpoints_rejected.saturating_sub(rejected0);
-            run.overruns = last.overruns.saturating_sub(overruns0);
+            run.rejected = newest.traj_rejected.saturating_sub(rejected0);
+            run.overruns = newest.overruns.saturating_sub(overruns0);
             if let Some(e) = bad {
-                return Err(e);
+                return Err(self.explain(e, run));
             }
-            let Some(s) = newest else {
+            if run.rejected > 0 {
+                bail!(
+                    "armd refused {} trajectory point(s){}; the arm holds where the accepted \
+                     points end",
+                    run.rejected,
+                    run.rejection.map_or(String::new(), |w| format!(" ({w})"))
+                );
+            }
+            if received == 0 {
                 if last_rx.elapsed() >= SILENCE {
                     if !self.states.has_publisher() {
                         bail!(
@@ -289,74 +318,88 @@ impl Stream<'_> {
                         SILENCE.as_millis()
                     );
                 }
-                std::thread::sleep(POLL);
-                continue;
-            };
-            last_rx = Instant::now();
-            if s.t_ns >= end_ns {
-                // The cycle of the last setpoint has run: it was followed (or rejected).
+            } else {
+                last_rx = Instant::now();
+                live.update(&newest, t0_ns);
+            }
+            if tracking && newest.mode == Mode::Hold.code() && newest.t_ns >= end_ns {
                 return Ok(());
             }
-            let mut clock = Clock {
-                next_ns: &mut next_ns,
-                t0_ns,
-                end_ns: &mut end_ns,
-                paused_ns: &mut paused_ns,
-            };
-            self.send_due(&mut clock, s.t_ns + period_ns, &mut seq, run)?;
-            run.paused_s = paused_ns as f64 * 1e-9;
-            live.update(&s, t0_ns);
+            // The buffer carries the arm: waking at the loop rate is plenty, and costs a
+            // machine with a CPU quota nothing like polling faster would.
+            std::thread::sleep(WAKE);
         }
     }
 
-    /// Sends the setpoints of every cycle from `clock.next_ns` up to `target_ns`, never
-    /// past the end. More than [`MAX_CATCH_UP`] due cycles pause the trajectory by the
-    /// excess (the end moves with it), so that each setpoint stays one period of motion from
-    /// the one before.
-    fn send_due(
-        &self,
-        clock: &mut Clock<'_>,
-        target_ns: u64,
-        seq: &mut u64,
-        run: &mut Run,
-    ) -> anyhow::Result<()> {
-        let period_ns = period_ns(self.cfg);
-        if target_ns >= *clock.next_ns + MAX_CATCH_UP * period_ns {
-            let pause = target_ns - (MAX_CATCH_UP - 1) * period_ns - *clock.next_ns;
-            *clock.next_ns += pause;
-            *clock.paused_ns += pause;
-            *clock.end_ns += pause;
-        }
-        let target_ns = target_ns.min(*clock.end_ns);
-        while *clock.next_ns <= target_ns {
-            let t = (*clock.next_ns - clock.t0_ns - *clock.paused_ns) as f64 * 1e-9;
-            let sp = self
+    /// Sends the points due within the look-ahead, as far as the daemon's queue and
+    /// buffer have room (points in flight are those sent but not yet in `State.traj_seq`).
+    fn top_up(&self, s: &State, t0_ns: u64, sent: &mut Sent, run: &mut Run) -> anyhow::Result<()> {
+        let last = self.last_index();
+        let horizon = s.t_ns + self.pacing.lookahead_ns;
+        while sent.next <= last {
+            let in_flight = sent.seq.saturating_sub(s.traj_seq);
+            let room = u64::from(s.traj_capacity).saturating_sub(u64::from(s.traj_buffered));
+            let t_ns = t0_ns + sent.next * self.pacing.every_ns;
+            if t_ns > horizon || in_flight >= MAX_IN_FLIGHT || in_flight >= room {
+                break;
+            }
+            let t = (sent.next * self.pacing.every_ns) as f64 * 1e-9;
+            let mut sp = self
                 .plan
                 .traj
-                .sample(t)
+                .sample(t.min(self.plan.duration()))
                 .with_context(|| format!("the trajectory failed at t = {t:.3} s"))?;
-            *seq += 1;
-            self.publisher.send(Setpoint {
+            let mut flags = 0;
+            if sent.next == last && sp.qd.amax() < 1e-6 && sp.qdd.amax() < 1e-4 {
+                // The end at rest exactly: the daemon then holds it (and says so).
+                sp = Setpoint::rest(sp.q);
+                flags = point_flag::LAST;
+            }
+            sent.seq += 1;
+            self.publisher.send(TrajectoryPoint {
                 token: self.token,
-                seq: *seq,
+                seq: sent.seq,
+                t_ns,
                 q: sp.q.into(),
                 qd: sp.qd.into(),
                 qdd: sp.qdd.into(),
+                flags,
+                reserved: 0,
             })?;
-            run.setpoints += 1;
-            *clock.next_ns += period_ns;
+            run.points += 1;
+            sent.next += 1;
         }
         Ok(())
     }
-}
 
-/// Where the stream stands: the daemon time of the next setpoint, the trajectory's start
-/// and end in daemon time, and how long stalls of this client have paused it so far.
-struct Clock<'a> {
-    next_ns: &'a mut u64,
-    t0_ns: u64,
-    end_ns: &'a mut u64,
-    paused_ns: &'a mut u64,
+    /// Takes the daemon's events: the reason of a refused point, a buffer that ran dry.
+    fn read_events(&self, run: &mut Run) -> anyhow::Result<()> {
+        for e in self.events.wait(Duration::ZERO) {
+            match EventKind::from_code(e.kind) {
+                Some(EventKind::PointRejected) => {
+                    run.rejection = PointRejection::from_code(e.detail).map(|w| w.text());
+                }
+                Some(EventKind::TrajectoryUnderrun) => run.underruns += 1,
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+
+    /// A failure while following, with the underrun behind it when there was one.
+    fn explain(&self, e: anyhow::Error, run: &mut Run) -> anyhow::Error {
+        let _ = self.read_events(run);
+        if run.underruns == 0 {
+            return e;
+        }
+        anyhow!(
+            "the trajectory buffer ran dry at t = {:.3} s: arm-traj was descheduled for longer \
+             than its look-ahead of {:.3} s (--lookahead-s); armd brought the arm to rest \
+             along the path and holds it, no fault",
+            run.reached_s,
+            self.pacing.lookahead_ns as f64 * 1e-9
+        )
+    }
 }
 
 /// The newest trajectory time and tracking error, for the progress bar's thread.
@@ -394,10 +437,10 @@ impl Live {
     }
 }
 
-/// Fails when the daemon is not following the stream: faulted, e-stopped, disabled, back in
-/// hold (the stream went stale, or another client commanded hold), or moving; and when it
-/// has not started tracking shortly after the first setpoint.
-fn watch_mode(s: &State, t0_ns: u64, tracking: &mut bool) -> anyhow::Result<()> {
+/// Fails when the daemon is not following the trajectory: faulted, e-stopped, disabled,
+/// back in hold before the end (another client's command, or the buffer ran dry), or
+/// moving; and when it has not started tracking by the time the trajectory starts.
+fn watch_mode(s: &State, t0_ns: u64, end_ns: u64, tracking: &mut bool) -> anyhow::Result<()> {
     let mode = Mode::from_code(s.mode);
     match mode {
         Some(Mode::Tracking) => *tracking = true,
@@ -408,8 +451,8 @@ fn watch_mode(s: &State, t0_ns: u64, tracking: &mut bool) -> anyhow::Result<()> 
                 ""
             };
             bail!(
-                "armd is {} (faults: {}): the stream stopped (that cycle: q = [{:.4}, {:.4}, \
-                 {:.4}] rad, estimated speeds [{:.3}, {:.3}, {:.3}] rad/s{overran})",
+                "armd is {} (faults: {}): the trajectory stopped (that cycle: q = [{:.4}, \
+                 {:.4}, {:.4}] rad, estimated speeds [{:.3}, {:.3}, {:.3}] rad/s{overran})",
                 mode_text(s.mode),
                 fault_names(s.faults).join(", "),
                 s.q[0],
@@ -420,15 +463,15 @@ fn watch_mode(s: &State, t0_ns: u64, tracking: &mut bool) -> anyhow::Result<()> 
                 s.qd[2],
             )
         }
+        Some(Mode::Hold) if *tracking && s.t_ns >= end_ns => {}
         Some(Mode::Hold) if !*tracking && s.t_ns < t0_ns + START_GRACE_NS => {}
         Some(Mode::Hold) if !*tracking => bail!(
-            "armd did not follow arm-traj's setpoints ({} rejected since the daemon started; \
-             `armctl status` and its diagnostics say why)",
-            s.setpoints_rejected
+            "armd did not follow arm-traj's trajectory ({} points refused since the daemon \
+             started; `armctl status` and its diagnostics say why)",
+            s.traj_rejected
         ),
         _ => bail!(
-            "armd left tracking: it is now {} (another client's command, or the stream \
-             went stale)",
+            "armd left tracking: it is now {} (another client's command?)",
             mode_text(s.mode)
         ),
     }

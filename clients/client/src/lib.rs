@@ -21,7 +21,8 @@ mod tests;
 
 pub use commands::*;
 pub use ports::{
-    DiagnosticsSubscriber, EventSubscriber, PublishError, SetpointPublisher, StateSubscriber,
+    DiagnosticsSubscriber, EventSubscriber, PublishError, SamplePublisher, SetpointPublisher,
+    StateSubscriber, TrajectoryPublisher,
 };
 
 use armd_ipc_types::{self as ipc_types, service, Command, Reply, PROTOCOL_VERSION};
@@ -255,6 +256,19 @@ impl Connection {
             .open()
             .map_err(|e| open_error(&self.prefix, &name, classify_pubsub(e)))?;
         SetpointPublisher::new(&name, svc)
+    }
+
+    /// A publisher of trajectory points (the daemon buffers them only from the control
+    /// holder).
+    pub fn trajectory_publisher(&self) -> Result<TrajectoryPublisher, ConnectError> {
+        let name = self.service_name(service::TRAJECTORY)?;
+        let svc = self
+            .node
+            .service_builder(&name)
+            .publish_subscribe::<ipc_types::TrajectoryPoint>()
+            .open()
+            .map_err(|e| open_error(&self.prefix, &name, classify_pubsub(e)))?;
+        TrajectoryPublisher::new(&name, svc)
     }
 
     /// A subscriber to the daemon's events, woken by the event service of the same name.

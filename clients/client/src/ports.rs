@@ -2,7 +2,7 @@
 //! once, so a client never holds more than one of the daemon's borrowed-sample slots.
 
 use crate::ConnectError;
-use armd_ipc_types::{Diagnostics, Event, Setpoint, State};
+use armd_ipc_types::{Diagnostics, Event, Setpoint, State, TrajectoryPoint};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::{Subscriber, SubscriberCreateError};
@@ -19,8 +19,10 @@ const EVENT_BUFFER: usize = 64;
 const DIAGNOSTICS_BUFFER: usize = 8;
 /// Sleep between polls in [`DiagnosticsSubscriber::next`]: diagnostics come at 10 Hz.
 const DIAGNOSTICS_POLL: Duration = Duration::from_millis(5);
-/// Sleep between polls in [`StateSubscriber::next`]: a fifth of the daemon's period.
-const STATE_POLL: Duration = Duration::from_micros(200);
+/// Sleep between polls in [`StateSubscriber::next`]: the default period. Waking faster
+/// buys nothing (the daemon publishes once per period) and, in a VM or container with a CPU
+/// quota, burns the quota that stalls a vCPU for ~100 ms (docs/testing.md).
+const STATE_POLL: Duration = Duration::from_millis(1);
 
 fn subscriber<T: std::fmt::Debug + ZeroCopySend>(
     service: &str,
@@ -164,21 +166,26 @@ impl DiagnosticsSubscriber {
     }
 }
 
-/// Failure to publish a setpoint.
+/// Failure to publish a setpoint or trajectory point.
 #[derive(Debug, thiserror::Error)]
-#[error("cannot publish a setpoint: {0}")]
+#[error("cannot publish: {0}")]
 pub struct PublishError(String);
 
 /// Publisher on `<prefix>setpoint`.
-pub struct SetpointPublisher {
-    publisher: Publisher<ipc::Service, Setpoint, ()>,
-    service: PubSubService<ipc::Service, Setpoint, ()>,
+pub type SetpointPublisher = SamplePublisher<Setpoint>;
+/// Publisher on `<prefix>trajectory`.
+pub type TrajectoryPublisher = SamplePublisher<TrajectoryPoint>;
+
+/// A publisher of one of the services the daemon subscribes to.
+pub struct SamplePublisher<T: std::fmt::Debug + ZeroCopySend + 'static> {
+    publisher: Publisher<ipc::Service, T, ()>,
+    service: PubSubService<ipc::Service, T, ()>,
 }
 
-impl SetpointPublisher {
+impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> SamplePublisher<T> {
     pub(crate) fn new(
         name: &ServiceName,
-        service: PubSubService<ipc::Service, Setpoint, ()>,
+        service: PubSubService<ipc::Service, T, ()>,
     ) -> Result<Self, ConnectError> {
         let publisher = service.publisher_builder().create().map_err(|e| {
             use iceoryx2::port::publisher::PublisherCreateError as E;
@@ -197,14 +204,14 @@ impl SetpointPublisher {
         Ok(Self { publisher, service })
     }
 
-    pub fn send(&self, sp: Setpoint) -> Result<(), PublishError> {
+    pub fn send(&self, sp: T) -> Result<(), PublishError> {
         self.publisher
             .send_copy(sp)
             .map(|_| ())
             .map_err(|e| PublishError(format!("{e:?}")))
     }
 
-    /// Whether the daemon's setpoint subscriber is attached.
+    /// Whether the daemon's subscriber is attached.
     pub fn has_subscriber(&self) -> bool {
         self.service.dynamic_config().number_of_subscribers() > 0
     }

@@ -10,10 +10,11 @@ mod motion;
 mod setpoints;
 mod trajectory;
 
+pub use buffer::Point as TrajPoint;
 pub use buffer::CAPACITY as TRAJ_CAPACITY;
 pub use events::{EventQueue, PendingEvent};
 pub use setpoints::SetpointIn;
-pub use trajectory::{TrajCounters, TrajStatus};
+pub use trajectory::{path_within_limits, TrajCounters, TrajStatus};
 
 use buffer::TrajBuffer;
 

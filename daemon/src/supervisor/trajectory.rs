@@ -176,8 +176,13 @@ impl Supervisor {
             Sample::Done(p) => {
                 self.traj.completed += 1;
                 self.hold = p.state.q;
-                self.events
-                    .push(now_ns, EventKind::TrajectoryDone, Mode::Hold, self.faults, 0);
+                self.events.push(
+                    now_ns,
+                    EventKind::TrajectoryDone,
+                    Mode::Hold,
+                    self.faults,
+                    0,
+                );
                 self.set_mode(now_ns, Mode::Hold);
                 Some(Setpoint::rest(p.state.q))
             }
@@ -221,7 +226,7 @@ impl Supervisor {
 /// q̇0·T/5, q0 + 2q̇0·T/5 + q̈0·T²/20 and the mirror images at the end), and its derivative in
 /// the hull of 5·(P[k+1] − P[k])/T: checking those bounds the whole path, conservatively by
 /// O(q̈·T) only, so a client may send points as sparse as it likes.
-fn path_within_limits(l: &Limits, a: &Point, b: &Point) -> bool {
+pub fn path_within_limits(l: &Limits, a: &Point, b: &Point) -> bool {
     let t = (b.t_ns - a.t_ns) as f64 * 1e-9;
     (0..3).all(|i| {
         let (q0, v0, a0) = (a.state.q[i], a.state.qd[i], a.state.qdd[i]);

@@ -113,9 +113,10 @@ fn circle_completes_with_the_offline_simulators_tracking_metrics() {
     ok(&out);
     let live = json(&out);
     assert_eq!(live["completed"], Value::Bool(true), "{live}");
-    // The daemon validates every setpoint: a correct stream has none rejected.
+    // The daemon validates every point: a correct trajectory has none refused.
     assert_eq!(live["rejected"].as_u64(), Some(0), "{live}");
-    assert!(live["setpoints"].as_u64().unwrap() > 15_000, "{live}");
+    // 16.85 s at arm-traj's 100 points/s.
+    assert!(live["points"].as_u64().unwrap() > 1_600, "{live}");
     // From the hanging pose the lead-in to the circle's top takes 1.875·Δθ2 / 1 rad/s.
     assert!((num(&live, "lead_in_s") - 5.85).abs() < 0.05, "{live}");
 
@@ -242,7 +243,7 @@ fn an_unreachable_circle_is_refused_before_anything_moves() {
     let after = wait_state(&conn, T, "state", |_| true);
     assert_eq!(after.mode, Mode::Hold.code());
     assert_eq!(after.q_des, before.q_des);
-    assert_eq!(after.setpoints_rejected, before.setpoints_rejected);
+    assert_eq!(after.traj_rejected, before.traj_rejected);
     let taken: Vec<_> = events
         .wait(Duration::from_millis(100))
         .into_iter()
@@ -275,8 +276,8 @@ fn ctrl_c_releases_control_and_the_arm_holds() {
     assert_eq!(code(&out.status), Some(130), "{}", stderr(&out));
     let report = json(&out);
     assert_eq!(report["interrupted"], Value::Bool(true), "{report}");
-    assert!(report["setpoints"].as_u64().unwrap() > 500, "{report}");
-    // The daemon holds (the last setpoint's pose) and nobody holds control.
+    assert!(report["points"].as_u64().unwrap() > 100, "{report}");
+    // The daemon came to rest along the path and holds; nobody holds control.
     let held = wait_state(&conn, Duration::from_secs(5), "hold", |s| {
         s.mode == Mode::Hold.code()
     });
@@ -329,12 +330,11 @@ fn a_disabled_daemon_is_refused_with_the_way_out() {
 }
 
 /// A stall of the daemon (here SIGSTOP for 100 ms, as the host or a higher-priority task
-/// might) makes it skip deadlines, and arm-traj then sees the daemon's clock 100 periods
-/// ahead. Skipping the trajectory forward to catch up would put the next setpoint far from
-/// the last one the daemon accepted: refused as a jump, and every later one with it (seen in
-/// the soak test). arm-traj pauses the trajectory by the stall instead, and finishes.
+/// might) makes it skip deadlines; the buffered trajectory is sampled at the daemon's clock,
+/// so it goes on where the time says (as ros2_control's trajectory controller does), and
+/// nothing is refused or lost.
 #[test]
-fn a_daemon_stall_pauses_the_trajectory_instead_of_breaking_the_stream() {
+fn a_daemon_stall_leaves_the_buffered_trajectory_running() {
     let (armd, config) = start("traj_stall");
     ok(&armd.armctl("enable", &[]));
     let conn = Connection::connect(&armd.prefix, "traj-stall-test").unwrap();
@@ -355,6 +355,5 @@ fn a_daemon_stall_pauses_the_trajectory_instead_of_breaking_the_stream() {
     let report = json(&out);
     assert_eq!(report["completed"], Value::Bool(true), "{report}");
     assert_eq!(report["rejected"].as_u64(), Some(0), "{report}");
-    // At least the stall less what the client may catch up (8 periods).
-    assert!(num(&report, "paused_s") >= 0.09, "{report}");
+    assert_eq!(report["underruns"].as_u64(), Some(0), "{report}");
 }

@@ -394,7 +394,7 @@ fn a_command_of_another_protocol_version_is_refused_naming_it_and_changes_nothin
     let armd = Armd::start("cmd_proto", &[]);
     let conn = Connection::connect(&armd.prefix, "cmd-proto").unwrap();
     let before = snapshot(&conn);
-    for version in [0, 2, u32::MAX] {
+    for version in [0, PROTOCOL_VERSION - 1, PROTOCOL_VERSION + 1, u32::MAX] {
         let mut enable = command(C::Enable);
         enable.protocol_version = version;
         let r = raw_request(&armd.prefix, enable);

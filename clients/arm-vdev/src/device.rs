@@ -70,8 +70,11 @@ impl Device {
     }
 
     /// When the next period starts, for the caller's sleep.
-    pub fn next_tick_ns(&self) -> u64 {
-        self.t0_ns + (self.ticks + 1) * self.period_ns
+    /// The next period boundary after `now_ns`: when the device's clock next has work. (The
+    /// plant's own tick lags one period behind the wall clock by design, so waiting for that
+    /// would not wait at all and spin a CPU.)
+    pub fn next_boundary_ns(&self, now_ns: u64) -> u64 {
+        self.t0_ns + (self.wall_ticks(now_ns) + 1) * self.period_ns
     }
 
     fn applied(&self) -> Joints {

@@ -240,7 +240,8 @@ fn run(args: &Args) -> Result<(), String> {
 /// and runs the device's clock and watchdog.
 fn serve(pty: &pty::Pty, inj: &mut Injector, dev: &mut Device) {
     let mut buf = [0u8; 4096];
-    let wait = dev.next_tick_ns().saturating_sub(now_ns()).min(1_000_000);
+    let now = now_ns();
+    let wait = dev.next_boundary_ns(now).saturating_sub(now).min(1_000_000);
     if pty.wait(wait) {
         let n = pty.read(&mut buf);
         for &b in &buf[..n] {

@@ -79,6 +79,14 @@ impl Pty {
         };
         // SAFETY: one valid pollfd and a valid timespec; no signal mask.
         let n = unsafe { libc::ppoll(&mut pfd, 1, &ts, std::ptr::null()) };
+        if n > 0 && pfd.revents & libc::POLLIN == 0 && pfd.revents & libc::POLLHUP != 0 {
+            // No host has the slave open (not yet, or it went away): the master reports a
+            // hang-up at once and forever. Sleep out the wait instead of returning, or the
+            // device spins a whole CPU at real-time priority until a host opens the port
+            // (two such devices starved this 2-vCPU machine).
+            std::thread::sleep(std::time::Duration::from_nanos(timeout_ns.max(100_000)));
+            return false;
+        }
         n > 0 && pfd.revents & libc::POLLIN != 0
     }
 

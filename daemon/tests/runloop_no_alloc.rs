@@ -11,7 +11,8 @@ use armd::services::Services;
 use armd::Joints;
 use armd_config::{Config, ControllerKind};
 use armd_ipc_types::{
-    service, text, Command, CommandCode, ControllerCode, Mode, Reply, ReplyStatus, Setpoint, State,
+    point_flag, service, text, Command, CommandCode, ControllerCode, Mode, Reply, ReplyStatus,
+    Setpoint, State, TrajectoryPoint,
 };
 use iceoryx2::prelude::*;
 
@@ -148,4 +149,92 @@ fn runloop_allocates_nothing() {
     // The counter itself works on this thread.
     let (v, n) = counted(|| std::hint::black_box(vec![1u8; 16]));
     assert!(n > 0 && v.len() == 16);
+}
+
+/// The trajectory buffer's whole life inside the real cycle: points accepted in bursts,
+/// the buffer sampled and its segments rebuilt, a trajectory that runs dry and stops the
+/// arm, and one that ends at its last point. None of it allocates.
+#[test]
+fn a_buffered_trajectory_allocates_nothing() {
+    let prefix = format!("t_noalloc_traj_{}/", std::process::id());
+    let cfg = Config::default();
+    let q0 = Joints::from(cfg.plant.initial_q_rad);
+    let plant = SimPlant::new(ArmModel::default(), &cfg.plant, cfg.period_s(), q0);
+    let mut h = Harness {
+        daemon: Daemon::new(&cfg, plant, q0, 1),
+        services: Services::create(&prefix).unwrap(),
+        k: 0,
+    };
+    let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+    let open = |s: &str| ServiceName::new(&service::name(&prefix, s)).unwrap();
+    let client = node
+        .service_builder(&open(service::COMMAND))
+        .request_response::<Command, Reply>()
+        .open()
+        .unwrap()
+        .client_builder()
+        .create()
+        .unwrap();
+    let points = node
+        .service_builder(&open(service::TRAJECTORY))
+        .publish_subscribe::<TrajectoryPoint>()
+        .open()
+        .unwrap()
+        .publisher_builder()
+        .create()
+        .unwrap();
+    assert_eq!(
+        h.command(&client, command(CommandCode::Enable)).status,
+        ReplyStatus::Ok.code()
+    );
+    let token = h.command(&client, command(CommandCode::TakeControl)).token;
+    let mut seq = 0;
+    let mut worst = 0;
+    for last in [false, true] {
+        // 1.5 s of joint 1 swinging out by 0.1 rad and back, a point every 10 ms, starting
+        // 50 ms ahead; without a last point it runs dry at its end and stops.
+        let start_ms = h.k + 50;
+        let n = 150;
+        let mut sent = 0;
+        for cycle in 0..2500 {
+            while sent <= n && sent < (cycle + 1) * 20 {
+                seq += 1;
+                let u = sent as f64 / n as f64;
+                let w = std::f64::consts::PI * 2.0;
+                let q = q0 + Joints::new(0.1 * (1.0 - (w * u).cos()) / 2.0, 0.0, 0.0);
+                let qd = Joints::new(0.1 * w * (w * u).sin() / 2.0 / 1.5, 0.0, 0.0);
+                let end = last && sent == n;
+                points
+                    .send_copy(TrajectoryPoint {
+                        token,
+                        seq,
+                        t_ns: (start_ms + 10 * sent) * 1_000_000,
+                        q: q.into(),
+                        qd: if end { [0.0; 3] } else { qd.into() },
+                        qdd: [0.0; 3],
+                        flags: if end { point_flag::LAST } else { 0 },
+                        reserved: 0,
+                    })
+                    .unwrap();
+                sent += 1;
+            }
+            let (_, allocs) = counted(|| h.cycle());
+            if cycle > 10 {
+                worst = worst.max(allocs);
+            }
+        }
+        assert_eq!(
+            h.daemon.supervisor().mode(),
+            Mode::Hold,
+            "last point: {last}"
+        );
+    }
+    let t = h.daemon.supervisor().traj_counters();
+    assert_eq!(
+        (t.underruns, t.completed, t.rejected_total()),
+        (1, 1, 0),
+        "{t:?}"
+    );
+    assert_eq!(t.accepted, 2 * 151);
+    assert_eq!(worst, 0, "a steady-state cycle allocated");
 }

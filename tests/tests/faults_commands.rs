@@ -6,7 +6,9 @@
 //! armctl side of a few of these.)
 
 use armd_client::{check, command, take_control, Connection};
-use armd_ipc_types::{text_str, Command, CommandCode as C, Mode, Reply, ReplyStatus as S, State};
+use armd_ipc_types::{
+    text_str, Command, CommandCode as C, Mode, Reply, ReplyStatus as S, State, PROTOCOL_VERSION,
+};
 use armd_tests::daemon::Armd;
 use std::time::{Duration, Instant};
 

@@ -413,5 +413,5 @@ fn a_command_of_another_protocol_version_is_refused_naming_it_and_changes_nothin
             "version {version} changed the state"
         );
     }
-    assert_eq!(commands_refused(&conn, 3), 3);
+    assert_eq!(commands_refused(&conn, 4), 4);
 }

@@ -18,7 +18,10 @@ pub mod frame;
 pub mod msg;
 
 pub use frame::{encode, DecodeCounters, Decoder, FrameError, MAX_ENCODED, MAX_WIRE};
-pub use msg::{status, torque_flags, Hello, Info, Message, Sensor, Torque, PROTOCOL_VERSION};
+pub use msg::{
+    status, torque_flags, version, Hello, Info, Message, Sensor, Torque, Version, PROTOCOL_MAJOR,
+    PROTOCOL_MINOR, PROTOCOL_VERSION,
+};
 
 /// Sequence distance `next − prev` modulo 2¹⁶: 1 for the next frame, 0 for a repeat, ≥ 0x8000
 /// for one older than `prev` (both directions number their frames with a wrapping u16).

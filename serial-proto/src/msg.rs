@@ -2,8 +2,40 @@
 //! CRC and COBS are added by [`crate::frame`]). Offsets are listed in
 //! `docs/serial-protocol.md`.
 
-/// The protocol version this crate speaks. A change of any layout or meaning increments it.
-pub const PROTOCOL_VERSION: u16 = 1;
+/// The major version this crate speaks: a change that breaks what the other side already
+/// parses (framing, the handshake header, a field's meaning) increments it.
+pub const PROTOCOL_MAJOR: u8 = 1;
+/// The minor version: a change that only extends a message at its end (1.1: the sensor
+/// frame's `t_us`) increments it. Both sides still require the same major *and* minor.
+pub const PROTOCOL_MINOR: u8 = 1;
+/// The version field of Hello and Info: byte 1 of the payload is the major version, byte 2
+/// the minor (a little-endian u16 `major | minor << 8`). The single number of version 1
+/// was sent as `01 00`, which reads as 1.0 here.
+pub const PROTOCOL_VERSION: u16 = version(PROTOCOL_MAJOR, PROTOCOL_MINOR);
+
+/// The version field for `major.minor`.
+pub const fn version(major: u8, minor: u8) -> u16 {
+    u16::from_le_bytes([major, minor])
+}
+
+/// A version field, shown as `major.minor` (`Version(0x0101)` is "1.1").
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Version(pub u16);
+
+impl Version {
+    pub fn major(self) -> u8 {
+        self.0.to_le_bytes()[0]
+    }
+    pub fn minor(self) -> u8 {
+        self.0.to_le_bytes()[1]
+    }
+}
+
+impl core::fmt::Display for Version {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "{}.{}", self.major(), self.minor())
+    }
+}
 
 /// Message type codes: host → device have the high bit clear, device → host set.
 pub mod kind {
@@ -18,7 +50,8 @@ pub mod len {
     pub const HELLO: usize = 7;
     pub const TORQUE: usize = 10;
     pub const INFO: usize = 29;
-    pub const SENSOR: usize = 20;
+    /// 20 in version 1.0, which had no `t_us`.
+    pub const SENSOR: usize = 24;
     /// Type, version and nonce: the part of Hello and Info that every version keeps.
     pub const HANDSHAKE_HEADER: usize = 7;
     pub const MAX: usize = INFO;
@@ -88,6 +121,10 @@ pub struct Sensor {
     pub status: u8,
     /// Frames the device rejected (CRC, framing), wrapping.
     pub rx_errors: u16,
+    /// The device's free-running microsecond counter (wrapping) at the instant `counts`
+    /// were sampled: the host takes the time between two measurements from it
+    /// (`t_us.wrapping_sub(prev)`), so a frame that arrives late is not read as motion.
+    pub t_us: u32,
 }
 
 /// One decoded message.
@@ -148,6 +185,7 @@ impl Message {
                 s.counts.iter().for_each(|&c| w.u32(c as u32));
                 w.u8(s.status);
                 w.u16(s.rx_errors);
+                w.u32(s.t_us);
             }
             Message::Foreign {
                 kind,
@@ -199,6 +237,7 @@ impl Message {
                 ],
                 status: b[17],
                 rx_errors: u16_at(b, 18),
+                t_us: u32_at(b, 20),
             }),
             // A handshake frame of a layout we do not know: report its version, which is
             // the one field every version keeps in place. Our own version with a wrong

@@ -35,15 +35,17 @@ fn message() -> impl Strategy<Value = Message> {
             any::<u16>(),
             any::<[i32; 3]>(),
             any::<u8>(),
-            any::<u16>()
+            any::<u16>(),
+            any::<u32>()
         )
             .prop_map(
-                |(seq, ack, counts, status, rx_errors)| Message::Sensor(Sensor {
+                |(seq, ack, counts, status, rx_errors, t_us)| Message::Sensor(Sensor {
                     seq,
                     ack,
                     counts,
                     status,
-                    rx_errors
+                    rx_errors,
+                    t_us
                 })
             ),
     ]

@@ -16,6 +16,7 @@ pub fn sensor(seq: u16) -> Message {
         counts: [i32::from(seq), 524_288 - i32::from(seq), -262_144],
         status: 0x08,
         rx_errors: 0,
+        t_us: u32::from(seq) * 1000,
     })
 }
 

@@ -349,7 +349,8 @@ pub struct SerialConfig {
     pub baud: u32,
     /// The handshake (Hello → Info, first sensor frame) must complete within this, ms.
     pub handshake_timeout_ms: f64,
-    /// The link faults after this many consecutive cycles without a valid sensor frame.
+    /// The link faults after this many consecutive cycles without a new measurement (a
+    /// valid sensor frame with a later sample time), counted in cycles the loop ran.
     pub link_timeout_periods: u32,
     /// After the link is lost, reopen the port and handshake again (the daemon stays
     /// faulted until `reset`).

@@ -1,15 +1,19 @@
 //! The serial plant's `read`/`write` allocate nothing, in steady state and on the link
 //! timeout path, over a real pseudo-terminal to a minimal scripted device (a thread here).
 //! A counting allocator counts only on this thread and only inside the plant's calls.
+//!
+//! The same rig shows that readings are timed by the device's clock: the scripted device's
+//! arm moves at a constant speed on its own clock, so every reading must say exactly that
+//! speed, whatever the host's or the device's timing.
 
 use armd::plant::{Plant, PlantError, SerialPlant};
 use armd::Joints;
 use armd_config::SerialConfig;
 use armd_serial_proto::{encode, Decoder, Info, Message, Sensor, MAX_WIRE, PROTOCOL_VERSION};
 use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 mod support;
 use support::counted;
@@ -45,12 +49,34 @@ fn pty() -> (OwnedFd, OwnedFd, String) {
     (m, s, path)
 }
 
-/// Answers Hello with Info and each torque frame with a sensor frame, while `answer`.
-fn device(master: OwnedFd, answer: Arc<AtomicBool>, stop: Arc<AtomicBool>) {
+/// The scripted device's sample clock starts this close to its u32 wrap, so every test
+/// here crosses it (150 ms in).
+const CLOCK_START_US: u32 = u32::MAX - 150_000;
+
+/// The scripted arm: joint 1 at one encoder count per µs of the device's clock (2π/2²⁰ rad
+/// per count: 5.99 rad/s), so a reading's Δq/Δt is exact, with no quantisation.
+const SPEED_RAD_S: f64 = std::f64::consts::TAU / 1_048_576.0 * 1e6;
+
+/// What the scripted device does, set by the test.
+#[derive(Default)]
+struct Script {
+    /// Answer torque frames (otherwise ignore them).
+    answer: AtomicBool,
+    /// Answer with the last sample again instead of sampling anew.
+    repeat: AtomicBool,
+    /// Hold each answer this long after sampling it (a late frame), ms.
+    late_ms: AtomicU64,
+}
+
+/// Answers Hello with Info and each torque frame with a sensor frame, as `script` says:
+/// the sample is joint 1 at [`SPEED_RAD_S`] on the device's clock, stamped with that clock.
+fn device(master: OwnedFd, script: Arc<Script>, stop: Arc<AtomicBool>) {
     let fd = master.as_raw_fd();
     let mut dec = Decoder::new();
     let mut buf = [0u8; 256];
     let mut seq = 0u16;
+    let t0 = Instant::now();
+    let mut last = (0i32, CLOCK_START_US);
     while !stop.load(Ordering::Relaxed) {
         let mut pfd = libc::pollfd {
             fd,
@@ -73,14 +99,23 @@ fn device(master: OwnedFd, answer: Arc<AtomicBool>, stop: Arc<AtomicBool>) {
                     rate_hz: 1000,
                     watchdog_ms: 50,
                 }),
-                Some(Ok(Message::Torque(t))) if answer.load(Ordering::Relaxed) => {
+                Some(Ok(Message::Torque(t))) if script.answer.load(Ordering::Relaxed) => {
                     seq = seq.wrapping_add(1);
+                    if !script.repeat.load(Ordering::Relaxed) {
+                        let us = t0.elapsed().as_micros() as u32;
+                        last = (us as i32, CLOCK_START_US.wrapping_add(us));
+                    }
+                    let late = script.late_ms.load(Ordering::Relaxed);
+                    if late > 0 {
+                        std::thread::sleep(Duration::from_millis(late));
+                    }
                     Message::Sensor(Sensor {
                         seq,
                         ack: t.seq,
-                        counts: [seq as i32, 2, 3],
+                        counts: [last.0, 2, 3],
                         status: 0,
                         rx_errors: 0,
+                        t_us: last.1,
                     })
                 }
                 _ => continue,
@@ -93,6 +128,9 @@ fn device(master: OwnedFd, answer: Arc<AtomicBool>, stop: Arc<AtomicBool>) {
     }
 }
 
+/// The loop's period the plant is opened with.
+const PERIOD_S: f64 = 0.001;
+
 /// This test counts allocations, not time: the link timeout is long enough that the device
 /// thread, descheduled for tens of ms on a busy machine, never takes the link down early
 /// (a 20-period timeout did, in CI).
@@ -101,8 +139,8 @@ const TIMEOUT_PERIODS: u32 = 200;
 /// The serial plant after its handshake with [`device`] on a fresh pty.
 struct Rig {
     plant: SerialPlant,
-    /// Whether the device answers torque frames.
-    answer: Arc<AtomicBool>,
+    /// What the device does.
+    script: Arc<Script>,
     stop: Arc<AtomicBool>,
     dev: std::thread::JoinHandle<()>,
     /// Closing it (with the plant) ends the device's blocking read.
@@ -111,10 +149,11 @@ struct Rig {
 
 fn rig() -> Rig {
     let (master, slave, path) = pty();
-    let answer = Arc::new(AtomicBool::new(true));
+    let script = Arc::new(Script::default());
+    script.answer.store(true, Ordering::Relaxed);
     let stop = Arc::new(AtomicBool::new(false));
     let dev = {
-        let (a, s) = (Arc::clone(&answer), Arc::clone(&stop));
+        let (a, s) = (Arc::clone(&script), Arc::clone(&stop));
         std::thread::spawn(move || device(master, a, s))
     };
     let cfg = SerialConfig {
@@ -122,10 +161,10 @@ fn rig() -> Rig {
         link_timeout_periods: TIMEOUT_PERIODS,
         ..SerialConfig::default()
     };
-    let plant = SerialPlant::open(&cfg).expect("handshake");
+    let plant = SerialPlant::open(&cfg, PERIOD_S).expect("handshake");
     Rig {
         plant,
-        answer,
+        script,
         stop,
         dev,
         slave,
@@ -136,7 +175,7 @@ fn rig() -> Rig {
 fn serial_read_and_write_allocate_nothing() {
     let Rig {
         mut plant,
-        answer,
+        script,
         stop,
         dev,
         slave: _slave,
@@ -163,7 +202,7 @@ fn serial_read_and_write_allocate_nothing() {
     assert!(plant.counters().sensor_frames > 900);
     // The device goes silent: TIMEOUT_PERIODS unanswered cycles later read fails, still
     // allocation-free.
-    answer.store(false, Ordering::Relaxed);
+    script.answer.store(false, Ordering::Relaxed);
     let mut result = Ok(());
     for _ in 0..TIMEOUT_PERIODS + 25 {
         let (r, n) = counted(|| {
@@ -185,50 +224,160 @@ fn serial_read_and_write_allocate_nothing() {
     dev.join().unwrap();
 }
 
-/// Each reading says how many periods separate it from the previous measurement: 0 for a
-/// read that found no answer (the previous angles again), and the whole gap for the first
-/// answer after unanswered frames, so the velocity estimate divides motion by the time it
-/// took (a late frame once made the loop see a whole gap's motion in one period: a fake
-/// over-speed fault). Whatever the device's timing, the periods of all readings add up to
-/// the reads done, less the age of the newest measurement.
+/// One reading's speed of joint 1 against the previous measurement, if it is a new one.
+struct Timed {
+    q_prev: f64,
+    /// Device time covered by the readings so far, s.
+    total_s: f64,
+    new: u64,
+    repeats: u64,
+    longest_periods: f64,
+}
+
+impl Timed {
+    fn new(q0: f64) -> Self {
+        Self {
+            q_prev: q0,
+            total_s: 0.0,
+            new: 0,
+            repeats: 0,
+            longest_periods: 0.0,
+        }
+    }
+
+    /// Takes a reading: a new measurement must show the scripted arm's exact speed.
+    fn take(&mut self, what: &str, q: f64, periods: f64) {
+        if periods == 0.0 {
+            assert_eq!(
+                q, self.q_prev,
+                "{what}: no new measurement, yet the angle moved"
+            );
+            self.repeats += 1;
+            return;
+        }
+        let dt = periods * PERIOD_S;
+        let speed = (q - self.q_prev) / dt;
+        assert!(
+            (speed / SPEED_RAD_S - 1.0).abs() < 1e-6,
+            "{what}: Δq/Δt = {speed} rad/s over {periods} periods, the arm moves at {SPEED_RAD_S}"
+        );
+        self.q_prev = q;
+        self.total_s += dt;
+        self.new += 1;
+        self.longest_periods = self.longest_periods.max(periods);
+    }
+}
+
+/// Each reading gives the device time since the previous measurement (its `t_us`, across
+/// the u32 wrap): 0 for a read without a new measurement (the previous angles again), the
+/// whole gap for the first answer after unanswered frames, and the true gap when the host
+/// itself was descheduled between a read and its write, or the device's answers came late
+/// and in bursts. So Δq/Δt is the arm's speed in every case: inferring the time from the
+/// host's side (which torque frame an answer acknowledges) read 40 ms of motion as one
+/// period's after such a host stall, a fake over-speed fault.
 #[test]
-fn serial_readings_carry_the_periods_between_measurements() {
+fn serial_readings_are_timed_by_the_device_clock() {
     let Rig {
         mut plant,
-        answer,
+        script,
         stop,
         dev,
         slave,
     } = rig();
     let tau = Joints::new(0.1, -0.2, 0.3);
-    let (mut reads, mut sum, mut longest, mut repeats) = (0u64, 0u64, 0u64, 0u64);
-    for i in 0..300 {
-        // Frames 100..130 go unanswered.
-        answer.store(!(100..130).contains(&i), Ordering::Relaxed);
+    let mut timed = Timed::new(plant.q()[0]);
+    let first = plant.q()[0];
+    for i in 0..400 {
+        // Frames 100..130 go unanswered; answers 300..310 are held 15 ms each (a late,
+        // then bursty device).
+        script
+            .answer
+            .store(!(100..130).contains(&i), Ordering::Relaxed);
+        script.late_ms.store(
+            if (300..310).contains(&i) { 15 } else { 0 },
+            Ordering::Relaxed,
+        );
         let r = plant.read().expect("read");
-        reads += 1;
         let periods = r.periods.expect("the serial plant knows its sample times");
-        sum += periods;
-        longest = longest.max(periods);
-        repeats += u64::from(periods == 0);
+        timed.take(&format!("read {i}"), r.q[0], periods);
+        if i == 200 {
+            // This thread descheduled between its read and its write.
+            std::thread::sleep(Duration::from_millis(40));
+        }
         plant.write(&tau).unwrap();
         std::thread::sleep(Duration::from_millis(1));
     }
-    let age = reads - sum;
+    // The readings' intervals add up to the device time between the first and the last
+    // measurement, which the scripted arm's angle also measures.
+    let moved_s = (timed.q_prev - first) / SPEED_RAD_S;
     assert!(
-        age < u64::from(TIMEOUT_PERIODS),
-        "{reads} reads, periods add up to {sum}"
+        (timed.total_s - moved_s).abs() < 1e-9,
+        "intervals add up to {} s, the arm moved for {moved_s} s",
+        timed.total_s
+    );
+    assert!(timed.new > 250, "only {} new measurements", timed.new);
+    assert!(
+        timed.repeats >= 29,
+        "only {} reads without a new measurement",
+        timed.repeats
     );
     assert!(
-        repeats >= 29,
-        "only {repeats} reads without a new measurement"
+        timed.longest_periods >= 40.0,
+        "the longest interval spans {} periods",
+        timed.longest_periods
     );
-    assert!(
-        longest >= 31,
-        "the first answer after the gap spans {longest} periods"
-    );
+    assert_eq!(plant.counters().stale_time, 0);
     stop.store(true, Ordering::Relaxed);
     // Nothing more is written: closing every slave descriptor ends the device's blocking read.
+    drop(plant);
+    drop(slave);
+    dev.join().unwrap();
+}
+
+/// A device that answers every torque frame but with the same sample (a frozen sensor, or
+/// one answering faster than it samples): the frames are taken for their status only, no
+/// reading is new, and after the link timeout the link faults as if it were silent.
+#[test]
+fn answers_that_repeat_an_old_sample_are_no_new_measurement_and_time_the_link_out() {
+    let Rig {
+        mut plant,
+        script,
+        stop,
+        dev,
+        slave,
+    } = rig();
+    let tau = Joints::new(0.1, -0.2, 0.3);
+    for _ in 0..20 {
+        let _ = plant.read().expect("read");
+        plant.write(&tau).unwrap();
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    script.repeat.store(true, Ordering::Relaxed);
+    let frames_before = plant.counters().sensor_frames;
+    let mut result = Ok(());
+    // One answer may still be in flight with a new sample.
+    let mut fresh = 0;
+    for _ in 0..TIMEOUT_PERIODS + 25 {
+        match plant.read() {
+            Ok(r) => fresh += u32::from(r.periods != Some(0.0)),
+            Err(e) => {
+                result = Err(e);
+                break;
+            }
+        }
+        plant.write(&tau).unwrap();
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    assert_eq!(result, Err(PlantError::Timeout));
+    assert!(fresh <= 1, "{fresh} new measurements from a frozen sample");
+    let c = plant.counters();
+    assert!(
+        c.sensor_frames - frames_before >= u64::from(TIMEOUT_PERIODS) / 2,
+        "the device kept answering: {c}"
+    );
+    assert!(c.stale_time >= u64::from(TIMEOUT_PERIODS) / 2, "{c}");
+    assert_eq!(c.timeouts, 1);
+    stop.store(true, Ordering::Relaxed);
     drop(plant);
     drop(slave);
     dev.join().unwrap();

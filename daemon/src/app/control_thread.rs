@@ -124,7 +124,7 @@ fn open_plant(cfg: &Config) -> Result<AnyPlant, Failure> {
             Ok(AnyPlant::Sim(plant, q0))
         }
         PlantKind::Serial => {
-            let plant = SerialPlant::open(&cfg.serial).map_err(|e| match e {
+            let plant = SerialPlant::open(&cfg.serial, cfg.period_s()).map_err(|e| match e {
                 // Retrying cannot fix these: exit 2, which systemd does not restart.
                 LinkError::Version { .. } | LinkError::Encoder { .. } => {
                     Failure::Config(e.to_string())
@@ -136,7 +136,7 @@ fn open_plant(cfg: &Config) -> Result<AnyPlant, Failure> {
                 "serial device on {}: protocol v{}, device id {}, firmware {:#06x}, {} Hz, \
                  device watchdog {} ms, encoder counts/rev {:?}",
                 cfg.serial.port,
-                i.protocol_version,
+                armd_serial_proto::Version(i.protocol_version),
                 i.device_id,
                 i.firmware_version,
                 i.rate_hz,

@@ -124,8 +124,9 @@ impl ControlCore {
         self.filter.update(q)
     }
 
-    /// Real-time: the velocity estimate when `periods` periods passed since the last one.
-    pub fn estimate_over(&mut self, q: &Joints, periods: u64) -> Joints {
+    /// Real-time: the velocity estimate when `periods` periods (fractional: a serial
+    /// device's clock) passed since the last measurement.
+    pub fn estimate_over(&mut self, q: &Joints, periods: f64) -> Joints {
         self.filter.update_over(q, periods)
     }
 

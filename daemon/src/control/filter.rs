@@ -33,14 +33,19 @@ impl VelocityFilter {
 
     /// Real-time: the velocity estimate after measuring `q`.
     pub fn update(&mut self, q: &Joints) -> Joints {
-        self.update_over(q, 1)
+        self.update_over(q, 1.0)
     }
 
     /// Real-time: as `update`, when `periods` control periods passed since the previous
-    /// sample (the loop skipped deadlines): the displacement is divided by the time that
-    /// really passed, not by one period.
-    pub fn update_over(&mut self, q: &Joints, periods: u64) -> Joints {
-        let raw = (q - self.q_prev) / (self.dt * periods.max(1) as f64);
+    /// sample (the loop skipped deadlines, or the serial device's clock says so, in
+    /// fractions of a period): the displacement is divided by the time that really passed,
+    /// not by one period. No time passed (`periods` ≤ 0, or not a number) means nothing
+    /// new was measured: the estimate stays as it was.
+    pub fn update_over(&mut self, q: &Joints, periods: f64) -> Joints {
+        if !(periods > 0.0) {
+            return self.w1;
+        }
+        let raw = (q - self.q_prev) / (self.dt * periods);
         self.q_prev = *q;
         let w = match self.kind {
             VelocityFilterKind::Raw => raw,
@@ -76,7 +81,30 @@ mod tests {
     fn skipped_periods_do_not_inflate_the_estimate() {
         // 1 rad/s sampled after 3 periods instead of 1 is still 1 rad/s.
         let mut f = VelocityFilter::new(VelocityFilterKind::Raw, 0.001, Joints::zeros());
-        assert!((f.update_over(&Joints::repeat(0.003), 3) - Joints::repeat(1.0)).norm() < 1e-12);
+        assert!((f.update_over(&Joints::repeat(0.003), 3.0) - Joints::repeat(1.0)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn samples_a_fraction_of_a_period_apart_are_divided_by_that_fraction() {
+        // A serial device's samples 1.25 and 0.75 periods apart (its clock), at 1 rad/s.
+        let mut f = VelocityFilter::new(VelocityFilterKind::Raw, 0.001, Joints::zeros());
+        assert!((f.update_over(&Joints::repeat(0.00125), 1.25)[0] - 1.0).abs() < 1e-12);
+        assert!((f.update_over(&Joints::repeat(0.002), 0.75)[0] - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn no_elapsed_time_leaves_the_estimate_unchanged() {
+        let mut f = VelocityFilter::new(VelocityFilterKind::Average3, 0.001, Joints::zeros());
+        let w = f.update(&Joints::repeat(0.001));
+        let mut untouched = f;
+        for p in [0.0, -1.0, f64::NAN] {
+            assert_eq!(f.update_over(&Joints::repeat(5.0), p), w);
+        }
+        // The next real sample is taken against the last real one, as if nothing had come.
+        assert_eq!(
+            f.update(&Joints::repeat(0.002)),
+            untouched.update(&Joints::repeat(0.002))
+        );
     }
 
     #[test]

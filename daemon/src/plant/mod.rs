@@ -16,11 +16,16 @@ use crate::Joints;
 pub struct SensorReading {
     /// Measured joint angles, rad.
     pub q: Joints,
-    /// Control periods between this measurement and the previous one, when the plant
-    /// knows better than the loop's clock: 0 when nothing new was measured (a late serial
-    /// frame: `q` is the previous reading again). `None`: one per period the loop ran or
-    /// skipped (the simulated plant measures on the loop's own grid).
-    pub periods: Option<u64>,
+    /// The time from the previous measurement to this one, in control periods (fractional),
+    /// when the plant has its own clock: the serial device stamps each sample with its
+    /// microsecond counter, so this is device time, whenever the frame arrived. 0 when
+    /// nothing new was measured (a late serial frame: `q` is the previous reading again).
+    /// `None`: one per period the loop ran or skipped (the simulated plant measures on the
+    /// loop's own grid).
+    ///
+    /// In periods rather than seconds so that a plant on the loop's grid and one with its
+    /// own clock share one field and one estimator path (`ControlCore::estimate_over`).
+    pub periods: Option<f64>,
 }
 
 /// Why a plant could not be read or written.

@@ -124,7 +124,7 @@ impl<P: Plant> Daemon<P> {
         self.overruns += tick.missed;
         self.latency.record(tick.latency_ns);
         self.plant.elapse(tick.missed);
-        let mut periods = 1 + tick.missed;
+        let mut periods = (1 + tick.missed) as f64;
         match self.plant.read() {
             Ok(r) => {
                 self.q = r.q;
@@ -135,8 +135,9 @@ impl<P: Plant> Daemon<P> {
         // A serial frame that arrives late repeats the previous reading, and the next one
         // then carries two periods of motion (or more after a stalled pty): dividing that
         // by one period faked over-speed faults. The estimate moves only with a new
-        // measurement, over the time that really separates the two.
-        if periods > 0 {
+        // measurement, over the time that really separates the two (on the serial link the
+        // device's own clock says how long).
+        if periods > 0.0 {
             self.qd = self.core.estimate_over(&self.q, periods);
         }
         self.at_limit = self.sup.check_state(t, &self.q, &self.qd);

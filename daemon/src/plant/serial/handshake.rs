@@ -6,7 +6,7 @@ use super::port::Port;
 use armd_config::SerialConfig;
 use armd_serial_proto::msg::kind;
 use armd_serial_proto::{
-    encode, Decoder, Hello, Info, Message, Sensor, Torque, MAX_WIRE, PROTOCOL_VERSION,
+    encode, Decoder, Hello, Info, Message, Sensor, Torque, Version, MAX_WIRE, PROTOCOL_VERSION,
 };
 use std::time::{Duration, Instant};
 
@@ -24,7 +24,13 @@ pub enum LinkError {
         ms: f64,
         baud: u32,
     },
-    #[error("serial device on {port} speaks protocol version {device}, armd speaks version {host}: update the firmware or armd so that they match")]
+    #[error(
+        "serial device on {port} speaks protocol version {}, armd speaks version {}: update \
+         the firmware or armd so that they match{}",
+        Version(*.device),
+        Version(*.host),
+        version_hint(*.device, *.host)
+    )]
     Version {
         port: String,
         device: u16,
@@ -139,6 +145,18 @@ fn hello(port: &mut Port, cfg: &SerialConfig, deadline: Instant) -> Result<Info,
         ms: cfg.handshake_timeout_ms,
         baud: cfg.baud,
     })
+}
+
+/// Why an older minor version of the same major is refused too: there is no fallback.
+fn version_hint(device: u16, host: u16) -> &'static str {
+    let (d, h) = (Version(device), Version(host));
+    if d.major() == h.major() && d.minor() < h.minor() {
+        // 1.0 → 1.1 is the only such step so far.
+        " (1.1 sensor frames carry the device's sample time, which armd needs to tell a \
+         late frame from motion; 1.0 firmware has none)"
+    } else {
+        ""
+    }
 }
 
 fn version_error(cfg: &SerialConfig, device: u16) -> LinkError {

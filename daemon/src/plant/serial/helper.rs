@@ -92,8 +92,8 @@ impl Helper {
                 tracing::info!("serial link on {port} up again (was {from:?}); counters: {c}")
             }
             LinkState::TimedOut => tracing::error!(
-                "serial link on {port}: no valid sensor frame for {} cycles: link fault, zero \
-                 torque{}; counters: {c}",
+                "serial link on {port}: no valid sensor frame with a new measurement for {} \
+                 cycles: link fault, zero torque{}; counters: {c}",
                 self.cfg.link_timeout_periods,
                 if self.cfg.reconnect {
                     ", reconnecting"

@@ -3,13 +3,20 @@
 //! Each cycle `read` takes whatever bytes are waiting (non-blocking), decodes them and
 //! returns the newest valid sensor frame; `write` sends one torque frame. The host's clock
 //! paces the loop: the device answers each torque frame with one sensor frame, so the
-//! sensor samples lie on the host's 1 kHz grid (see the doc for why).
+//! sensor samples lie near the host's 1 kHz grid (see the doc for why).
+//!
+//! Time between measurements comes from the device: each sensor frame carries `t_us`, the
+//! device's microsecond counter when it sampled the encoders, and a reading reports the
+//! device time since the previous measurement ([`sample_interval_us`]). The host's own
+//! timing (when a frame arrived, which torque frame it answers, whether this thread was
+//! descheduled between its read and its write) never enters the velocity estimate, so a
+//! late frame or a burst of them is not read as motion.
 //!
 //! Faults (each makes `read` return `Err`, which the loop latches as `fault::LINK` with zero
-//! torque): no valid sensor frame for `serial.link_timeout_periods` cycles after a torque
-//! frame, a device status fault bit, or a failing port. CRC errors, sequence gaps and late
-//! frames alone are only counted ([`stats`]). After a loss the helper thread reconnects
-//! (`serial.reconnect`); the daemon stays faulted until `reset`.
+//! torque): no new measurement for `serial.link_timeout_periods` cycles the loop ran after a
+//! torque frame, a device status fault bit, or a failing port. CRC errors, sequence gaps
+//! and late frames alone are only counted ([`stats`]). After a loss the helper thread
+//! reconnects (`serial.reconnect`); the daemon stays faulted until `reset`.
 //!
 //! Steady state allocates nothing: the buffers live in the struct, the counters are atomics.
 
@@ -30,10 +37,6 @@ use handshake::Link;
 use port::Port;
 use stats::{add, set, LinkState, Shared};
 
-/// Torque frames whose send period is remembered: 2^16 is a multiple, so `seq` wraps
-/// consistently; longer than an answer can be late before the default link timeout (a
-/// timeout beyond it risks one wrong velocity sample for an answer that late).
-const SENT_RING: usize = 1024;
 use std::f64::consts::TAU;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, Receiver, SyncSender};
@@ -61,6 +64,16 @@ pub fn describe_status(s: u8) -> String {
             set.join(", ")
         }
     )
+}
+
+/// Device time from the measurement stamped `prev` to the one stamped `next` (both
+/// `Sensor::t_us`), µs; `None` when `next` is no later: the same sample again, or an older
+/// one. The counter wraps every 2³² µs (71.6 min), so the difference is taken modulo 2³²,
+/// and one of 2³¹ µs (35.8 min) or more reads as going backwards, as sequence numbers do;
+/// a link silent for that long has timed out and handshaken afresh long before.
+pub fn sample_interval_us(prev: u32, next: u32) -> Option<u32> {
+    let d = next.wrapping_sub(prev);
+    (d != 0 && d < 1 << 31).then_some(d)
 }
 
 /// Counts ↔ SI units, from the configuration.
@@ -107,16 +120,16 @@ pub struct SerialPlant {
     /// `seq` of the newest sensor frame taken.
     rx_seq: u16,
     q: Joints,
-    /// Control periods since start, counted by read and elapse: the clock of the samples.
-    period: u64,
-    /// The period each torque frame went out in, by `seq` modulo the length: an answer
-    /// (its `ack`) was measured then. Longer than any answer may be late (the link timeout).
-    sent_in: [u64; SENT_RING],
-    /// The period of the measurement last returned.
-    measured_in: u64,
+    /// The device's sample time of `q` (`Sensor::t_us`).
+    t_us: u32,
+    /// The loop's period in µs: readings give the device time between measurements in
+    /// periods.
+    period_us: f64,
     /// A torque frame went out since the last read, so an answer is due.
     awaiting: bool,
-    /// Consecutive reads that found no answer.
+    /// Consecutive reads, after a torque frame, that brought no new measurement. Counted in
+    /// cycles the loop ran: while this thread is descheduled it sends nothing, so nothing
+    /// is owed and the device is not to blame.
     stale: u32,
     timeout_periods: u32,
     reconnect: bool,
@@ -132,8 +145,9 @@ pub struct SerialPlant {
 impl SerialPlant {
     /// Opens the port and runs the handshake (blocking, before the loop starts); then starts
     /// the helper thread. Call it before the real-time settings, so that the helper thread
-    /// does not inherit them.
-    pub fn open(cfg: &SerialConfig) -> Result<Self, LinkError> {
+    /// does not inherit them. `period_s` is the loop's period, the unit of
+    /// [`SensorReading::periods`].
+    pub fn open(cfg: &SerialConfig, period_s: f64) -> Result<Self, LinkError> {
         let link = handshake::connect(cfg)?;
         let shared = Arc::new(Shared::default());
         let stop = Arc::new(AtomicBool::new(false));
@@ -167,9 +181,8 @@ impl SerialPlant {
             tx_seq: 0,
             rx_seq: 0,
             q: Joints::zeros(),
-            period: 0,
-            sent_in: [0; SENT_RING],
-            measured_in: 0,
+            t_us: 0,
+            period_us: period_s * 1e6,
             awaiting: false,
             stale: 0,
             timeout_periods: cfg.link_timeout_periods,
@@ -211,9 +224,7 @@ impl SerialPlant {
         self.tx_seq = 0;
         self.rx_seq = link.first.seq;
         self.q = self.scale.q(&link.first.counts);
-        // The first answer was measured now.
-        self.sent_in[0] = self.period;
-        self.measured_in = self.period;
+        self.t_us = link.first.t_us;
         self.awaiting = false;
         self.stale = 0;
         self.shared.has_port.store(true, Ordering::Release);
@@ -275,12 +286,7 @@ impl Plant for SerialPlant {
         }
     }
 
-    fn elapse(&mut self, periods: u64) {
-        self.period += periods;
-    }
-
     fn read(&mut self) -> Result<SensorReading, PlantError> {
-        self.period += 1;
         if self.port.is_none() {
             match self.links.try_recv() {
                 Ok(link) => {
@@ -309,35 +315,25 @@ impl Plant for SerialPlant {
             }
         }
         self.publish_decoder_counters();
-        let c = &self.shared.counters;
         let awaiting = std::mem::replace(&mut self.awaiting, false);
         let Some(s) = newest else {
-            if !awaiting {
-                return Ok(self.again());
-            }
-            add(&c.stale_cycles, 1);
-            self.stale += 1;
-            if self.stale < self.timeout_periods {
-                return Ok(self.again());
-            }
-            if self.stale == self.timeout_periods {
-                add(&c.timeouts, 1);
-            }
-            if self.reconnect {
-                // Start afresh: the device may have rebooted and wait for a Hello.
-                self.lose(LinkState::TimedOut, 0);
-            } else {
-                self.shared.set_state(LinkState::TimedOut);
-            }
-            return Err(PlantError::Timeout);
+            return self.nothing_new(awaiting);
         };
-        self.stale = 0;
+        let c = &self.shared.counters;
         if s.ack != self.tx_seq {
             add(&c.late, 1);
         }
         set(&c.device_rx_errors, u64::from(s.rx_errors));
         self.shared.status.store(s.status, Ordering::Relaxed);
-        self.q = self.scale.q(&s.counts);
+        // A frame is a new measurement only if the device sampled after the last one taken;
+        // its status bits count either way.
+        let interval = sample_interval_us(self.t_us, s.t_us);
+        if interval.is_some() {
+            self.q = self.scale.q(&s.counts);
+            self.t_us = s.t_us;
+        } else {
+            add(&c.stale_time, 1);
+        }
         if s.status & status::FAULTS != 0 {
             self.shared.set_state(LinkState::DeviceFault);
             if s.status & status::ESTOP != 0 {
@@ -345,13 +341,14 @@ impl Plant for SerialPlant {
             }
             return Err(PlantError::Device(s.status));
         }
+        let Some(us) = interval else {
+            return self.nothing_new(awaiting);
+        };
+        self.stale = 0;
         self.shared.set_state(LinkState::Up);
-        let measured_in = self.sent_in[usize::from(s.ack) % SENT_RING];
-        let periods = measured_in.saturating_sub(self.measured_in);
-        self.measured_in = self.measured_in.max(measured_in);
         Ok(SensorReading {
             q: self.q,
-            periods: Some(periods),
+            periods: Some(f64::from(us) / self.period_us),
         })
     }
 
@@ -380,7 +377,6 @@ impl Plant for SerialPlant {
             }
         }
         self.tx_seq = seq;
-        self.sent_in[usize::from(seq) % SENT_RING] = self.period;
         self.awaiting = true;
         Ok(())
     }
@@ -391,8 +387,32 @@ impl SerialPlant {
     fn again(&self) -> SensorReading {
         SensorReading {
             q: self.q,
-            periods: Some(0),
+            periods: Some(0.0),
         }
+    }
+
+    /// A read that brought no new measurement: one more stale cycle if an answer was due,
+    /// and the link watchdog's expiry after `timeout_periods` of them in a row.
+    fn nothing_new(&mut self, awaiting: bool) -> Result<SensorReading, PlantError> {
+        if !awaiting {
+            return Ok(self.again());
+        }
+        let c = &self.shared.counters;
+        add(&c.stale_cycles, 1);
+        self.stale += 1;
+        if self.stale < self.timeout_periods {
+            return Ok(self.again());
+        }
+        if self.stale == self.timeout_periods {
+            add(&c.timeouts, 1);
+        }
+        if self.reconnect {
+            // Start afresh: the device may have rebooted and wait for a Hello.
+            self.lose(LinkState::TimedOut, 0);
+        } else {
+            self.shared.set_state(LinkState::TimedOut);
+        }
+        Err(PlantError::Timeout)
     }
 }
 

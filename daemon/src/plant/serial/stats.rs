@@ -11,7 +11,7 @@ use std::sync::atomic::{AtomicBool, AtomicI32, AtomicU64, AtomicU8, Ordering::Re
 #[repr(u8)]
 pub enum LinkState {
     Up = 0,
-    /// No valid sensor frame for `link_timeout_periods` cycles.
+    /// No new measurement for `link_timeout_periods` cycles.
     TimedOut = 1,
     /// The device reports a fault status bit (amplifier, e-stop, its watchdog).
     DeviceFault = 2,
@@ -61,7 +61,8 @@ counters! {
     seq_gaps: "Sensor frames missing by sequence number (lost on the way).",
     stale_seq: "Sensor frames repeated or older than the newest (ignored).",
     late: "Sensor frames that answered an older torque frame than the last one sent.",
-    stale_cycles: "Cycles after a torque frame that found no new sensor frame.",
+    stale_time: "Sensor frames whose sample time did not advance (the same measurement again, or an older one): taken for their status only.",
+    stale_cycles: "Cycles after a torque frame that brought no new measurement.",
     torque_frames: "Torque frames written whole.",
     tx_dropped: "Torque frames not written (or partly): the output buffer was full.",
     device_rx_errors: "Torque frames the device rejected, as it last reported (wrapping u16).",

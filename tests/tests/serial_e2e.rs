@@ -181,7 +181,7 @@ fn a_device_stall_faults_the_link_within_the_timeout_with_zero_torque() {
     });
     assert_eq!(s.last().unwrap().faults, 0);
     let log = log_of(armd);
-    assert!(log.contains("no valid sensor frame for 20 cycles"), "{log}");
+    assert!(log.contains("new measurement for 20 cycles"), "{log}");
     assert!(log.contains("serial link re-established"), "{log}");
     let stats = vdev.stop();
     assert_eq!(
@@ -232,9 +232,29 @@ fn a_device_of_another_protocol_version_is_refused_naming_both_versions() {
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(
-        err.contains("protocol version 2, armd speaks version 1"),
+        err.contains("protocol version 2.0, armd speaks version 1.1"),
         "{err}"
     );
+}
+
+#[test]
+fn old_firmware_of_protocol_1_0_is_refused_naming_both_versions_and_why() {
+    // 1.0 sensor frames have no sample time, and armd has no fallback for them.
+    let _one = one_at_a_time();
+    let vdev = Vdev::start(&["--version", "1.0"]);
+    let out = Command::new(bin("armd"))
+        .args(["--prefix", &format!("t_ser_v10_{}/", std::process::id())])
+        .args(["--priority", "0", "--cpu", "-1", "--no-mlock"])
+        .args(["--plant", "serial", "--port", &vdev.path])
+        .output()
+        .unwrap();
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("speaks protocol version 1.0, armd speaks version 1.1"),
+        "{err}"
+    );
+    assert!(err.contains("sample time"), "{err}");
 }
 
 #[test]

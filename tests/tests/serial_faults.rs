@@ -1,7 +1,8 @@
 //! Serial faults from the virtual device, end to end: the real `armd --plant serial` over a
 //! real pseudo-terminal to `arm-vdev`, which injects the fault. Frames lost on the wire, a
-//! device that sends garbage between frames, a device that floods nothing but garbage, and
-//! a device unplugged and plugged back in at the same path. (serial_e2e.rs has corruption,
+//! device that sends garbage between frames, a device that floods nothing but garbage, a
+//! device whose frames come late and in bursts, and a device unplugged and plugged back in
+//! at the same path. (serial_e2e.rs has corruption,
 //! a stall, a vanished port and a wrong protocol version.)
 //!
 //! The counters are read where clients read them, in `Diagnostics.link`, and held to what
@@ -396,4 +397,148 @@ fn an_unplugged_device_plugged_back_at_the_same_path_reconnects_and_works_after_
     eprintln!("first device: {gone}\nsecond device: {stats}");
     assert!(get(&stats, "hellos") >= 1, "{stats}");
     assert!(get(&stats, "torque_frames") > 500, "{stats}");
+}
+
+/// Peak speed of the daemon's rest-to-rest quintic move over `dq` in `t_s`, rad/s.
+fn quintic_peak(dq: f64, t_s: f64) -> f64 {
+    1.875 * dq.abs() / t_s
+}
+
+/// The velocity estimate may exceed the arm's true peak speed by this much, rad/s: two
+/// encoder counts (6 µrad each) over one period, and the speed's rise within a period
+/// (the device records it at each period's end).
+const ESTIMATE_SLACK: f64 = 0.015;
+
+#[test]
+fn late_and_bursty_sensor_frames_are_not_motion_no_over_speed_and_the_estimate_stays_honest() {
+    let _one = one_at_a_time();
+    // From SIGUSR1, for 7 s: every 250 ms the device holds back everything it sends for
+    // 40 ms and then sends it at once (40 answers in one burst, each with its own sample
+    // time), and once it stalls for 30 ms (its clock jumps: real elapsed time). Its sample
+    // clock wraps 5 s after it starts, while the daemon drives the arm.
+    let wrap_in = 5_000_000u32;
+    let clock_start = (u32::MAX - wrap_in).to_string();
+    let mut vdev = Vdev::start(&[
+        "--late-ms",
+        "40",
+        "--late-every-s",
+        "0.25",
+        "--stall-ms",
+        "30",
+        "--stall-after-s",
+        "3",
+        "--faults-for-s",
+        "7",
+        "--after-usr1",
+        "--clock-start-us",
+        &clock_start,
+        DEVICE_WATCHDOG[0],
+        DEVICE_WATCHDOG[1],
+    ]);
+    // The holds (40 cycles without an answer) must not be a dead link here: this test is
+    // about the speed the daemon infers, not about the watchdog.
+    let armd = armd_with_timeout("ser_late", &vdev.path, 200);
+    hold(&armd);
+    let conn = Connection::connect(&armd.prefix, "ser-late").unwrap();
+    let sub = conn.state_subscriber().unwrap();
+    vdev.signal(libc::SIGUSR1);
+    // Held still for a second of bursts, then a slow move (through the stall), then held.
+    let from = [0.3, 2.0, 1.0];
+    let to = [0.45, 1.85, 1.15];
+    let move_s = 3.0;
+    let mut seen: Vec<State> = Vec::new();
+    let mut moving = false;
+    let started = Instant::now();
+    let deadline = started + Duration::from_secs(60);
+    let end = loop {
+        assert!(Instant::now() < deadline, "no faults_end from arm-vdev");
+        sub.drain(|s| {
+            // No over-speed (nor any other) fault, ever.
+            assert_eq!(s.faults, 0, "faulted at seq {}: {s:?}", s.seq);
+            assert!(
+                s.mode == Mode::Hold.code() || s.mode == Mode::Moving.code(),
+                "{s:?}"
+            );
+            seen.push(*s);
+        });
+        if !moving && started.elapsed() > Duration::from_secs(1) {
+            let target = format!("{},{},{}", to[0], to[1], to[2]);
+            must(&armd, "move", &["--joint", &target, "--duration", "3"]);
+            moving = true;
+        }
+        if let Some(e) = vdev.try_event("faults_end") {
+            break e["t_ns"].as_u64().unwrap();
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    let begin = vdev.event_t_ns("faults_begin", Duration::from_secs(1));
+    // The move ended where it was going, unfaulted.
+    let after = states_until_on(&sub, Duration::from_secs(2), "after the window", |s| {
+        s.t_ns > end + 100_000_000
+    });
+    let last = after.last().unwrap();
+    assert_eq!((last.mode, last.faults), (Mode::Hold.code(), 0), "{last:?}");
+    for i in 0..3 {
+        assert!((last.q[i] - to[i]).abs() < 0.01, "{last:?}");
+    }
+    let d = diagnostics_after(&conn, end, 100);
+    drop(log_of(armd));
+    let stats = vdev.stop();
+    // The truth: the simulated arm's peak speed while the window was open, from the device.
+    let peak: Vec<f64> = (0..3)
+        .map(|i| stats["peak_speed_rad_s"][i].as_f64().unwrap())
+        .collect();
+    let window: Vec<&State> = seen
+        .iter()
+        .filter(|s| (begin..=end).contains(&s.t_ns))
+        .collect();
+    let worst: Vec<f64> = (0..3)
+        .map(|i| window.iter().map(|s| s.qd[i].abs()).fold(0.0, f64::max))
+        .collect();
+    eprintln!(
+        "device: {stats}\nhost: {:?}\n{} states in the window; worst |qd| {worst:.3?} rad/s, \
+         true peak {peak:.3?}, the quintic's peak {:.3?}",
+        d.link,
+        window.len(),
+        (0..3)
+            .map(|i| quintic_peak(to[i] - from[i], move_s))
+            .collect::<Vec<_>>()
+    );
+    // The estimate is an average of the arm's mean speeds between samples, each taken over
+    // the device's time between them: never above the arm's true peak. A burst of 40
+    // answers read as one period's motion would show up to 40 times that.
+    for s in &window {
+        for i in 0..3 {
+            assert!(
+                s.qd[i].abs() <= peak[i] + ESTIMATE_SLACK,
+                "joint {}: estimated {} rad/s, the arm's true peak was {}: {s:?}",
+                i + 1,
+                s.qd[i],
+                peak[i]
+            );
+        }
+    }
+    // And against the command alone: the move peaks at 1.875·Δq/T. The arm runs faster
+    // than that (up to about 5 times, measured) while the controller acts on 40 ms old
+    // angles during each hold; a burst read as one period's motion would add up to 40
+    // times the speed.
+    for s in &window {
+        for i in 0..3 {
+            let bound = 8.0 * quintic_peak(to[i] - from[i], move_s) + 0.05;
+            assert!(
+                s.qd[i].abs() <= bound,
+                "joint {}: estimated {} rad/s, 8 × the move's peak is {bound}: {s:?}",
+                i + 1,
+                s.qd[i]
+            );
+        }
+    }
+    assert!(window.len() > 5000, "{} states", window.len());
+    // The bursts happened: holds of about 40 answers each (fewer if the machine kept the
+    // daemon from sending), and the stall.
+    let holds = get(&stats, "late_holds");
+    assert!(holds >= 20, "{stats}");
+    assert!(get(&stats, "late_frames") >= holds * 20, "{stats}");
+    assert!(vdev.try_event("stall_end").is_some());
+    assert_eq!((d.link.timeouts, d.link.reconnects), (0, 0));
 }

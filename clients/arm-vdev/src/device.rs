@@ -1,11 +1,17 @@
 //! The device side of the protocol around the simulated arm, independent of I/O.
 //!
-//! Timing: the device keeps its own clock. Each valid torque frame advances the arm by one
-//! period with that torque and is answered with the pose at the end of it — the same phase
-//! as the in-process plant, so the loop behaves alike on both. Periods without a torque
-//! frame (drops, a stalled or dead host) are integrated on the device's clock with the held
-//! torque, so the arm keeps real time; the arm is never more than two periods behind the
-//! clock nor ahead of it.
+//! Timing: the device keeps its own clock, CLOCK_MONOTONIC from its start, and the
+//! simulated arm runs on it in whole periods. Each valid torque frame advances the arm by
+//! one period with that torque and is answered with the pose at the end of it — the same
+//! phase as the in-process plant, so the loop behaves alike on both — stamped (`t_us`)
+//! with that instant of the arm's time: `clock_start_us` + periods integrated × the period.
+//! The stamp is the simulated sampling instant, not the moment the answer is written, so
+//! the host's Δq/Δt is the arm's true mean speed between two samples however late the
+//! frames travel. Periods without a torque frame (drops, a stalled or dead host) are
+//! integrated on the device's clock with the held torque, so the arm keeps real time; the
+//! arm is never more than two periods behind the clock nor ahead of it. A frame that finds
+//! the arm two periods ahead does not advance it and is answered with the same sample
+//! (same pose, same stamp), which the host does not take as a new measurement.
 
 use armd::plant::{Plant, SimPlant};
 use armd::Joints;
@@ -22,6 +28,8 @@ pub struct Spec {
     pub nm_per_count: [f64; 3],
     pub rate_hz: u16,
     pub watchdog_ms: u16,
+    /// The sample clock's value at the start, µs (it wraps at 2³²).
+    pub clock_start_us: u32,
 }
 
 pub const FIRMWARE_VERSION: u16 = 0x0001;
@@ -49,6 +57,11 @@ pub struct Device {
     tripped: bool,
     last_torque_ns: u64,
     pub counts: Counts,
+    /// The largest |speed| of each simulated joint at a period's end while recording
+    /// ([`Device::reset_peak`] to [`Device::freeze_peak`]; from the start without them),
+    /// rad/s: the truth the host's estimate is held to.
+    peak_speed: [f64; 3],
+    recording_peak: bool,
 }
 
 impl Device {
@@ -66,6 +79,37 @@ impl Device {
             tripped: false,
             last_torque_ns: now_ns,
             counts: Counts::default(),
+            peak_speed: [0.0; 3],
+            recording_peak: true,
+        }
+    }
+
+    /// Starts a new peak-speed record (the fault window opens).
+    pub fn reset_peak(&mut self) {
+        self.peak_speed = [0.0; 3];
+        self.recording_peak = true;
+    }
+
+    /// Ends the record (the fault window closes; the arm falls when the host lets go).
+    pub fn freeze_peak(&mut self) {
+        self.recording_peak = false;
+    }
+
+    pub fn peak_speed(&self) -> [f64; 3] {
+        self.peak_speed
+    }
+
+    /// One period of the simulated arm with the applied torque.
+    fn step(&mut self) {
+        let tau = self.applied();
+        let _ = self.plant.write(&tau);
+        self.ticks += 1;
+        let qd = self.plant.qd();
+        if !self.recording_peak {
+            return;
+        }
+        for (peak, v) in self.peak_speed.iter_mut().zip(qd.iter()) {
+            *peak = peak.max(v.abs());
         }
     }
 
@@ -91,9 +135,7 @@ impl Device {
     pub fn on_clock(&mut self, now_ns: u64) -> bool {
         let wall = self.wall_ticks(now_ns);
         while self.ticks + 2 <= wall {
-            let tau = self.applied();
-            let _ = self.plant.write(&tau);
-            self.ticks += 1;
+            self.step();
         }
         let silent_ns = now_ns.saturating_sub(self.last_torque_ns);
         // Only an enabled device has anything to protect: a host that idles (disabled) may
@@ -156,9 +198,7 @@ impl Device {
         self.tau = t.tau;
         self.last_torque_ns = now_ns;
         if self.ticks <= self.wall_ticks(now_ns) + 1 {
-            let tau = self.applied();
-            let _ = self.plant.write(&tau);
-            self.ticks += 1;
+            self.step();
         }
         self.seq = self.seq.wrapping_add(1);
         let mut bits = 0;
@@ -174,7 +214,15 @@ impl Device {
             counts: self.encoder(),
             status: bits,
             rx_errors,
+            t_us: self.sample_time_us(),
         })
+    }
+
+    /// The sample time of the arm's current pose: its simulated time on the device's
+    /// microsecond counter, which wraps as a firmware's u32 timer does.
+    fn sample_time_us(&self) -> u32 {
+        let us = self.ticks * self.period_ns / 1000;
+        self.spec.clock_start_us.wrapping_add(us as u32)
     }
 
     fn encoder(&mut self) -> [i32; 3] {

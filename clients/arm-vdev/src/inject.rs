@@ -27,6 +27,9 @@ pub struct Counts {
     pub tx_full: u64,
     pub garbage_bursts: u64,
     pub garbage_bytes: u64,
+    /// Holds (`--late-ms`) ended, and the frames they held back.
+    pub late_holds: u64,
+    pub late_frames: u64,
 }
 
 /// What the host's serial plant must count, given the bytes written: from the answer to
@@ -131,6 +134,8 @@ pub struct Injector {
     tainted: bool,
     counts: Counts,
     wire: Wire,
+    /// Frames held back during a hold (`Some`), sent at its end.
+    held: Option<Vec<Message>>,
 }
 
 impl Injector {
@@ -146,7 +151,30 @@ impl Injector {
             tainted: false,
             counts: Counts::default(),
             wire: Wire::new(),
+            held: None,
         }
+    }
+
+    pub fn holding(&self) -> bool {
+        self.held.is_some()
+    }
+
+    /// From now on frames to send are held back (answers still computed on time, with
+    /// their sample times) until [`Injector::release`].
+    pub fn hold(&mut self) {
+        self.held.get_or_insert_with(Vec::new);
+    }
+
+    /// Sends every held frame at once, in order (each still subject to drop and corrupt);
+    /// returns how many.
+    pub fn release(&mut self, pty: &Pty) -> u64 {
+        let held = self.held.take().unwrap_or_default();
+        for m in &held {
+            self.send(pty, m);
+        }
+        self.counts.late_holds += 1;
+        self.counts.late_frames += held.len() as u64;
+        held.len() as u64
     }
 
     pub fn counts(&self) -> Counts {
@@ -229,8 +257,12 @@ impl Injector {
         }
     }
 
-    /// Sends one frame to the host, perhaps lost or corrupted on the way.
+    /// Sends one frame to the host, perhaps lost or corrupted on the way, or holds it back.
     pub fn send(&mut self, pty: &Pty, m: &Message) {
+        if let Some(held) = &mut self.held {
+            held.push(*m);
+            return;
+        }
         let mut buf = [0u8; MAX_WIRE];
         let Some(n) = encode(m, &mut buf) else { return };
         self.wire.before_send(m);

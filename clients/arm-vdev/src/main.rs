@@ -9,8 +9,8 @@
 //! ```
 //!
 //! Later stdout lines are JSON events (`usr1`, `faults_begin`, `faults_end`, `stall_begin`,
-//! `stall_end`, `flood_begin`, `flood_end`, `watchdog`, `closed`) and, at exit (SIGTERM,
-//! SIGINT, or after `--close-after-s`), one `stats` line.
+//! `stall_end`, `flood_begin`, `flood_end`, `late_begin`, `late_end`, `watchdog`, `closed`)
+//! and, at exit (SIGTERM, SIGINT, or after `--close-after-s`), one `stats` line.
 
 mod device;
 mod inject;
@@ -48,9 +48,14 @@ struct Args {
     /// The device's command watchdog: zero torque when torque frames stop for longer, ms.
     #[arg(long, value_name = "MS", default_value_t = 50)]
     watchdog_ms: u16,
-    /// Announce this protocol version (a wrong one makes armd refuse the device).
-    #[arg(long, value_name = "V", default_value_t = device::VERSION)]
-    version: u16,
+    /// Announce this protocol version, MAJOR.MINOR (a bare N is N.0; default: this build's,
+    /// 1.1). Another one makes armd refuse the device, as old firmware would be.
+    #[arg(long, value_name = "V", value_parser = parse_version)]
+    version: Option<u16>,
+    /// The sample clock (`t_us` of sensor frames) starts at this many µs; near 4294967295
+    /// it wraps soon, as a firmware's u32 timer does after 71.6 minutes.
+    #[arg(long, value_name = "US", default_value_t = 0)]
+    clock_start_us: u32,
     /// Also reach the pseudo-terminal at PATH (a symbolic link, replaced if it exists and
     /// removed at exit): a restarted arm-vdev reappears at the same path.
     #[arg(long, value_name = "PATH")]
@@ -64,7 +69,15 @@ struct Args {
     /// Bursts of 1–64 random bytes (0x00 among them) sent between frames, per second.
     #[arg(long, value_name = "N", default_value_t = 0.0)]
     garbage_bursts: f64,
-    /// --corrupt, --drop and --garbage-bursts start this many seconds after the start...
+    /// Hold back every frame the device sends for this long, ms, then send them at once (a
+    /// burst of late frames; each still carries its own sample time)...
+    #[arg(long, value_name = "MS")]
+    late_ms: Option<u64>,
+    /// ...once every this many seconds (default 1).
+    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    late_every_s: f64,
+    /// --corrupt, --drop, --garbage-bursts and --late-ms start this many seconds after the
+    /// start...
     #[arg(long, value_name = "S", default_value_t = 0.0)]
     faults_after_s: f64,
     /// ...and last this long (default: to the end), s.
@@ -118,6 +131,18 @@ fn main() -> ExitCode {
     }
 }
 
+/// `MAJOR.MINOR`, or a bare `N` for `N.0` (the wire bytes of the single-number version N).
+fn parse_version(s: &str) -> Result<u16, String> {
+    let part = |p: &str| {
+        p.parse::<u8>()
+            .map_err(|_| format!("`{s}`: expected MAJOR.MINOR, each 0–255"))
+    };
+    match s.split_once('.') {
+        Some((major, minor)) => Ok(armd_serial_proto::version(part(major)?, part(minor)?)),
+        None => Ok(armd_serial_proto::version(part(s)?, 0)),
+    }
+}
+
 fn fraction(name: &str, v: f64) -> Result<f64, String> {
     if (0.0..=1.0).contains(&v) {
         Ok(v)
@@ -135,13 +160,14 @@ fn run(args: &Args) -> Result<(), String> {
         .rate
         .unwrap_or_else(|| u16::try_from(cfg.loop_.rate_hz).unwrap_or(1000));
     let spec = Spec {
-        version: args.version,
+        version: args.version.unwrap_or(device::VERSION),
         device_id: args.device_id,
         counts_per_rev: cfg.serial.encoder_counts_per_rev,
         offset_rad: cfg.serial.encoder_offset_rad,
         nm_per_count: cfg.serial.torque_nm_per_count,
         rate_hz: rate,
         watchdog_ms: args.watchdog_ms,
+        clock_start_us: args.clock_start_us,
     };
     let q0 = Joints::from(cfg.plant.initial_q_rad);
     let period_s = 1.0 / f64::from(rate.max(1));
@@ -156,6 +182,12 @@ fn run(args: &Args) -> Result<(), String> {
         return Err(format!(
             "--garbage-bursts must be between 0 and 1000000 per second, got {}",
             args.garbage_bursts
+        ));
+    }
+    if args.late_ms.is_some() && !(args.late_every_s > 0.0 && args.late_every_s.is_finite()) {
+        return Err(format!(
+            "--late-every-s must be a positive number of seconds, got {}",
+            args.late_every_s
         ));
     }
     let rt = armd::rt::setup::apply(&armd::rt::RtSettings {
@@ -188,7 +220,7 @@ fn run(args: &Args) -> Result<(), String> {
         .map_or(pty.path.clone(), |p| p.display().to_string());
     eprintln!(
         "arm-vdev: virtual device on {} (protocol v{}, {} Hz, watchdog {} ms); run: armd --plant serial --port {port}",
-        pty.path, spec.version, rate, spec.watchdog_ms
+        pty.path, armd_serial_proto::Version(spec.version), rate, spec.watchdog_ms
     );
     let start = now_ns();
     let mut dev = Device::new(spec, plant, start);
@@ -201,6 +233,7 @@ fn run(args: &Args) -> Result<(), String> {
             faults_after_s: args.faults_after_s,
             faults_for_s: args.faults_for_s,
             garbage_bursts: args.garbage_bursts,
+            late: args.late_ms.map(|ms| (ms, args.late_every_s)),
         },
         start,
     );
@@ -226,9 +259,28 @@ fn run(args: &Args) -> Result<(), String> {
             flood(args, &pty, &mut inj, &mut dev, ms, &term);
             continue;
         }
+        let was_active = inj.active;
         timeline.faults(now, &mut inj);
+        // The simulated arm's peak speed is recorded while the window is open: the truth a
+        // test holds the host's velocity estimate to.
+        match (was_active, inj.active) {
+            (false, true) => dev.reset_peak(),
+            (true, false) => dev.freeze_peak(),
+            _ => {}
+        }
         if timeline.burst_due(now) {
             inj.garbage_burst(&pty);
+        }
+        match (inj.holding(), timeline.holding(now)) {
+            (false, true) => {
+                inj.hold();
+                event("late_begin", now);
+            }
+            (true, false) => {
+                let frames = inj.release(&pty);
+                timeline::event_n("late_end", now, "frames", frames);
+            }
+            _ => {}
         }
         serve(&pty, &mut inj, &mut dev);
     }
@@ -296,7 +348,8 @@ fn stats(dev: &Device, inj: &Injector) {
          \"rx_dropped\":{},\"corrupt_accepted\":{},\"sensor_sent\":{},\"tx_corrupted\":{},\
          \"tx_dropped\":{},\"tx_full\":{},\"garbage_bursts\":{},\"garbage_bytes\":{},\
          \"wire_frames\":{},\"wire_crc_errors\":{},\"wire_framing_errors\":{},\
-         \"wire_seq_gaps\":{}}}",
+         \"wire_seq_gaps\":{},\"late_holds\":{},\"late_frames\":{},\
+         \"peak_speed_rad_s\":[{},{},{}]}}",
         c.torque_frames,
         c.torque_ignored,
         c.hellos,
@@ -315,6 +368,11 @@ fn stats(dev: &Device, inj: &Injector) {
         w.frames,
         w.crc_errors,
         w.framing_errors,
-        w.seq_gaps
+        w.seq_gaps,
+        r.late_holds,
+        r.late_frames,
+        dev.peak_speed()[0],
+        dev.peak_speed()[1],
+        dev.peak_speed()[2]
     );
 }

@@ -1,5 +1,5 @@
 //! When the timed faults happen: the fault window (`--faults-after-s`, `--faults-for-s`),
-//! garbage bursts within it, the stall, the flood and the close, each at an offset from
+//! garbage bursts and late holds within it, the stall, the flood and the close, each at an offset from
 //! the start or (`--after-usr1`) from the first SIGUSR1, so a test can place them after its
 //! own set-up whatever the machine's speed.
 
@@ -15,6 +15,9 @@ pub struct Plan {
     pub faults_for_s: Option<f64>,
     /// Per second.
     pub garbage_bursts: f64,
+    /// Hold back sent frames for this many ms, once every this many seconds, within the
+    /// fault window.
+    pub late: Option<(u64, f64)>,
 }
 
 /// When the timed faults happen: offsets from the start, or (`--after-usr1`) from the
@@ -30,6 +33,11 @@ pub struct Timeline {
     faults_phase: u8,
     burst_every_ns: Option<u64>,
     next_burst_ns: u64,
+    /// (hold, every), ns.
+    late: Option<(u64, u64)>,
+    next_late_ns: u64,
+    /// The end of the hold under way (0: none).
+    late_until_ns: u64,
 }
 
 impl Timeline {
@@ -45,6 +53,11 @@ impl Timeline {
             burst_every_ns: (plan.garbage_bursts > 0.0)
                 .then(|| (1e9 / plan.garbage_bursts).max(1.0) as u64),
             next_burst_ns: 0,
+            late: plan
+                .late
+                .map(|(ms, every_s)| (ms * 1_000_000, (every_s * 1e9).max(1.0) as u64)),
+            next_late_ns: 0,
+            late_until_ns: 0,
         }
     }
 
@@ -109,9 +122,36 @@ impl Timeline {
         self.next_burst_ns = now + every;
         true
     }
+
+    /// Whether sent frames are held back now: for the hold's length from the first moment
+    /// of the fault window, and again every `--late-every-s`. A hold under way runs to its
+    /// end even if the window closes meanwhile, so that every hold ends in a burst.
+    pub fn holding(&mut self, now: u64) -> bool {
+        let Some((hold, every)) = self.late else {
+            return false;
+        };
+        if self.late_until_ns != 0 {
+            if now < self.late_until_ns {
+                return true;
+            }
+            self.late_until_ns = 0;
+            return false;
+        }
+        if self.faults_phase != 1 || now < self.next_late_ns {
+            return false;
+        }
+        self.late_until_ns = now + hold;
+        self.next_late_ns = now + every;
+        true
+    }
 }
 
 /// One JSON event line on stdout.
 pub fn event(name: &str, t_ns: u64) {
     println!("{{\"event\":\"{name}\",\"t_ns\":{t_ns}}}");
+}
+
+/// One JSON event line with a count.
+pub fn event_n(name: &str, t_ns: u64, key: &str, n: u64) {
+    println!("{{\"event\":\"{name}\",\"t_ns\":{t_ns},\"{key}\":{n}}}");
 }

@@ -130,13 +130,24 @@ impl Device {
         now_ns.saturating_sub(self.t0_ns) / self.period_ns
     }
 
-    /// Integrates the periods the clock is ahead by more than two, and runs the watchdog.
-    /// Returns true if the watchdog tripped just now.
-    pub fn on_clock(&mut self, now_ns: u64) -> bool {
+    /// Integrates the periods the clock is ahead by more than two.
+    fn catch_up(&mut self, now_ns: u64) {
         let wall = self.wall_ticks(now_ns);
         while self.ticks + 2 <= wall {
             self.step();
         }
+    }
+
+    /// Integrates the periods the clock is ahead by more than two, and runs the watchdog
+    /// (on the device's clock). Returns true if the watchdog tripped just now.
+    ///
+    /// Call it after handling what has arrived, never before: this process, unlike a
+    /// board whose UART interrupt takes each byte as it comes, may itself be descheduled
+    /// with torque frames waiting, and those frames did come in time. The injected stall
+    /// is different (the device is deaf): the caller runs the watchdog at its end, before
+    /// reading.
+    pub fn on_clock(&mut self, now_ns: u64) -> bool {
+        self.catch_up(now_ns);
         let silent_ns = now_ns.saturating_sub(self.last_torque_ns);
         // Only an enabled device has anything to protect: a host that idles (disabled) may
         // pause without tripping it.
@@ -188,7 +199,9 @@ impl Device {
 
     fn torque(&mut self, t: Torque, now_ns: u64, rx_errors: u16) -> Message {
         self.counts.torque_frames += 1;
-        self.on_clock(now_ns);
+        // The arm moved on under the held torque until now; the watchdog runs after the
+        // input is handled (see `on_clock`).
+        self.catch_up(now_ns);
         let enable = t.flags & torque_flags::ENABLE != 0;
         if !enable {
             // The host acknowledged: it no longer asks for torque.

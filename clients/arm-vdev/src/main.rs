@@ -253,6 +253,11 @@ fn run(args: &Args) -> Result<(), String> {
             event("stall_begin", now);
             std::thread::sleep(std::time::Duration::from_millis(ms));
             event("stall_end", now_ns());
+            // The stalled device heard nothing: its watchdog sees the silence before it reads
+            // what waited meanwhile.
+            if dev.on_clock(now_ns()) {
+                event("watchdog", now_ns());
+            }
             continue;
         }
         if let Some(ms) = timeline.flood_due(now) {

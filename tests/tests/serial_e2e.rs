@@ -143,9 +143,9 @@ fn a_device_stall_faults_the_link_within_the_timeout_with_zero_torque() {
     let got = states_until(&conn, Duration::from_secs(6), "link fault", |s| {
         s.faults & fault::LINK != 0
     });
-    let stall = vdev.event("stall_begin", Duration::from_secs(1))["t_ns"]
-        .as_u64()
-        .unwrap();
+    let begin = vdev.event("stall_begin", Duration::from_secs(1));
+    let stall = begin["t_ns"].as_u64().unwrap();
+    let last_answer = begin["last_sensor_ns"].as_u64().unwrap();
     let faulted = got.last().unwrap();
     let before = &got[got.len() - 2];
     assert_eq!(before.faults, 0, "healthy until the stall");
@@ -153,14 +153,28 @@ fn a_device_stall_faults_the_link_within_the_timeout_with_zero_torque() {
         before.tau.iter().any(|t| t.abs() > 0.05),
         "holding: {before:?}"
     );
-    // Both clocks are CLOCK_MONOTONIC. The last answer came at most a period before the
-    // stall; 20 unanswered cycles later the link faults.
-    let after_ms = (faulted.t_ns as f64 - stall as f64) / 1e6;
+    // The link watchdog counts cycles the daemon ran, not time: 20 cycles without a new
+    // measurement after the one that read the device's last answer. Both clocks are
+    // CLOCK_MONOTONIC; `a` is the last cycle due before that answer went out, so the answer
+    // was read in cycle a or a + 1 (a cycle runs a little after its deadline), and the
+    // fault comes 20 cycles later, or a few more if the pseudo-terminal's kernel worker
+    // (normal priority) passed that answer on late.
+    let a = got
+        .iter()
+        .rev()
+        .find(|s| s.t_ns <= last_answer)
+        .expect("a state before the last answer")
+        .seq;
+    let cycles = faulted.seq - a;
     assert!(
-        (18.0..=30.0).contains(&after_ms),
-        "faulted {after_ms} ms after the stall began"
+        (20..=31).contains(&cycles),
+        "faulted {cycles} cycles after the cycle before the last answer"
     );
-    eprintln!("link fault {after_ms:.1} ms after the device stalled");
+    let after_ms = (faulted.t_ns as f64 - stall as f64) / 1e6;
+    eprintln!(
+        "link fault {cycles} cycles after the last answer, {after_ms:.1} ms after the device \
+         stalled"
+    );
     assert_eq!(faulted.mode, Mode::Faulted.code());
     assert_eq!(faulted.tau, [0.0; 3], "zero torque in the faulting cycle");
     let later = states_until(&conn, Duration::from_secs(2), "after the stall", |s| {

@@ -292,17 +292,27 @@ fn flood_faults_the_link_and_recovers(test: &str, nonzero: bool) {
     let got = states_until_on(&states, Duration::from_secs(5), "link fault", |s| {
         s.faults & fault::LINK != 0
     });
-    let flood = vdev.event_t_ns("flood_begin", Duration::from_secs(1));
+    let begin = vdev.event("flood_begin", Duration::from_secs(1));
+    let last_answer = begin["last_sensor_ns"].as_u64().unwrap();
     let faulted = got.last().unwrap();
     assert_eq!(got[got.len() - 2].faults, 0, "healthy until the flood");
-    // The last answer came at most a period before the flood; 100 cycles without a valid
-    // frame later the link faults (cycles the daemon skipped do not count, hence the
-    // margin above).
-    let after_ms = (faulted.t_ns as f64 - flood as f64) / 1e6;
+    // 100 cycles the daemon ran without a new measurement after the one that read the
+    // device's last answer, whatever the time they took (cycles the daemon skipped do not
+    // count). `a` is the last cycle due before that answer went out: it was read in cycle
+    // a or a + 1, and the fault comes 100 cycles later, or a few more if the
+    // pseudo-terminal's kernel worker passed the answer on late.
+    let a = got
+        .iter()
+        .rev()
+        .find(|s| s.t_ns <= last_answer)
+        .expect("a state before the last answer")
+        .seq;
+    let cycles = faulted.seq - a;
     assert!(
-        (98.0..=250.0).contains(&after_ms),
-        "faulted {after_ms} ms after the flood began"
+        (100..=111).contains(&cycles),
+        "faulted {cycles} cycles after the cycle before the last answer"
     );
+    eprintln!("link fault {cycles} cycles after the cycle before the last answer");
     assert_eq!(faulted.mode, Mode::Faulted.code());
     assert_eq!(faulted.tau, [0.0; 3], "zero torque in the faulting cycle");
     // The loop ran on through the flood, with zero torque.

@@ -136,6 +136,8 @@ pub struct Injector {
     wire: Wire,
     /// Frames held back during a hold (`Some`), sent at its end.
     held: Option<Vec<Message>>,
+    /// When the last sensor frame went out whole (CLOCK_MONOTONIC, ns).
+    last_sensor_ns: u64,
 }
 
 impl Injector {
@@ -152,7 +154,14 @@ impl Injector {
             counts: Counts::default(),
             wire: Wire::new(),
             held: None,
+            last_sensor_ns: 0,
         }
+    }
+
+    /// When the last sensor frame went out whole, ns: the host's link watchdog counts its
+    /// cycles from the one that read it.
+    pub fn last_sensor_ns(&self) -> u64 {
+        self.last_sensor_ns
     }
 
     pub fn holding(&self) -> bool {
@@ -280,6 +289,9 @@ impl Injector {
         if k == n {
             self.counts.sent += 1;
             self.wire.after_send(m);
+            if matches!(m, Message::Sensor(_)) {
+                self.last_sensor_ns = armd::rt::now_ns();
+            }
         } else {
             self.counts.tx_full += 1;
         }

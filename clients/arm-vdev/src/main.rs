@@ -250,7 +250,7 @@ fn run(args: &Args) -> Result<(), String> {
             break;
         }
         if let Some(ms) = timeline.stall_due(now) {
-            event("stall_begin", now);
+            timeline::event_n("stall_begin", now, "last_sensor_ns", inj.last_sensor_ns());
             std::thread::sleep(std::time::Duration::from_millis(ms));
             event("stall_end", now_ns());
             // The stalled device heard nothing: its watchdog sees the silence before it reads
@@ -322,7 +322,7 @@ fn flood(
     term: &AtomicBool,
 ) {
     let begin = now_ns();
-    event("flood_begin", begin);
+    timeline::event_n("flood_begin", begin, "last_sensor_ns", inj.last_sensor_ns());
     let end = begin + ms * 1_000_000;
     let mut buf = [0u8; 4096];
     let mut sent_ns = begin;

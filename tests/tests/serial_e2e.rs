@@ -1,10 +1,12 @@
 //! The real `armd` on the serial plant, over a real pseudo-terminal to `arm-vdev` (the
 //! simulated arm behind the device side of docs/serial-protocol.md): a Cartesian move,
 //! corruption that is counted but never applied, a device stall that trips the link
-//! watchdog, a device that disappears, and a device of the wrong protocol version.
+//! watchdog, a device that disappears, and a device of the wrong protocol version (or the
+//! old 1.0 firmware).
 //!
 //! The tests run one at a time (a lock): each runs a 1 kHz daemon and a 1 kHz device, and
-//! the link watchdog (20 ms) must not see this machine's scheduling as a dead link.
+//! the watchdogs must not see this machine's scheduling as a dead link; tests that run the
+//! arm give both watchdogs more room than a vCPU stall of this VM (about 100 ms).
 //! `ARMD_LONG_TESTS=1` runs the corruption test for 100 000 frames instead of 5 000.
 
 use armd_client::Connection;
@@ -17,11 +19,26 @@ use serde_json::Value;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
+/// armd on `vdev` with a link watchdog of `periods` cycles (the default is 20).
+fn armd_with_timeout(test: &str, vdev: &Vdev, periods: u32) -> SerialArmd {
+    let dir = armd_tests::scratch_dir(&format!("{test}_cfg"));
+    let cfg = dir.join("armd.toml");
+    std::fs::write(
+        &cfg,
+        format!("[serial]\nlink_timeout_periods = {periods}\n"),
+    )
+    .unwrap();
+    SerialArmd::start(test, vdev, &["--config", cfg.to_str().unwrap()])
+}
+
 #[test]
 fn move_xyz_over_the_serial_link_reaches_the_target() {
     let _one = one_at_a_time();
-    let mut vdev = Vdev::start(&[]);
-    let armd = serial_armd("ser_move", &vdev);
+    // This test is about the move, not the watchdogs: this VM stalls a vCPU for about
+    // 100 ms at a time when busy, which a 20 ms link timeout or a 50 ms device watchdog
+    // would rightly call a dead link. Both get room for that here.
+    let mut vdev = Vdev::start(&["--watchdog-ms", "500"]);
+    let armd = armd_with_timeout("ser_move", &vdev, 200);
     ok(&armd.armctl("enable", &[]));
     ok(&armd.armctl("controller", &["model-ff"]));
     ok(&armd.armctl("move", &["--xyz", "13.5,0,8", "--duration", "2", "--wait"]));
@@ -130,10 +147,20 @@ fn corrupted_frames_are_counted_never_applied_and_never_fault_the_daemon() {
 #[test]
 fn a_device_stall_faults_the_link_within_the_timeout_with_zero_torque() {
     let _one = one_at_a_time();
-    // 20 cycles of link timeout (the default); a 300 ms stall 4 s after the device starts,
-    // well after the daemon has started (about a second) and the move has ended.
-    let mut vdev = Vdev::start(&["--stall-ms", "300", "--stall-after-s", "4"]);
-    let armd = serial_armd("ser_stall", &vdev);
+    // A link timeout of 150 cycles and a device watchdog of 300 ms, both longer than the
+    // vCPU stalls of this VM when busy (about 100 ms: the defaults, 20 cycles and 50 ms,
+    // would trip on them before the stall), and a 600 ms stall beyond both, 4 s after the
+    // device starts: well after the daemon has started (about a second) and the move has
+    // ended.
+    let mut vdev = Vdev::start(&[
+        "--stall-ms",
+        "600",
+        "--stall-after-s",
+        "4",
+        "--watchdog-ms",
+        "300",
+    ]);
+    let armd = armd_with_timeout("ser_stall", &vdev, 150);
     ok(&armd.armctl("enable", &[]));
     ok(&armd.armctl(
         "move",
@@ -153,11 +180,11 @@ fn a_device_stall_faults_the_link_within_the_timeout_with_zero_torque() {
         before.tau.iter().any(|t| t.abs() > 0.05),
         "holding: {before:?}"
     );
-    // The link watchdog counts cycles the daemon ran, not time: 20 cycles without a new
+    // The link watchdog counts cycles the daemon ran, not time: 150 cycles without a new
     // measurement after the one that read the device's last answer. Both clocks are
     // CLOCK_MONOTONIC; `a` is the last cycle due before that answer went out, so the answer
     // was read in cycle a or a + 1 (a cycle runs a little after its deadline), and the
-    // fault comes 20 cycles later, or a few more if the pseudo-terminal's kernel worker
+    // fault comes 150 cycles later, or a few more if the pseudo-terminal's kernel worker
     // (normal priority) passed that answer on late.
     let a = got
         .iter()
@@ -167,7 +194,7 @@ fn a_device_stall_faults_the_link_within_the_timeout_with_zero_torque() {
         .seq;
     let cycles = faulted.seq - a;
     assert!(
-        (20..=31).contains(&cycles),
+        (150..=161).contains(&cycles),
         "faulted {cycles} cycles after the cycle before the last answer"
     );
     let after_ms = (faulted.t_ns as f64 - stall as f64) / 1e6;
@@ -178,7 +205,7 @@ fn a_device_stall_faults_the_link_within_the_timeout_with_zero_torque() {
     assert_eq!(faulted.mode, Mode::Faulted.code());
     assert_eq!(faulted.tau, [0.0; 3], "zero torque in the faulting cycle");
     let later = states_until(&conn, Duration::from_secs(2), "after the stall", |s| {
-        s.t_ns > stall + 1_000_000_000
+        s.t_ns > stall + 800_000_000
     });
     assert!(later
         .iter()
@@ -195,7 +222,7 @@ fn a_device_stall_faults_the_link_within_the_timeout_with_zero_torque() {
     });
     assert_eq!(s.last().unwrap().faults, 0);
     let log = log_of(armd);
-    assert!(log.contains("new measurement for 20 cycles"), "{log}");
+    assert!(log.contains("new measurement for 150 cycles"), "{log}");
     assert!(log.contains("serial link re-established"), "{log}");
     let stats = vdev.stop();
     assert_eq!(

@@ -528,20 +528,14 @@ fn late_and_bursty_sensor_frames_are_not_motion_no_over_speed_and_the_estimate_s
             );
         }
     }
-    // And against the command alone: the move peaks at 1.875·Δq/T. The arm runs faster
-    // than that (up to about 5 times, measured) while the controller acts on 40 ms old
-    // angles during each hold; a burst read as one period's motion would add up to 40
-    // times the speed.
-    for s in &window {
-        for i in 0..3 {
-            let bound = 8.0 * quintic_peak(to[i] - from[i], move_s) + 0.05;
-            assert!(
-                s.qd[i].abs() <= bound,
-                "joint {}: estimated {} rad/s, 8 × the move's peak is {bound}: {s:?}",
-                i + 1,
-                s.qd[i]
-            );
-        }
+    // The arm itself moved slowly, so a burst read as motion would stand out: the move
+    // peaks at 1.875·Δq/T (0.094 rad/s). The arm runs faster than that while the
+    // controller acts on 40 ms old angles during each hold (measured: 5 to 16 times, more
+    // on a busier machine, since the truth depends on the control's timing, which is why
+    // the estimate is held to the truth rather than to the command), but far below the
+    // speed limit (10 rad/s).
+    for i in 0..3 {
+        assert!(peak[i] < 5.0, "joint {}: {stats}", i + 1);
     }
     assert!(window.len() > 5000, "{} states", window.len());
     // The bursts happened: holds of about 40 answers each (fewer if the machine kept the

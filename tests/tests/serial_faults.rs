@@ -488,9 +488,10 @@ fn late_and_bursty_sensor_frames_are_not_motion_no_over_speed_and_the_estimate_s
     });
     let last = after.last().unwrap();
     assert_eq!((last.mode, last.faults), (Mode::Hold.code(), 0), "{last:?}");
-    for i in 0..3 {
-        assert!((last.q[i] - to[i]).abs() < 0.01, "{last:?}");
-    }
+    assert!(
+        last.q.iter().zip(&to).all(|(q, t)| (q - t).abs() < 0.01),
+        "{last:?}"
+    );
     let d = diagnostics_after(&conn, end, 100);
     drop(log_of(armd));
     let stats = vdev.stop();
@@ -518,13 +519,11 @@ fn late_and_bursty_sensor_frames_are_not_motion_no_over_speed_and_the_estimate_s
     // the device's time between them: never above the arm's true peak. A burst of 40
     // answers read as one period's motion would show up to 40 times that.
     for s in &window {
-        for i in 0..3 {
+        for (i, (qd, peak)) in s.qd.iter().zip(&peak).enumerate() {
             assert!(
-                s.qd[i].abs() <= peak[i] + ESTIMATE_SLACK,
-                "joint {}: estimated {} rad/s, the arm's true peak was {}: {s:?}",
-                i + 1,
-                s.qd[i],
-                peak[i]
+                qd.abs() <= peak + ESTIMATE_SLACK,
+                "joint {}: estimated {qd} rad/s, the arm's true peak was {peak}: {s:?}",
+                i + 1
             );
         }
     }
@@ -534,9 +533,7 @@ fn late_and_bursty_sensor_frames_are_not_motion_no_over_speed_and_the_estimate_s
     // on a busier machine, since the truth depends on the control's timing, which is why
     // the estimate is held to the truth rather than to the command), but far below the
     // speed limit (10 rad/s).
-    for i in 0..3 {
-        assert!(peak[i] < 5.0, "joint {}: {stats}", i + 1);
-    }
+    assert!(peak.iter().all(|&p| p < 5.0), "{stats}");
     assert!(window.len() > 5000, "{} states", window.len());
     // The bursts happened: holds of about 40 answers each (fewer if the machine kept the
     // daemon from sending), and the stall.

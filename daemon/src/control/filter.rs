@@ -42,7 +42,8 @@ impl VelocityFilter {
     /// not by one period. No time passed (`periods` ≤ 0, or not a number) means nothing
     /// new was measured: the estimate stays as it was.
     pub fn update_over(&mut self, q: &Joints, periods: f64) -> Joints {
-        if !(periods > 0.0) {
+        // NaN counts as no time either.
+        if periods.is_nan() || periods <= 0.0 {
             return self.w1;
         }
         let raw = (q - self.q_prev) / (self.dt * periods);

@@ -381,3 +381,18 @@ fn stats(dev: &Device, inj: &Injector) {
         dev.peak_speed()[2]
     );
 }
+
+#[cfg(test)]
+mod tests {
+    use super::parse_version;
+    use armd_serial_proto::{version, PROTOCOL_VERSION};
+
+    #[test]
+    fn versions_parse_as_major_minor_and_a_bare_number_is_its_dot_zero() {
+        assert_eq!(parse_version("1.1"), Ok(PROTOCOL_VERSION));
+        assert_eq!(parse_version("1.0"), Ok(1));
+        assert_eq!(parse_version("2"), Ok(version(2, 0)));
+        assert!(parse_version("1.x").is_err());
+        assert!(parse_version("256.0").is_err());
+    }
+}

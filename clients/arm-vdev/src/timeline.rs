@@ -155,3 +155,45 @@ pub fn event(name: &str, t_ns: u64) {
 pub fn event_n(name: &str, t_ns: u64, key: &str, n: u64) {
     println!("{{\"event\":\"{name}\",\"t_ns\":{t_ns},\"{key}\":{n}}}");
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MS: u64 = 1_000_000;
+
+    #[test]
+    fn late_holds_repeat_within_the_fault_window_and_each_runs_to_its_end() {
+        let plan = Plan {
+            after_usr1: false,
+            stall: None,
+            flood: None,
+            close_after_s: None,
+            faults_after_s: 1.0,
+            faults_for_s: Some(0.76),
+            garbage_bursts: 0.0,
+            late: Some((40, 0.25)),
+        };
+        let mut t = Timeline::new(plan, 0);
+        let mut inj = Injector::new(1, 0.0, 0.0);
+        let mut holding = |t: &mut Timeline, now: u64| {
+            t.faults(now, &mut inj);
+            t.holding(now)
+        };
+        // Nothing before the window opens.
+        assert!(!holding(&mut t, 999 * MS));
+        // A hold from the window's start, 40 ms long, then again 250 ms later.
+        assert!(holding(&mut t, 1000 * MS));
+        assert!(holding(&mut t, 1039 * MS));
+        assert!(!holding(&mut t, 1040 * MS));
+        assert!(!holding(&mut t, 1249 * MS));
+        assert!(holding(&mut t, 1250 * MS));
+        assert!(!holding(&mut t, 1290 * MS));
+        // The last one starts before the window closes (at 1760 ms) and still runs to its
+        // end, so that it ends in its burst; none starts after.
+        assert!(holding(&mut t, 1750 * MS));
+        assert!(holding(&mut t, 1770 * MS));
+        assert!(!holding(&mut t, 1790 * MS));
+        assert!(!holding(&mut t, 2000 * MS));
+    }
+}

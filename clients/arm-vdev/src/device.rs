@@ -113,9 +113,12 @@ impl Device {
         }
     }
 
-    /// When the next period starts, for the caller's sleep.
+    /// When the clock next has work without a torque frame (the arm two periods behind
+    /// it, see `catch_up`), for the caller's sleep. Not the next period's start: the arm is
+    /// one period behind the clock whenever a period's torque frame has not come yet, and
+    /// waking for that instant would spin (at real-time priority) until the frame comes.
     pub fn next_tick_ns(&self) -> u64 {
-        self.t0_ns + (self.ticks + 1) * self.period_ns
+        self.t0_ns + (self.ticks + 2) * self.period_ns
     }
 
     fn applied(&self) -> Joints {

@@ -79,7 +79,14 @@ impl Pty {
         };
         // SAFETY: one valid pollfd and a valid timespec; no signal mask.
         let n = unsafe { libc::ppoll(&mut pfd, 1, &ts, std::ptr::null()) };
-        n > 0 && pfd.revents & libc::POLLIN != 0
+        let readable = n > 0 && pfd.revents & libc::POLLIN != 0;
+        if n > 0 && !readable {
+            // No host has the slave open (POLLHUP, at once): nothing can arrive before the
+            // timeout, and returning now would spin at the device's real-time priority,
+            // taking a CPU from the host it waits for.
+            std::thread::sleep(std::time::Duration::from_nanos(timeout_ns));
+        }
+        readable
     }
 
     /// Non-blocking read; 0 when nothing is waiting (or no host has the slave open).

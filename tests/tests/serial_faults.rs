@@ -445,10 +445,16 @@ fn late_and_bursty_sensor_frames_are_not_motion_no_over_speed_and_the_estimate_s
         DEVICE_WATCHDOG[0],
         DEVICE_WATCHDOG[1],
     ]);
-    // The holds (40 cycles without an answer) must not be a dead link here: this test is
-    // about the speed the daemon infers, not about the watchdog.
-    let armd = armd_with_timeout("ser_late", &vdev.path, 200);
+    // The holds (40 cycles without an answer, more when this machine also delays the pty)
+    // must not be a dead link here: this test is about the speed the daemon infers, not
+    // about the watchdog.
+    let armd = armd_with_timeout("ser_late", &vdev.path, 500);
     hold(&armd);
+    // Soft gains: for 40 ms in every 250 the controller acts on old angles, and the
+    // default ones (Kp 60 on a joint with ω ≈ 68 rad/s) shake the arm then, so that its
+    // true speed would have nothing to do with the move's. The feed-forward of the exact
+    // model does the tracking.
+    must(&armd, "gains", &["--kp", "10", "--kd", "0.5", "--ki", "0"]);
     let conn = Connection::connect(&armd.prefix, "ser-late").unwrap();
     let sub = conn.state_subscriber().unwrap();
     vdev.signal(libc::SIGUSR1);
@@ -527,13 +533,21 @@ fn late_and_bursty_sensor_frames_are_not_motion_no_over_speed_and_the_estimate_s
             );
         }
     }
-    // The arm itself moved slowly, so a burst read as motion would stand out: the move
-    // peaks at 1.875·Δq/T (0.094 rad/s). The arm runs faster than that while the
-    // controller acts on 40 ms old angles during each hold (measured: 5 to 16 times, more
-    // on a busier machine, since the truth depends on the control's timing, which is why
-    // the estimate is held to the truth rather than to the command), but far below the
-    // speed limit (10 rad/s).
-    assert!(peak.iter().all(|&p| p < 5.0), "{stats}");
+    // And to the command, independently of the device: the move peaks at 1.875·Δq/T
+    // (0.094 rad/s). The arm runs somewhat faster while the controller acts on 40 ms old
+    // angles during each hold (measured: the estimate up to 1.9 times the quintic's peak,
+    // the truth up to 2.3 times); a burst of 40 answers read as one period's motion would
+    // show over 10 times, even through the filter's average of three.
+    for s in &window {
+        for (i, qd) in s.qd.iter().enumerate() {
+            let bound = 3.0 * quintic_peak(to[i] - from[i], move_s) + 0.05;
+            assert!(
+                qd.abs() <= bound,
+                "joint {}: estimated {qd} rad/s, 3 × the move's peak + 0.05 is {bound}: {s:?}",
+                i + 1
+            );
+        }
+    }
     assert!(window.len() > 5000, "{} states", window.len());
     // The bursts happened: holds of about 40 answers each (fewer if the machine kept the
     // daemon from sending), and the stall.

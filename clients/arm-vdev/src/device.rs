@@ -1,11 +1,17 @@
 //! The device side of the protocol around the simulated arm, independent of I/O.
 //!
-//! Timing: the device keeps its own clock. Each valid torque frame advances the arm by one
-//! period with that torque and is answered with the pose at the end of it — the same phase
-//! as the in-process plant, so the loop behaves alike on both. Periods without a torque
-//! frame (drops, a stalled or dead host) are integrated on the device's clock with the held
-//! torque, so the arm keeps real time; the arm is never more than two periods behind the
-//! clock nor ahead of it.
+//! Timing: the device keeps its own clock, CLOCK_MONOTONIC from its start, and the
+//! simulated arm runs on it in whole periods. Each valid torque frame advances the arm by
+//! one period with that torque and is answered with the pose at the end of it — the same
+//! phase as the in-process plant, so the loop behaves alike on both — stamped (`t_us`)
+//! with that instant of the arm's time: `clock_start_us` + periods integrated × the period.
+//! The stamp is the simulated sampling instant, not the moment the answer is written, so
+//! the host's Δq/Δt is the arm's true mean speed between two samples however late the
+//! frames travel. Periods without a torque frame (drops, a stalled or dead host) are
+//! integrated on the device's clock with the held torque, so the arm keeps real time; the
+//! arm is never more than two periods behind the clock nor ahead of it. A frame that finds
+//! the arm two periods ahead does not advance it and is answered with the same sample
+//! (same pose, same stamp), which the host does not take as a new measurement.
 
 use armd::plant::{Plant, SimPlant};
 use armd::Joints;
@@ -22,6 +28,8 @@ pub struct Spec {
     pub nm_per_count: [f64; 3],
     pub rate_hz: u16,
     pub watchdog_ms: u16,
+    /// The sample clock's value at the start, µs (it wraps at 2³²).
+    pub clock_start_us: u32,
 }
 
 pub const FIRMWARE_VERSION: u16 = 0x0001;
@@ -49,6 +57,11 @@ pub struct Device {
     tripped: bool,
     last_torque_ns: u64,
     pub counts: Counts,
+    /// The largest |speed| of each simulated joint at a period's end while recording
+    /// ([`Device::reset_peak`] to [`Device::freeze_peak`]; from the start without them),
+    /// rad/s: the truth the host's estimate is held to.
+    peak_speed: [f64; 3],
+    recording_peak: bool,
 }
 
 impl Device {
@@ -66,15 +79,46 @@ impl Device {
             tripped: false,
             last_torque_ns: now_ns,
             counts: Counts::default(),
+            peak_speed: [0.0; 3],
+            recording_peak: true,
         }
     }
 
-    /// When the next period starts, for the caller's sleep.
-    /// The next period boundary after `now_ns`: when the device's clock next has work. (The
-    /// plant's own tick lags one period behind the wall clock by design, so waiting for that
-    /// would not wait at all and spin a CPU.)
-    pub fn next_boundary_ns(&self, now_ns: u64) -> u64 {
-        self.t0_ns + (self.wall_ticks(now_ns) + 1) * self.period_ns
+    /// Starts a new peak-speed record (the fault window opens).
+    pub fn reset_peak(&mut self) {
+        self.peak_speed = [0.0; 3];
+        self.recording_peak = true;
+    }
+
+    /// Ends the record (the fault window closes; the arm falls when the host lets go).
+    pub fn freeze_peak(&mut self) {
+        self.recording_peak = false;
+    }
+
+    pub fn peak_speed(&self) -> [f64; 3] {
+        self.peak_speed
+    }
+
+    /// One period of the simulated arm with the applied torque.
+    fn step(&mut self) {
+        let tau = self.applied();
+        let _ = self.plant.write(&tau);
+        self.ticks += 1;
+        let qd = self.plant.qd();
+        if !self.recording_peak {
+            return;
+        }
+        for (peak, v) in self.peak_speed.iter_mut().zip(qd.iter()) {
+            *peak = peak.max(v.abs());
+        }
+    }
+
+    /// When the clock next has work without a torque frame (the arm two periods behind
+    /// it, see `catch_up`), for the caller's sleep. Not the next period's start: the arm is
+    /// one period behind the clock whenever a period's torque frame has not come yet, and
+    /// waking for that instant would spin (at real-time priority) until the frame comes.
+    pub fn next_tick_ns(&self) -> u64 {
+        self.t0_ns + (self.ticks + 2) * self.period_ns
     }
 
     fn applied(&self) -> Joints {
@@ -89,15 +133,24 @@ impl Device {
         now_ns.saturating_sub(self.t0_ns) / self.period_ns
     }
 
-    /// Integrates the periods the clock is ahead by more than two, and runs the watchdog.
-    /// Returns true if the watchdog tripped just now.
-    pub fn on_clock(&mut self, now_ns: u64) -> bool {
+    /// Integrates the periods the clock is ahead by more than two.
+    fn catch_up(&mut self, now_ns: u64) {
         let wall = self.wall_ticks(now_ns);
         while self.ticks + 2 <= wall {
-            let tau = self.applied();
-            let _ = self.plant.write(&tau);
-            self.ticks += 1;
+            self.step();
         }
+    }
+
+    /// Integrates the periods the clock is ahead by more than two, and runs the watchdog
+    /// (on the device's clock). Returns true if the watchdog tripped just now.
+    ///
+    /// Call it after handling what has arrived, never before: this process, unlike a
+    /// board whose UART interrupt takes each byte as it comes, may itself be descheduled
+    /// with torque frames waiting, and those frames did come in time. The injected stall
+    /// is different (the device is deaf): the caller runs the watchdog at its end, before
+    /// reading.
+    pub fn on_clock(&mut self, now_ns: u64) -> bool {
+        self.catch_up(now_ns);
         let silent_ns = now_ns.saturating_sub(self.last_torque_ns);
         // Only an enabled device has anything to protect: a host that idles (disabled) may
         // pause without tripping it.
@@ -149,7 +202,9 @@ impl Device {
 
     fn torque(&mut self, t: Torque, now_ns: u64, rx_errors: u16) -> Message {
         self.counts.torque_frames += 1;
-        self.on_clock(now_ns);
+        // The arm moved on under the held torque until now; the watchdog runs after the
+        // input is handled (see `on_clock`).
+        self.catch_up(now_ns);
         let enable = t.flags & torque_flags::ENABLE != 0;
         if !enable {
             // The host acknowledged: it no longer asks for torque.
@@ -159,9 +214,7 @@ impl Device {
         self.tau = t.tau;
         self.last_torque_ns = now_ns;
         if self.ticks <= self.wall_ticks(now_ns) + 1 {
-            let tau = self.applied();
-            let _ = self.plant.write(&tau);
-            self.ticks += 1;
+            self.step();
         }
         self.seq = self.seq.wrapping_add(1);
         let mut bits = 0;
@@ -177,7 +230,15 @@ impl Device {
             counts: self.encoder(),
             status: bits,
             rx_errors,
+            t_us: self.sample_time_us(),
         })
+    }
+
+    /// The sample time of the arm's current pose: its simulated time on the device's
+    /// microsecond counter, which wraps as a firmware's u32 timer does.
+    fn sample_time_us(&self) -> u32 {
+        let us = self.ticks * self.period_ns / 1000;
+        self.spec.clock_start_us.wrapping_add(us as u32)
     }
 
     fn encoder(&mut self) -> [i32; 3] {

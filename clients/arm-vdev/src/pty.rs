@@ -79,15 +79,14 @@ impl Pty {
         };
         // SAFETY: one valid pollfd and a valid timespec; no signal mask.
         let n = unsafe { libc::ppoll(&mut pfd, 1, &ts, std::ptr::null()) };
-        if n > 0 && pfd.revents & libc::POLLIN == 0 && pfd.revents & libc::POLLHUP != 0 {
-            // No host has the slave open (not yet, or it went away): the master reports a
-            // hang-up at once and forever. Sleep out the wait instead of returning, or the
-            // device spins a whole CPU at real-time priority until a host opens the port
-            // (two such devices starved this 2-vCPU machine).
-            std::thread::sleep(std::time::Duration::from_nanos(timeout_ns.max(100_000)));
-            return false;
+        let readable = n > 0 && pfd.revents & libc::POLLIN != 0;
+        if n > 0 && !readable {
+            // No host has the slave open (POLLHUP, at once): nothing can arrive before the
+            // timeout, and returning now would spin at the device's real-time priority,
+            // taking a CPU from the host it waits for.
+            std::thread::sleep(std::time::Duration::from_nanos(timeout_ns));
         }
-        n > 0 && pfd.revents & libc::POLLIN != 0
+        readable
     }
 
     /// Non-blocking read; 0 when nothing is waiting (or no host has the slave open).

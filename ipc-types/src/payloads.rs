@@ -328,18 +328,31 @@ mod tests {
     #[test]
     fn layouts_match_the_readme() {
         assert_eq!((size_of::<State>(), align_of::<State>()), (288, 8));
-        assert_eq!(offset_of!(State, cycle_cpu_ns), 260);
-        assert_eq!(offset_of!(State, traj_seq), 264);
-        assert_eq!(offset_of!(State, traj_buffered), 280);
-        assert_eq!(size_of::<TrajectoryPoint>(), 104);
-        assert_eq!(offset_of!(TrajectoryPoint, t_ns), 16);
-        assert_eq!(offset_of!(TrajectoryPoint, flags), 96);
         assert_eq!(offset_of!(State, q), 16);
         assert_eq!(offset_of!(State, tip_des_in), 184);
         assert_eq!(offset_of!(State, wake_latency_ns), 208);
+        assert_eq!(offset_of!(State, cycle_ns), 216);
         assert_eq!(offset_of!(State, protocol_version), 240);
+        assert_eq!(offset_of!(State, flags), 256);
+        assert_eq!(offset_of!(State, cycle_cpu_ns), 260);
+        assert_eq!(offset_of!(State, traj_seq), 264);
+        assert_eq!(offset_of!(State, traj_rejected), 272);
+        assert_eq!(offset_of!(State, traj_buffered), 280);
+        assert_eq!(offset_of!(State, traj_capacity), 284);
         assert_eq!(size_of::<Setpoint>(), 88);
         assert_eq!(offset_of!(Setpoint, qdd), 64);
+        assert_eq!(
+            (size_of::<TrajectoryPoint>(), align_of::<TrajectoryPoint>()),
+            (104, 8)
+        );
+        assert_eq!(offset_of!(TrajectoryPoint, token), 0);
+        assert_eq!(offset_of!(TrajectoryPoint, seq), 8);
+        assert_eq!(offset_of!(TrajectoryPoint, t_ns), 16);
+        assert_eq!(offset_of!(TrajectoryPoint, q), 24);
+        assert_eq!(offset_of!(TrajectoryPoint, qd), 48);
+        assert_eq!(offset_of!(TrajectoryPoint, qdd), 72);
+        assert_eq!(offset_of!(TrajectoryPoint, flags), 96);
+        assert_eq!(offset_of!(TrajectoryPoint, reserved), 100);
         assert_eq!(size_of::<Command>(), 128);
         assert_eq!(offset_of!(Command, code), 80);
         assert_eq!(offset_of!(Command, name), 96);
@@ -348,14 +361,22 @@ mod tests {
         assert_eq!(offset_of!(Reply, message), 120);
         assert_eq!(offset_of!(Reply, holder_name), 216);
         assert_eq!(size_of::<Event>(), 32);
-        assert_eq!(size_of::<Diagnostics>(), 712 + 256 + 8 + 8 + 8 * 12 + 24);
-        assert_eq!(offset_of!(Diagnostics, cycle_cpu_hist), 712);
-        assert_eq!(offset_of!(Diagnostics, points_rejected), 984);
-        assert_eq!(offset_of!(Diagnostics, link), 648);
-        assert_eq!(size_of::<LinkCounters>(), 64);
+        assert_eq!((size_of::<Diagnostics>(), align_of::<Diagnostics>()), (1104, 8));
+        assert_eq!(offset_of!(Diagnostics, setpoints_rejected), 32);
         assert_eq!(offset_of!(Diagnostics, latency_hist), 120);
         assert_eq!(offset_of!(Diagnostics, cycle_hist), 376);
         assert_eq!(offset_of!(Diagnostics, latency_max_ns), 632);
+        assert_eq!(offset_of!(Diagnostics, link), 648);
+        assert_eq!(size_of::<LinkCounters>(), 64);
+        assert_eq!(offset_of!(Diagnostics, cycle_cpu_hist), 712);
+        assert_eq!(offset_of!(Diagnostics, cycle_cpu_max_ns), 968);
+        assert_eq!(offset_of!(Diagnostics, points_accepted), 976);
+        assert_eq!(offset_of!(Diagnostics, points_rejected), 984);
+        assert_eq!(offset_of!(Diagnostics, points_lost), 1080);
+        assert_eq!(offset_of!(Diagnostics, traj_underruns), 1088);
+        assert_eq!(offset_of!(Diagnostics, traj_completed), 1096);
+        assert_eq!(crate::PointRejection::COUNT, 12);
+        assert_eq!(crate::SetpointRejection::COUNT, 7);
     }
 
     #[test]

@@ -395,8 +395,8 @@ fn the_mcap_file_reads_back_with_the_csv_rows() {
             assert!(close(c(name), &m["tip"][axis]));
             assert!(close(c(&format!("{name}_des")), &m["tip_des"][axis]));
         }
-        for k in ["wake_latency_us", "cycle_us"] {
-            assert!(close(c(k), &m[k]));
+        for k in ["wake_latency_us", "cycle_us", "cycle_cpu_us"] {
+            assert!(close(c(k), &m[k]), "{k}");
         }
         for k in [
             "overruns",
@@ -404,13 +404,91 @@ fn the_mcap_file_reads_back_with_the_csv_rows() {
             "flags",
             "controller",
             "setpoints_rejected",
+            "traj_buffered",
         ] {
             assert_eq!(m[k].as_u64().unwrap(), c(k) as u64, "{k}");
         }
         moved |= m["mode_name"] == "moving";
     }
     assert!(moved, "the recording shows the move");
+    cycle_times_are_plausible(&csv);
+    // The summary and `inspect` report both cycle times: CPU time within the wall-clock.
+    for (what, wall, cpu) in [
+        (
+            "summary",
+            &summary["segments"][0]["cycle_us"],
+            &summary["segments"][0]["cycle_cpu_us"],
+        ),
+        ("inspect", &info["cycle_us"], &info["cycle_cpu_us"]),
+    ] {
+        // The median by the rows' rule (the reports' 0.4 % resolution aside), the tails by
+        // the every-cycle bound.
+        for (k, slack) in [
+            ("p50", CPU_SLACK_MOST_US + 0.5),
+            ("p99", CPU_SLACK_US),
+            ("max", CPU_SLACK_US),
+        ] {
+            let (w, c) = (wall[k].as_f64().unwrap(), cpu[k].as_f64().unwrap());
+            assert!(
+                c > 0.0 && c <= w + slack,
+                "{what} {k}: CPU {c} µs, wall {w} µs"
+            );
+        }
+    }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// How far a cycle's CPU time may exceed its wall-clock time, µs. `Daemon::cycle` reads
+/// CLOCK_MONOTONIC, then the thread's CPU clock, at its start, and again in that order at
+/// its end: both measure the same code, and the CPU time of an interval cannot exceed the
+/// time that passed. Usually the CPU figure is a fraction of a µs below the wall-clock one
+/// (one clock read's shift; far below when the thread was preempted). But they are two
+/// clocks: CLOCK_MONOTONIC runs on the TSC here, the scheduler's CPU-time accounting on
+/// kvm-clock (`sched_clock`), and the host's kvm-clock corrections make them disagree now
+/// and then: measured on this VM, CPU above wall in 48 of 60 000 cycles, by more than 1 µs
+/// in 7, at most 42 µs. Hence a bound for every cycle at several times that, and one for
+/// nearly all cycles at a clock read's worth.
+const CPU_SLACK_US: f64 = 200.0;
+const CPU_SLACK_MOST_US: f64 = 1.0;
+
+/// The new columns hold what they say: every cycle but the daemon's first (which describes
+/// no earlier cycle) used some CPU time, not more than its wall-clock time but for the
+/// clocks' disagreement above (at most 1 % of the cycles beyond a µs); and the trajectory
+/// buffer is empty without a trajectory client.
+fn cycle_times_are_plausible(csv: &Csv) {
+    let (seq, wall, cpu, buffered) = (
+        csv.column("seq"),
+        csv.column("cycle_us"),
+        csv.column("cycle_cpu_us"),
+        csv.column("traj_buffered"),
+    );
+    let (mut cycles, mut above, mut below) = (0, 0, 0);
+    for i in 0..seq.len() {
+        if seq[i] == 0.0 {
+            continue;
+        }
+        cycles += 1;
+        assert!(
+            cpu[i] > 0.0 && cpu[i] <= wall[i] + CPU_SLACK_US,
+            "seq {}: CPU {} µs, wall {} µs",
+            seq[i],
+            cpu[i],
+            wall[i]
+        );
+        above += usize::from(cpu[i] > wall[i] + CPU_SLACK_MOST_US);
+        below += usize::from(cpu[i] < wall[i]);
+        assert_eq!(buffered[i], 0.0, "seq {}", seq[i]);
+    }
+    eprintln!(
+        "{cycles} cycles: CPU time below wall-clock in {below}, over it by more than \
+         {CPU_SLACK_MOST_US} µs in {above}"
+    );
+    assert!(above * 100 <= cycles, "{above} of {cycles} cycles");
+    // The CPU time is its own measurement, not a copy of the wall-clock time.
+    assert!(
+        below * 2 > cycles,
+        "CPU time below the wall-clock time in {below} of {cycles}"
+    );
 }
 
 #[test]

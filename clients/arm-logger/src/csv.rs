@@ -15,7 +15,10 @@ use std::path::Path;
 /// positions inches, times as named (`t`: s since the segment's first sample; `t_ns`: the
 /// daemon's CLOCK_MONOTONIC deadline, as in the MCAP file's log times); `mode` and
 /// `controller` are armd's codes, `faults` and `flags` its bit sets (`ipc-types/README.md`).
-pub const COLUMNS: [&str; 35] = [
+/// `cycle_us` is the previous cycle's wall-clock time, `cycle_cpu_us` the control thread's
+/// CPU time over the same cycle. Columns are only ever appended, so that scripts reading
+/// them by position keep working.
+pub const COLUMNS: [&str; 37] = [
     "t",
     "seq",
     "mode",
@@ -51,6 +54,8 @@ pub const COLUMNS: [&str; 35] = [
     "controller",
     "setpoints_rejected",
     "t_ns",
+    "cycle_cpu_us",
+    "traj_buffered",
 ];
 
 pub struct CsvWriter {
@@ -124,11 +129,13 @@ pub fn format_row(out: &mut String, t: f64, s: &State) {
     num(out, s.wake_latency_ns as f64 / 1000.0);
     out.push(',');
     num(out, s.cycle_ns as f64 / 1000.0);
-    let _ = writeln!(
+    let _ = write!(
         out,
-        ",{},{},{},{},{},{}",
+        ",{},{},{},{},{},{},",
         s.overruns, s.faults, s.flags, s.controller, s.setpoints_rejected, s.t_ns
     );
+    num(out, f64::from(s.cycle_cpu_ns) / 1000.0);
+    let _ = writeln!(out, ",{}", s.traj_buffered);
 }
 
 /// A plain decimal number (Rust prints the shortest text that reads back to the same
@@ -158,12 +165,14 @@ mod tests {
             tau: [-5.0, 0.0, 2.5],
             wake_latency_ns: 12_345,
             cycle_ns: 3_400,
+            cycle_cpu_ns: 2_750,
+            traj_buffered: 12,
             overruns: 7,
             mode: 2,
             controller: 3,
             faults: 0x8,
             flags: 0x101,
-            protocol_version: 1,
+            protocol_version: 2,
             ..State::default()
         }
     }
@@ -195,6 +204,8 @@ mod tests {
         assert_eq!(col("cycle_us"), "3.4");
         assert_eq!(col("flags"), "257");
         assert_eq!(col("t_ns"), "1000000000");
+        assert_eq!(col("cycle_cpu_us"), "2.75");
+        assert_eq!(col("traj_buffered"), "12");
     }
 
     #[test]

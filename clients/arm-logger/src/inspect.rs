@@ -3,6 +3,7 @@
 //! needed), and prints what it found as one JSON object.
 
 use crate::cli::InspectArgs;
+use crate::spread::{Spread, SpreadUs};
 use anyhow::Context;
 use mcap::io::MessageReader;
 use serde::Serialize;
@@ -30,6 +31,12 @@ pub struct Inspection {
     pub seq_missing: u64,
     /// Messages whose data is not a JSON object with an integer `seq`.
     pub invalid: u64,
+    /// The daemon's cycle time from the messages' `cycle_us` (wall-clock, preemption
+    /// included) and `cycle_cpu_us` (the control thread's CPU time, the daemon's own work):
+    /// p50, p99, max in µs; null when no message has the field (files of protocol 1 have
+    /// no `cycle_cpu_us`).
+    pub cycle_us: Option<SpreadUs>,
+    pub cycle_cpu_us: Option<SpreadUs>,
     /// The first message's JSON.
     pub first_message: Option<Value>,
 }
@@ -78,6 +85,7 @@ pub fn inspect(
     let mut r = Inspection::default();
     let mut channels: BTreeMap<u16, ChannelInfo> = BTreeMap::new();
     let mut last_seq: Option<u64> = None;
+    let (mut cycle, mut cycle_cpu) = (Spread::default(), Spread::default());
     for message in MessageReader::new(source) {
         let m = match message {
             Ok(m) => m,
@@ -107,6 +115,14 @@ pub fn inspect(
             .and_then(Value::as_u64)
         {
             Some(seq) => {
+                // The daemon's first state (seq 0) describes no earlier cycle.
+                let us = |key: &str| value.as_ref()?.get(key)?.as_f64().filter(|_| seq > 0);
+                if let Some(v) = us("cycle_us") {
+                    cycle.record((v * 1000.0).round() as u64);
+                }
+                if let Some(v) = us("cycle_cpu_us") {
+                    cycle_cpu.record((v * 1000.0).round() as u64);
+                }
                 r.first_seq.get_or_insert(seq);
                 r.last_seq = Some(seq);
                 if let Some(prev) = last_seq {
@@ -124,6 +140,8 @@ pub fn inspect(
         }
     }
     r.complete = r.error.is_none();
+    r.cycle_us = cycle.us();
+    r.cycle_cpu_us = cycle_cpu.us();
     r.channels = channels.into_values().collect();
     Ok(r)
 }
@@ -145,6 +163,8 @@ mod tests {
             let s = State {
                 seq,
                 t_ns: seq * 1000,
+                cycle_ns: 20_000 + seq * 10,
+                cycle_cpu_ns: 5_000,
                 ..State::default()
             };
             w.write(0.0, &s).unwrap();
@@ -168,6 +188,10 @@ mod tests {
         assert_eq!(r.channels[0].schema_encoding.as_deref(), Some("jsonschema"));
         assert_eq!(r.first_message.unwrap()["seq"], 0);
         assert_eq!(r.last_log_time_ns, Some(49_000));
+        let wall = r.cycle_us.unwrap();
+        assert_eq!(wall.max, 20.5);
+        assert!(wall.p50 > 20.0 && wall.p50 <= wall.p99, "{wall:?}");
+        assert_eq!(r.cycle_cpu_us.unwrap().p99, 5.0);
 
         let mut lines = 0;
         let r = inspect(&partial[..], |_| {

@@ -11,6 +11,7 @@ mod inspect;
 mod mcap_out;
 mod output;
 mod record;
+mod spread;
 mod summary;
 
 use clap::Parser;

@@ -317,9 +317,7 @@ impl Recorder<'_> {
             seg.gaps += 1;
             seg.missing += lost;
         }
-        let seg = self.segments.last_mut().expect("in a segment");
-        seg.last_seq = s.seq;
-        seg.samples += 1;
+        self.segments.last_mut().expect("in a segment").take(s);
         self.batch.push(*s);
         Ok(())
     }

@@ -1,6 +1,8 @@
 //! What a recording did, printed when it ends: as text or as one JSON object.
 
-use serde::Serialize;
+use crate::spread::Spread;
+use armd_ipc_types::State;
+use serde::{Serialize, Serializer};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -17,6 +19,18 @@ pub struct SegmentStats {
     /// `samples + missing == last_seq - first_seq + 1`.
     pub gaps: u64,
     pub missing: u64,
+    /// The daemon's cycle time as the samples report it (`State.cycle_ns`): wall-clock,
+    /// preemption included. In JSON `cycle_us`: p50, p99, max in µs (null without samples).
+    #[serde(rename = "cycle_us", serialize_with = "spread_us")]
+    pub cycle: Spread,
+    /// The control thread's CPU time per cycle (`State.cycle_cpu_ns`): the daemon's own
+    /// work. In JSON `cycle_cpu_us`.
+    #[serde(rename = "cycle_cpu_us", serialize_with = "spread_us")]
+    pub cycle_cpu: Spread,
+}
+
+fn spread_us<S: Serializer>(s: &Spread, ser: S) -> Result<S::Ok, S::Error> {
+    s.us().serialize(ser)
 }
 
 impl SegmentStats {
@@ -28,6 +42,19 @@ impl SegmentStats {
             samples: 0,
             gaps: 0,
             missing: 0,
+            cycle: Spread::default(),
+            cycle_cpu: Spread::default(),
+        }
+    }
+
+    /// Counts one recorded sample and its cycle timing.
+    pub fn take(&mut self, s: &State) {
+        self.last_seq = s.seq;
+        self.samples += 1;
+        // The daemon's first state describes no earlier cycle: both times are 0 there.
+        if s.seq > 0 {
+            self.cycle.record(s.cycle_ns);
+            self.cycle_cpu.record(u64::from(s.cycle_cpu_ns));
         }
     }
 }
@@ -93,6 +120,10 @@ impl Summary {
                 plural(s.gaps, "gap", "gaps"),
                 plural(s.missing, "lost", "lost"),
             );
+            if let (Some(wall), Some(cpu)) = (s.cycle.us(), s.cycle_cpu.us()) {
+                let _ = writeln!(t, "    cycle wall-clock  {wall}");
+                let _ = writeln!(t, "    cycle CPU         {cpu}");
+            }
         }
         for f in &self.files {
             let _ = writeln!(t, "  {}", f.display());
@@ -104,6 +135,33 @@ impl Summary {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn segments_report_wall_clock_and_cpu_cycle_times() {
+        let mut seg = SegmentStats::new(1, 0);
+        for seq in 0..=100u64 {
+            seg.take(&State {
+                seq,
+                cycle_ns: 20_000 + seq * 100,
+                cycle_cpu_ns: 10_000,
+                ..State::default()
+            });
+        }
+        assert_eq!((seg.samples, seg.last_seq), (101, 100));
+        assert_eq!(seg.cycle.count(), 100, "seq 0 describes no cycle");
+        let s = Summary::new(101, vec![seg], vec![], 0.1);
+        let v: serde_json::Value = serde_json::from_str(&s.json()).unwrap();
+        let wall = &v["segments"][0]["cycle_us"];
+        assert_eq!(wall["max"], 30.0);
+        assert!((wall["p50"].as_f64().unwrap() - 25.0).abs() < 0.2, "{wall}");
+        assert_eq!(v["segments"][0]["cycle_cpu_us"]["p99"], 10.0);
+        let text = s.text();
+        assert!(
+            text.contains("cycle CPU         p50 10.0 µs, p99 10.0 µs, max 10.0 µs"),
+            "{text}"
+        );
+        assert!(text.contains("cycle wall-clock  p50 "), "{text}");
+    }
 
     #[test]
     fn totals_add_up_over_segments() {

@@ -3,6 +3,7 @@
 //! reached or does not answer is exit 1.
 
 use super::input_error;
+use super::timing::{trajectory_json, trajectory_text, LoopTiming};
 use crate::cli::{DaemonArgs, GainsArgs, MoveArgs};
 use anyhow::{anyhow, bail};
 use armd_client::{
@@ -42,8 +43,10 @@ pub fn simple(d: &DaemonArgs, code: CommandCode) -> anyhow::Result<()> {
 
 pub fn status(d: &DaemonArgs, as_json: bool) -> anyhow::Result<()> {
     let conn = connect(d)?;
-    // Subscribed first, so the daemon's last sample is on its way while the command is.
+    // Subscribed first, so the daemon's last samples are on their way while the command
+    // is (diagnostics have history 1: the latest arrives on connection).
     let states = conn.state_subscriber_with_buffer(1)?;
+    let diagnostics = conn.diagnostics_subscriber()?;
     let reply = request(&conn, d, "status", command(CommandCode::GetStatus))?;
     let s = states.fresh(timeout(d)).ok_or_else(|| {
         anyhow!(
@@ -51,6 +54,10 @@ pub fn status(d: &DaemonArgs, as_json: bool) -> anyhow::Result<()> {
             d.timeout_ms
         )
     })?;
+    let diag = diagnostics
+        .latest()
+        .or_else(|| diagnostics.next(timeout(d)));
+    let timing = diag.as_ref().map(LoopTiming::of);
     let gains = Gains::from_values(&reply.gains);
     let holder = (reply.holder_pid != 0)
         .then(|| (text_str(&reply.holder_name).into_owned(), reply.holder_pid));
@@ -72,8 +79,16 @@ pub fn status(d: &DaemonArgs, as_json: bool) -> anyhow::Result<()> {
                 "tip_in": s.tip_in,
                 "wake_latency_ns": s.wake_latency_ns,
                 "cycle_ns": s.cycle_ns,
+                "cycle_cpu_ns": s.cycle_cpu_ns,
                 "overruns": s.overruns,
                 "setpoints_rejected": s.setpoints_rejected,
+                "traj_seq": s.traj_seq,
+                "traj_buffered": s.traj_buffered,
+                "traj_capacity": s.traj_capacity,
+                "traj_rejected": s.traj_rejected,
+                "timing": timing.as_ref().map(LoopTiming::json),
+                "cycles": diag.map(|d| d.cycles),
+                "trajectory": diag.as_ref().map(trajectory_json),
             })
         );
         return Ok(());
@@ -103,12 +118,29 @@ pub fn status(d: &DaemonArgs, as_json: bool) -> anyhow::Result<()> {
     println!("tau         {} N·m", v(s.tau));
     println!("tip         {} in", v(s.tip_in));
     println!(
-        "loop        latency {:.1} µs, cycle {:.1} µs, overruns {}",
+        "loop        latency {:.1} µs, cycle {:.1} µs wall, {:.1} µs CPU, overruns {}",
         s.wake_latency_ns as f64 / 1e3,
         s.cycle_ns as f64 / 1e3,
+        f64::from(s.cycle_cpu_ns) / 1e3,
         s.overruns
     );
+    match (&timing, &diag) {
+        (Some(t), Some(dg)) => {
+            println!("timing      over {} cycles:", dg.cycles);
+            for line in t.lines() {
+                println!("              {line}");
+            }
+        }
+        _ => println!("timing      no diagnostics within {} ms", d.timeout_ms),
+    }
     println!("setpoints   {} rejected", s.setpoints_rejected);
+    println!(
+        "trajectory  {} of {} points buffered, last seq taken {}",
+        s.traj_buffered, s.traj_capacity, s.traj_seq
+    );
+    if let Some(dg) = &diag {
+        println!("points      {}", trajectory_text(dg));
+    }
     Ok(())
 }
 

@@ -8,6 +8,7 @@ mod plot_csv;
 mod sim;
 mod sim_output;
 mod step;
+mod timing;
 mod tools;
 mod watch;
 

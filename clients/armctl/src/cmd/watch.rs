@@ -96,13 +96,17 @@ pub fn run(args: &WatchArgs) -> anyhow::Result<()> {
 fn text_line(s: &State) -> String {
     let v = |a: [f64; 3], p: usize| format!("{:+.p$} {:+.p$} {:+.p$}", a[0], a[1], a[2]);
     format!(
-        "seq {:>10}  {:<9}  q {}  q_des {}  tau {}  tip {}",
+        "seq {:>10}  {:<9}  q {}  q_des {}  tau {}  tip {}  cycle {:>6.1}/{:>6.1} µs wall/CPU  buffer {:>4}/{}",
         s.seq,
         mode_text(s.mode),
         v(s.q, 4),
         v(s.q_des, 4),
         v(s.tau, 3),
-        v(s.tip_in, 3)
+        v(s.tip_in, 3),
+        s.cycle_ns as f64 / 1e3,
+        f64::from(s.cycle_cpu_ns) / 1e3,
+        s.traj_buffered,
+        s.traj_capacity
     )
 }
 
@@ -115,5 +119,36 @@ fn json_line(s: &State) -> serde_json::Value {
         "q_des": s.q_des,
         "tau": s.tau,
         "tip_in": s.tip_in,
+        "cycle_ns": s.cycle_ns,
+        "cycle_cpu_ns": s.cycle_cpu_ns,
+        "traj_buffered": s.traj_buffered,
+        "traj_capacity": s.traj_capacity,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_line_shows_the_cycle_times_and_the_buffer_fill() {
+        let s = State {
+            seq: 7,
+            cycle_ns: 25_300,
+            cycle_cpu_ns: 11_040,
+            traj_buffered: 42,
+            traj_capacity: 4096,
+            ..State::default()
+        };
+        let line = text_line(&s);
+        assert!(
+            line.ends_with("cycle   25.3/  11.0 µs wall/CPU  buffer   42/4096"),
+            "{line}"
+        );
+        let j = json_line(&s);
+        assert_eq!(
+            (j["cycle_cpu_ns"].as_u64(), j["traj_buffered"].as_u64()),
+            (Some(11_040), Some(42))
+        );
+    }
 }

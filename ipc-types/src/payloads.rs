@@ -361,7 +361,10 @@ mod tests {
         assert_eq!(offset_of!(Reply, message), 120);
         assert_eq!(offset_of!(Reply, holder_name), 216);
         assert_eq!(size_of::<Event>(), 32);
-        assert_eq!((size_of::<Diagnostics>(), align_of::<Diagnostics>()), (1104, 8));
+        assert_eq!(
+            (size_of::<Diagnostics>(), align_of::<Diagnostics>()),
+            (1104, 8)
+        );
         assert_eq!(offset_of!(Diagnostics, setpoints_rejected), 32);
         assert_eq!(offset_of!(Diagnostics, latency_hist), 120);
         assert_eq!(offset_of!(Diagnostics, cycle_hist), 376);

@@ -177,7 +177,12 @@ mod tests {
                 panic!("following at {ms} ms");
             };
             let t = ms as f64 * 1e-3;
-            assert!((s.q[0] - q(t)).abs() < 1e-12, "{ms} ms: {} vs {}", s.q[0], q(t));
+            assert!(
+                (s.q[0] - q(t)).abs() < 1e-12,
+                "{ms} ms: {} vs {}",
+                s.q[0],
+                q(t)
+            );
             assert!((s.qd[0] - 3.0 * t * t).abs() < 1e-9);
         }
         assert_eq!(b.len(), 1);

@@ -176,8 +176,13 @@ impl Supervisor {
             Sample::Done(p) => {
                 self.traj.completed += 1;
                 self.hold = p.state.q;
-                self.events
-                    .push(now_ns, EventKind::TrajectoryDone, Mode::Hold, self.faults, 0);
+                self.events.push(
+                    now_ns,
+                    EventKind::TrajectoryDone,
+                    Mode::Hold,
+                    self.faults,
+                    0,
+                );
                 self.set_mode(now_ns, Mode::Hold);
                 Some(Setpoint::rest(p.state.q))
             }

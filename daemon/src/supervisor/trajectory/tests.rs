@@ -47,13 +47,21 @@ fn wave_points(token: u64, every_ms: u64, n: u64) -> Vec<TrajectoryPoint> {
     (0..n)
         .map(|k| {
             let t_ms = k * every_ms;
-            point(token, k + 1, (100 + t_ms) * MS, &wave(t_ms as f64 * 1e-3), 0)
+            point(
+                token,
+                k + 1,
+                (100 + t_ms) * MS,
+                &wave(t_ms as f64 * 1e-3),
+                0,
+            )
         })
         .collect()
 }
 
 fn kinds(s: &mut Supervisor) -> Vec<EventKind> {
-    std::iter::from_fn(|| s.events.pop()).map(|e| e.kind).collect()
+    std::iter::from_fn(|| s.events.pop())
+        .map(|e| e.kind)
+        .collect()
 }
 
 #[test]
@@ -140,7 +148,10 @@ fn a_dry_buffer_stops_the_arm_smoothly_along_its_path_within_the_deceleration_li
     // and the quintic's stop (v0·T/2 with T = 1.5·v0/a) is 1.5 times that.
     let travel = s.desired(ms * MS).unwrap().q[0] - q[dry_at].q[0];
     let expected = 1.5 * v0 * v0 / (2.0 * limit);
-    assert!((travel - expected).abs() < 0.01 * expected, "{travel} vs {expected}");
+    assert!(
+        (travel - expected).abs() < 0.01 * expected,
+        "{travel} vs {expected}"
+    );
     assert_eq!(s.desired((ms + 1) * MS).unwrap().qd, Joints::zeros());
 }
 
@@ -156,7 +167,8 @@ fn every_bad_point_is_refused_with_its_reason_and_the_motion_never_changes() {
                     assert_eq!(s.offer_point(1 * MS, bad), Err(*why), "{why:?}");
                 }
             }
-            s.offer_point(1 * MS, &TrajectoryPoint { token, ..*p }).unwrap();
+            s.offer_point(1 * MS, &TrajectoryPoint { token, ..*p })
+                .unwrap();
         }
         for ms in 100..500 {
             out.push(s.desired(ms * MS).unwrap());
@@ -182,7 +194,11 @@ fn every_bad_point_is_refused_with_its_reason_and_the_motion_never_changes() {
         (7, at(7, &|p| p.t_ns -= 10 * MS), Why::TimeOrder),
         (8, at(8, &|p| p.q[2] = 2.6), Why::OutsideJointLimits),
         (9, at(9, &|p| p.qd[0] = 11.0), Why::OverSpeed),
-        (10, at(10, &|p| p.flags = point_flag::LAST), Why::LastNotAtRest),
+        (
+            10,
+            at(10, &|p| p.flags = point_flag::LAST),
+            Why::LastNotAtRest,
+        ),
         (11, at(11, &|p| p.q[0] += 0.2), Why::Jump),
     ];
     let (with_bad, refused) = follow(&bad);

@@ -394,7 +394,9 @@ fn a_command_of_another_protocol_version_is_refused_naming_it_and_changes_nothin
     let armd = Armd::start("cmd_proto", &[]);
     let conn = Connection::connect(&armd.prefix, "cmd-proto").unwrap();
     let before = snapshot(&conn);
-    for version in [0, 2, u32::MAX] {
+    // An older client (the previous protocol), a newer one, and nonsense.
+    let current = armd_ipc_types::PROTOCOL_VERSION;
+    for version in [0, current - 1, current + 1, u32::MAX] {
         let mut enable = command(C::Enable);
         enable.protocol_version = version;
         let r = raw_request(&armd.prefix, enable);
@@ -411,5 +413,5 @@ fn a_command_of_another_protocol_version_is_refused_naming_it_and_changes_nothin
             "version {version} changed the state"
         );
     }
-    assert_eq!(commands_refused(&conn, 3), 3);
+    assert_eq!(commands_refused(&conn, 4), 4);
 }

@@ -1,5 +1,13 @@
 //! A real `armd` process for one test: its own service prefix, a real `NOTIFY_SOCKET`
 //! that collects its sd_notify messages, stopped with SIGTERM when dropped.
+//!
+//! The daemon runs as shipped: the `[rt]` section's defaults (`config/armd.toml`: control
+//! thread SCHED_FIFO 80 pinned to CPU 1, memory locked, `rt.required = false`), so it gets
+//! them where that is permitted (CI runs as root) and warns once and runs at normal
+//! priority where not. The test process and the clients it starts stay at normal priority,
+//! below the loop, as on a controller: a busy machine then delays the clients, not the
+//! daemon, and the tests see the daemon's own behaviour. [`Armd::control_thread_policy`]
+//! says which it got.
 
 use crate::bin;
 use armd_client::Connection;
@@ -42,16 +50,8 @@ impl Armd {
             }
         });
         let child = Command::new(bin("armd"))
-            // Normal scheduling: tests run in parallel on a shared machine.
-            .args([
-                "--prefix",
-                prefix,
-                "--priority",
-                "0",
-                "--cpu",
-                "-1",
-                "--no-mlock",
-            ])
+            // The shipped real-time settings (see the module documentation).
+            .args(["--prefix", prefix])
             .args(extra)
             .env("NOTIFY_SOCKET", &notify_path)
             .env("WATCHDOG_USEC", "200000")
@@ -73,6 +73,26 @@ impl Armd {
         };
         armd.wait_notice("READY=1", Duration::from_secs(15));
         armd
+    }
+
+    /// The scheduling of the daemon's control thread (`armd-rt`): `Some(priority)` when it
+    /// runs SCHED_FIFO, `None` when at normal priority (real-time not permitted here).
+    pub fn control_thread_policy(&self) -> Option<i32> {
+        let pid = self.child.id();
+        let tasks = std::fs::read_dir(format!("/proc/{pid}/task")).expect("armd's tasks");
+        for task in tasks.map(|t| t.unwrap().path()) {
+            let comm = std::fs::read_to_string(task.join("comm")).unwrap_or_default();
+            if comm.trim() != "armd-rt" {
+                continue;
+            }
+            let tid: libc::pid_t = task.file_name().unwrap().to_str().unwrap().parse().unwrap();
+            // SAFETY: plain queries of a thread of our own child; `param` is writable.
+            let policy = unsafe { libc::sched_getscheduler(tid) };
+            let mut param = libc::sched_param { sched_priority: 0 };
+            let got = unsafe { libc::sched_getparam(tid, &mut param) };
+            return (policy == libc::SCHED_FIFO && got == 0).then_some(param.sched_priority);
+        }
+        panic!("armd has no armd-rt thread");
     }
 
     /// Every sd_notify message received so far.

@@ -185,8 +185,11 @@ struct Rate {
     longest_skip: u64,
     /// Samples the recorder missed (its thread starved for longer than its buffer).
     lost: u64,
-    /// The daemon's compute time per cycle (read to publish, preemption included), µs:
-    /// median, 99th percentile, max.
+    /// The control thread's CPU time per cycle (`cycle_cpu_ns`), µs: median, 99th
+    /// percentile, max. The daemon's own work, what the tests judge.
+    cycle_cpu_us: [u64; 3],
+    /// The same cycles' wall-clock time (`cycle_ns`, preemption and host stalls
+    /// included), µs: context only.
     cycle_us: [u64; 3],
     /// Wake-up latency after the deadline, µs: median, 99th percentile, max.
     wake_us: [u64; 3],
@@ -199,15 +202,37 @@ fn spread(mut v: Vec<u64>) -> [u64; 3] {
     [at(0.5), at(0.99), at(1.0)]
 }
 
+/// The 99th percentile of the control thread's CPU time per cycle that a test accepts as
+/// "the loop left alone", µs: half the 1 ms period, so that 99 % of the cycles leave at
+/// least half the period for the wake-up. Measured here (SCHED_FIFO, 2 vCPUs, builds
+/// running beside): p99 10-30 µs on a quiet daemon; about 300 µs with fifty clients
+/// churning, since the cycles that connect or drop a client's ports do that work inside
+/// iceoryx2's send and receive calls (with or without locked memory: the same). A loop that
+/// did work per client per cycle, or waited on a dead client's resource, would exceed the
+/// period. The bound is on CPU time, which leaves out the time the thread was preempted or
+/// its vCPU taken away by the host (the wall-clock p99 of the same cycles was the same at
+/// SCHED_FIFO, and its maximum 125 ms): it holds whatever else the machine runs. The
+/// wall-clock figures are printed beside it.
+const CYCLE_CPU_P99_US: u64 = 500;
+
+/// How the daemon's control thread is scheduled, for the reports (read while it runs).
+fn sched(armd: &Armd) -> String {
+    match armd.control_thread_policy() {
+        Some(p) => format!("SCHED_FIFO {p}"),
+        None => "at normal priority (real-time not permitted)".into(),
+    }
+}
+
 /// The loop ran on its grid and accounted for every deadline: each sample's time is the
 /// previous one's plus one period per cycle run and per deadline counted as skipped; and
-/// the daemon's own work (`cycle_ns`, read to publish) fit the period in 99 % of cycles.
-/// Skipped deadlines are wake-up latency (`wake_latency_ns`): this shared 2-core machine,
-/// at load 30-60 from other builds, stalls the normal-priority test daemon for up to
-/// seconds, and the recorder's thread misses samples. Those are the machine's: printed,
-/// not asserted. A daemon stuck on a dead client's resource would publish nothing more,
-/// and the callers wait for later states with deadlines.
-fn assert_kept_rate(states: &[State], what: &str) -> Rate {
+/// the daemon's own work (`cycle_cpu_ns`, the control thread's CPU time from plant read to
+/// publish) stayed within [`CYCLE_CPU_P99_US`] in 99 % of cycles. Skipped deadlines are
+/// wake-up latency (`wake_latency_ns`): this shared 2-core machine stalls a vCPU for about
+/// 100 ms when the guest uses more than one CPU, and the recorder's thread (at normal
+/// priority) misses samples. Those are the machine's: printed, not asserted. A daemon stuck
+/// on a dead client's resource would publish nothing more, and the callers wait for later
+/// states with deadlines.
+fn assert_kept_rate(sched: &str, states: &[State], what: &str) -> Rate {
     assert!(states.len() > 100, "{what}: only {} states", states.len());
     let (mut longest_skip, mut lost) = (0, 0);
     for w in states.windows(2) {
@@ -228,12 +253,12 @@ fn assert_kept_rate(states: &[State], what: &str) -> Rate {
         skipped: last.overruns - first.overruns,
         longest_skip,
         lost,
+        cycle_cpu_us: spread(states.iter().map(|s| u64::from(s.cycle_cpu_ns)).collect()),
         cycle_us: spread(states.iter().map(|s| s.cycle_ns).collect()),
         wake_us: spread(states.iter().map(|s| s.wake_latency_ns).collect()),
     };
-    eprintln!("{what}: {rate:?}");
-    // The daemon's own work: 99 % of the cycles, preemption included, within the period.
-    assert!(rate.cycle_us[1] < 1000, "{what}: {rate:?}");
+    eprintln!("{what}: {rate:?}; control thread {sched}");
+    assert!(rate.cycle_cpu_us[1] < CYCLE_CPU_P99_US, "{what}: {rate:?}");
     rate
 }
 
@@ -284,7 +309,38 @@ fn poll_until(timeout: Duration, what: &str, mut cond: impl FnMut() -> bool) {
 /// Ports on the daemon's services as iceoryx2 counts them (a dead process's ports count
 /// until its node is cleaned up): (state publishers, state subscribers, command servers,
 /// command clients).
+///
+/// Creating the node cleans up dead nodes, and iceoryx2 0.9.3's cleanup waits forever on a
+/// zero-size shared-memory file (`posix_shared_memory::open_impl`, the `MappingSizeIsZero`
+/// case has no timeout): one that a client SIGKILLed between creating a connection's file
+/// and sizing it leaves behind. Seen once in the churn test. So this gives up after a while
+/// and names the files, instead of hanging the test run.
 fn ports(prefix: &str) -> (usize, usize, usize, usize) {
+    let (tx, rx) = mpsc::channel();
+    let p = prefix.to_string();
+    std::thread::spawn(move || {
+        let _ = tx.send(count_ports(&p));
+    });
+    rx.recv_timeout(T * 6).unwrap_or_else(|_| {
+        let empty: Vec<String> = std::fs::read_dir("/dev/shm")
+            .map(|d| {
+                d.filter_map(Result::ok)
+                    .filter(|e| e.file_name().to_string_lossy().starts_with("iox2_"))
+                    .filter(|e| e.metadata().is_ok_and(|m| m.len() == 0))
+                    .map(|e| e.path().display().to_string())
+                    .collect()
+            })
+            .unwrap_or_default();
+        panic!(
+            "creating an iceoryx2 node did not return within {:?}: its dead-node cleanup \
+             waits on a zero-size shared-memory file left by a SIGKILLed client (iceoryx2 \
+             0.9.3), not on the daemon; zero-size iox2 files: {empty:?}",
+            T * 6
+        )
+    })
+}
+
+fn count_ports(prefix: &str) -> (usize, usize, usize, usize) {
     let node = NodeBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()
@@ -328,7 +384,7 @@ fn a_killed_setpoint_streamer_costs_the_loop_nothing_and_the_next_client_streams
         s.mode == Mode::Hold.code()
     });
     assert_next_client_takes_control_and_streams(&armd);
-    assert_kept_rate(&rec.stop(), "streamer killed");
+    assert_kept_rate(&sched(&armd), &rec.stop(), "streamer killed");
 }
 
 #[test]
@@ -355,7 +411,7 @@ fn a_client_killed_while_holding_control_leaves_the_arm_holding_and_control_free
     assert_eq!(after.mode, Mode::Hold.code());
     assert_eq!(after.q_des, before.q_des);
     assert_next_client_takes_control_and_streams(&armd);
-    assert_kept_rate(&rec.stop(), "holder killed");
+    assert_kept_rate(&sched(&armd), &rec.stop(), "holder killed");
 }
 
 #[test]
@@ -390,7 +446,11 @@ fn clients_killed_before_reading_their_reply_leave_no_stale_ports() {
     let (pubs, _, servers, clients) = ports(&armd.prefix);
     assert_eq!((pubs, servers, clients), (1, 1, 1));
     assert_next_client_takes_control_and_streams(&armd);
-    assert_kept_rate(&rec.stop(), "clients killed before their reply");
+    assert_kept_rate(
+        &sched(&armd),
+        &rec.stop(),
+        "clients killed before their reply",
+    );
 }
 
 #[test]
@@ -425,7 +485,7 @@ fn killed_monitors_give_their_subscriber_ports_back() {
     ok(&watch);
     assert_eq!(stdout(&watch).lines().count(), 3);
     assert_next_client_takes_control_and_streams(&armd);
-    assert_kept_rate(&rec.stop(), "monitors killed");
+    assert_kept_rate(&sched(&armd), &rec.stop(), "monitors killed");
 }
 
 /// Sets the nice value of every thread of process `pid` (on Linux, nice is per thread).
@@ -464,8 +524,9 @@ fn fifty_clients_churning_during_a_setpoint_stream_leave_the_loop_and_tracking_a
     // the stream; the wobble stays within the jump limit however long the stall.
     let (armd, _) = traj_daemon("lc_churn", "[daemon]\nsetpoint_timeout_ms = 1000.0\n");
     ok(&armd.armctl("enable", &[]));
-    // Priorities as on a controller (armd SCHED_FIFO, clients below), as far as nice can;
-    // the churners renice themselves to 10.
+    // Priorities as on a controller: the harness runs armd's control thread SCHED_FIFO as
+    // shipped (where permitted); its other threads get nice -10, the streamer -5, and the
+    // churners renice themselves to 10.
     renice(armd.child.id(), -10);
     let rec = Recorder::start(&armd.prefix);
     let mut churners: Vec<Child> = (0..50).map(|_| spawn_churner(&armd.prefix)).collect();
@@ -490,10 +551,11 @@ fn fifty_clients_churning_during_a_setpoint_stream_leave_the_loop_and_tracking_a
     let end = wait_state(&conn, T, "still tracking", |_| true);
     sigkill(&mut streamer);
     let states = rec.stop();
-    let rate = assert_kept_rate(&states, "fifty clients churning");
     // The daemon's own work per cycle, connecting and dropping the churners' ports
-    // included, stays well inside the period; skipped deadlines are wake-up latency.
-    assert!(rate.cycle_us[1] < 500, "{rate:?}");
+    // included, stays well inside the period (judged on its CPU time: the wall-clock
+    // cycle time of a daemon beside fifty client processes on two CPUs measures the
+    // scheduler); skipped deadlines are wake-up latency.
+    assert_kept_rate(&sched(&armd), &states, "fifty clients churning");
     let streamed: Vec<&State> = states
         .iter()
         .filter(|s| s.seq >= start.seq && s.seq <= end.seq)
@@ -646,11 +708,12 @@ fn sigterm_during_a_trajectory_publishes_zero_torque_last_then_exits_0_with_stop
     wait_state(&conn, T * 4, "tracking the circle under torque", |s| {
         s.mode == Mode::Tracking.code() && s.tau.iter().any(|t| t.abs() > 0.05)
     });
+    let scheduled = sched(&armd);
     let status = armd.terminate();
     assert_eq!(status.code(), Some(0), "exit after SIGTERM");
     armd.wait_notice("STOPPING=1", T);
     let states = rec.stop();
-    assert_kept_rate(&states, "to the SIGTERM");
+    assert_kept_rate(&scheduled, &states, "to the SIGTERM");
     // Tracking under torque up to the SIGTERM, then one last state: zero torque, Disabled.
     let (before, last) = states.split_at(states.len() - 1);
     let last = last[0];

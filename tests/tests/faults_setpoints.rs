@@ -473,20 +473,28 @@ fn a_setpoint_flood_from_several_publishers_is_bounded_and_only_the_holder_is_fo
         assert_eq!(w[1].t_ns - w[0].t_ns, 1_000_000 * (1 + skipped));
     }
     // The daemon's own work per cycle stays bounded (its setpoint queue holds 16 samples):
-    // its median compute time is well inside the period. Skipped deadlines are
-    // the shared machine's wake-up latency and are only printed.
-    let mut compute: Vec<u64> = h.seen.iter().map(|s| s.cycle_ns).collect();
-    compute.sort_unstable();
-    let median = compute[compute.len() / 2];
+    // the median CPU time of the control thread per cycle is well inside the period, a
+    // tenth of it (a cycle's own work is 10-30 µs here; validating 16 setpoints adds a few
+    // µs). CPU time leaves out preemption and host stalls, so the bound holds on a busy
+    // machine; the wall-clock cycle time and the skipped deadlines (the shared machine's
+    // wake-up latency) are only printed.
+    let mut cpu: Vec<u64> = h.seen.iter().map(|s| u64::from(s.cycle_cpu_ns)).collect();
+    cpu.sort_unstable();
+    let median = cpu[cpu.len() / 2];
+    let mut wall: Vec<u64> = h.seen.iter().map(|s| s.cycle_ns).collect();
+    wall.sort_unstable();
     let (first, last) = (h.seen[0], *h.seen.last().unwrap());
     println!(
-        "{} cycles, {} deadlines skipped, cycle compute median {} us, max {} us",
+        "{} cycles, {} deadlines skipped, cycle CPU median {} us, max {} us; wall-clock \
+         median {} us, max {} us",
         last.seq - first.seq,
         last.overruns - first.overruns,
         median / 1000,
-        compute.last().unwrap() / 1000
+        cpu.last().unwrap() / 1000,
+        wall[wall.len() / 2] / 1000,
+        wall.last().unwrap() / 1000
     );
-    assert!(median < 1_000_000, "median cycle {median} ns");
+    assert!(median < 100_000, "median cycle CPU time {median} ns");
     // Reported, but not flooded: at most one event per reason per second.
     let rejected_events = events
         .wait(Duration::from_millis(100))

@@ -7,7 +7,8 @@
 //! - the counters agree: every state sample arrives in sequence (our subscriber and the
 //!   logger's files), `Diagnostics.cycles` is the number of states published, setpoints
 //!   accepted plus rejected equal those the clients sent, and no counter ever goes back;
-//! - no deadline is missed because of the daemon's own work (see [`Overrun`]).
+//! - no deadline is missed because of the daemon's own work (see [`Overrun`]), judged on
+//!   the control thread's CPU time per cycle (`cycle_cpu_ns`).
 //!
 //! `ARMD_SOAK_S=3600 cargo test -p armd-tests --test soak -- --nocapture` for an hour.
 
@@ -56,13 +57,15 @@ fn rss_kib(pid: u32) -> u64 {
 ///
 /// `b.overruns > a.overruns` means the ticker skipped deadlines before cycle k: cycle k−1
 /// ended after the deadline of cycle k. Cycle k−1 woke `a.wake_latency_ns` after its
-/// deadline and then computed for `b.cycle_ns` (each state carries the *previous* cycle's
-/// compute time), so it ended at about `deadline + wake_latency + cycle_ns`, and missed
-/// the next deadline when that exceeds one period. The cause is the daemon's own if
-/// `b.cycle_ns > period`: even a punctual wake-up would have missed the next deadline.
-/// Otherwise the compute fitted in the period and the host handed the CPU back late:
-/// before the cycle (wake-up latency) or, when even `wake_latency + cycle_ns` fits, in the
-/// few instructions between the end of the measured cycle and the next sleep.
+/// deadline and then ran for `b.cycle_ns` of wall-clock time (each state carries the
+/// *previous* cycle's times), of which `b.cycle_cpu_ns` was the control thread's own CPU
+/// time; it ended at about `deadline + wake_latency + cycle_ns`, and missed the next
+/// deadline when that exceeds one period. The cause is the daemon's own if
+/// `b.cycle_cpu_ns > period`: its own work alone, without any preemption, would have
+/// missed the next deadline even after a punctual wake-up. Otherwise the machine took the
+/// CPU away: before the cycle (wake-up latency), in mid-cycle (`cycle_ns` well above
+/// `cycle_cpu_ns`: preemption, or the host stalling the vCPU), or in the few instructions
+/// between the end of the measured cycle and the next sleep.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Overrun {
     Daemon,
@@ -73,33 +76,11 @@ fn overrun(a: &State, b: &State) -> Option<Overrun> {
     if b.overruns == a.overruns {
         return None;
     }
-    Some(if b.cycle_ns > PERIOD_NS {
+    Some(if u64::from(b.cycle_cpu_ns) > PERIOD_NS {
         Overrun::Daemon
     } else {
         Overrun::Host
     })
-}
-
-/// Puts the daemon's control thread (`armd-rt`) on SCHED_FIFO at `priority`, as deployed
-/// (`rt.priority`; the harness starts armd at normal priority for tests that run side by
-/// side). At normal priority, a busy machine preempts the thread in mid-cycle and its
-/// compute time would include other processes' time slices; real-time, `cycle_ns` is the
-/// daemon's own work. Returns false where real-time scheduling is not permitted.
-fn make_control_thread_real_time(pid: u32, priority: i32) -> bool {
-    let tasks = std::fs::read_dir(format!("/proc/{pid}/task")).expect("tasks");
-    for task in tasks.map(|t| t.unwrap().path()) {
-        let comm = std::fs::read_to_string(task.join("comm")).unwrap_or_default();
-        if comm.trim() != "armd-rt" {
-            continue;
-        }
-        let tid: libc::pid_t = task.file_name().unwrap().to_str().unwrap().parse().unwrap();
-        let param = libc::sched_param {
-            sched_priority: priority,
-        };
-        // SAFETY: a valid sched_param for a thread of our own child.
-        return unsafe { libc::sched_setscheduler(tid, libc::SCHED_FIFO, &param) } == 0;
-    }
-    panic!("armd has no armd-rt thread");
 }
 
 /// The trajectory client: laps of the circle and the figure-eight, one `arm-traj` run
@@ -210,7 +191,10 @@ struct Seen {
     diagnostics: u64,
     last_diag: Option<Diagnostics>,
     worst_cycle_ns: u64,
-    /// Every cycle's compute time, ns (a two-minute soak holds 120 000: 1 MB).
+    worst_cycle_cpu_ns: u64,
+    /// Every cycle's CPU time and wall-clock time, ns (a two-minute soak holds 120 000 of
+    /// each: 1.4 MB).
+    cycle_cpu_ns: Vec<u32>,
     cycle_ns: Vec<u64>,
 }
 
@@ -232,6 +216,8 @@ impl Seen {
         }
         self.first_seq.get_or_insert(s.seq);
         self.worst_cycle_ns = self.worst_cycle_ns.max(s.cycle_ns);
+        self.worst_cycle_cpu_ns = self.worst_cycle_cpu_ns.max(u64::from(s.cycle_cpu_ns));
+        self.cycle_cpu_ns.push(s.cycle_cpu_ns);
         self.cycle_ns.push(s.cycle_ns);
         self.last = Some(*s);
         self.states += 1;
@@ -268,12 +254,19 @@ fn monotonic(p: &Diagnostics, d: &Diagnostics) {
             x.events_dropped,
             x.latency_max_ns,
             x.cycle_max_ns,
+            x.cycle_cpu_max_ns,
+            x.points_accepted,
+            x.points_lost,
+            x.traj_underruns,
+            x.traj_completed,
         ]
     };
     let arrays = |x: &Diagnostics| {
         let mut v = x.setpoints_rejected.to_vec();
         v.extend(x.latency_hist);
         v.extend(x.cycle_hist);
+        v.extend(x.cycle_cpu_hist);
+        v.extend(x.points_rejected);
         v
     };
     let back = |a: &[u64], b: &[u64]| a.iter().zip(b).any(|(a, b)| b < a);
@@ -305,10 +298,12 @@ fn a_long_run_keeps_memory_flat_and_counters_consistent_and_no_overrun_is_the_da
     let cfg = dir.join("armd.toml");
     std::fs::write(&cfg, "[daemon]\nsetpoint_timeout_ms = 1000\n").unwrap();
     let cfg = cfg.to_str().unwrap().to_string();
+    // Started as shipped: the control thread SCHED_FIFO, pinned, where permitted.
     let armd = Armd::start("soak", &["--config", &cfg]);
     let pid = armd.child.id();
-    if !make_control_thread_real_time(pid, 20) {
-        eprintln!("soak: SCHED_FIFO not permitted: cycle times include preemption");
+    match armd.control_thread_policy() {
+        Some(p) => eprintln!("soak: control thread SCHED_FIFO {p}"),
+        None => eprintln!("soak: SCHED_FIFO not permitted: the loop runs at normal priority"),
     }
     let conn = Connection::connect(&armd.prefix, "soak").unwrap();
     let states = conn.state_subscriber().unwrap();
@@ -386,8 +381,8 @@ fn a_long_run_keeps_memory_flat_and_counters_consistent_and_no_overrun_is_the_da
     eprintln!(
         "soak {soak} s: {} states, {} diagnostics; {} arm-traj runs, {} setpoints sent, \
          {} accepted, {rejected} rejected; overruns {} (host {}, daemon {}); worst cycle \
-         {} µs, worst wake-up {} µs; RSS {} → {} KiB (growth {growth} KiB after {warm} s, \
-         trend {trend} KiB); monitor printed {} lines",
+         {} µs CPU, {} µs wall-clock, worst wake-up {} µs; RSS {} → {} KiB (growth \
+         {growth} KiB after {warm} s, trend {trend} KiB); monitor printed {} lines",
         seen.states,
         seen.diagnostics,
         totals.runs,
@@ -396,6 +391,7 @@ fn a_long_run_keeps_memory_flat_and_counters_consistent_and_no_overrun_is_the_da
         last.overruns,
         seen.host_overruns,
         seen.daemon_overruns.len(),
+        seen.worst_cycle_cpu_ns / 1000,
         seen.worst_cycle_ns / 1000,
         last.latency_max_ns / 1000,
         rss[0],
@@ -403,14 +399,14 @@ fn a_long_run_keeps_memory_flat_and_counters_consistent_and_no_overrun_is_the_da
         watched.lines().count(),
     );
     eprintln!(
-        "rejections by reason {:?}; commands ok {}; the daemon's own overruns (cycle_ns, \
-         wake_latency_ns of the cycle before): {:?}",
+        "rejections by reason {:?}; commands ok {}; the daemon's own overruns (seq, \
+         cycle_cpu_ns, cycle_ns, wake_latency_ns of the cycle before): {:?}",
         last.setpoints_rejected,
         last.commands_ok,
         seen.daemon_overruns
             .iter()
             .take(10)
-            .map(|(a, b)| (b.seq, b.cycle_ns, a.wake_latency_ns))
+            .map(|(a, b)| (b.seq, b.cycle_cpu_ns, b.cycle_ns, a.wake_latency_ns))
             .collect::<Vec<_>>()
     );
     assert_eq!(status.code(), Some(0), "armd's exit");
@@ -454,29 +450,43 @@ fn a_long_run_keeps_memory_flat_and_counters_consistent_and_no_overrun_is_the_da
     assert_eq!((last.setpoint_timeouts, last.events_dropped), (0, 0));
     assert_eq!(last.commands_refused, 0, "{last:?}");
 
-    // Overruns. The host's are reported. The daemon's own: a cycle whose compute time alone
-    // exceeds the period. But a vCPU the hypervisor takes away in mid-cycle inflates
-    // cycle_ns too, and the guest cannot tell that time from its own work (seen here: one
-    // 5.9 ms cycle in two minutes, at SCHED_FIFO, while the same cycle computes in 1–2 µs
-    // in-process). So the daemon's work is judged by its distribution: p99.9 of the cycle
-    // far inside the period (a regression that made cycles slow would move it), and the
-    // cycles over a period rare outliers (at most one in 10 000), each printed above.
-    let mut cycles = std::mem::take(&mut seen.cycle_ns);
-    cycles.sort_unstable();
-    let p999 = cycles[cycles.len() * 999 / 1000];
+    // Overruns. The host's are reported. The daemon's own: a cycle whose CPU time alone
+    // exceeds the period. Its work is judged by its CPU time (`cycle_cpu_ns`), which leaves
+    // out the time the thread was preempted or its vCPU taken away by the host: the
+    // wall-clock time (`cycle_ns`) includes those, and the guest cannot tell them from its
+    // own work (seen: one 5.9 ms wall-clock cycle in two minutes, at SCHED_FIFO, while the
+    // same cycle computes in 1-2 µs in-process); it is printed beside. p99.9 of the CPU
+    // time must stay under a quarter of the period: measured here p50 15 µs, p99.9 64 µs,
+    // max 0.7 ms (two CPU-bound processes beside, load 19), the tail being the cycles that
+    // connect a client's ports (an arm-traj run every few seconds) or see the kernel's
+    // CPU-time clock (kvm-clock on this VM) jump against CLOCK_MONOTONIC, so about four
+    // times the measured tail: a regression that made every cycle slow would cross it, the
+    // machine's load does not. The cycles whose CPU time alone exceeds the period must be
+    // rare (at most one in 10 000), each printed above.
+    let p = |v: &[u64], q: f64| v[((v.len() - 1) as f64 * q) as usize];
+    let mut cpu: Vec<u64> = seen.cycle_cpu_ns.iter().map(|&c| u64::from(c)).collect();
+    cpu.sort_unstable();
+    let mut wall = std::mem::take(&mut seen.cycle_ns);
+    wall.sort_unstable();
+    let p999 = p(&cpu, 0.999);
     eprintln!(
-        "cycle p50 {} µs, p99.9 {} µs",
-        cycles[cycles.len() / 2] / 1000,
-        p999 / 1000
+        "cycle CPU p50 {} µs, p99.9 {} µs, max {} µs; wall-clock p50 {} µs, p99.9 {} µs, \
+         max {} µs",
+        p(&cpu, 0.5) / 1000,
+        p999 / 1000,
+        p(&cpu, 1.0) / 1000,
+        p(&wall, 0.5) / 1000,
+        p(&wall, 0.999) / 1000,
+        p(&wall, 1.0) / 1000,
     );
     assert!(
         p999 < PERIOD_NS / 4,
-        "the daemon's cycle p99.9 is {p999} ns, a quarter of the period is {} ns",
+        "the daemon's cycle CPU time p99.9 is {p999} ns, a quarter of the period is {} ns",
         PERIOD_NS / 4
     );
     assert!(
         seen.daemon_overruns.len() as u64 <= seen.states / 10_000,
-        "{} deadlines missed by cycles longer than the period in {} cycles: {:#?}",
+        "{} deadlines missed by cycles whose CPU time exceeded the period in {} cycles: {:#?}",
         seen.daemon_overruns.len(),
         seen.states,
         seen.daemon_overruns

@@ -78,8 +78,9 @@ fn request_then_stop(prefix: &str) {
 }
 
 fn churn(prefix: &str, pause: Duration) {
-    // Below the daemon and the streaming client, as on a real controller where armd runs
-    // SCHED_FIFO: the tests run armd at normal priority, and fifty churners at the same
+    // Below the daemon and the streaming client, as on a real controller: armd's control
+    // thread runs SCHED_FIFO where permitted (the test harness starts it as shipped), its
+    // other threads and the streamer at normal priority, and fifty churners at their
     // priority on two cores would only measure the scheduler. The churn itself (ports
     // coming and going, dead nodes to clean up) is what meets the daemon.
     // SAFETY: setpriority on this process only.

@@ -5,8 +5,10 @@ documented in ipc-types/README.md (no Rust involved).
     pip install -r clients/python/requirements.txt
     python3 clients/python/read_state.py [--prefix arm/] [--count 10]
 
-Prints one line per sample: sequence number, mode, joint angles (rad), tip (in). Exits 2
-when no daemon is running on the prefix, and checks that sequence numbers are contiguous.
+Prints one line per sample: sequence number, mode, joint angles (rad), tip (in), and the
+previous cycle's wall-clock and CPU time (µs). Exits 2 when no daemon is running on the
+prefix or it speaks another protocol version, and checks that sequence numbers are
+contiguous.
 """
 
 import argparse
@@ -17,10 +19,12 @@ import time
 import iceoryx2 as iox2
 
 MODES = ["disabled", "hold", "tracking", "moving", "faulted", "e-stopped"]
+PROTOCOL_VERSION = 2
 
 
 class State(ctypes.Structure):
-    """`armd::State`, 264 bytes, fields in the order and types of ipc-types/README.md."""
+    """`armd::State` of protocol 2, 288 bytes, fields in the order and types of
+    ipc-types/README.md."""
 
     _fields_ = [
         ("seq", ctypes.c_uint64),
@@ -42,7 +46,11 @@ class State(ctypes.Structure):
         ("controller", ctypes.c_uint32),
         ("faults", ctypes.c_uint32),
         ("flags", ctypes.c_uint32),
-        ("reserved", ctypes.c_uint32),
+        ("cycle_cpu_ns", ctypes.c_uint32),
+        ("traj_seq", ctypes.c_uint64),
+        ("traj_rejected", ctypes.c_uint64),
+        ("traj_buffered", ctypes.c_uint32),
+        ("traj_capacity", ctypes.c_uint32),
     ]
 
     @staticmethod
@@ -56,7 +64,7 @@ def main() -> int:
     parser.add_argument("--prefix", default="arm/")
     parser.add_argument("--count", type=int, default=10)
     args = parser.parse_args()
-    assert ctypes.sizeof(State) == 264 and ctypes.alignment(State) == 8
+    assert ctypes.sizeof(State) == 288 and ctypes.alignment(State) == 8
 
     iox2.set_log_level(iox2.LogLevel.Error)
     node = iox2.NodeBuilder.new().create(iox2.ServiceType.Ipc)
@@ -79,6 +87,12 @@ def main() -> int:
             time.sleep(0.0005)
             continue
         s = sample.payload().contents
+        if s.protocol_version != PROTOCOL_VERSION:
+            print(
+                f"armd speaks protocol {s.protocol_version}, this client {PROTOCOL_VERSION}",
+                file=sys.stderr,
+            )
+            return 2
         if last is not None and s.seq != last + 1:
             print(f"gap: {last} -> {s.seq}", file=sys.stderr)
         last = s.seq
@@ -86,7 +100,8 @@ def main() -> int:
         mode = MODES[s.mode] if s.mode < len(MODES) else str(s.mode)
         q = " ".join(f"{v:+.4f}" for v in s.q)
         tip = " ".join(f"{v:+.3f}" for v in s.tip_in)
-        print(f"seq {s.seq} {mode} q {q} tip {tip}")
+        cycle = f"cycle {s.cycle_ns / 1e3:.1f} us wall {s.cycle_cpu_ns / 1e3:.1f} us cpu"
+        print(f"seq {s.seq} {mode} q {q} tip {tip} {cycle}")
     return 0 if seen == args.count else 1
 
 

@@ -30,7 +30,10 @@ pub fn now_ns() -> u64 {
 }
 
 /// CPU time this thread has used, ns (`CLOCK_THREAD_CPUTIME_ID`): what the thread itself
-/// costs, apart from the time it was preempted. Real-time safe: vDSO, no allocation.
+/// costs, apart from the time it was preempted. Real-time safe (no allocation, never
+/// blocks), but a system call, not the vDSO: about 1.4 µs on the project's KVM guest with
+/// its mitigations, against 30 ns for [`now_ns`]. The kernel counts it on its scheduler
+/// clock, which on a VM may disagree with CLOCK_MONOTONIC by tens of µs now and then.
 pub fn thread_cpu_ns() -> u64 {
     let mut ts = libc::timespec {
         tv_sec: 0,

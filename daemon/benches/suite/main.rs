@@ -3,9 +3,10 @@
 //!
 //! Run as root on Linux: `cargo bench -p armd --bench suite` (about 10 minutes; writes
 //! `BENCHMARKS.md` at the repository root), `-- --quick` (a smoke run of about 3 minutes;
-//! writes `target/BENCHMARKS-quick.md`), `-- --only sim,cycle,codec,delivery,latency,serial`
-//! for some sections, `-- --out PATH` for another report path. Installs rt-tests
-//! (cyclictest) with apt-get if missing; builds `armctl` and `arm-vdev` (release) first.
+//! writes `target/BENCHMARKS-quick.md`), `-- --only
+//! sim,cycle,codec,delivery,latency,serial,robustness` for some sections, `-- --out PATH` for another report path. Installs rt-tests
+//! (cyclictest) with apt-get if missing; builds `armctl`, `arm-vdev` and `arm-traj`
+//! (release) first.
 
 mod armd_round;
 mod context;
@@ -16,6 +17,7 @@ mod latency;
 mod misses;
 mod procs;
 mod report;
+mod robustness;
 mod serial;
 mod sim;
 mod stats;
@@ -34,7 +36,15 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
 
-const SECTIONS: [&str; 6] = ["latency", "cycle", "delivery", "sim", "codec", "serial"];
+const SECTIONS: [&str; 7] = [
+    "latency",
+    "cycle",
+    "delivery",
+    "sim",
+    "codec",
+    "serial",
+    "robustness",
+];
 
 /// How much each section measures.
 struct Opts {
@@ -47,6 +57,7 @@ struct Opts {
     delivery: delivery::Settings,
     live: latency::Settings,
     serial: serial::Settings,
+    robustness: robustness::Settings,
 }
 
 impl Opts {
@@ -70,6 +81,11 @@ impl Opts {
                     resource_s: 20,
                 },
                 serial: serial::Settings { rounds: 2, secs: 3 },
+                robustness: robustness::Settings {
+                    runs: 3,
+                    stall_runs: 1,
+                    moves: 4,
+                },
             }
         } else {
             Opts {
@@ -91,6 +107,11 @@ impl Opts {
                 serial: serial::Settings {
                     rounds: 3,
                     secs: 10,
+                },
+                robustness: robustness::Settings {
+                    runs: 20,
+                    stall_runs: 3,
+                    moves: 10,
                 },
             }
         };
@@ -212,15 +233,19 @@ fn command_line(o: &Opts) -> String {
 
 fn settings(o: &Opts) -> String {
     let l = &o.live;
+    let r = &o.robustness;
     format!(
         "{} run: live rounds of {} s (A/B alternated {}×), CPU/RSS over {} s, serial {}× {} \
-         s per side",
+         s per side, robustness {} circles per load, {} per stall, {} serial moves",
         if o.quick { "quick" } else { "full" },
         l.round_s,
         latency::ROUNDS,
         l.resource_s,
         o.serial.rounds,
-        o.serial.secs
+        o.serial.secs,
+        r.runs,
+        r.stall_runs,
+        r.moves
     )
 }
 
@@ -242,11 +267,12 @@ fn prepare(o: &Opts, ctx: &mut Vec<String>) {
                 .status();
         }
     }
-    if o.runs("latency") || o.runs("serial") {
-        eprintln!("building the clients: cargo build --release -p armctl -p arm-vdev");
+    if o.runs("latency") || o.runs("serial") || o.runs("robustness") {
+        eprintln!("building the clients: cargo build --release -p armctl -p arm-vdev -p arm-traj");
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
         let _ = Command::new(cargo)
             .args(["build", "--release", "-p", "armctl", "-p", "arm-vdev"])
+            .args(["-p", "arm-traj"])
             .status();
     }
     ctx.push(if procs::recorder_priority(latency::RECORDER_PRIORITY) {
@@ -317,6 +343,9 @@ fn run(o: &Opts, prefix: &str, ctx: &mut Vec<String>) -> Vec<Row> {
     section("codec", ctx, &mut |_| rows.extend(codec_rows(o.codec_runs)));
     section("serial", ctx, &mut |ctx| {
         rows.extend(serial::compare(prefix, o.serial, ctx));
+    });
+    section("robustness", ctx, &mut |ctx| {
+        rows.extend(robustness::rows(prefix, o.robustness, ctx));
     });
     rows
 }

@@ -171,6 +171,9 @@ fn why(r: &Row, rows: &[Row], load: f64) -> String {
             r.ours
         );
     }
+    if r.case.starts_with("robustness") {
+        return robustness_why(r, note);
+    }
     if m == "cycle p99" {
         return format!(
             "the live cycle's p99 was {}: inside the cycle the thread was interrupted or \
@@ -180,4 +183,85 @@ fn why(r: &Row, rows: &[Row], load: f64) -> String {
         );
     }
     "no explanation is recorded for this row; see docs/performance.md.".into()
+}
+
+/// The robustness rows: what the figure means and where the run's details are.
+fn robustness_why(r: &Row, note: String) -> String {
+    let m = r.metric.as_str();
+    let details = format!(
+        "The context lines `{}` give each failed run's reason (arm-traj's last line on \
+         stderr) and the daemon's counters.",
+        r.case
+    );
+    if r.case.contains("serial") {
+        return format!(
+            "on the serial plant beside 2 busy processes: {} ({m}). arm-vdev, the motor \
+             board, runs at normal priority like the clients, so on this 2-vCPU VM it can be \
+             descheduled for longer than the link watchdog (link_timeout_periods, 20 ms), \
+             which the daemon rightly takes for a dead link; an irregular frame rhythm also \
+             feeds the velocity estimate.{note} {details} What would close it: run the \
+             device as a board answers, in time (`arm-vdev --priority`, as the serial tests \
+             do), and stamp sensor frames with the device's time so that late frames do not \
+             distort the speed estimate.",
+            r.ours
+        );
+    }
+    if m.contains("completed") || m == "underrun reported" {
+        return format!(
+            "{} of the runs. {details}{note} What would close it: the failure named there; \
+             a run that fails only under load points at a client that starved for longer \
+             than its look-ahead or a start-up timeout (arm-traj's 1 s command timeout and \
+             0.5 s state silence).",
+            r.ours
+        );
+    }
+    if m == "underruns" {
+        return format!(
+            "{} underrun(s): arm-traj was off the CPU for longer than its 2 s look-ahead, and \
+             the daemon stopped the arm along its path as designed (no fault).{note} {details} \
+             What would close it: a longer --lookahead-s, or arm-traj at a higher priority \
+             (nice -n -5, or SCHED_FIFO below the daemon's).",
+            r.ours
+        );
+    }
+    if m.contains("fault") {
+        return format!(
+            "{}: a safety check of the daemon tripped while a client was loaded or \
+             stopped.{note} {details} What would close it: the check named (an over-speed \
+             from a velocity estimate over irregular cycles points at the loop's timing, \
+             overruns in the context line).",
+            r.ours
+        );
+    }
+    if m.starts_with("tracking RMS") {
+        return format!(
+            "the median tracking RMS with 2 busy processes was {} of that with none ({} \
+             against {}). The daemon follows its buffer whatever the client does, so the \
+             error can grow only through the loop itself: skipped deadlines (overruns, in \
+             the context lines) on a VM that takes a vCPU away for milliseconds once the \
+             guest uses more than one CPU.{note} What would close it: an isolated CPU for \
+             the loop, and more runs to tell a real difference from the spread (min and max \
+             in the context lines).",
+            r.ratio, r.ours, r.reference
+        );
+    }
+    if m.starts_with("desired tip off the circle") {
+        return format!(
+            "the desired tip left the circle by {} during the circle: a stall of the client \
+             changed the path, which the buffer should make impossible (or the stall fell \
+             outside the circle, see the WARNING lines).{note} What would close it: the bug; \
+             `traj_buffer_e2e` (tests/tests/traj_buffer_e2e.rs) checks the same.",
+            r.ours
+        );
+    }
+    if m.starts_with("max |Δq̇d|/Δt") {
+        return format!(
+            "the desired speed changed at {} between two cycles, above the configured stop \
+             deceleration ({}): the stop after the underrun was not smooth, or a jump \
+             happened elsewhere in the run (the figure covers the whole run).{note} What \
+             would close it: the stop segment (`stop_segment`, daemon/src/supervisor).",
+            r.ours, r.reference
+        );
+    }
+    format!("{details}{note}")
 }

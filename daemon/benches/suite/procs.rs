@@ -130,6 +130,36 @@ pub fn spawn_busy_loop() -> Proc {
     Proc::spawn("busy loop", &mut cmd)
 }
 
+/// `armd` as shipped: only the service prefix and `extra` (the plant) on the command line,
+/// so that scheduling, pinning and memory locking are config/armd.toml's defaults.
+pub fn spawn_armd_shipped(prefix: &str, extra: &[String]) -> Proc {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_armd"));
+    cmd.args(["--prefix", prefix])
+        .args(extra)
+        .env("ARMD_LOG", "warn,iceoryx2=error")
+        .stdin(Stdio::null())
+        .stdout(Stdio::null());
+    Proc::spawn("armd", &mut cmd)
+}
+
+/// A CPU-bound shell loop at normal priority, not pinned (the scheduler puts it where it
+/// likes, beside the daemon and its clients). Killed when dropped, and by the kernel if
+/// the thread that started it dies first (`PR_SET_PDEATHSIG`), so that not even a bench
+/// killed outright leaves it spinning.
+pub fn spawn_cpu_hog() -> Proc {
+    use std::os::unix::process::CommandExt;
+    let mut cmd = Command::new("sh");
+    cmd.args(["-c", "while :; do :; done"]).stdin(Stdio::null());
+    // SAFETY: prctl(2) is async-signal-safe and touches no memory of the parent.
+    unsafe {
+        cmd.pre_exec(|| {
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+            Ok(())
+        });
+    }
+    Proc::spawn("busy loop", &mut cmd)
+}
+
 /// `armctl watch` at 10 lines/s, output discarded.
 pub fn spawn_watcher(armctl: &Path, prefix: &str) -> Proc {
     let mut cmd = Command::new(armctl);
@@ -139,12 +169,13 @@ pub fn spawn_watcher(armctl: &Path, prefix: &str) -> Proc {
     Proc::spawn("armctl watch", &mut cmd)
 }
 
-/// The virtual device `arm-vdev` with its defaults, at normal scheduling (the bench's
-/// children start at SCHED_OTHER) and not pinned; stdout (the pty path, then JSON events)
-/// and stderr piped.
-pub fn spawn_vdev(bin: &Path) -> Proc {
+/// The virtual device `arm-vdev` with its defaults but for `args`, at normal scheduling
+/// unless `args` asks otherwise (the bench's children start at SCHED_OTHER) and not pinned;
+/// stdout (the pty path, then JSON events) and stderr piped.
+pub fn spawn_vdev(bin: &Path, args: &[&str]) -> Proc {
     let mut cmd = Command::new(bin);
-    cmd.stdin(Stdio::null())
+    cmd.args(args)
+        .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped());
     Proc::spawn("arm-vdev", &mut cmd)

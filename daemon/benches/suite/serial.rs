@@ -156,7 +156,7 @@ fn summarise(sim: &Summary, serial: &Summary, vdev: &VdevTotals, ctx: &mut Vec<S
 
 /// `target/release/arm-vdev`, built if missing, not runnable or older than the daemon
 /// (it shares the daemon's library and the protocol).
-fn vdev_binary() -> Option<PathBuf> {
+pub fn vdev_binary() -> Option<PathBuf> {
     let armd = Path::new(env!("CARGO_BIN_EXE_armd"));
     let path = armd.with_file_name("arm-vdev");
     let mtime = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
@@ -183,9 +183,9 @@ fn vdev_binary() -> Option<PathBuf> {
 }
 
 /// One running arm-vdev.
-struct Vdev {
-    proc: Proc,
-    path: String,
+pub struct Vdev {
+    pub proc: Proc,
+    pub path: String,
     /// stdout after the path: JSON event lines.
     lines: Receiver<String>,
     stdout: JoinHandle<()>,
@@ -194,9 +194,14 @@ struct Vdev {
 }
 
 impl Vdev {
-    /// Starts the device and waits for the pty path, its first line.
-    fn start(bin: &Path) -> Self {
-        let mut proc = procs::spawn_vdev(bin);
+    /// Starts the device with its defaults and waits for the pty path, its first line.
+    pub fn start(bin: &Path) -> Self {
+        Self::start_with(bin, &[])
+    }
+
+    /// The same with `args`.
+    pub fn start_with(bin: &Path, args: &[&str]) -> Self {
+        let mut proc = procs::spawn_vdev(bin, args);
         let started = Instant::now();
         let out = proc.take_stdout().expect("arm-vdev stdout");
         let mut err = proc.take_stderr().expect("arm-vdev stderr");
@@ -238,7 +243,7 @@ impl Vdev {
     }
 
     /// SIGTERM; the counters of its `stats` line and the other events it reported.
-    fn stop(self) -> VdevRound {
+    pub fn stop(self) -> VdevRound {
         let ticks = procs::cpu_ticks(self.proc.pid()).unwrap_or(0);
         let wall = self.started.elapsed();
         let code = self.proc.terminate(Duration::from_secs(2));
@@ -264,9 +269,11 @@ impl Vdev {
 }
 
 #[derive(Debug, Default)]
-struct VdevRound {
-    stats: Option<String>,
-    events: Vec<String>,
+pub struct VdevRound {
+    /// The device's final `stats` line (JSON).
+    pub stats: Option<String>,
+    /// Its other event lines (JSON).
+    pub events: Vec<String>,
     cpu_ticks: u64,
     wall: Duration,
 }
@@ -341,7 +348,7 @@ impl VdevTotals {
 }
 
 /// The unsigned integer after `"key":` in a flat JSON line (0 if absent).
-fn json_u64(line: &str, key: &str) -> u64 {
+pub fn json_u64(line: &str, key: &str) -> u64 {
     let pat = format!("\"{key}\":");
     line.find(&pat)
         .and_then(|i| {

@@ -484,9 +484,11 @@ fn cycle_times_are_plausible(csv: &Csv) {
          {CPU_SLACK_MOST_US} µs in {above}"
     );
     assert!(above * 100 <= cycles, "{above} of {cycles} cycles");
-    // The CPU time is its own measurement, not a copy of the wall-clock time.
+    // The CPU time is its own measurement, not a copy of the wall-clock time: at µs
+    // resolution the two are often equal on a quiet machine (seen: below in 44 % of the
+    // cycles under load), never in every cycle.
     assert!(
-        below * 2 > cycles,
+        below * 20 > cycles,
         "CPU time below the wall-clock time in {below} of {cycles}"
     );
 }

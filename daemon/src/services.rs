@@ -69,6 +69,9 @@ fn name(prefix: &str, suffix: &str) -> Result<ServiceName, ServiceError> {
 impl Services {
     /// Creates the services under `prefix`; refuses when a daemon already runs there.
     pub fn create(prefix: &str) -> Result<Self, ServiceError> {
+        // Creating a node cleans up dead ones, which hangs on a torn file left by a client
+        // SIGKILLed mid-connection (iceoryx2 0.9.3; see `remove_torn_shared_memory`).
+        armd_ipc_types::remove_torn_shared_memory();
         let node = NodeBuilder::new()
             .name(&NodeName::new("armd").map_err(|e| iox("node name")(&e))?)
             .signal_handling_mode(SignalHandlingMode::Disabled)

@@ -6,9 +6,11 @@
 
 mod codes;
 mod payloads;
+mod torn;
 
 pub use codes::*;
 pub use payloads::*;
+pub use torn::remove_torn_shared_memory;
 
 /// Service names, each under the configured prefix (default `arm/`).
 pub mod service {

@@ -135,6 +135,14 @@ impl std::fmt::Debug for Connection {
     }
 }
 
+impl Drop for Connection {
+    /// Runs before the fields drop: the node's drop cleans up dead nodes, which hangs on a
+    /// torn shared-memory file (see `remove_torn_shared_memory`).
+    fn drop(&mut self) {
+        ipc_types::remove_torn_shared_memory();
+    }
+}
+
 impl Connection {
     /// Opens the daemon's command service under `prefix`; `client_name` names the iceoryx2
     /// node and is sent with every command (for `take-control` and the daemon's logs).
@@ -143,6 +151,8 @@ impl Connection {
             what: "node",
             name: client_name.to_string(),
         })?;
+        // Creating a node cleans up dead ones, which hangs on a torn file (see the function).
+        ipc_types::remove_torn_shared_memory();
         // The clients' own signal handling: iceoryx2 must not swallow Ctrl-C.
         let node = NodeBuilder::new()
             .name(&node_name)

@@ -35,10 +35,12 @@ fn armd_with_timeout(test: &str, vdev: &Vdev, periods: u32) -> SerialArmd {
 fn move_xyz_over_the_serial_link_reaches_the_target() {
     let _one = one_at_a_time();
     // This test is about the move, not the watchdogs: this VM stalls a vCPU for about
-    // 100 ms at a time when busy, which a 20 ms link timeout or a 50 ms device watchdog
-    // would rightly call a dead link. Both get room for that here.
-    let mut vdev = Vdev::start(&["--watchdog-ms", "500"]);
-    let armd = armd_with_timeout("ser_move", &vdev, 200);
+    // 100 ms at a time when busy, and the pty's kernel worker (normal priority) for up to
+    // 500 ms when four CPU-bound processes and builds run beside the tests, which a 20 ms
+    // link timeout or a 50 ms device watchdog would rightly call a dead link. Both get
+    // room for that here.
+    let mut vdev = Vdev::start(&["--watchdog-ms", "1000"]);
+    let armd = armd_with_timeout("ser_move", &vdev, 1000);
     ok(&armd.armctl("enable", &[]));
     ok(&armd.armctl("controller", &["model-ff"]));
     ok(&armd.armctl("move", &["--xyz", "13.5,0,8", "--duration", "2", "--wait"]));
@@ -79,11 +81,10 @@ fn corrupted_frames_are_counted_never_applied_and_never_fault_the_daemon() {
     // This test is about corruption, not scheduling: a loaded machine can take the CPU from
     // either process for tens of milliseconds, which the two watchdogs would rightly call a
     // dead link. Both get room for that here (the stall test checks the watchdogs).
-    let mut vdev = Vdev::start(&["--corrupt", "0.01", "--seed", "7", "--watchdog-ms", "500"]);
-    let dir = armd_tests::scratch_dir("ser_corrupt");
-    let cfg = dir.join("armd.toml");
-    std::fs::write(&cfg, "[serial]\nlink_timeout_periods = 500\n").unwrap();
-    let armd = SerialArmd::start("ser_corrupt", &vdev, &["--config", cfg.to_str().unwrap()]);
+    // (Measured: stalls of the pty path up to 500 ms with four CPU-bound processes and
+    // builds beside the tests on this 2-vCPU VM.)
+    let mut vdev = Vdev::start(&["--corrupt", "0.01", "--seed", "7", "--watchdog-ms", "1000"]);
+    let armd = armd_with_timeout("ser_corrupt", &vdev, 1000);
     ok(&armd.armctl("enable", &[]));
     ok(&armd.armctl("controller", &["model-ff"]));
     // Held away from the hanging pose, so that every torque frame carries real torque.
@@ -147,20 +148,20 @@ fn corrupted_frames_are_counted_never_applied_and_never_fault_the_daemon() {
 #[test]
 fn a_device_stall_faults_the_link_within_the_timeout_with_zero_torque() {
     let _one = one_at_a_time();
-    // A link timeout of 150 cycles and a device watchdog of 300 ms, both longer than the
-    // vCPU stalls of this VM when busy (about 100 ms: the defaults, 20 cycles and 50 ms,
-    // would trip on them before the stall), and a 600 ms stall beyond both, 4 s after the
-    // device starts: well after the daemon has started (about a second) and the move has
-    // ended.
+    // A link timeout of 300 cycles and a device watchdog of 500 ms, both longer than the
+    // stalls of this VM's vCPUs and of the pty's kernel worker when busy (the defaults, 20
+    // cycles and 50 ms, would trip on them before the stall), and a 1 s stall beyond both,
+    // 4 s after the device starts: well after the daemon has started (about a second) and
+    // the move has ended.
     let mut vdev = Vdev::start(&[
         "--stall-ms",
-        "600",
+        "1000",
         "--stall-after-s",
         "4",
         "--watchdog-ms",
-        "300",
+        "500",
     ]);
-    let armd = armd_with_timeout("ser_stall", &vdev, 150);
+    let armd = armd_with_timeout("ser_stall", &vdev, 300);
     ok(&armd.armctl("enable", &[]));
     ok(&armd.armctl(
         "move",
@@ -180,11 +181,11 @@ fn a_device_stall_faults_the_link_within_the_timeout_with_zero_torque() {
         before.tau.iter().any(|t| t.abs() > 0.05),
         "holding: {before:?}"
     );
-    // The link watchdog counts cycles the daemon ran, not time: 150 cycles without a new
+    // The link watchdog counts cycles the daemon ran, not time: 300 cycles without a new
     // measurement after the one that read the device's last answer. Both clocks are
     // CLOCK_MONOTONIC; `a` is the last cycle due before that answer went out, so the answer
     // was read in cycle a or a + 1 (a cycle runs a little after its deadline), and the
-    // fault comes 150 cycles later, or a few more if the pseudo-terminal's kernel worker
+    // fault comes 300 cycles later, or a few more if the pseudo-terminal's kernel worker
     // (normal priority) passed that answer on late.
     let a = got
         .iter()
@@ -194,7 +195,7 @@ fn a_device_stall_faults_the_link_within_the_timeout_with_zero_torque() {
         .seq;
     let cycles = faulted.seq - a;
     assert!(
-        (150..=161).contains(&cycles),
+        (300..=311).contains(&cycles),
         "faulted {cycles} cycles after the cycle before the last answer"
     );
     let after_ms = (faulted.t_ns as f64 - stall as f64) / 1e6;
@@ -207,6 +208,8 @@ fn a_device_stall_faults_the_link_within_the_timeout_with_zero_torque() {
     let later = states_until(&conn, Duration::from_secs(2), "after the stall", |s| {
         s.t_ns > stall + 800_000_000
     });
+    // The device is back after its stall and the helper thread reconnects.
+    armd.wait_log("serial link re-established", Duration::from_secs(5));
     assert!(later
         .iter()
         .all(|s| s.tau == [0.0; 3] && s.faults & fault::LINK != 0));
@@ -222,7 +225,7 @@ fn a_device_stall_faults_the_link_within_the_timeout_with_zero_torque() {
     });
     assert_eq!(s.last().unwrap().faults, 0);
     let log = log_of(armd);
-    assert!(log.contains("new measurement for 150 cycles"), "{log}");
+    assert!(log.contains("new measurement for 300 cycles"), "{log}");
     assert!(log.contains("serial link re-established"), "{log}");
     let stats = vdev.stop();
     assert_eq!(

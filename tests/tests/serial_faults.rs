@@ -25,8 +25,9 @@ use std::time::{Duration, Instant};
 /// armd on `port` with a link watchdog of `periods` cycles (the default is 20). These
 /// tests are about what the daemon counts and how it recovers, not about the watchdog's
 /// timing (serial_e2e's stall test is): on a machine busy with builds, even real-time
-/// processes wait tens of milliseconds for the kernel's own (normal priority) worker that
-/// moves bytes across a pseudo-terminal, which 20 cycles would rightly call a dead link.
+/// processes wait for the kernel's own (normal priority) worker that moves bytes across a
+/// pseudo-terminal, which 20 cycles would rightly call a dead link. Measured on this 2-vCPU
+/// VM with four CPU-bound processes and builds beside the tests: gaps of 100 to 500 ms.
 fn armd_with_timeout(test: &str, port: &str, periods: u32) -> SerialArmd {
     let dir = armd_tests::scratch_dir(&format!("{test}_cfg"));
     let cfg = dir.join("armd.toml");
@@ -39,8 +40,11 @@ fn armd_with_timeout(test: &str, port: &str, periods: u32) -> SerialArmd {
 }
 
 /// The device's own command watchdog, relaxed for the same reason (the stall test checks
-/// it at 50 ms).
-const DEVICE_WATCHDOG: [&str; 2] = ["--watchdog-ms", "500"];
+/// it).
+const DEVICE_WATCHDOG: [&str; 2] = ["--watchdog-ms", "1000"];
+
+/// The link watchdog of the tests that are not about it, cycles.
+const RELAXED_TIMEOUT: u32 = 1000;
 
 /// Enables the daemon and moves the arm to a pose it then holds, away from the hanging pose
 /// so that every torque frame carries real torque. Unhurried (1.5 s): 0.5 s came close enough
@@ -164,7 +168,7 @@ fn dropped_frames_are_counted_as_sequence_gaps_in_diagnostics_and_the_arm_holds(
         DEVICE_WATCHDOG[0],
         DEVICE_WATCHDOG[1],
     ]);
-    let armd = armd_with_timeout("ser_drop", &vdev.path, 200);
+    let armd = armd_with_timeout("ser_drop", &vdev.path, RELAXED_TIMEOUT);
     hold(&armd);
     let conn = Connection::connect(&armd.prefix, "ser-drop").unwrap();
     let (end, w) = hold_through_faults(&mut vdev, &conn);
@@ -211,7 +215,7 @@ fn garbage_between_frames_is_rejected_and_counted_exactly_and_the_decoder_resync
         DEVICE_WATCHDOG[0],
         DEVICE_WATCHDOG[1],
     ]);
-    let armd = armd_with_timeout("ser_garbage", &vdev.path, 200);
+    let armd = armd_with_timeout("ser_garbage", &vdev.path, RELAXED_TIMEOUT);
     hold(&armd);
     let conn = Connection::connect(&armd.prefix, "ser-garbage").unwrap();
     let (end, w) = hold_through_faults(&mut vdev, &conn);
@@ -264,15 +268,16 @@ fn a_device_flooding_bytes_without_a_delimiter_faults_the_link_and_recovers_afte
     flood_faults_the_link_and_recovers("ser_flood_nz", true);
 }
 
-/// 500 ms of nothing but random bytes at 200 kB/s (twice what 921 600 baud carries), no
-/// answer to anything, against a link watchdog of 100 cycles: the link faults with zero
-/// torque, the loop runs on, and after the flood the daemon reconnects, stays faulted
-/// until reset, and then moves the arm again.
+/// 800 ms of nothing but random bytes at 200 kB/s (twice what 921 600 baud carries), no
+/// answer to anything, against a link watchdog of 300 cycles (longer than the pty's stalls
+/// on this machine when busy, see `armd_with_timeout`): the link faults with zero torque,
+/// the loop runs on, and after the flood the daemon reconnects, stays faulted until reset,
+/// and then moves the arm again.
 fn flood_faults_the_link_and_recovers(test: &str, nonzero: bool) {
     let _one = one_at_a_time();
     let mut args = vec![
         "--flood-ms",
-        "500",
+        "800",
         "--flood-after-s",
         "0",
         "--after-usr1",
@@ -283,7 +288,7 @@ fn flood_faults_the_link_and_recovers(test: &str, nonzero: bool) {
         args.push("--flood-nonzero");
     }
     let mut vdev = Vdev::start(&args);
-    let armd = armd_with_timeout(test, &vdev.path, 100);
+    let armd = armd_with_timeout(test, &vdev.path, 300);
     hold(&armd);
     let conn = Connection::connect(&armd.prefix, "ser-flood").unwrap();
     let before = diagnostics_after(&conn, 0, 0);
@@ -296,10 +301,10 @@ fn flood_faults_the_link_and_recovers(test: &str, nonzero: bool) {
     let last_answer = begin["last_sensor_ns"].as_u64().unwrap();
     let faulted = got.last().unwrap();
     assert_eq!(got[got.len() - 2].faults, 0, "healthy until the flood");
-    // 100 cycles the daemon ran without a new measurement after the one that read the
+    // 300 cycles the daemon ran without a new measurement after the one that read the
     // device's last answer, whatever the time they took (cycles the daemon skipped do not
     // count). `a` is the last cycle due before that answer went out: it was read in cycle
-    // a or a + 1, and the fault comes 100 cycles later, or a few more if the
+    // a or a + 1, and the fault comes 300 cycles later, or a few more if the
     // pseudo-terminal's kernel worker passed the answer on late.
     let a = got
         .iter()
@@ -309,7 +314,7 @@ fn flood_faults_the_link_and_recovers(test: &str, nonzero: bool) {
         .seq;
     let cycles = faulted.seq - a;
     assert!(
-        (100..=111).contains(&cycles),
+        (300..=311).contains(&cycles),
         "faulted {cycles} cycles after the cycle before the last answer"
     );
     eprintln!("link fault {cycles} cycles after the cycle before the last answer");
@@ -372,7 +377,7 @@ fn an_unplugged_device_plugged_back_at_the_same_path_reconnects_and_works_after_
     let link = dir.join("ttyARM");
     let link_s = link.to_str().unwrap();
     let mut first = Vdev::start(&["--link", link_s, DEVICE_WATCHDOG[0], DEVICE_WATCHDOG[1]]);
-    let armd = armd_with_timeout("ser_replug", link_s, 200);
+    let armd = armd_with_timeout("ser_replug", link_s, RELAXED_TIMEOUT);
     hold(&armd);
     let conn = Connection::connect(&armd.prefix, "ser-replug").unwrap();
     // Unplugged: the device and its link go.
@@ -448,7 +453,7 @@ fn late_and_bursty_sensor_frames_are_not_motion_no_over_speed_and_the_estimate_s
     // The holds (40 cycles without an answer, more when this machine also delays the pty)
     // must not be a dead link here: this test is about the speed the daemon infers, not
     // about the watchdog.
-    let armd = armd_with_timeout("ser_late", &vdev.path, 500);
+    let armd = armd_with_timeout("ser_late", &vdev.path, RELAXED_TIMEOUT);
     hold(&armd);
     // Soft gains: for 40 ms in every 250 the controller acts on old angles, and the
     // default ones (Kp 60 on a joint with ω ≈ 68 rad/s) shake the arm then, so that its

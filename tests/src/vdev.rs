@@ -324,3 +324,44 @@ pub fn dist_to(s: &State, p: [f64; 3]) -> f64 {
         .sum::<f64>()
         .sqrt()
 }
+
+/// Watches the measured angles of successive states for a reading that was not the arm's.
+/// A bad reading taken as valid is a spike: an angle that leaves its neighbours and comes
+/// straight back at the next measurement. A step alone is no proof: on a busy machine the
+/// pseudo-terminal can hold the answers back for hundreds of milliseconds, and the arm
+/// then really moves (sags a little under the held torque) between two measurements.
+#[derive(Debug, Default)]
+pub struct Spikes {
+    prev: Option<[f64; 3]>,
+    last_step: [f64; 3],
+    /// Largest back-and-forth of a joint angle (the smaller of the two steps), rad.
+    pub worst_spike: f64,
+    /// Largest change of a joint angle between two measurements, rad.
+    pub worst_step: f64,
+}
+
+impl Spikes {
+    /// The angles of the next state (a state that repeats the last measurement is skipped,
+    /// so that a spike held for several cycles is still seen).
+    pub fn push(&mut self, q: &[f64; 3]) {
+        let Some(p) = self.prev.replace(*q) else {
+            return;
+        };
+        if p == *q {
+            return;
+        }
+        for ((&now, &before), last) in q.iter().zip(&p).zip(&mut self.last_step) {
+            let step = now - before;
+            self.worst_step = self.worst_step.max(step.abs());
+            if step * *last < 0.0 {
+                self.worst_spike = self.worst_spike.max(step.abs().min(last.abs()));
+            }
+            *last = step;
+        }
+    }
+}
+
+/// A spike above this is a reading that was not the arm's, rad: 17 encoder counts. The arm
+/// holding still jitters by a count or two, and one measurement's correction after a sag
+/// moves it by a few µrad.
+pub const SPIKE_RAD: f64 = 1e-4;

@@ -10,9 +10,10 @@
 //! `ARMD_LONG_TESTS=1` runs the corruption test for 100 000 frames instead of 5 000.
 
 use armd_client::Connection;
-use armd_ipc_types::{fault, Mode, State};
+use armd_ipc_types::{fault, Mode};
 use armd_tests::vdev::{
-    counter, dist_to, log_of, ok, one_at_a_time, serial_armd, states_until, SerialArmd, Vdev,
+    counter, dist_to, log_of, ok, one_at_a_time, serial_armd, states_until, SerialArmd, Spikes,
+    Vdev, SPIKE_RAD,
 };
 use armd_tests::{bin, stderr, stdout};
 use serde_json::Value;
@@ -95,8 +96,7 @@ fn corrupted_frames_are_counted_never_applied_and_never_fault_the_daemon() {
     let conn = Connection::connect(&armd.prefix, "ser-corrupt").unwrap();
     let sub = conn.state_subscriber().unwrap();
     let start = sub.fresh(Duration::from_secs(2)).unwrap().seq;
-    let mut prev: Option<State> = None;
-    let mut worst_step = 0.0f64;
+    let mut spikes = Spikes::default();
     let mut n = 0u64;
     let deadline = Instant::now() + Duration::from_secs(frames / 1000 + 30);
     while n < frames {
@@ -104,20 +104,20 @@ fn corrupted_frames_are_counted_never_applied_and_never_fault_the_daemon() {
         sub.drain(|s| {
             assert_eq!(s.faults, 0, "faulted at seq {}: {s:?}", s.seq);
             assert_eq!(s.mode, Mode::Hold.code());
-            if let Some(p) = prev {
-                // A corrupted angle taken as valid would show as a jump.
-                for i in 0..3 {
-                    worst_step = worst_step.max((s.q[i] - p.q[i]).abs());
-                }
-            }
-            prev = Some(*s);
+            // A corrupted angle taken as valid would show as a spike.
+            spikes.push(&s.q);
             n = s.seq - start;
         });
         std::thread::sleep(Duration::from_millis(5));
     }
     assert!(
-        worst_step < 1e-3,
-        "angle jumped {worst_step} rad in one period"
+        spikes.worst_spike < SPIKE_RAD,
+        "an angle jumped {} rad and back: {spikes:?}",
+        spikes.worst_spike
+    );
+    eprintln!(
+        "worst step {:.2e} rad, worst spike {:.2e} rad",
+        spikes.worst_step, spikes.worst_spike
     );
     let log = log_of(armd);
     let stats = vdev.stop();

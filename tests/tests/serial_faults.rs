@@ -17,7 +17,7 @@ use armd_ipc_types::{fault, Diagnostics, Mode, State};
 use armd_tests::stdout;
 use armd_tests::vdev::{
     diagnostics_until, dist_to, log_of, ok, one_at_a_time, states_until, states_until_on,
-    SerialArmd, Vdev,
+    SerialArmd, Spikes, Vdev, SPIKE_RAD,
 };
 use serde_json::Value;
 use std::time::{Duration, Instant};
@@ -86,9 +86,9 @@ struct Window {
     gaps: u64,
     /// Largest change of a joint angle from the first state of the window, rad.
     worst_drift: f64,
-    /// Largest change of a joint angle in one period, rad: a bad reading taken as valid
-    /// would show as a jump.
-    worst_step: f64,
+    /// Steps and spikes of the measured angles: a bad reading taken as valid would show
+    /// as a spike.
+    spikes: Spikes,
 }
 
 fn max_diff(a: &[f64; 3], b: &[f64; 3]) -> f64 {
@@ -107,7 +107,7 @@ fn hold_through_faults(vdev: &mut Vdev, conn: &Connection) -> (u64, Window) {
         states: 0,
         gaps: 0,
         worst_drift: 0.0,
-        worst_step: 0.0,
+        spikes: Spikes::default(),
     };
     let mut last: Option<State> = None;
     let mut first: Option<[f64; 3]> = None;
@@ -121,8 +121,8 @@ fn hold_through_faults(vdev: &mut Vdev, conn: &Connection) -> (u64, Window) {
             w.worst_drift = w.worst_drift.max(max_diff(&s.q, &q0));
             if let Some(p) = last {
                 w.gaps += s.seq - p.seq - 1;
-                w.worst_step = w.worst_step.max(max_diff(&s.q, &p.q));
             }
+            w.spikes.push(&s.q);
             last = Some(*s);
             w.states += 1;
         });
@@ -134,13 +134,14 @@ fn hold_through_faults(vdev: &mut Vdev, conn: &Connection) -> (u64, Window) {
     (end, w)
 }
 
-/// The arm held its pose through the window: no jump, no sag towards the hanging pose
-/// (about a radian away per joint).
+/// The arm held its pose through the window: no reading that was not the arm's, no sag
+/// towards the hanging pose (about a radian away per joint).
 fn holds(w: &Window) {
     assert!(
-        w.worst_step < 1e-3,
-        "angle jumped {} rad in a period",
-        w.worst_step
+        w.spikes.worst_spike < SPIKE_RAD,
+        "an angle jumped {} rad and back: {:?}",
+        w.spikes.worst_spike,
+        w.spikes
     );
     assert!(w.worst_drift < 0.02, "drifted {} rad", w.worst_drift);
 }
@@ -177,8 +178,8 @@ fn dropped_frames_are_counted_as_sequence_gaps_in_diagnostics_and_the_arm_holds(
     let stats = vdev.stop();
     eprintln!(
         "device: {stats}\nhost: {:?}\n{} states ({} lost by this subscriber), worst drift \
-         {:.2e} rad, worst step {:.2e} rad",
-        d.link, w.states, w.gaps, w.worst_drift, w.worst_step
+         {:.2e} rad, worst step {:.2e} rad, worst spike {:.2e} rad",
+        d.link, w.states, w.gaps, w.worst_drift, w.spikes.worst_step, w.spikes.worst_spike
     );
     // The device lost sensor frames and torque frames (which it then did not answer).
     let lost = get(&stats, "tx_dropped");

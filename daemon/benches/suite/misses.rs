@@ -195,15 +195,17 @@ fn robustness_why(r: &Row, note: String) -> String {
     );
     if r.case.contains("serial") {
         return format!(
-            "on the serial plant beside 2 busy processes: {} ({m}). arm-vdev, the motor \
-             board, runs at normal priority like the clients, so on this 2-vCPU VM it can be \
-             descheduled for longer than the link watchdog (link_timeout_periods, 20 ms), \
-             which the daemon rightly takes for a dead link; an irregular frame rhythm also \
-             feeds the velocity estimate.{note} {details} What would close it: run the \
-             device as a board answers, in time (`arm-vdev --priority`, as the serial tests \
-             do), and stamp sensor frames with the device's time so that late frames do not \
-             distort the speed estimate.",
-            r.ours
+            "on the serial plant beside 2 busy processes, the device at SCHED_FIFO (as a \
+             board answers, in time): {} ({m}); the reference column has the same moves \
+             with the device at normal priority: {}. A device fault is arm-vdev's command \
+             watchdog (torque frames stopped for longer than its 50 ms), a link fault the \
+             daemon's (no new sensor frame for link_timeout_periods cycles); either follows \
+             when the loop skips deadlines (the daemon's overruns, a row of this case: this \
+             VM takes a vCPU away for ~100 ms once the guest uses more than one CPU) or the \
+             device is not scheduled.{note} {details} What would close it: an isolated CPU \
+             for the loop and the device (no quota stalls), and for the device's watchdog a \
+             limit counted in the device's own cycles.",
+            r.ours, r.reference
         );
     }
     if m.contains("completed") || m == "underrun reported" {

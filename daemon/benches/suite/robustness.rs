@@ -8,7 +8,8 @@
 //!   2 s look-ahead (the run completes and the desired path stays on the circle), and with
 //!   a 0.2 s look-ahead until the daemon reports the underrun (no fault, a smooth stop).
 //! - Serial: `armctl move --wait` on the serial plant (`arm-vdev`'s pseudo-terminal) with
-//!   2 busy processes: faults and the link's counters.
+//!   2 busy processes: faults and the link's counters, with the device at SCHED_FIFO (as a
+//!   board answers, in time) beside the same with the device at normal priority.
 //!
 //! Every figure comes from what the daemon published (its state stream, recorded in this
 //! process, its events and diagnostics) and arm-traj's JSON report; no assertion assumes
@@ -56,7 +57,7 @@ const STOP_MARGIN: f64 = 1.05;
 /// Load cases: CPU-bound processes beside the daemon.
 const LOADS: [usize; 3] = [0, 1, 2];
 /// The busy processes start this long before arm-traj, to be spinning when it starts.
-const SPIN_UP: Duration = Duration::from_millis(300);
+const SPIN_UP: Duration = Duration::from_millis(200);
 /// A stall starts this long after the daemon starts tracking. The runs after the first
 /// start where the last one ended, on the circle at rest (no lead-in), and trajectory time
 /// 0 comes up to 0.25 s after tracking starts: about 1.75 s into the 4 s path.
@@ -86,8 +87,13 @@ pub fn rows(prefix: &str, s: Settings, ctx: &mut Vec<String>) -> Vec<Row> {
         return Vec::new();
     };
     ctx.push(format!(
+        "robustness: load average at start {}",
+        crate::context::load_average()
+    ));
+    ctx.push(format!(
         "robustness: armd as shipped (config defaults: rt.priority 80, rt.cpu 1, mlock); \
-         arm-traj, armctl and arm-vdev at normal priority, unpinned; busy processes `sh -c \
+         arm-traj and armctl at normal priority, unpinned; arm-vdev unpinned, at SCHED_FIFO \
+         {DEVICE_FIFO} and at normal priority; busy processes `sh -c \
          'while :; do :; done'` at normal priority, unpinned; circle --period {PERIOD_S} \
          after a first run from the hanging pose that is not counted"
     ));
@@ -515,16 +521,35 @@ fn max_desired_accel(states: &[State]) -> f64 {
 // ---------------------------------------------------------------------------------------
 // Serial
 
-fn serial_moves(prefix: &str, bins: &Binaries, moves: usize, ctx: &mut Vec<String>) -> Vec<Row> {
-    let name = "robustness, serial (pty), 2 busy".to_string();
-    let dev = Vdev::start(&bins.vdev);
+/// The device's scheduling in the serial block: as a motor board answers (in time,
+/// SCHED_FIFO, as the serial tests run it), or as a client (normal priority).
+const DEVICE_FIFO: &str = "20";
+
+/// What one block of serial moves saw.
+struct SerialBlock {
+    moves: usize,
+    done: usize,
+    fault_moves: u64,
+    bits: u32,
+    link: armd_ipc_types::LinkCounters,
+    overruns: u64,
+    cpu: Vec<u64>,
+    failures: Vec<String>,
+    vdev: serial::VdevRound,
+    device: String,
+}
+
+/// `moves` serial moves with 2 busy processes, the device at SCHED_FIFO `priority` (0:
+/// normal scheduling).
+fn serial_block(prefix: &str, bins: &Binaries, moves: usize, priority: &str) -> SerialBlock {
+    let dev = Vdev::start_with(&bins.vdev, &["--priority", priority]);
     let plant = ["--plant", "serial", "--port", dev.path.as_str()].map(String::from);
     let mut b = Bench::start(prefix, bins, &plant);
-    ctx.push(format!(
-        "{name}: arm-vdev (defaults) {}; armd-rt {}",
+    let device = format!(
+        "arm-vdev --priority {priority}: {}; armd-rt {}",
         procs::describe_task(&format!("/proc/{0}/task/{0}", dev.proc.pid())),
         b.rt_thread()
-    ));
+    );
     b.request(CommandCode::Enable);
     let d0 = b.diagnostics();
     b.take();
@@ -532,10 +557,13 @@ fn serial_moves(prefix: &str, bins: &Binaries, moves: usize, ctx: &mut Vec<Strin
     std::thread::sleep(SPIN_UP);
     let (mut done, mut fault_moves, mut bits) = (0, 0u64, 0u32);
     let mut failures = Vec::new();
-    let mut states = Vec::new();
+    let mut cpu = Vec::new();
     for i in 0..moves {
         let p = MOVES_IN[i % MOVES_IN.len()];
-        eprintln!("robustness: serial move {}/{moves} to {p:?}", i + 1);
+        eprintln!(
+            "robustness: serial (device priority {priority}) move {}/{moves} to {p:?}",
+            i + 1
+        );
         let xyz = format!("{},{},{}", p[0], p[1], p[2]);
         let out = std::process::Command::new(&bins.armctl)
             .args(["move", "--prefix", prefix, "--xyz", &xyz])
@@ -544,13 +572,13 @@ fn serial_moves(prefix: &str, bins: &Binaries, moves: usize, ctx: &mut Vec<Strin
             .output();
         let ok = out.as_ref().is_ok_and(|o| o.status.success());
         std::thread::sleep(Duration::from_millis(20));
-        let (s, events) = b.take();
-        let f = s.iter().fold(0, |b, s| b | s.faults)
+        let (states, events) = b.take();
+        let f = states.iter().fold(0, |b, s| b | s.faults)
             | events
                 .iter()
                 .filter(|e| e.kind == EventKind::Fault.code())
                 .fold(0, |b, e| b | e.detail | e.faults);
-        states.extend(s);
+        cpu.extend(states.iter().map(|s| u64::from(s.cycle_cpu_ns)));
         done += usize::from(ok);
         if !ok {
             let why = out.map_or_else(
@@ -562,45 +590,135 @@ fn serial_moves(prefix: &str, bins: &Binaries, moves: usize, ctx: &mut Vec<Strin
         if f != 0 {
             fault_moves += 1;
             bits |= f;
-            // Latched: reset and enable again, so that every move is tried.
+            // Latched: reset and enable again, so that every move is tried; the samples
+            // up to then still carry the fault and belong to this move.
             b.request(CommandCode::Reset);
             b.request(CommandCode::Enable);
+            std::thread::sleep(Duration::from_millis(20));
+            b.take();
         }
     }
     drop(hogs);
     let d1 = b.diagnostics();
     b.stop();
-    let vdev = dev.stop();
-    let l = link_delta(&d0, &d1);
-    let mut rows = vec![
-        count_row(&name, "moves completed", done, moves),
-        zero_row(&name, "moves with a fault", fault_moves, &names(bits)),
-    ];
+    cpu.sort_unstable();
+    SerialBlock {
+        moves,
+        done,
+        fault_moves,
+        bits,
+        link: link_delta(&d0, &d1),
+        overruns: d1.overruns - d0.overruns,
+        cpu,
+        failures,
+        vdev: dev.stop(),
+        device,
+    }
+}
+
+/// The device as a board (SCHED_FIFO) for the targets, beside the same moves with the
+/// device at normal priority (the reference column).
+fn serial_moves(prefix: &str, bins: &Binaries, moves: usize, ctx: &mut Vec<String>) -> Vec<Row> {
+    let name = "robustness, serial (pty), 2 busy";
+    let board = serial_block(prefix, bins, moves, DEVICE_FIFO);
+    let normal = serial_block(prefix, bins, moves, "0");
+    for (who, b) in [
+        ("device SCHED_FIFO", &board),
+        ("device normal priority", &normal),
+    ] {
+        ctx.push(serial_line(&format!("{name}, {who}"), b));
+    }
+    let reference = |v: String| format!("{v} (device at normal priority)");
+    let mut rows = Vec::new();
+    let mut r = count_row(name, "moves completed", board.done, board.moves);
+    r.reference = reference(format!("{}/{}", normal.done, normal.moves));
+    rows.push(r);
+    let mut r = zero_row(
+        name,
+        "moves with a fault",
+        board.fault_moves,
+        &names(board.bits),
+    );
+    r.reference = reference(if normal.bits == 0 {
+        normal.fault_moves.to_string()
+    } else {
+        format!("{} ({})", normal.fault_moves, names(normal.bits))
+    });
+    rows.push(r);
+    let (l, n) = (&board.link, &normal.link);
     let mut r = plain(
-        &name,
+        name,
         "link timeouts / reconnects",
         format!("{} / {}", l.timeouts, l.reconnects),
     );
+    r.reference = reference(format!("{} / {}", n.timeouts, n.reconnects));
     r.target = format!("0 {}", report::verdict(l.timeouts == 0));
     rows.push(r);
     let mut r = plain(
-        &name,
+        name,
         "sensor frames lost / late",
-        format!("{} / {}", l.seq_gaps, l.late_frames),
+        format!("{} / {} of {}", l.seq_gaps, l.late_frames, l.sensor_frames),
     );
-    r.reference = format!("{} received", l.sensor_frames);
+    r.reference = reference(format!(
+        "{} / {} of {}",
+        n.seq_gaps, n.late_frames, n.sensor_frames
+    ));
     rows.push(r);
-    rows.push(plain(
-        &name,
+    let mut r = plain(
+        name,
         "CRC / framing errors, torque frames dropped",
         format!("{} / {}, {}", l.crc_errors, l.framing_errors, l.tx_dropped),
+    );
+    r.reference = reference(format!(
+        "{} / {}, {}",
+        n.crc_errors, n.framing_errors, n.tx_dropped
     ));
-    let mut cpu: Vec<u64> = states.iter().map(|s| u64::from(s.cycle_cpu_ns)).collect();
-    cpu.sort_unstable();
-    ctx.push(format!(
-        "{name}: {moves} moves of {MOVE_S} s; link over the moves: {} sensor frames, {} CRC, \
-         {} framing, {} gaps, {} late, {} timeouts, {} reconnects, {} torque frames not \
-         written; daemon overruns {}; cycle CPU time p50 {} p99 {} max {}{}",
+    rows.push(r);
+    let trips = |b: &SerialBlock| {
+        b.vdev
+            .stats
+            .as_deref()
+            .map_or(0, |s| serial::json_u64(s, "watchdog_trips"))
+    };
+    let mut r = plain(name, "device watchdog trips", trips(&board).to_string());
+    r.reference = reference(trips(&normal).to_string());
+    rows.push(r);
+    let mut r = plain(name, "daemon overruns", board.overruns.to_string());
+    r.reference = reference(normal.overruns.to_string());
+    rows.push(r);
+    rows
+}
+
+fn serial_line(name: &str, b: &SerialBlock) -> String {
+    let l = &b.link;
+    let stat = |k: &str| {
+        b.vdev
+            .stats
+            .as_deref()
+            .map_or(0, |s| serial::json_u64(s, k))
+    };
+    // No fault injection is configured: its begin/end markers say nothing.
+    let events: Vec<&String> = b
+        .vdev
+        .events
+        .iter()
+        .filter(|e| !e.contains("\"faults_begin\"") && !e.contains("\"faults_end\""))
+        .collect();
+    format!(
+        "{name}: {}; {} moves of {MOVE_S} s, {} completed, {} with a fault{}; link over the \
+         moves: {} sensor frames, {} CRC, {} framing, {} gaps, {} late, {} timeouts, {} \
+         reconnects, {} torque frames not written; daemon overruns {}; cycle CPU time p50 {} \
+         p99 {} max {}; arm-vdev: {} torque frames, {} sensor frames sent, {} watchdog trips, \
+         {} rejected, {} output-full{}{}",
+        b.device,
+        b.moves,
+        b.done,
+        b.fault_moves,
+        if b.bits == 0 {
+            String::new()
+        } else {
+            format!(" ({})", names(b.bits))
+        },
         l.sensor_frames,
         l.crc_errors,
         l.framing_errors,
@@ -609,40 +727,26 @@ fn serial_moves(prefix: &str, bins: &Binaries, moves: usize, ctx: &mut Vec<Strin
         l.timeouts,
         l.reconnects,
         l.tx_dropped,
-        d1.overruns - d0.overruns,
-        report::fmt_ns(percentile(&cpu, 0.5)),
-        report::fmt_ns(percentile(&cpu, 0.99)),
-        report::fmt_ns(cpu.last().copied().unwrap_or(0)),
-        if failures.is_empty() {
-            String::new()
-        } else {
-            format!("; failed: {}", failures.join("; "))
-        }
-    ));
-    let stat = |k: &str| vdev.stats.as_deref().map_or(0, |s| serial::json_u64(s, k));
-    ctx.push(format!(
-        "{name}: arm-vdev: {} torque frames, {} sensor frames sent, {} watchdog trips, {} \
-         rejected, {} output-full{}",
+        b.overruns,
+        report::fmt_ns(percentile(&b.cpu, 0.5)),
+        report::fmt_ns(percentile(&b.cpu, 0.99)),
+        report::fmt_ns(b.cpu.last().copied().unwrap_or(0)),
         stat("torque_frames"),
         stat("sensor_sent"),
         stat("watchdog_trips"),
         stat("rx_rejected"),
         stat("tx_full"),
-        {
-            // No fault injection is configured: its begin/end markers say nothing.
-            let other: Vec<&String> = vdev
-                .events
-                .iter()
-                .filter(|e| !e.contains("\"faults_begin\"") && !e.contains("\"faults_end\""))
-                .collect();
-            if other.is_empty() {
-                String::new()
-            } else {
-                format!("; events {other:?}")
-            }
+        if events.is_empty() {
+            String::new()
+        } else {
+            format!("; device events {events:?}")
+        },
+        if b.failures.is_empty() {
+            String::new()
+        } else {
+            format!("; failed: {}", b.failures.join("; "))
         }
-    ));
-    rows
+    )
 }
 
 fn link_delta(a: &Diagnostics, b: &Diagnostics) -> armd_ipc_types::LinkCounters {

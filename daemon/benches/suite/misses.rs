@@ -200,7 +200,7 @@ fn robustness_why(r: &Row, note: String) -> String {
              with the device at normal priority: {}. A device fault is arm-vdev's command \
              watchdog (torque frames stopped for longer than its 50 ms), a link fault the \
              daemon's (no new sensor frame for link_timeout_periods cycles); either follows \
-             when the loop skips deadlines (the row "daemon overruns" of this case; this \
+             when the loop skips deadlines (the row `daemon overruns` of this case; this \
              VM takes a vCPU away for ~100 ms once the guest uses more than one CPU) or the \
              device is not scheduled.{note} {details} What would close it: an isolated CPU \
              for the loop and the device (no quota stalls), and for the device's watchdog a \

@@ -72,7 +72,7 @@ fn sparse_points_are_followed_on_the_exact_path_and_a_last_point_ends_in_hold() 
     let mut pts = wave_points(token, 20, 51);
     pts.last_mut().unwrap().flags = point_flag::LAST;
     for p in &pts {
-        s.offer_point(1 * MS, p).unwrap();
+        s.offer_point(MS, p).unwrap();
     }
     assert_eq!(s.mode(), Mode::Tracking);
     assert_eq!(s.traj_status().buffered, 51);
@@ -114,7 +114,7 @@ fn a_dry_buffer_stops_the_arm_smoothly_along_its_path_within_the_deceleration_li
     let (mut s, token) = enabled_with_control();
     // Half a period of the wave: it runs dry at full speed (2 rad/s).
     for p in &wave_points(token, 10, 51) {
-        s.offer_point(1 * MS, p).unwrap();
+        s.offer_point(MS, p).unwrap();
     }
     kinds(&mut s);
     let dt = 1e-3;
@@ -164,11 +164,10 @@ fn every_bad_point_is_refused_with_its_reason_and_the_motion_never_changes() {
         for (k, p) in good.iter().enumerate() {
             for (at, bad, why) in extra {
                 if *at == k {
-                    assert_eq!(s.offer_point(1 * MS, bad), Err(*why), "{why:?}");
+                    assert_eq!(s.offer_point(MS, bad), Err(*why), "{why:?}");
                 }
             }
-            s.offer_point(1 * MS, &TrajectoryPoint { token, ..*p })
-                .unwrap();
+            s.offer_point(MS, &TrajectoryPoint { token, ..*p }).unwrap();
         }
         for ms in 100..500 {
             out.push(s.desired(ms * MS).unwrap());
@@ -240,7 +239,7 @@ fn a_servo_stream_cannot_interrupt_a_buffered_trajectory_and_lost_points_are_cou
     let (mut s, token) = enabled_with_control();
     let pts = wave_points(token, 10, 10);
     for p in pts.iter().filter(|p| p.seq != 4 && p.seq != 5) {
-        s.offer_point(1 * MS, p).unwrap();
+        s.offer_point(MS, p).unwrap();
     }
     assert_eq!(s.traj_counters().lost, 2);
     assert_eq!(s.traj_status().seq, 10);
@@ -259,7 +258,7 @@ fn a_servo_stream_cannot_interrupt_a_buffered_trajectory_and_lost_points_are_cou
 fn taking_control_mid_trajectory_brings_the_arm_to_rest_without_a_jump() {
     let (mut s, token) = enabled_with_control();
     for p in &wave_points(token, 10, 60) {
-        s.offer_point(1 * MS, p).unwrap();
+        s.offer_point(MS, p).unwrap();
     }
     let before = s.desired(300 * MS).unwrap();
     s.take_control(300 * MS, [0; 32], 200, |_| false).unwrap();

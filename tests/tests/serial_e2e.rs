@@ -12,8 +12,8 @@
 use armd_client::Connection;
 use armd_ipc_types::{fault, Mode};
 use armd_tests::vdev::{
-    counter, dist_to, log_of, ok, one_at_a_time, serial_armd, states_until, SerialArmd, Spikes,
-    Vdev, SPIKE_RAD,
+    counter, dist_to, log_of, ok, one_at_a_time, serial_armd, states_until, states_until_on,
+    SerialArmd, Spikes, Vdev, SPIKE_RAD,
 };
 use armd_tests::{bin, stderr, stdout};
 use serde_json::Value;
@@ -151,13 +151,14 @@ fn a_device_stall_faults_the_link_within_the_timeout_with_zero_torque() {
     // A link timeout of 300 cycles and a device watchdog of 500 ms, both longer than the
     // stalls of this VM's vCPUs and of the pty's kernel worker when busy (the defaults, 20
     // cycles and 50 ms, would trip on them before the stall), and a 1 s stall beyond both,
-    // 4 s after the device starts: well after the daemon has started (about a second) and
-    // the move has ended.
+    // half a second after SIGUSR1, which comes once the move has ended and the states are
+    // watched, however long this machine took to get there.
     let mut vdev = Vdev::start(&[
         "--stall-ms",
         "1000",
         "--stall-after-s",
-        "4",
+        "0.5",
+        "--after-usr1",
         "--watchdog-ms",
         "500",
     ]);
@@ -165,10 +166,12 @@ fn a_device_stall_faults_the_link_within_the_timeout_with_zero_torque() {
     ok(&armd.armctl("enable", &[]));
     ok(&armd.armctl(
         "move",
-        &["--joint", "0.3,2.0,1.0", "--duration", "0.5", "--wait"],
+        &["--joint", "0.3,2.0,1.0", "--duration", "1.5", "--wait"],
     ));
     let conn = Connection::connect(&armd.prefix, "ser-stall").unwrap();
-    let got = states_until(&conn, Duration::from_secs(6), "link fault", |s| {
+    let sub = conn.state_subscriber().unwrap();
+    vdev.signal(libc::SIGUSR1);
+    let got = states_until_on(&sub, Duration::from_secs(6), "link fault", |s| {
         s.faults & fault::LINK != 0
     });
     let begin = vdev.event("stall_begin", Duration::from_secs(1));

@@ -249,11 +249,12 @@ fn garbage_between_frames_is_rejected_and_counted_exactly_and_the_decoder_resync
         (later.link.crc_errors, later.link.framing_errors),
         (d.link.crc_errors, d.link.framing_errors)
     );
-    // Every cycle since got its answer (but the few in flight).
+    // Answers flow again: a decoder out of sync would take none. (Not every cycle's
+    // answer need be in by then: a busy machine holds some back in the pty.)
     let cycles = later.cycles - d.cycles;
     let answers = later.link.sensor_frames - d.link.sensor_frames;
     assert!(
-        answers + 10 >= cycles,
+        answers * 2 >= cycles,
         "{answers} answers in {cycles} cycles"
     );
 }

@@ -530,6 +530,8 @@ struct SerialBlock {
     moves: usize,
     done: usize,
     fault_moves: u64,
+    /// Fault events over the block, between the moves too.
+    fault_events: usize,
     bits: u32,
     link: armd_ipc_types::LinkCounters,
     overruns: u64,
@@ -537,6 +539,21 @@ struct SerialBlock {
     failures: Vec<String>,
     vdev: serial::VdevRound,
     device: String,
+    /// The daemon's time at the end of the moves (the last diagnostics sample).
+    end_ns: u64,
+}
+
+impl SerialBlock {
+    /// The device's watchdog trips up to the end of the moves (not those after the daemon
+    /// stopped sending, when the block ends).
+    fn trips(&self) -> usize {
+        self.vdev
+            .events
+            .iter()
+            .filter(|e| e.contains("\"event\":\"watchdog\""))
+            .filter(|e| serial::json_u64(e, "t_ns") <= self.end_ns)
+            .count()
+    }
 }
 
 /// `moves` serial moves with 2 busy processes, the device at SCHED_FIFO `priority` (0:
@@ -550,12 +567,15 @@ fn serial_block(prefix: &str, bins: &Binaries, moves: usize, priority: &str) -> 
         procs::describe_task(&format!("/proc/{0}/task/{0}", dev.proc.pid())),
         b.rt_thread()
     );
-    b.request(CommandCode::Enable);
+    if !b.ready() {
+        panic!("armd on the serial plant does not come to hold without a fault");
+    }
     let d0 = b.diagnostics();
     b.take();
     let hogs: Vec<Proc> = (0..2).map(|_| procs::spawn_cpu_hog()).collect();
     std::thread::sleep(SPIN_UP);
     let (mut done, mut fault_moves, mut bits) = (0, 0u64, 0u32);
+    let mut fault_events = 0;
     let mut failures = Vec::new();
     let mut cpu = Vec::new();
     for i in 0..moves {
@@ -564,6 +584,24 @@ fn serial_block(prefix: &str, bins: &Binaries, moves: usize, priority: &str) -> 
             "robustness: serial (device priority {priority}) move {}/{moves} to {p:?}",
             i + 1
         );
+        // A fault of the move before is latched: reset it once the link is back, enable,
+        // and start from hold, so that every move is tried on its own. A fault raised
+        // meanwhile still counts (its event), not for a move.
+        let ready = b.ready();
+        let (_, between) = b.take();
+        let raised = |events: &[Event]| {
+            events
+                .iter()
+                .filter(|e| e.kind == EventKind::Fault.code())
+                .fold((0, 0u32), |(n, b), e| (n + 1, b | e.detail | e.faults))
+        };
+        let (n, f) = raised(&between);
+        fault_events += n;
+        bits |= f;
+        if !ready {
+            failures.push(format!("move {}: armd not in hold without a fault", i + 1));
+            continue;
+        }
         let xyz = format!("{},{},{}", p[0], p[1], p[2]);
         let out = std::process::Command::new(&bins.armctl)
             .args(["move", "--prefix", prefix, "--xyz", &xyz])
@@ -573,11 +611,9 @@ fn serial_block(prefix: &str, bins: &Binaries, moves: usize, priority: &str) -> 
         let ok = out.as_ref().is_ok_and(|o| o.status.success());
         std::thread::sleep(Duration::from_millis(20));
         let (states, events) = b.take();
-        let f = states.iter().fold(0, |b, s| b | s.faults)
-            | events
-                .iter()
-                .filter(|e| e.kind == EventKind::Fault.code())
-                .fold(0, |b, e| b | e.detail | e.faults);
+        let (n, f) = raised(&events);
+        let f = f | states.iter().fold(0, |b, s| b | s.faults);
+        fault_events += n;
         cpu.extend(states.iter().map(|s| u64::from(s.cycle_cpu_ns)));
         done += usize::from(ok);
         if !ok {
@@ -590,12 +626,6 @@ fn serial_block(prefix: &str, bins: &Binaries, moves: usize, priority: &str) -> 
         if f != 0 {
             fault_moves += 1;
             bits |= f;
-            // Latched: reset and enable again, so that every move is tried; the samples
-            // up to then still carry the fault and belong to this move.
-            b.request(CommandCode::Reset);
-            b.request(CommandCode::Enable);
-            std::thread::sleep(Duration::from_millis(20));
-            b.take();
         }
     }
     drop(hogs);
@@ -606,6 +636,7 @@ fn serial_block(prefix: &str, bins: &Binaries, moves: usize, priority: &str) -> 
         moves,
         done,
         fault_moves,
+        fault_events,
         bits,
         link: link_delta(&d0, &d1),
         overruns: d1.overruns - d0.overruns,
@@ -613,6 +644,7 @@ fn serial_block(prefix: &str, bins: &Binaries, moves: usize, priority: &str) -> 
         failures,
         vdev: dev.stop(),
         device,
+        end_ns: d1.t_ns,
     }
 }
 
@@ -674,14 +706,8 @@ fn serial_moves(prefix: &str, bins: &Binaries, moves: usize, ctx: &mut Vec<Strin
         n.crc_errors, n.framing_errors, n.tx_dropped
     ));
     rows.push(r);
-    let trips = |b: &SerialBlock| {
-        b.vdev
-            .stats
-            .as_deref()
-            .map_or(0, |s| serial::json_u64(s, "watchdog_trips"))
-    };
-    let mut r = plain(name, "device watchdog trips", trips(&board).to_string());
-    r.reference = reference(trips(&normal).to_string());
+    let mut r = plain(name, "device watchdog trips", board.trips().to_string());
+    r.reference = reference(normal.trips().to_string());
     rows.push(r);
     let mut r = plain(name, "daemon overruns", board.overruns.to_string());
     r.reference = reference(normal.overruns.to_string());
@@ -705,15 +731,17 @@ fn serial_line(name: &str, b: &SerialBlock) -> String {
         .filter(|e| !e.contains("\"faults_begin\"") && !e.contains("\"faults_end\""))
         .collect();
     format!(
-        "{name}: {}; {} moves of {MOVE_S} s, {} completed, {} with a fault{}; link over the \
+        "{name}: {}; {} moves of {MOVE_S} s, {} completed, {} with a fault, {} fault \
+         events{}; link over the \
          moves: {} sensor frames, {} CRC, {} framing, {} gaps, {} late, {} timeouts, {} \
          reconnects, {} torque frames not written; daemon overruns {}; cycle CPU time p50 {} \
-         p99 {} max {}; arm-vdev: {} torque frames, {} sensor frames sent, {} watchdog trips, \
-         {} rejected, {} output-full{}{}",
+         p99 {} max {}; arm-vdev: {} torque frames, {} sensor frames sent, {} watchdog trips \
+         ({} while measured), {} rejected, {} output-full{}{}",
         b.device,
         b.moves,
         b.done,
         b.fault_moves,
+        b.fault_events,
         if b.bits == 0 {
             String::new()
         } else {
@@ -734,6 +762,7 @@ fn serial_line(name: &str, b: &SerialBlock) -> String {
         stat("torque_frames"),
         stat("sensor_sent"),
         stat("watchdog_trips"),
+        b.trips(),
         stat("rx_rejected"),
         stat("tx_full"),
         if events.is_empty() {
@@ -940,6 +969,24 @@ impl Recorder {
         std::mem::take(&mut *self.states.lock().unwrap())
     }
 
+    /// The newest state, once one has come since the last look.
+    fn newest(&mut self, timeout: Duration) -> Option<State> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            {
+                let v = self.states.lock().unwrap();
+                if v.len() > self.cursor {
+                    self.cursor = v.len();
+                    return v.last().copied();
+                }
+            }
+            if Instant::now() >= deadline {
+                return None;
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+
     fn latest(&self) -> Option<State> {
         self.states.lock().unwrap().last().copied()
     }
@@ -1039,14 +1086,45 @@ impl Bench {
     }
 
     fn request(&self, code: CommandCode) {
-        let r = self.conn.request(command(code), REPLY);
-        if let Err(e) = r
-            .as_ref()
-            .map_err(|e| e.to_string())
-            .and_then(|r| check(r).map(|_| ()).map_err(|e| e.to_string()))
-        {
+        if let Err(e) = self.try_request(code) {
             eprintln!("robustness: {code:?}: {e}");
         }
+    }
+
+    fn try_request(&self, code: CommandCode) -> Result<(), String> {
+        let r = self
+            .conn
+            .request(command(code), REPLY)
+            .map_err(|e| e.to_string())?;
+        check(&r).map(|_| ()).map_err(|e| e.to_string())
+    }
+
+    /// Brings the daemon to hold without a fault: reset (refused while the cause lasts,
+    /// e.g. until the serial link is back), enable; up to 5 s.
+    fn ready(&mut self) -> bool {
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while Instant::now() < deadline {
+            let Some(s) = self.rec.newest(Duration::from_millis(100)) else {
+                continue;
+            };
+            if s.faults == 0 && s.mode == Mode::Hold.code() {
+                return true;
+            }
+            let step = if s.faults != 0
+                || s.mode == Mode::Faulted.code()
+                || s.mode == Mode::EStopped.code()
+            {
+                CommandCode::Reset
+            } else if s.mode == Mode::Disabled.code() {
+                CommandCode::Enable
+            } else {
+                std::thread::sleep(Duration::from_millis(50));
+                continue;
+            };
+            let _ = self.try_request(step);
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        false
     }
 
     /// A diagnostics sample published after this call.

@@ -483,7 +483,8 @@ fn cycle_times_are_plausible(csv: &Csv) {
         "{cycles} cycles: CPU time below wall-clock in {below}, over it by more than \
          {CPU_SLACK_MOST_US} µs in {above}"
     );
-    assert!(above * 100 <= cycles, "{above} of {cycles} cycles");
+    // Seen under load: 36 of 1907 (1.9 %); a unit or copy error would be every cycle.
+    assert!(above * 10 <= cycles, "{above} of {cycles} cycles");
     // The CPU time is its own measurement, not a copy of the wall-clock time: at µs
     // resolution the two are often equal on a quiet machine (seen: below in 44 % of the
     // cycles under load), never in every cycle.
@@ -614,10 +615,9 @@ fn daemon_restarts_start_new_segments() {
         let info = inspect(&mcaps[i]);
         assert_eq!(info["complete"], true, "{info}");
         assert_eq!(info["messages"].as_u64().unwrap() as usize, seqs.len());
-        if i > 0 {
-            // A new daemon counts from 0 again.
-            assert!(seg["first_seq"].as_u64() < segs[i - 1]["last_seq"].as_u64());
-        }
+        // A new daemon counts from 0 again, but how far it has counted when the logger
+        // sees its first sample depends on scheduling (under load it outran a short
+        // previous segment), so only the segment boundary itself is asserted: above.
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -110,7 +110,7 @@ fn trajectories(prefix: String, cfg: String, stop: Arc<AtomicBool>) -> JoinHandl
             t.runs += 1;
             // A run that failed still reports what it sent (the daemon counted it too).
             if let Ok(r) = serde_json::from_str::<Value>(&stdout(&out)) {
-                t.setpoints += r["setpoints"].as_u64().expect("setpoints");
+                t.setpoints += r["points"].as_u64().expect("points");
                 t.rejected += r["rejected"].as_u64().expect("rejected");
             }
             if !out.status.success() {
@@ -377,7 +377,8 @@ fn a_long_run_keeps_memory_flat_and_counters_consistent_and_no_overrun_is_the_da
 
     let warm = (rss.len() / 6).clamp(5, 30).min(rss.len() - 1);
     let (growth, trend) = rss_growth(&rss, warm);
-    let rejected: u64 = last.setpoints_rejected.iter().sum();
+    // arm-traj sends trajectory points into the daemon's buffer.
+    let rejected: u64 = last.points_rejected.iter().sum();
     eprintln!(
         "soak {soak} s: {} states, {} diagnostics; {} arm-traj runs, {} setpoints sent, \
          {} accepted, {rejected} rejected; overruns {} (host {}, daemon {}); worst cycle \
@@ -387,7 +388,7 @@ fn a_long_run_keeps_memory_flat_and_counters_consistent_and_no_overrun_is_the_da
         seen.diagnostics,
         totals.runs,
         totals.setpoints,
-        last.setpoints_accepted,
+        last.points_accepted,
         last.overruns,
         seen.host_overruns,
         seen.daemon_overruns.len(),
@@ -401,7 +402,7 @@ fn a_long_run_keeps_memory_flat_and_counters_consistent_and_no_overrun_is_the_da
     eprintln!(
         "rejections by reason {:?}; commands ok {}; the daemon's own overruns (seq, \
          cycle_cpu_ns, cycle_ns, wake_latency_ns of the cycle before): {:?}",
-        last.setpoints_rejected,
+        last.points_rejected,
         last.commands_ok,
         seen.daemon_overruns
             .iter()
@@ -442,9 +443,9 @@ fn a_long_run_keeps_memory_flat_and_counters_consistent_and_no_overrun_is_the_da
         seen.diagnostics
     );
     assert_eq!(
-        last.setpoints_accepted + rejected,
+        last.points_accepted + rejected,
         totals.setpoints,
-        "every setpoint sent was taken and counted"
+        "every point sent was taken and counted"
     );
     assert_eq!(rejected, totals.rejected);
     assert_eq!((last.setpoint_timeouts, last.events_dropped), (0, 0));

@@ -57,7 +57,7 @@ const STOP_MARGIN: f64 = 1.05;
 /// Load cases: CPU-bound processes beside the daemon.
 const LOADS: [usize; 3] = [0, 1, 2];
 /// The busy processes start this long before arm-traj, to be spinning when it starts.
-const SPIN_UP: Duration = Duration::from_millis(200);
+const SPIN_UP: Duration = Duration::from_millis(100);
 /// A stall starts this long after the daemon starts tracking. The runs after the first
 /// start where the last one ended, on the circle at rest (no lead-in), and trajectory time
 /// 0 comes up to 0.25 s after tracking starts: about 1.75 s into the 4 s path.
@@ -1100,9 +1100,9 @@ impl Bench {
     }
 
     /// Brings the daemon to hold without a fault: reset (refused while the cause lasts,
-    /// e.g. until the serial link is back), enable; up to 5 s.
+    /// e.g. until the serial link is back), enable; up to 3 s.
     fn ready(&mut self) -> bool {
-        let deadline = Instant::now() + Duration::from_secs(5);
+        let deadline = Instant::now() + Duration::from_secs(3);
         while Instant::now() < deadline {
             let Some(s) = self.rec.newest(Duration::from_millis(100)) else {
                 continue;

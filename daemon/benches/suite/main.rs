@@ -1,12 +1,12 @@
 //! armd's benchmark suite: every figure of `BENCHMARKS.md` in one run, each beside a
 //! reference measured in the same run, with its ratio and, where there is one, its target.
 //!
-//! Run as root on Linux: `cargo bench -p armd --bench suite` (about 10 minutes; writes
-//! `BENCHMARKS.md` at the repository root), `-- --quick` (a smoke run of about 3 minutes;
+//! Run as root on Linux: `cargo bench -p armd --bench suite` (about 14 minutes; writes
+//! `BENCHMARKS.md` at the repository root), `-- --quick` (a smoke run of about 5 minutes;
 //! writes `target/BENCHMARKS-quick.md`), `-- --only
-//! sim,cycle,codec,delivery,latency,serial,robustness` for some sections, `-- --out PATH` for another report path. Installs rt-tests
-//! (cyclictest) with apt-get if missing; builds `armctl`, `arm-vdev` and `arm-traj`
-//! (release) first.
+//! sim,cycle,codec,delivery,latency,serial,robustness` for some sections, `-- --out PATH`
+//! for another report path. Installs rt-tests (cyclictest) with apt-get if missing; builds
+//! `armctl`, `arm-vdev` and `arm-traj` (release) first.
 
 mod armd_round;
 mod context;

@@ -189,7 +189,7 @@ fn why(r: &Row, rows: &[Row], load: f64) -> String {
 fn robustness_why(r: &Row, note: String) -> String {
     let m = r.metric.as_str();
     let details = format!(
-        "The context lines `{}` give each failed run's reason (arm-traj's last line on \
+        "The context lines `{}` give each failed run's reason (the client's last line on \
          stderr) and the daemon's counters.",
         r.case
     );
@@ -256,7 +256,7 @@ fn robustness_why(r: &Row, note: String) -> String {
             r.ours
         );
     }
-    if m.starts_with("max |Δq̇d|/Δt") {
+    if m.starts_with("max Δq̇d/Δt") {
         return format!(
             "the desired speed changed at {} between two cycles, above the configured stop \
              deceleration ({}): the stop after the underrun was not smooth, or a jump \

@@ -113,8 +113,9 @@ pub fn rows(prefix: &str, s: Settings, ctx: &mut Vec<String>) -> Vec<Row> {
     step("sim", ctx, &mut |ctx| {
         let mut b = Bench::start(prefix, &bins, &[]);
         ctx.push(format!("robustness: armd-rt {}", b.rt_thread()));
-        // The first start joins the circle from the hanging pose (a 5.85 s lead-in); the
-        // runs after it start where the last one ended, on the circle (a 1 s lead-in).
+        // The first start joins the circle from the hanging pose (a lead-in of several
+        // seconds); the runs after it start where the last one ended, at rest on the
+        // circle's start (no lead-in).
         let first = b.traj(&[], None);
         if !first.run.completed() {
             ctx.push(format!(
@@ -491,7 +492,7 @@ fn underruns(b: &mut Bench, runs: usize, ctx: &mut Vec<String>) -> Vec<Row> {
         ));
     }
     ctx.push(format!("{name}: {}", notes.join("; ")));
-    let mut r = plain(&name, "max |Δq̇d|/Δt", format!("{worst:.2} rad/s²"));
+    let mut r = plain(&name, "max Δq̇d/Δt, any joint", format!("{worst:.2} rad/s²"));
     r.reference = format!("{limit:.0} rad/s² (limits.qdd_stop_rad_s2)");
     r.ratio = report::ratio(worst, limit);
     let bound = STOP_MARGIN * limit;

@@ -57,7 +57,7 @@ const STOP_MARGIN: f64 = 1.05;
 /// Load cases: CPU-bound processes beside the daemon.
 const LOADS: [usize; 3] = [0, 1, 2];
 /// The busy processes start this long before arm-traj, to be spinning when it starts.
-const SPIN_UP: Duration = Duration::from_millis(200);
+const SPIN_UP: Duration = Duration::from_millis(100);
 /// A stall starts this long after the daemon starts tracking. The runs after the first
 /// start where the last one ended, on the circle at rest (no lead-in), and trajectory time
 /// 0 comes up to 0.25 s after tracking starts: about 1.75 s into the 4 s path.
@@ -113,8 +113,9 @@ pub fn rows(prefix: &str, s: Settings, ctx: &mut Vec<String>) -> Vec<Row> {
     step("sim", ctx, &mut |ctx| {
         let mut b = Bench::start(prefix, &bins, &[]);
         ctx.push(format!("robustness: armd-rt {}", b.rt_thread()));
-        // The first start joins the circle from the hanging pose (a 5.85 s lead-in); the
-        // runs after it start where the last one ended, on the circle (a 1 s lead-in).
+        // The first start joins the circle from the hanging pose (a lead-in of several
+        // seconds); the runs after it start where the last one ended, at rest on the
+        // circle's start (no lead-in).
         let first = b.traj(&[], None);
         if !first.run.completed() {
             ctx.push(format!(
@@ -491,7 +492,7 @@ fn underruns(b: &mut Bench, runs: usize, ctx: &mut Vec<String>) -> Vec<Row> {
         ));
     }
     ctx.push(format!("{name}: {}", notes.join("; ")));
-    let mut r = plain(&name, "max |Δq̇d|/Δt", format!("{worst:.2} rad/s²"));
+    let mut r = plain(&name, "max Δq̇d/Δt, any joint", format!("{worst:.2} rad/s²"));
     r.reference = format!("{limit:.0} rad/s² (limits.qdd_stop_rad_s2)");
     r.ratio = report::ratio(worst, limit);
     let bound = STOP_MARGIN * limit;
@@ -1100,9 +1101,9 @@ impl Bench {
     }
 
     /// Brings the daemon to hold without a fault: reset (refused while the cause lasts,
-    /// e.g. until the serial link is back), enable; up to 5 s.
+    /// e.g. until the serial link is back), enable; up to 3 s.
     fn ready(&mut self) -> bool {
-        let deadline = Instant::now() + Duration::from_secs(5);
+        let deadline = Instant::now() + Duration::from_secs(3);
         while Instant::now() < deadline {
             let Some(s) = self.rec.newest(Duration::from_millis(100)) else {
                 continue;

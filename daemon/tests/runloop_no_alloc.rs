@@ -37,6 +37,21 @@ struct Harness {
 }
 
 impl Harness {
+    /// A daemon on the simulated plant with its services on a prefix of `name`; returns
+    /// the initial pose and the prefix.
+    fn start(name: &str) -> (Self, Joints, String) {
+        let prefix = format!("{name}_{}/", std::process::id());
+        let cfg = Config::default();
+        let q0 = Joints::from(cfg.plant.initial_q_rad);
+        let plant = SimPlant::new(ArmModel::default(), &cfg.plant, cfg.period_s(), q0);
+        let h = Self {
+            daemon: Daemon::new(&cfg, plant, q0, 1),
+            services: Services::create(&prefix).unwrap(),
+            k: 0,
+        };
+        (h, q0, prefix)
+    }
+
     fn cycle(&mut self) -> Joints {
         self.k += 1;
         self.daemon
@@ -56,6 +71,16 @@ impl Harness {
     }
 }
 
+fn command_client(node: &Node<ipc::Service>, name: &ServiceName) -> Client {
+    node.service_builder(name)
+        .request_response::<Command, Reply>()
+        .open()
+        .unwrap()
+        .client_builder()
+        .create()
+        .unwrap()
+}
+
 fn command(code: CommandCode) -> Command {
     Command {
         code: code.code(),
@@ -67,25 +92,10 @@ fn command(code: CommandCode) -> Command {
 
 #[test]
 fn runloop_allocates_nothing() {
-    let prefix = format!("t_noalloc_{}/", std::process::id());
-    let cfg = Config::default();
-    let q0 = Joints::from(cfg.plant.initial_q_rad);
-    let plant = SimPlant::new(ArmModel::default(), &cfg.plant, cfg.period_s(), q0);
-    let mut h = Harness {
-        daemon: Daemon::new(&cfg, plant, q0, 1),
-        services: Services::create(&prefix).unwrap(),
-        k: 0,
-    };
+    let (mut h, q0, prefix) = Harness::start("t_noalloc");
     let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
     let open = |s: &str| ServiceName::new(&service::name(&prefix, s)).unwrap();
-    let client = node
-        .service_builder(&open(service::COMMAND))
-        .request_response::<Command, Reply>()
-        .open()
-        .unwrap()
-        .client_builder()
-        .create()
-        .unwrap();
+    let client = command_client(&node, &open(service::COMMAND));
     let monitor = node
         .service_builder(&open(service::STATE))
         .publish_subscribe::<State>()
@@ -156,25 +166,10 @@ fn runloop_allocates_nothing() {
 /// arm, and one that ends at its last point. None of it allocates.
 #[test]
 fn a_buffered_trajectory_allocates_nothing() {
-    let prefix = format!("t_noalloc_traj_{}/", std::process::id());
-    let cfg = Config::default();
-    let q0 = Joints::from(cfg.plant.initial_q_rad);
-    let plant = SimPlant::new(ArmModel::default(), &cfg.plant, cfg.period_s(), q0);
-    let mut h = Harness {
-        daemon: Daemon::new(&cfg, plant, q0, 1),
-        services: Services::create(&prefix).unwrap(),
-        k: 0,
-    };
+    let (mut h, q0, prefix) = Harness::start("t_noalloc_traj");
     let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
     let open = |s: &str| ServiceName::new(&service::name(&prefix, s)).unwrap();
-    let client = node
-        .service_builder(&open(service::COMMAND))
-        .request_response::<Command, Reply>()
-        .open()
-        .unwrap()
-        .client_builder()
-        .create()
-        .unwrap();
+    let client = command_client(&node, &open(service::COMMAND));
     let points = node
         .service_builder(&open(service::TRAJECTORY))
         .publish_subscribe::<TrajectoryPoint>()

@@ -51,39 +51,9 @@ POINT_REJECTIONS = [
 POINT_QUEUE = 1024
 
 
-class State(ctypes.Structure):
-    """`armd::State`, 288 bytes."""
-
-    _fields_ = [
-        ("seq", ctypes.c_uint64),
-        ("t_ns", ctypes.c_uint64),
-        ("q", ctypes.c_double * 3),
-        ("qd", ctypes.c_double * 3),
-        ("q_des", ctypes.c_double * 3),
-        ("qd_des", ctypes.c_double * 3),
-        ("qdd_des", ctypes.c_double * 3),
-        ("tau", ctypes.c_double * 3),
-        ("tip_in", ctypes.c_double * 3),
-        ("tip_des_in", ctypes.c_double * 3),
-        ("wake_latency_ns", ctypes.c_uint64),
-        ("cycle_ns", ctypes.c_uint64),
-        ("overruns", ctypes.c_uint64),
-        ("setpoints_rejected", ctypes.c_uint64),
-        ("protocol_version", ctypes.c_uint32),
-        ("mode", ctypes.c_uint32),
-        ("controller", ctypes.c_uint32),
-        ("faults", ctypes.c_uint32),
-        ("flags", ctypes.c_uint32),
-        ("cycle_cpu_ns", ctypes.c_uint32),
-        ("traj_seq", ctypes.c_uint64),
-        ("traj_rejected", ctypes.c_uint64),
-        ("traj_buffered", ctypes.c_uint32),
-        ("traj_capacity", ctypes.c_uint32),
-    ]
-
-    @staticmethod
-    def type_name() -> str:
-        return "armd::State"
+# The state layout is read_state.py's (one copy of it; this directory is on sys.path when
+# the script runs).
+from read_state import State  # noqa: E402
 
 
 class TrajectoryPoint(ctypes.Structure):

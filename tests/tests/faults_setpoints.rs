@@ -466,11 +466,15 @@ fn a_setpoint_flood_from_several_publishers_is_bounded_and_only_the_holder_is_fo
         assert!((s.q_des[2] - home[2]).abs() <= 0.02 + 1e-12);
     }
     assert_within_limits(&cfg, &h.seen);
-    // The loop kept its grid: one state per cycle, deadlines skipped only as counted.
+    // The loop kept its grid: one state per cycle, deadlines skipped only as counted. This
+    // test's own subscriber may lose samples under load (a gap in seq is its loss, not the
+    // daemon's), so the grid is checked across gaps: n cycles later and k more skipped
+    // deadlines is exactly n + k periods later.
     for w in h.seen.windows(2) {
-        assert_eq!(w[1].seq, w[0].seq + 1, "gap in the state stream");
+        assert!(w[1].seq > w[0].seq, "the state stream went back");
+        let cycles = w[1].seq - w[0].seq;
         let skipped = w[1].overruns - w[0].overruns;
-        assert_eq!(w[1].t_ns - w[0].t_ns, 1_000_000 * (1 + skipped));
+        assert_eq!(w[1].t_ns - w[0].t_ns, 1_000_000 * (cycles + skipped));
     }
     // The daemon's own work per cycle stays bounded (its setpoint queue holds 16 samples):
     // the median CPU time of the control thread per cycle is well inside the period, a

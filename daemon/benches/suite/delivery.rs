@@ -2,7 +2,7 @@
 //! process, busy-polling and woken by an iceoryx2 event, beside a reference measured the
 //! way iceoryx2's own publish-subscribe benchmark measures (a ping-pong between two
 //! parties, round trip / 2), rebuilt here on the same crate version with the same payload
-//! (`State`, 264 B), in alternated rounds.
+//! (`State`, 288 B), in alternated rounds.
 //!
 //! Ours: a thread at the daemon's scheduling (SCHED_FIFO 80 on CPU 1) publishes at 1 kHz
 //! through the daemon's own `Services::publish_state`, stamping `t_ns` with the clock just

@@ -5,6 +5,7 @@
 //! executables in the target directory.
 
 pub mod daemon;
+pub mod logger;
 pub mod vdev;
 
 use std::path::PathBuf;

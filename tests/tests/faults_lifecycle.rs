@@ -340,6 +340,24 @@ fn ports(prefix: &str) -> (usize, usize, usize, usize) {
     })
 }
 
+/// [`ports`] once `settled` holds, or as they are after a while. Each count creates a node,
+/// which cleans up dead nodes, but skips one that another process is cleaning up at that
+/// moment (iceoryx2's `try_cleanup_dead_nodes`): so a single count can still see a dead
+/// node's ports that the next one will not. Stale ports are the ones that stay.
+fn settled_ports(
+    prefix: &str,
+    settled: impl Fn((usize, usize, usize, usize)) -> bool,
+) -> (usize, usize, usize, usize) {
+    let deadline = Instant::now() + T * 2;
+    loop {
+        let counts = ports(prefix);
+        if settled(counts) || Instant::now() > deadline {
+            return counts;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
 fn count_ports(prefix: &str) -> (usize, usize, usize, usize) {
     let node = NodeBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
@@ -445,7 +463,8 @@ fn clients_killed_before_reading_their_reply_leave_no_stale_ports() {
         }
     }
     // Creating a node cleans up the dead ones: only this test's client is left.
-    let (pubs, _, servers, clients) = ports(&armd.prefix);
+    let (pubs, _, servers, clients) =
+        settled_ports(&armd.prefix, |(p, _, s, c)| (p, s, c) == (1, 1, 1));
     assert_eq!((pubs, servers, clients), (1, 1, 1));
     assert_next_client_takes_control_and_streams(&armd);
     assert_kept_rate(
@@ -481,7 +500,7 @@ fn killed_monitors_give_their_subscriber_ports_back() {
         }
         killed += wave.len();
     }
-    let (pubs, subs, _, _) = ports(&armd.prefix);
+    let (pubs, subs, _, _) = settled_ports(&armd.prefix, |(p, s, _, _)| (p, s) == (1, 1));
     assert_eq!((pubs, subs), (1, 1), "only the recorder is subscribed");
     let watch = armd.armctl("watch", &["--count", "3"]);
     ok(&watch);
@@ -630,7 +649,8 @@ fn fifty_clients_churning_during_a_setpoint_stream_leave_the_loop_and_tracking_a
     // tens; at least one each on average, so the churn did happen.
     assert!(rounds >= 50, "{rounds} rounds");
     // Every churner's port is back, the killed ones' included.
-    let (pubs, subs, servers, _) = ports(&armd.prefix);
+    let (pubs, subs, servers, _) =
+        settled_ports(&armd.prefix, |(p, s, v, _)| (p, s, v) == (1, 0, 1));
     assert_eq!((pubs, subs, servers), (1, 0, 1));
     assert_next_client_takes_control_and_streams(&armd);
 }

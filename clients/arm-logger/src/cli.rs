@@ -50,6 +50,23 @@ pub enum Format {
     Both,
 }
 
+/// MCAP message encodings (see `format`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum EncodingArg {
+    /// One JSON object a sample (jsonschema), about 700 bytes.
+    Json,
+    /// ROS 2's CDR (ros2msg `armd_msgs/msg/State`), 280 bytes.
+    Cdr,
+}
+
+/// MCAP chunk compression.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum CompressionArg {
+    None,
+    Zstd,
+    Lz4,
+}
+
 impl Format {
     pub fn csv(self) -> bool {
         matches!(self, Format::Csv | Format::Both)
@@ -71,6 +88,25 @@ pub struct RecordArgs {
     /// File formats to write.
     #[arg(long, value_enum, default_value_t = Format::Both)]
     pub format: Format,
+    /// Message encoding of the MCAP file.
+    #[arg(long, value_enum, default_value_t = EncodingArg::Json)]
+    pub encoding: EncodingArg,
+    /// Compression of the MCAP file's chunks.
+    #[arg(long, value_enum, default_value_t = CompressionArg::Zstd)]
+    pub compression: CompressionArg,
+    /// Keep the directory's closed parts plus the open one within this many MB (10^6
+    /// bytes), deleting the oldest closed parts this logger (or an earlier one) wrote.
+    /// Without --rotate-mb, parts are cut at a twentieth of it.
+    #[arg(long, value_name = "N", value_parser = positive)]
+    pub max_total_mb: Option<f64>,
+    /// Delete closed parts older than this many seconds (by the time they were closed).
+    #[arg(long, value_name = "S", value_parser = positive)]
+    pub keep_s: Option<f64>,
+    /// Record at most this many samples a second (one per 1/HZ s of the daemon's clock),
+    /// for long-term logs. Samples left out on purpose are not gaps: gaps are still found
+    /// and reported exactly from every sample received.
+    #[arg(long, value_name = "HZ", value_parser = positive)]
+    pub rate_hz: Option<f64>,
     /// Start a new part when a file reaches this size, MB (10^6 bytes).
     #[arg(long, value_name = "N", value_parser = positive)]
     pub rotate_mb: Option<f64>,
@@ -160,6 +196,11 @@ mod tests {
             &["arm-logger", "--out", "d", "--buffer", "0"],
             &["arm-logger", "--out", "d", "--name", "a/b"],
             &["arm-logger", "--out", "d", "--poll-ms", "0"],
+            &["arm-logger", "--out", "d", "--max-total-mb", "0"],
+            &["arm-logger", "--out", "d", "--keep-s", "inf"],
+            &["arm-logger", "--out", "d", "--rate-hz", "-5"],
+            &["arm-logger", "--out", "d", "--compression", "gzip"],
+            &["arm-logger", "--out", "d", "--encoding", "protobuf"],
         ] {
             assert!(Cli::try_parse_from(args).is_err(), "{args:?}");
         }

@@ -62,6 +62,9 @@ pub struct CsvWriter {
     file: File,
     buf: String,
     flushed: u64,
+    /// The length at the last [`CsvWriter::mark`]: what a file given up after a failed
+    /// write is cut back to.
+    marked: u64,
 }
 
 impl CsvWriter {
@@ -72,10 +75,12 @@ impl CsvWriter {
             file,
             buf: String::with_capacity(64 * 1024),
             flushed: 0,
+            marked: 0,
         };
         w.buf.push_str(&COLUMNS.join(","));
         w.buf.push('\n');
         w.flush()?;
+        w.mark();
         Ok(w)
     }
 
@@ -99,11 +104,42 @@ impl CsvWriter {
         Ok(())
     }
 
-    /// Flushes and closes the file, reporting any error the close would swallow.
+    /// Remembers the flushed length as a point to cut back to (the logger marks its CSV
+    /// file where the MCAP file's last chunk ends, so that both keep the same samples).
+    pub fn mark(&mut self) {
+        self.marked = self.flushed;
+    }
+
+    /// Flushes and closes the file, reporting any error the close would swallow. On a
+    /// failed write the file is cut back to the mark, as [`CsvWriter::abandon`] does.
     pub fn finish(mut self) -> std::io::Result<()> {
-        self.flush()?;
+        match self.flush() {
+            Ok(()) => self.file.sync_data(),
+            Err(e) => {
+                let _ = self.abandon();
+                Err(e)
+            }
+        }
+    }
+
+    /// Gives the file up after a failed write (a full disk): drops the rows not yet
+    /// written and cuts the file back to the mark, which ends with a whole row. Writes
+    /// nothing: truncating needs no space.
+    pub fn abandon(self) -> std::io::Result<()> {
+        self.file.set_len(self.marked)?;
         self.file.sync_data()
     }
+}
+
+/// One row's values as numbers, in the order of [`COLUMNS`] (read back from
+/// [`format_row`]'s text, so that there is one definition of the row).
+pub fn row_values(t: f64, s: &State) -> Vec<f64> {
+    let mut text = String::new();
+    format_row(&mut text, t, s);
+    text.trim_end()
+        .split(',')
+        .map(|v| v.parse().expect("format_row writes numbers"))
+        .collect()
 }
 
 /// One row, in the order of [`COLUMNS`], with its newline.
@@ -206,6 +242,9 @@ mod tests {
         assert_eq!(col("t_ns"), "1000000000");
         assert_eq!(col("cycle_cpu_us"), "2.75");
         assert_eq!(col("traj_buffered"), "12");
+        let values = row_values(0.003, &sample());
+        assert_eq!(values.len(), COLUMNS.len());
+        assert_eq!((values[1], values[34]), (42.0, 1e9), "seq and t_ns");
     }
 
     #[test]
@@ -240,6 +279,19 @@ mod tests {
             CsvWriter::create(&path).is_err(),
             "an existing file is kept"
         );
+        // Given up after a mark and more rows: back to the marked whole rows.
+        let path = dir.join("b.csv");
+        let mut w = CsvWriter::create(&path).unwrap();
+        w.row(0.0, &sample());
+        w.flush().unwrap();
+        w.mark();
+        w.row(0.001, &sample());
+        w.flush().unwrap();
+        w.row(0.002, &sample());
+        w.abandon().unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(text.lines().count(), 2, "{text}");
+        assert!(text.ends_with('\n'));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

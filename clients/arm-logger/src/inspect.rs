@@ -1,13 +1,16 @@
 //! `arm-logger inspect FILE.mcap`: reads an MCAP file front to back with the `mcap`
 //! crate's streaming reader, the way a reader of a killed logger's file must (no summary
-//! needed), and prints what it found as one JSON object.
+//! needed), in any encoding and compression the logger writes, and prints what it found as
+//! one JSON object.
 
 use crate::cli::InspectArgs;
+use crate::format::Encoding;
 use crate::spread::{Spread, SpreadUs};
 use anyhow::Context;
 use mcap::io::MessageReader;
 use serde::Serialize;
 use serde_json::Value;
+use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufReader, Read, Write};
@@ -23,13 +26,13 @@ pub struct Inspection {
     pub channels: Vec<ChannelInfo>,
     pub first_log_time_ns: Option<u64>,
     pub last_log_time_ns: Option<u64>,
-    /// From the messages' JSON `seq` fields.
+    /// From the messages' `seq` fields.
     pub first_seq: Option<u64>,
     pub last_seq: Option<u64>,
     /// Jumps in `seq` between consecutive messages, and the samples missing in them.
     pub seq_gaps: u64,
     pub seq_missing: u64,
-    /// Messages whose data is not a JSON object with an integer `seq`.
+    /// Messages that are not a state sample in their channel's encoding.
     pub invalid: u64,
     /// The daemon's cycle time from the messages' `cycle_us` (wall-clock, preemption
     /// included) and `cycle_cpu_us` (the control thread's CPU time, the daemon's own work):
@@ -37,7 +40,7 @@ pub struct Inspection {
     /// no `cycle_cpu_us`).
     pub cycle_us: Option<SpreadUs>,
     pub cycle_cpu_us: Option<SpreadUs>,
-    /// The first message's JSON.
+    /// The first message, as JSON (a `cdr` message in the `json` encoding's form).
     pub first_message: Option<Value>,
 }
 
@@ -54,10 +57,10 @@ pub fn run(args: &InspectArgs) -> anyhow::Result<()> {
     let file =
         File::open(&args.file).with_context(|| format!("cannot open {}", args.file.display()))?;
     let mut out = std::io::stdout().lock();
-    let report = inspect(BufReader::new(file), |data| {
+    let report = inspect(BufReader::new(file), |json| {
         if args.messages {
-            // Message data is one JSON object without newlines.
-            out.write_all(data)?;
+            // One JSON object without newlines.
+            out.write_all(json)?;
             out.write_all(b"\n")?;
         }
         Ok(())
@@ -77,7 +80,8 @@ pub fn run(args: &InspectArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Reads every message, calling `each` on its data.
+/// Reads every message, calling `each` on it as JSON (a JSON message as written, any
+/// other as the JSON encoding of the sample it decodes to).
 pub fn inspect(
     source: impl Read,
     mut each: impl FnMut(&[u8]) -> std::io::Result<()>,
@@ -107,21 +111,29 @@ pub fn inspect(
                 messages: 0,
             })
             .messages += 1;
-        each(&m.data)?;
-        let value: Option<Value> = serde_json::from_slice(&m.data).ok();
-        match value
-            .as_ref()
-            .and_then(|v| v.get("seq"))
-            .and_then(Value::as_u64)
-        {
-            Some(seq) => {
-                // The daemon's first state (seq 0) describes no earlier cycle.
-                let us = |key: &str| value.as_ref()?.get(key)?.as_f64().filter(|_| seq > 0);
-                if let Some(v) = us("cycle_us") {
-                    cycle.record((v * 1000.0).round() as u64);
+        let encoding = Encoding::from_message_encoding(&m.channel.message_encoding);
+        let decoded = encoding.and_then(|e| e.decode(&m.data));
+        let json: Cow<[u8]> = match (encoding, &decoded) {
+            (Some(Encoding::Json), _) | (None, _) | (_, None) => Cow::Borrowed(&m.data),
+            (Some(_), Some((t, s))) => {
+                let mut json = Vec::new();
+                Encoding::Json.encode(&mut json, *t, s);
+                Cow::Owned(json)
+            }
+        };
+        each(&json)?;
+        let value: Option<Value> = serde_json::from_slice(&json).ok();
+        match decoded {
+            Some((_, s)) => {
+                let seq = s.seq;
+                // The daemon's first state (seq 0) describes no earlier cycle; a JSON
+                // message of protocol 1 has no `cycle_cpu_us`.
+                let has = |key: &str| value.as_ref().is_some_and(|v| v.get(key).is_some());
+                if seq > 0 && has("cycle_us") {
+                    cycle.record(s.cycle_ns);
                 }
-                if let Some(v) = us("cycle_cpu_us") {
-                    cycle_cpu.record((v * 1000.0).round() as u64);
+                if seq > 0 && has("cycle_cpu_us") {
+                    cycle_cpu.record(u64::from(s.cycle_cpu_ns));
                 }
                 r.first_seq.get_or_insert(seq);
                 r.last_seq = Some(seq);
@@ -149,7 +161,8 @@ pub fn inspect(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mcap_out::{Info, McapWriter, TOPIC};
+    use crate::format::TOPIC;
+    use crate::mcap_out::{Info, McapWriter, Options};
     use armd_ipc_types::State;
 
     #[test]
@@ -158,7 +171,7 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("a.mcap");
-        let mut w = McapWriter::create(&path, &Info::new()).unwrap();
+        let mut w = McapWriter::create(&path, &Info::new(), Options::default()).unwrap();
         for seq in (0..30).chain(40..50) {
             let s = State {
                 seq,

@@ -1,174 +1,29 @@
-//! The MCAP file: one channel `/arm/state`, message encoding `json`, schema encoding
-//! `jsonschema`, one message per state sample with log time = publish time = `State.t_ns`
-//! (the daemon's CLOCK_MONOTONIC deadline). Foxglove plots e.g. `/arm/state.q[1]` or
-//! `/arm/state.tip.x`.
+//! The MCAP file: one channel `/arm/state`, one message per state sample in the chosen
+//! encoding (`crate::format`), with log time = publish time = `State.t_ns` (the daemon's
+//! CLOCK_MONOTONIC deadline). Foxglove plots e.g. `/arm/state.q[1]` or `/arm/state.tip.x`.
 //!
-//! Uncompressed chunks are built in memory (the writer never seeks) and each is written
-//! whole when it is closed, at least every `--mcap-chunk-ms`. A killed logger's file then
+//! Chunks are built in memory (the writer never seeks), compressed with zstd or lz4 or
+//! not at all, and each is written whole when it is closed, at least every
+//! `--mcap-chunk-ms`. A killed logger's file then
 //! ends after its last complete chunk (or inside the one being written): it has no summary
 //! section, but a linear reader (`mcap::MessageStream`, `mcap::io::MessageReader`,
 //! `arm-logger inspect`, Foxglove) reads every message of the complete chunks.
 
-use armd_ipc_types::{ControllerCode, Mode, State};
+use crate::format::{Encoding, TOPIC};
+use armd_ipc_types::State;
 use mcap::records::{MessageHeader, Metadata};
 use mcap::write::NoSeek;
-use mcap::{WriteOptions, Writer};
-use serde::Serialize;
+use mcap::{Compression, McapError, WriteOptions, Writer};
 use std::cell::Cell;
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::{self, BufWriter, Write};
 use std::path::Path;
 use std::rc::Rc;
-
-pub const TOPIC: &str = "/arm/state";
-pub const SCHEMA_NAME: &str = "armd.State";
-pub const MESSAGE_ENCODING: &str = "json";
-pub const SCHEMA_ENCODING: &str = "jsonschema";
 
 /// Bytes a message adds to a chunk besides its data: the message record (opcode, length,
 /// channel id, sequence, two times) and its message-index entry.
 const MESSAGE_OVERHEAD: u64 = 1 + 8 + 2 + 4 + 8 + 8 + 16;
-
-/// One state sample as JSON. Arrays are joints 1..3 (Foxglove indexes from 0:
-/// `q[0]` is joint 1); non-finite numbers are `null`.
-#[derive(Serialize)]
-pub struct StateMsg {
-    pub seq: u64,
-    pub t_ns: u64,
-    /// Seconds since the segment's first sample (the CSV's `t`).
-    pub t: f64,
-    pub mode: u32,
-    pub mode_name: &'static str,
-    pub controller: u32,
-    pub controller_name: &'static str,
-    pub q: [f64; 3],
-    pub qd: [f64; 3],
-    pub q_des: [f64; 3],
-    pub qd_des: [f64; 3],
-    pub qdd_des: [f64; 3],
-    pub tau: [f64; 3],
-    pub tip: Xyz,
-    pub tip_des: Xyz,
-    pub wake_latency_us: f64,
-    pub cycle_us: f64,
-    pub cycle_cpu_us: f64,
-    pub traj_buffered: u32,
-    pub overruns: u64,
-    pub setpoints_rejected: u64,
-    pub faults: u32,
-    pub flags: u32,
-}
-
-#[derive(Serialize)]
-pub struct Xyz {
-    pub x: f64,
-    pub y: f64,
-    pub z: f64,
-}
-
-impl Xyz {
-    fn from(v: [f64; 3]) -> Self {
-        Self {
-            x: v[0],
-            y: v[1],
-            z: v[2],
-        }
-    }
-}
-
-impl StateMsg {
-    pub fn new(t: f64, s: &State) -> Self {
-        Self {
-            seq: s.seq,
-            t_ns: s.t_ns,
-            t,
-            mode: s.mode,
-            mode_name: Mode::from_code(s.mode).map_or("unknown", |m| m.text()),
-            controller: s.controller,
-            controller_name: ControllerCode::from_code(s.controller)
-                .map_or("unknown", |c| c.text()),
-            q: s.q,
-            qd: s.qd,
-            q_des: s.q_des,
-            qd_des: s.qd_des,
-            qdd_des: s.qdd_des,
-            tau: s.tau,
-            tip: Xyz::from(s.tip_in),
-            tip_des: Xyz::from(s.tip_des_in),
-            wake_latency_us: s.wake_latency_ns as f64 / 1000.0,
-            cycle_us: s.cycle_ns as f64 / 1000.0,
-            cycle_cpu_us: f64::from(s.cycle_cpu_ns) / 1000.0,
-            traj_buffered: s.traj_buffered,
-            overruns: s.overruns,
-            setpoints_rejected: s.setpoints_rejected,
-            faults: s.faults,
-            flags: s.flags,
-        }
-    }
-}
-
-/// The JSON schema of [`StateMsg`].
-pub fn schema() -> serde_json::Value {
-    use serde_json::json;
-    let int = |d: &str| json!({ "type": "integer", "description": d });
-    let num = |d: &str| json!({ "type": "number", "description": d });
-    let joints = |d: &str| {
-        json!({
-            "type": "array",
-            "items": { "type": "number" },
-            "minItems": 3,
-            "maxItems": 3,
-            "description": format!("{d}, joints 1, 2, 3"),
-        })
-    };
-    let xyz = |d: &str| {
-        json!({
-            "type": "object",
-            "description": d,
-            "properties": {
-                "x": { "type": "number" },
-                "y": { "type": "number" },
-                "z": { "type": "number" },
-            },
-            "required": ["x", "y", "z"],
-        })
-    };
-    let properties = json!({
-        "seq": int("cycle counter: +1 per cycle, from 0 at the daemon's start"),
-        "t_ns": int("the cycle's deadline, ns, CLOCK_MONOTONIC (also the log time)"),
-        "t": num("seconds since the segment's first sample"),
-        "mode": int("mode code: 0 disabled, 1 hold, 2 tracking, 3 moving, 4 faulted, 5 e-stopped"),
-        "mode_name": { "type": "string", "description": "mode name" },
-        "controller": int("controller code: 0 off, 1 pd, 2 pid, 3 pid-ff, 4 model-ff, 5 ctc"),
-        "controller_name": { "type": "string", "description": "controller name" },
-        "q": joints("measured joint angles, rad"),
-        "qd": joints("estimated joint speeds, rad/s"),
-        "q_des": joints("desired joint angles, rad"),
-        "qd_des": joints("desired joint speeds, rad/s"),
-        "qdd_des": joints("desired joint accelerations, rad/s²"),
-        "tau": joints("commanded torques after saturation, N·m"),
-        "tip": xyz("tip position FK(q), inches"),
-        "tip_des": xyz("desired tip position FK(q_des), inches"),
-        "wake_latency_us": num("how late the cycle woke after its deadline, µs"),
-        "cycle_us": num("wall-clock time of the previous cycle (preemption included), µs"),
-        "cycle_cpu_us": num("CPU time of the control thread in the previous cycle, µs"),
-        "traj_buffered": int("trajectory points waiting in the daemon's buffer"),
-        "overruns": int("deadlines missed since the daemon started"),
-        "setpoints_rejected": int("setpoints rejected since the daemon started"),
-        "faults": int("latched fault bits"),
-        "flags": int("flag bits of this cycle"),
-    });
-    let required: Vec<&String> = properties.as_object().unwrap().keys().collect();
-    json!({
-        "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "title": SCHEMA_NAME,
-        "description": "armd's state, one sample per control cycle",
-        "type": "object",
-        "properties": properties,
-        "required": required,
-    })
-}
 
 /// Counts the bytes that reach the file.
 struct Counted {
@@ -177,13 +32,13 @@ struct Counted {
 }
 
 impl Write for Counted {
-    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
         let n = self.file.write(buf)?;
         self.bytes.set(self.bytes.get() + n as u64);
         Ok(n)
     }
 
-    fn flush(&mut self) -> std::io::Result<()> {
+    fn flush(&mut self) -> io::Result<()> {
         self.file.flush()
     }
 }
@@ -193,19 +48,51 @@ type Sink = NoSeek<BufWriter<Counted>>;
 /// Descriptive key/values stored in the file's metadata record `arm-logger`.
 pub type Info = BTreeMap<String, String>;
 
+/// How the file's messages are written.
+#[derive(Debug, Clone, Copy)]
+pub struct Options {
+    pub encoding: Encoding,
+    pub compression: Option<Compression>,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self {
+            encoding: Encoding::Json,
+            compression: None,
+        }
+    }
+}
+
+/// An MCAP error as the I/O error it carries, so that the caller can tell a full disk
+/// (ENOSPC) from a broken file.
+fn io_error(e: McapError) -> io::Error {
+    match e {
+        McapError::Io(e) => e,
+        e => io::Error::other(e),
+    }
+}
+
 pub struct McapWriter {
     writer: Writer<Sink>,
     channel: u16,
+    encoding: Encoding,
     bytes: Rc<Cell<u64>>,
-    /// Estimated bytes of the open chunk.
+    /// The file's length after the last chunk written whole: where a file given up after
+    /// a failed write is cut back to.
+    complete: u64,
+    /// Uncompressed bytes of the open chunk; uncompressed and on-disk bytes of the chunks
+    /// written (their ratio estimates the open chunk's size on disk).
     pending: u64,
-    json: Vec<u8>,
+    raw_written: u64,
+    chunks_written: u64,
+    message: Vec<u8>,
 }
 
 impl McapWriter {
     /// Creates `path` (never overwriting a file) with the schema, the channel and a
     /// metadata record holding `info`, and writes them out.
-    pub fn create(path: &Path, info: &Info) -> anyhow::Result<Self> {
+    pub fn create(path: &Path, info: &Info, options: Options) -> io::Result<Self> {
         let file = File::options().write(true).create_new(true).open(path)?;
         let bytes = Rc::new(Cell::new(0));
         let sink = NoSeek::new(BufWriter::with_capacity(
@@ -215,35 +102,47 @@ impl McapWriter {
                 bytes: bytes.clone(),
             },
         ));
-        let options = WriteOptions::new()
-            .compression(None)
+        let mcap_options = WriteOptions::new()
+            .compression(options.compression)
+            // On the writer thread itself: the logger's CPU cost stays one thread's.
+            .compression_threads(0)
             .profile("")
             .library(concat!("arm-logger/", env!("CARGO_PKG_VERSION")))
             .disable_seeking(true)
             // Closed by time (`flush`), and by size as a backstop.
             .chunk_size(Some(4 << 20));
-        let mut writer = Writer::with_options(sink, options)?;
-        let schema = serde_json::to_vec(&schema())?;
-        let schema_id = writer.add_schema(SCHEMA_NAME, SCHEMA_ENCODING, &schema)?;
-        let channel = writer.add_channel(schema_id, TOPIC, MESSAGE_ENCODING, &BTreeMap::new())?;
-        writer.write_metadata(&Metadata {
-            name: "arm-logger".to_string(),
-            metadata: info.clone(),
-        })?;
-        writer.flush()?;
+        let mut writer = Writer::with_options(sink, mcap_options).map_err(io_error)?;
+        let enc = options.encoding;
+        let schema_id = writer
+            .add_schema(enc.schema_name(), enc.schema_encoding(), &enc.schema())
+            .map_err(io_error)?;
+        let channel = writer
+            .add_channel(schema_id, TOPIC, enc.message_encoding(), &BTreeMap::new())
+            .map_err(io_error)?;
+        writer
+            .write_metadata(&Metadata {
+                name: "arm-logger".to_string(),
+                metadata: info.clone(),
+            })
+            .map_err(io_error)?;
+        writer.flush().map_err(io_error)?;
+        let complete = bytes.get();
         Ok(Self {
             writer,
             channel,
+            encoding: enc,
             bytes,
+            complete,
             pending: 0,
-            json: Vec::with_capacity(1024),
+            raw_written: 0,
+            chunks_written: 0,
+            message: Vec::with_capacity(1024),
         })
     }
 
     /// Adds one sample to the open chunk.
-    pub fn write(&mut self, t: f64, s: &State) -> anyhow::Result<()> {
-        self.json.clear();
-        serde_json::to_writer(&mut self.json, &StateMsg::new(t, s))?;
+    pub fn write(&mut self, t: f64, s: &State) -> io::Result<()> {
+        self.encoding.encode(&mut self.message, t, s);
         let header = MessageHeader {
             channel_id: self.channel,
             // MCAP's sequence is 32 bits; `seq` in the message is the full counter.
@@ -251,30 +150,57 @@ impl McapWriter {
             log_time: s.t_ns,
             publish_time: s.t_ns,
         };
-        self.writer.write_to_known_channel(&header, &self.json)?;
-        self.pending += self.json.len() as u64 + MESSAGE_OVERHEAD;
+        self.writer
+            .write_to_known_channel(&header, &self.message)
+            .map_err(io_error)?;
+        self.pending += self.message.len() as u64 + MESSAGE_OVERHEAD;
         Ok(())
     }
 
     /// Closes the open chunk and writes it to the file.
-    pub fn flush(&mut self) -> anyhow::Result<()> {
-        self.writer.flush()?;
+    pub fn flush(&mut self) -> io::Result<()> {
+        let before = self.bytes.get();
+        self.writer.flush().map_err(io_error)?;
+        self.complete = self.bytes.get();
+        if self.pending > 0 {
+            self.raw_written += self.pending;
+            self.chunks_written += self.complete - before;
+        }
         self.pending = 0;
         Ok(())
     }
 
     /// Bytes of the file so far, estimating the open chunk.
     pub fn bytes(&self) -> u64 {
-        self.bytes.get() + self.pending
+        let ratio = if self.raw_written == 0 {
+            1.0
+        } else {
+            self.chunks_written as f64 / self.raw_written as f64
+        };
+        self.bytes.get() + (self.pending as f64 * ratio) as u64
     }
 
     /// Writes the summary and footer, and closes the file.
-    pub fn finish(mut self) -> anyhow::Result<()> {
-        self.writer.finish()?;
+    /// On a failed write the file is cut back as [`McapWriter::abandon`] does.
+    pub fn finish(mut self) -> io::Result<()> {
+        if let Err(e) = self.writer.finish() {
+            let _ = self.abandon();
+            return Err(io_error(e));
+        }
         let buffered = self.writer.into_inner().into_inner();
         let counted = buffered.into_inner().map_err(|e| e.into_error())?;
-        counted.file.sync_data()?;
-        Ok(())
+        counted.file.sync_data()
+    }
+
+    /// Gives the file up after a failed write (a full disk): forgets what is not on disk
+    /// yet and cuts the file back to its last complete chunk, so that it reads like a
+    /// killed logger's file, every message of it (the open chunk's are lost). Writes
+    /// nothing: truncating needs no space.
+    pub fn abandon(self) -> io::Result<()> {
+        let complete = self.complete;
+        let (counted, _unwritten) = self.writer.into_inner().into_inner().into_parts();
+        counted.file.set_len(complete)?;
+        counted.file.sync_data()
     }
 }
 
@@ -320,57 +246,129 @@ mod tests {
         (out, None)
     }
 
+    /// Every encoding with every compression.
+    fn all_options() -> Vec<Options> {
+        let mut out = Vec::new();
+        for encoding in [Encoding::Json, Encoding::Cdr] {
+            for compression in [None, Some(Compression::Zstd), Some(Compression::Lz4)] {
+                out.push(Options {
+                    encoding,
+                    compression,
+                });
+            }
+        }
+        out
+    }
+
     #[test]
     fn a_finished_file_reads_back_with_its_channel_schema_and_summary() {
         let dir = scratch("mcap-finished");
-        let path = dir.join("a.mcap");
-        let mut info = Info::new();
-        info.insert("prefix".into(), "arm/".into());
-        let mut w = McapWriter::create(&path, &info).unwrap();
-        for seq in 10..110 {
-            w.write(0.001 * (seq - 10) as f64, &sample(seq)).unwrap();
-            if seq % 7 == 6 {
-                w.flush().unwrap();
+        for (n, options) in all_options().into_iter().enumerate() {
+            let path = dir.join(format!("{n}.mcap"));
+            let mut info = Info::new();
+            info.insert("prefix".into(), "arm/".into());
+            let mut w = McapWriter::create(&path, &info, options).unwrap();
+            for seq in 10..110 {
+                w.write(0.001 * (seq - 10) as f64, &sample(seq)).unwrap();
+                if seq % 7 == 6 {
+                    w.flush().unwrap();
+                }
             }
+            w.finish().unwrap();
+            let bytes = std::fs::read(&path).unwrap();
+            let (messages, err) = read_back(&bytes);
+            assert_eq!(err, None, "{options:?}");
+            assert_eq!(messages.len(), 100);
+            let m = &messages[0];
+            let enc = options.encoding;
+            assert_eq!(m.channel.topic, TOPIC);
+            assert_eq!(m.channel.message_encoding, enc.message_encoding());
+            let schema = m.channel.schema.as_ref().unwrap();
+            assert_eq!(schema.name, enc.schema_name());
+            assert_eq!(schema.encoding, enc.schema_encoding());
+            assert_eq!(schema.data.as_ref(), enc.schema().as_slice());
+            for (i, m) in messages.iter().enumerate() {
+                let seq = 10 + i as u64;
+                assert_eq!(m.log_time, sample(seq).t_ns);
+                assert_eq!(m.publish_time, m.log_time);
+                let (t, s) = enc.decode(&m.data).expect("a sample");
+                assert_eq!((s.seq, s.t_ns), (seq, m.log_time));
+                assert!((t - 0.001 * i as f64).abs() < 1e-12);
+                // (serde_json's parser may be one ulp off; the text is the shortest exact one.)
+                assert!((s.q[0] - 0.1 * seq as f64).abs() < 1e-12);
+                assert_eq!((s.tip_in[0], s.mode, s.controller), (13.5, 1, 2));
+                assert!(s.tau[2].is_nan());
+            }
+            // The summary is there: an indexed reader sees the statistics and the metadata.
+            let summary = mcap::Summary::read(&bytes).unwrap().expect("summary");
+            assert_eq!(summary.stats.unwrap().message_count, 100);
+            assert_eq!(summary.metadata_indexes.len(), 1);
+            let meta = mcap::read::metadata(&bytes, &summary.metadata_indexes[0]).unwrap();
+            assert_eq!(meta.metadata["prefix"], "arm/");
         }
-        w.finish().unwrap();
-        let bytes = std::fs::read(&path).unwrap();
-        let (messages, err) = read_back(&bytes);
-        assert_eq!(err, None);
-        assert_eq!(messages.len(), 100);
-        let m = &messages[0];
-        assert_eq!(m.channel.topic, TOPIC);
-        assert_eq!(m.channel.message_encoding, MESSAGE_ENCODING);
-        let schema = m.channel.schema.as_ref().unwrap();
-        assert_eq!(schema.name, SCHEMA_NAME);
-        assert_eq!(schema.encoding, SCHEMA_ENCODING);
-        let schema: serde_json::Value = serde_json::from_slice(&schema.data).unwrap();
-        for (i, m) in messages.iter().enumerate() {
-            let seq = 10 + i as u64;
-            assert_eq!(m.log_time, sample(seq).t_ns);
-            assert_eq!(m.publish_time, m.log_time);
-            let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
-            assert_eq!(v["seq"], seq);
-            // (serde_json's parser may be one ulp off; the text is the shortest exact one.)
-            assert!((v["q"][0].as_f64().unwrap() - 0.1 * seq as f64).abs() < 1e-12);
-            assert_eq!(v["tip"]["x"], 13.5);
-            assert_eq!(v["tau"][2], serde_json::Value::Null, "NaN is null");
-            assert_eq!(v["mode_name"], "hold");
-            assert_eq!(v["controller_name"], "pid");
-            // Every field is described by the schema, and every described field is there.
-            let props = schema["properties"].as_object().unwrap();
-            let fields = v.as_object().unwrap();
-            assert_eq!(
-                props.keys().collect::<Vec<_>>(),
-                fields.keys().collect::<Vec<_>>()
-            );
-        }
-        // The summary is there: an indexed reader sees the statistics and the metadata.
-        let summary = mcap::Summary::read(&bytes).unwrap().expect("summary");
-        assert_eq!(summary.stats.unwrap().message_count, 100);
-        assert_eq!(summary.metadata_indexes.len(), 1);
-        let meta = mcap::read::metadata(&bytes, &summary.metadata_indexes[0]).unwrap();
-        assert_eq!(meta.metadata["prefix"], "arm/");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn json_messages_are_described_by_their_schema() {
+        let mut data = Vec::new();
+        Encoding::Json.encode(&mut data, 0.0, &sample(3));
+        let v: serde_json::Value = serde_json::from_slice(&data).unwrap();
+        assert_eq!(v["tau"][2], serde_json::Value::Null, "NaN is null");
+        assert_eq!(v["mode_name"], "hold");
+        assert_eq!(v["controller_name"], "pid");
+        // Every field is described by the schema, and every described field is there.
+        let schema: serde_json::Value = serde_json::from_slice(&Encoding::Json.schema()).unwrap();
+        let props = schema["properties"].as_object().unwrap();
+        assert_eq!(
+            props.keys().collect::<Vec<_>>(),
+            v.as_object().unwrap().keys().collect::<Vec<_>>()
+        );
+    }
+
+    /// The compact encoding and compression pay: the same 2 000 samples, in bytes per
+    /// sample.
+    #[test]
+    fn compact_and_compressed_files_are_smaller() {
+        let dir = scratch("mcap-ratio");
+        let size = |options: Options| {
+            let path = dir.join("r.mcap");
+            let _ = std::fs::remove_file(&path);
+            let mut w = McapWriter::create(&path, &Info::new(), options).unwrap();
+            for seq in 0..2000 {
+                // Every number with all its digits, as a moving arm's are.
+                let x = |k: f64| (seq as f64 * 0.001 + k).sin();
+                let mut s = sample(seq);
+                for (i, v) in [&mut s.q, &mut s.qd, &mut s.q_des, &mut s.qd_des]
+                    .into_iter()
+                    .chain([&mut s.qdd_des, &mut s.tau, &mut s.tip_in, &mut s.tip_des_in])
+                    .enumerate()
+                {
+                    *v = [x(i as f64), x(i as f64 + 0.3), x(i as f64 + 0.6)];
+                }
+                w.write(seq as f64 * 0.001, &s).unwrap();
+                if seq % 100 == 99 {
+                    w.flush().unwrap();
+                }
+            }
+            w.finish().unwrap();
+            std::fs::metadata(&path).unwrap().len() as f64 / 2000.0
+        };
+        let json = size(Options::default());
+        let cdr = size(Options {
+            encoding: Encoding::Cdr,
+            compression: None,
+        });
+        let cdr_zstd = size(Options {
+            encoding: Encoding::Cdr,
+            compression: Some(Compression::Zstd),
+        });
+        // 280 bytes of message plus MCAP's record and index per sample.
+        assert!((320.0..340.0).contains(&cdr), "{cdr}");
+        assert!(json > 1.8 * cdr, "{json} vs {cdr}");
+        // (How much zstd saves on a real recording is measured in the benchmark; these
+        // synthetic samples vary in every byte.)
+        assert!(cdr_zstd < 0.9 * cdr, "{cdr_zstd} vs {cdr}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
@@ -379,7 +377,7 @@ mod tests {
     fn a_killed_writers_file_yields_every_flushed_message_at_any_truncation() {
         let dir = scratch("mcap-killed");
         let path = dir.join("a.mcap");
-        let mut w = McapWriter::create(&path, &Info::new()).unwrap();
+        let mut w = McapWriter::create(&path, &Info::new(), Options::default()).unwrap();
         let mut flushed_after = Vec::new(); // (file length, messages flushed)
         for seq in 0..60u64 {
             w.write(0.0, &sample(seq)).unwrap();
@@ -435,7 +433,7 @@ mod tests {
     fn the_size_estimate_follows_the_file() {
         let dir = scratch("mcap-size");
         let path = dir.join("a.mcap");
-        let mut w = McapWriter::create(&path, &Info::new()).unwrap();
+        let mut w = McapWriter::create(&path, &Info::new(), Options::default()).unwrap();
         for seq in 0..1000 {
             w.write(0.0, &sample(seq)).unwrap();
         }
@@ -446,6 +444,62 @@ mod tests {
         assert!((0.95..1.05).contains(&ratio), "{estimate} vs {actual}");
         assert_eq!(w.bytes(), actual);
         w.finish().unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn the_size_estimate_learns_the_compression_ratio() {
+        let dir = scratch("mcap-size-zstd");
+        let path = dir.join("a.mcap");
+        let options = Options {
+            encoding: Encoding::Json,
+            compression: Some(Compression::Zstd),
+        };
+        let mut w = McapWriter::create(&path, &Info::new(), options).unwrap();
+        for round in 0..3u64 {
+            let written = std::fs::metadata(&path).unwrap().len();
+            for seq in round * 1000..(round + 1) * 1000 {
+                w.write(0.0, &sample(seq)).unwrap();
+            }
+            let estimate = w.bytes() - written;
+            w.flush().unwrap();
+            let actual = std::fs::metadata(&path).unwrap().len() - written;
+            if round > 0 {
+                let ratio = estimate as f64 / actual as f64;
+                assert!((0.8..1.25).contains(&ratio), "{estimate} vs {actual}");
+            }
+        }
+        w.finish().unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// What a full disk leaves: the file cut back to its last complete chunk, every
+    /// message of it readable.
+    #[test]
+    fn an_abandoned_file_ends_with_its_last_complete_chunk() {
+        let dir = scratch("mcap-abandon");
+        for options in all_options() {
+            let path = dir.join("a.mcap");
+            let _ = std::fs::remove_file(&path);
+            let mut w = McapWriter::create(&path, &Info::new(), options).unwrap();
+            for seq in 0..25u64 {
+                w.write(0.0, &sample(seq)).unwrap();
+                if seq % 10 == 9 {
+                    w.flush().unwrap();
+                }
+            }
+            let complete = std::fs::metadata(&path).unwrap().len();
+            w.abandon().unwrap();
+            let bytes = std::fs::read(&path).unwrap();
+            assert_eq!(bytes.len() as u64, complete);
+            let (messages, err) = read_back(&bytes);
+            assert!(err.is_some(), "no footer");
+            let seqs: Vec<u64> = messages
+                .iter()
+                .map(|m| options.encoding.decode(&m.data).unwrap().1.seq)
+                .collect();
+            assert_eq!(seqs, (0..20).collect::<Vec<_>>(), "{options:?}");
+        }
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -8,16 +8,20 @@
 
 use crate::cli::Format;
 use crate::csv::CsvWriter;
-use crate::mcap_out::{Info, McapWriter};
+use crate::mcap_out::{self, Info, McapWriter};
+use crate::retention::{Limits, Retention};
 use anyhow::Context;
 use armd_ipc_types::State;
-use std::path::PathBuf;
+use std::io;
+use std::path::{Path, PathBuf};
 use std::sync::mpsc::Receiver;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 /// Polls' worth of samples the recorder may be ahead of the writer.
 pub const QUEUE: usize = 1000;
+/// How often a full disk is tried again, and retention's age limit applied.
+const RETRY: Duration = Duration::from_secs(1);
 
 /// Recorder → writer.
 #[derive(Debug)]
@@ -35,17 +39,28 @@ pub struct Config {
     pub dir: PathBuf,
     pub base: String,
     pub format: Format,
+    pub mcap: mcap_out::Options,
     pub rotate_bytes: Option<u64>,
     pub rotate_ns: Option<u64>,
     /// Longest time an MCAP chunk stays open.
     pub chunk_every: Duration,
+    pub limits: Limits,
     pub prefix: String,
 }
 
 #[derive(Debug, Default)]
 pub struct Report {
+    /// Every file written (some may since have been deleted by retention).
     pub files: Vec<PathBuf>,
+    /// Samples in the files (each format holds the same ones).
     pub rows: u64,
+    /// Samples that could not be written because the disk was full.
+    pub unwritten: u64,
+    /// Times the disk was found full.
+    pub disk_full: u64,
+    /// Closed parts retention deleted, and their bytes.
+    pub deleted: Vec<PathBuf>,
+    pub deleted_bytes: u64,
 }
 
 /// Runs the writer on its own thread until the sender is dropped.
@@ -57,6 +72,7 @@ pub fn spawn(
         .name("arm-logger-out".into())
         .spawn(move || {
             let mut out = Output::new(cfg);
+            out.apply_retention();
             let result = run(&mut out, &rx);
             // Close what is open even after an error, so the files that could be written are
             // complete.
@@ -77,11 +93,38 @@ fn run(out: &mut Output, rx: &Receiver<ToWriter>) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// A full disk (or quota): the recording goes on without files until space returns.
+fn is_disk_full(e: &io::Error) -> bool {
+    matches!(e.raw_os_error(), Some(libc::ENOSPC | libc::EDQUOT))
+        || matches!(
+            e.kind(),
+            io::ErrorKind::StorageFull | io::ErrorKind::QuotaExceeded
+        )
+}
+
 struct Part {
     csv: Option<CsvWriter>,
     mcap: Option<McapWriter>,
+    files: Vec<PathBuf>,
     t0_ns: u64,
     rows: u64,
+    /// Rows up to the last point where both files were complete (the CSV file marked
+    /// where the MCAP file's last chunk ends): what survives a failed write.
+    kept_rows: u64,
+}
+
+impl Part {
+    fn bytes(&self) -> u64 {
+        self.csv.as_ref().map_or(0, CsvWriter::bytes)
+            + self.mcap.as_ref().map_or(0, McapWriter::bytes)
+    }
+}
+
+/// The disk was found full at `since`; nothing is written until a retry succeeds.
+struct DiskFull {
+    since: Instant,
+    next_try: Instant,
+    unwritten: u64,
 }
 
 pub struct Output {
@@ -92,11 +135,15 @@ pub struct Output {
     segment_t0: Option<u64>,
     part: Option<Part>,
     last_chunk: Instant,
+    retention: Retention,
+    last_retention: Instant,
+    full: Option<DiskFull>,
     report: Report,
 }
 
 impl Output {
     pub fn new(cfg: Config) -> Self {
+        let retention = Retention::new(&cfg.dir, cfg.limits);
         Self {
             cfg,
             segment: 1,
@@ -104,6 +151,9 @@ impl Output {
             segment_t0: None,
             part: None,
             last_chunk: Instant::now(),
+            retention,
+            last_retention: Instant::now(),
+            full: None,
             report: Report::default(),
         }
     }
@@ -117,27 +167,71 @@ impl Output {
     }
 
     /// Writes the samples, then flushes the CSV file (and the MCAP file's chunk when due).
+    /// With the disk full, the samples are counted instead, and writing resumes in a new
+    /// part once a retry succeeds.
     pub fn write_batch(&mut self, batch: &[State]) -> anyhow::Result<()> {
+        if self.cfg.limits.keep.is_some() && self.last_retention.elapsed() >= RETRY {
+            self.apply_retention();
+        }
+        if let Some(full) = &mut self.full {
+            if Instant::now() < full.next_try {
+                full.unwritten += batch.len() as u64;
+                self.report.unwritten += batch.len() as u64;
+                return Ok(());
+            }
+        }
+        let start = self.report.rows;
+        match self.try_batch(batch) {
+            Ok(()) => {
+                if let Some(full) = self.full.take() {
+                    eprintln!(
+                        "arm-logger: there is room on the disk again after {:.1} s: {} samples \
+                         could not be written; recording goes on in part {}",
+                        full.since.elapsed().as_secs_f64(),
+                        full.unwritten,
+                        self.part_no
+                    );
+                }
+                Ok(())
+            }
+            Err(e) if is_disk_full(&e) => {
+                let reached = self.report.rows - start;
+                self.disk_full(batch.len() as u64 - reached, &e);
+                Ok(())
+            }
+            Err(e) => Err(anyhow::Error::new(e).context("cannot write the log files")),
+        }
+    }
+
+    fn try_batch(&mut self, batch: &[State]) -> io::Result<()> {
         for s in batch {
             self.write(s)?;
         }
         if let Some(part) = &mut self.part {
             if let Some(csv) = &mut part.csv {
-                csv.flush().context("cannot write the CSV file")?;
+                csv.flush()?;
             }
-            if self.last_chunk.elapsed() >= self.cfg.chunk_every {
-                if let Some(mcap) = &mut part.mcap {
-                    mcap.flush().context("cannot write the MCAP file")?;
+            let chunk_due = self.last_chunk.elapsed() >= self.cfg.chunk_every;
+            match &mut part.mcap {
+                Some(mcap) if chunk_due => {
+                    mcap.flush()?;
+                    self.last_chunk = Instant::now();
                 }
-                self.last_chunk = Instant::now();
+                Some(_) => return Ok(()),
+                None => {}
             }
+            // Both files are complete here: a failed write later cuts back to this point.
+            if let Some(csv) = &mut part.csv {
+                csv.mark();
+            }
+            part.kept_rows = part.rows;
         }
         Ok(())
     }
 
-    fn write(&mut self, s: &State) -> anyhow::Result<()> {
+    fn write(&mut self, s: &State) -> io::Result<()> {
         if self.part.as_ref().is_some_and(|p| self.rotation_due(p, s)) {
-            self.close_part()?;
+            self.close_part_io()?;
         }
         if self.part.is_none() {
             self.open_part(s)?;
@@ -149,11 +243,42 @@ impl Output {
             csv.row(t, s);
         }
         if let Some(mcap) = &mut part.mcap {
-            mcap.write(t, s).context("cannot write the MCAP file")?;
+            mcap.write(t, s)?;
         }
         part.rows += 1;
         self.report.rows += 1;
         Ok(())
+    }
+
+    /// The disk is full: gives up the open part (cut back to its last complete point,
+    /// every sample before it readable), counts what is lost (`not_reached`: the samples
+    /// of the batch that never got to a file), says so once, and makes room if retention
+    /// may.
+    fn disk_full(&mut self, not_reached: u64, e: &io::Error) {
+        let before = self.report.rows;
+        self.abandon_part();
+        let lost = before - self.report.rows + not_reached;
+        self.report.unwritten += lost;
+        let next_try = Instant::now() + RETRY;
+        match &mut self.full {
+            Some(full) => {
+                full.unwritten += lost;
+                full.next_try = next_try;
+            }
+            None => {
+                self.report.disk_full += 1;
+                eprintln!(
+                    "arm-logger: the disk is full ({e}): samples are counted, not written, \
+                     until there is room again; every file closed so far is intact"
+                );
+                self.full = Some(DiskFull {
+                    since: Instant::now(),
+                    next_try,
+                    unwritten: lost,
+                });
+            }
+        }
+        self.apply_retention();
     }
 
     fn rotation_due(&self, p: &Part, s: &State) -> bool {
@@ -171,48 +296,118 @@ impl Output {
         by_time || by_size
     }
 
-    fn open_part(&mut self, first: &State) -> anyhow::Result<()> {
+    fn open_part(&mut self, first: &State) -> io::Result<()> {
         self.part_no += 1;
         let stem = format!("{}-{:03}-{:03}", self.cfg.base, self.segment, self.part_no);
         let mut part = Part {
             csv: None,
             mcap: None,
+            files: Vec::new(),
             t0_ns: first.t_ns,
             rows: 0,
+            kept_rows: 0,
         };
+        let result = self.create_files(&stem, first, &mut part);
+        self.report.files.extend(part.files.iter().cloned());
+        self.part = Some(part);
+        self.last_chunk = Instant::now();
+        result
+    }
+
+    fn create_files(&self, stem: &str, first: &State, part: &mut Part) -> io::Result<()> {
         if self.cfg.format.csv() {
             let path = self.cfg.dir.join(format!("{stem}.csv"));
-            part.csv = Some(
-                CsvWriter::create(&path)
-                    .with_context(|| format!("cannot create {}", path.display()))?,
-            );
-            self.report.files.push(path);
+            let csv = CsvWriter::create(&path).map_err(|e| named(e, &path))?;
+            part.files.push(path);
+            part.csv = Some(csv);
         }
         if self.cfg.format.mcap() {
             let path = self.cfg.dir.join(format!("{stem}.mcap"));
-            part.mcap = Some(
-                McapWriter::create(&path, &self.info(first))
-                    .with_context(|| format!("cannot create {}", path.display()))?,
-            );
-            self.report.files.push(path);
+            let mcap = McapWriter::create(&path, &self.info(first), self.cfg.mcap)
+                .map_err(|e| named(e, &path))?;
+            part.files.push(path);
+            part.mcap = Some(mcap);
         }
-        self.part = Some(part);
-        self.last_chunk = Instant::now();
         Ok(())
     }
 
     /// Closes the current part's files, if any.
     pub fn close_part(&mut self) -> anyhow::Result<()> {
-        let Some(part) = self.part.take() else {
+        match self.close_part_io() {
+            Err(e) if is_disk_full(&e) => {
+                self.disk_full(0, &e);
+                Ok(())
+            }
+            r => r.context("cannot close the log files"),
+        }
+    }
+
+    fn close_part_io(&mut self) -> io::Result<()> {
+        let Some(part) = self.part.as_mut() else {
             return Ok(());
         };
-        let csv = part
-            .csv
-            .map_or(Ok(()), |c| c.finish().context("cannot write the CSV file"));
-        let mcap = part.mcap.map_or(Ok(()), |m| {
-            m.finish().context("cannot finish the MCAP file")
-        });
-        csv.and(mcap)
+        // Everything to disk first, CSV before MCAP as at every poll, so that a failure
+        // cuts both back to the same samples; then the MCAP summary, which may fail alone
+        // and then leaves its file cut back to that same point.
+        if let Some(csv) = &mut part.csv {
+            csv.flush()?;
+        }
+        if let Some(mcap) = &mut part.mcap {
+            mcap.flush()?;
+        }
+        if let Some(csv) = &mut part.csv {
+            csv.mark();
+        }
+        part.kept_rows = part.rows;
+        if let Some(mcap) = part.mcap.take() {
+            mcap.finish()?;
+        }
+        if let Some(csv) = part.csv.take() {
+            csv.finish()?;
+        }
+        let part = self.part.take().expect("checked above");
+        let _ = self.retention.closed(&part.files);
+        self.apply_retention();
+        Ok(())
+    }
+
+    /// Cuts the open part back to its last complete point and closes it; a part left
+    /// without samples is removed.
+    fn abandon_part(&mut self) {
+        let Some(part) = self.part.take() else {
+            return;
+        };
+        if let Some(csv) = part.csv {
+            let _ = csv.abandon();
+        }
+        if let Some(mcap) = part.mcap {
+            let _ = mcap.abandon();
+        }
+        self.report.rows -= part.rows - part.kept_rows;
+        if part.kept_rows == 0 {
+            for f in &part.files {
+                let _ = std::fs::remove_file(f);
+            }
+            self.report.files.retain(|f| !part.files.contains(f));
+        } else {
+            let _ = self.retention.closed(&part.files);
+        }
+    }
+
+    /// Deletes old closed parts to keep the budget, counting the open part at the size it
+    /// may reach (`rotate_bytes` per file), so that the directory stays within the budget
+    /// while it grows, not only when it closes.
+    fn apply_retention(&mut self) {
+        self.last_retention = Instant::now();
+        let files = u64::from(self.cfg.format.csv()) + u64::from(self.cfg.format.mcap());
+        let reserve = self.cfg.rotate_bytes.map_or(0, |r| r * files);
+        let open = self.part.as_ref().map_or(0, Part::bytes).max(reserve);
+        let deleted = self.retention.enforce(open);
+        for f in &deleted.files {
+            eprintln!("arm-logger: retention: deleted {}", f.display());
+        }
+        self.report.deleted_bytes += deleted.bytes;
+        self.report.deleted.extend(deleted.files);
     }
 
     fn info(&self, first: &State) -> Info {
@@ -240,6 +435,11 @@ impl Output {
         put("created_utc", utc_stamp(SystemTime::now(), true));
         info
     }
+}
+
+/// The error, naming the file it is about (the kind and errno kept).
+fn named(e: io::Error, path: &Path) -> io::Error {
+    io::Error::new(e.kind(), format!("{}: {e}", path.display()))
 }
 
 /// CLOCK_REALTIME − CLOCK_MONOTONIC now, ns.
@@ -308,9 +508,11 @@ mod tests {
             dir: dir.to_path_buf(),
             base: "t".into(),
             format: Format::Both,
+            mcap: mcap_out::Options::default(),
             rotate_bytes: None,
             rotate_ns: None,
             chunk_every: Duration::ZERO,
+            limits: Limits::default(),
             prefix: "arm/".into(),
         }
     }
@@ -461,6 +663,65 @@ mod tests {
             out.close_part().unwrap();
             assert_eq!(names(&out.report), [format!("{ext}-001-001.{ext}")]);
         }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A budget of 1 MB with parts of 50 kB: the oldest closed parts go, the newest stay,
+    /// and the directory never holds more than the budget after a part closes.
+    #[test]
+    fn retention_keeps_the_directory_within_its_budget() {
+        let dir = scratch("out-budget");
+        let foreign = dir.join("notes-001-001.csv");
+        std::fs::write(&foreign, "not the logger's").unwrap();
+        let (tx, rx) = std::sync::mpsc::sync_channel(QUEUE);
+        let budget = 1_000_000;
+        let writer = spawn(
+            Config {
+                rotate_bytes: Some(50_000),
+                limits: Limits {
+                    max_bytes: Some(budget),
+                    keep: None,
+                },
+                ..cfg(&dir)
+            },
+            rx,
+        )
+        .unwrap();
+        tx.send(ToWriter::Segment(1)).unwrap();
+        for chunk in samples(0..20_000).chunks(10) {
+            tx.send(ToWriter::Samples(chunk.to_vec())).unwrap();
+        }
+        drop(tx);
+        let report = writer.join().unwrap().unwrap();
+        assert_eq!(report.rows, 20_000);
+        assert!(!report.deleted.is_empty());
+        let on_disk: u64 = report
+            .files
+            .iter()
+            .filter_map(|f| std::fs::metadata(f).ok())
+            .map(|m| m.len())
+            .sum();
+        assert!(on_disk <= budget, "{on_disk}");
+        assert!(
+            on_disk > budget / 2,
+            "{on_disk}: not more deleted than needed"
+        );
+        // Oldest first: what is left is the newest parts, the last one complete.
+        let left: Vec<&PathBuf> = report.files.iter().filter(|f| f.exists()).collect();
+        let first_left = report.files.iter().position(|f| f.exists()).unwrap();
+        assert_eq!(left.len(), report.files.len() - first_left);
+        assert_eq!(report.deleted, report.files[..first_left]);
+        let last = left
+            .iter()
+            .rev()
+            .find(|f| f.extension().unwrap() == "mcap")
+            .unwrap();
+        let bytes = std::fs::read(last).unwrap();
+        assert!(mcap::Summary::read(&bytes).unwrap().is_some());
+        assert_eq!(
+            std::fs::read_to_string(&foreign).unwrap(),
+            "not the logger's"
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -8,12 +8,16 @@
 //! exactly. (Samples lost before a segment's first or after its last received sample are
 //! not part of the segment.)
 
-use crate::cli::RecordArgs;
+use crate::cli::{CompressionArg, EncodingArg, RecordArgs};
+use crate::format::Encoding;
+use crate::mcap_out;
 use crate::output::{self, ToWriter};
+use crate::retention::Limits;
 use crate::summary::{SegmentStats, Summary};
 use anyhow::{anyhow, bail, Context};
 use armd_client::{ConnectError, Connection, StateSubscriber};
 use armd_ipc_types::{State, PROTOCOL_VERSION};
+use mcap::Compression;
 use signal_hook::consts::{SIGINT, SIGTERM};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{sync_channel, SyncSender};
@@ -73,6 +77,108 @@ impl Tracker {
     }
 }
 
+/// Options that do not fit together (exit code 2, like clap's own refusals).
+#[derive(Debug)]
+pub struct BadArguments(pub String);
+
+impl std::fmt::Display for BadArguments {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for BadArguments {}
+
+/// The writer's configuration from the arguments, or why they do not fit together.
+pub fn output_config(
+    args: &RecordArgs,
+    dir: std::path::PathBuf,
+    base: String,
+) -> Result<output::Config, String> {
+    let max_bytes = args.max_total_mb.map(|mb| (mb * 1e6) as u64);
+    let files_per_part = u64::from(args.format.csv()) + u64::from(args.format.mcap());
+    let rotate_bytes = match (args.rotate_mb, max_bytes) {
+        (Some(mb), _) => Some((mb * 1e6).max(1.0) as u64),
+        (None, Some(max)) => Some((max / 20).max(1)),
+        (None, None) => None,
+    };
+    if let (Some(rotate), Some(max)) = (rotate_bytes, max_bytes) {
+        if rotate * files_per_part > max / 2 {
+            return Err(format!(
+                "--rotate-mb {} is too big for --max-total-mb {}: one part ({} file(s) of up \
+                 to that size) must fit at most half the budget, or the open part alone could \
+                 exceed it",
+                rotate as f64 / 1e6,
+                max as f64 / 1e6,
+                files_per_part
+            ));
+        }
+    }
+    if let Some(hz) = args.rate_hz {
+        if hz > 1e9 {
+            return Err(format!("--rate-hz {hz} is above one sample per nanosecond"));
+        }
+    }
+    Ok(output::Config {
+        dir,
+        base,
+        format: args.format,
+        mcap: mcap_out::Options {
+            encoding: match args.encoding {
+                EncodingArg::Json => Encoding::Json,
+                EncodingArg::Cdr => Encoding::Cdr,
+            },
+            compression: match args.compression {
+                CompressionArg::None => None,
+                CompressionArg::Zstd => Some(Compression::Zstd),
+                CompressionArg::Lz4 => Some(Compression::Lz4),
+            },
+        },
+        rotate_bytes,
+        rotate_ns: args.rotate_s.map(|s| (s * 1e9).max(1.0) as u64),
+        chunk_every: Duration::from_millis(args.mcap_chunk_ms),
+        limits: Limits {
+            max_bytes,
+            keep: args.keep_s.map(Duration::from_secs_f64),
+        },
+        prefix: args.prefix.clone(),
+    })
+}
+
+/// Keeps at most one sample per period of the daemon's clock (`--rate-hz`).
+#[derive(Debug)]
+pub struct Decimator {
+    period_ns: Option<u64>,
+    last_slot: Option<u64>,
+}
+
+impl Decimator {
+    pub fn new(rate_hz: Option<f64>) -> Self {
+        Self {
+            period_ns: rate_hz.map(|hz| ((1e9 / hz).round() as u64).max(1)),
+            last_slot: None,
+        }
+    }
+
+    /// Whether to record `s`: the first sample in each period of `t_ns`.
+    pub fn keep(&mut self, s: &State) -> bool {
+        let Some(period) = self.period_ns else {
+            return true;
+        };
+        let slot = s.t_ns / period;
+        if self.last_slot == Some(slot) {
+            return false;
+        }
+        self.last_slot = Some(slot);
+        true
+    }
+
+    /// A new daemon run: its clock may start anywhere.
+    pub fn reset(&mut self) {
+        self.last_slot = None;
+    }
+}
+
 /// Records until SIGINT/SIGTERM or `--duration`, then prints the summary.
 pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
     let stop = Arc::new(AtomicBool::new(false));
@@ -89,15 +195,7 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
         .name
         .clone()
         .unwrap_or_else(|| format!("arm-{}", output::utc_stamp(SystemTime::now(), false)));
-    let cfg = output::Config {
-        dir: dir.clone(),
-        base,
-        format: args.format,
-        rotate_bytes: args.rotate_mb.map(|mb| (mb * 1e6).max(1.0) as u64),
-        rotate_ns: args.rotate_s.map(|s| (s * 1e9).max(1.0) as u64),
-        chunk_every: Duration::from_millis(args.mcap_chunk_ms),
-        prefix: args.prefix.clone(),
-    };
+    let cfg = output_config(args, dir.clone(), base).map_err(BadArguments)?;
     let (tx, rx) = sync_channel(output::QUEUE);
     let writer = output::spawn(cfg, rx).context("cannot start the writer thread")?;
     let mut rec = Recorder {
@@ -105,6 +203,7 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
         stop,
         tx: Some(tx),
         tracker: Tracker::default(),
+        decimator: Decimator::new(args.rate_hz),
         segments: Vec::new(),
         in_segment: false,
         batch: Vec::new(),
@@ -122,12 +221,18 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
     let report = report?;
     recorded?;
     sent?;
-    let summary = Summary::new(
-        report.rows,
-        rec.segments,
-        report.files,
-        rec.started.map_or(0.0, |t| t.elapsed().as_secs_f64()),
-    );
+    let summary = Summary {
+        unwritten: report.unwritten,
+        disk_full: report.disk_full,
+        deleted_files: report.deleted,
+        deleted_bytes: report.deleted_bytes,
+        ..Summary::new(
+            report.rows,
+            rec.segments,
+            report.files,
+            rec.started.map_or(0.0, |t| t.elapsed().as_secs_f64()),
+        )
+    };
     if args.json {
         println!("{}", summary.json());
     } else {
@@ -148,6 +253,7 @@ struct Recorder<'a> {
     stop: Arc<AtomicBool>,
     tx: Option<SyncSender<ToWriter>>,
     tracker: Tracker,
+    decimator: Decimator,
     segments: Vec<SegmentStats>,
     /// Whether the current connection's samples belong to `segments.last()`.
     in_segment: bool,
@@ -317,8 +423,13 @@ impl Recorder<'_> {
             seg.gaps += 1;
             seg.missing += lost;
         }
-        self.segments.last_mut().expect("in a segment").take(s);
-        self.batch.push(*s);
+        let seg = self.segments.last_mut().expect("in a segment");
+        seg.take(s);
+        if self.decimator.keep(s) {
+            self.batch.push(*s);
+        } else {
+            seg.decimated += 1;
+        }
         Ok(())
     }
 
@@ -343,6 +454,7 @@ impl Recorder<'_> {
         self.send_batch()?;
         self.send(ToWriter::Segment(n))?;
         self.segments.push(SegmentStats::new(n, s.seq));
+        self.decimator.reset();
         self.in_segment = true;
         Ok(())
     }

@@ -19,6 +19,8 @@ pub struct SegmentStats {
     /// `samples + missing == last_seq - first_seq + 1`.
     pub gaps: u64,
     pub missing: u64,
+    /// Samples received but left out by `--rate-hz` (not gaps).
+    pub decimated: u64,
     /// The daemon's cycle time as the samples report it (`State.cycle_ns`): wall-clock,
     /// preemption included. In JSON `cycle_us`: p50, p99, max in µs (null without samples).
     #[serde(rename = "cycle_us", serialize_with = "spread_us")]
@@ -42,6 +44,7 @@ impl SegmentStats {
             samples: 0,
             gaps: 0,
             missing: 0,
+            decimated: 0,
             cycle: Spread::default(),
             cycle_cpu: Spread::default(),
         }
@@ -65,6 +68,15 @@ pub struct Summary {
     pub samples: u64,
     pub gaps: u64,
     pub missing: u64,
+    /// Samples received but left out by `--rate-hz`.
+    pub decimated: u64,
+    /// Samples that could not be written because the disk was full, and how many times it
+    /// was found full.
+    pub unwritten: u64,
+    pub disk_full: u64,
+    /// Closed parts deleted by retention (`--max-total-mb`, `--keep-s`), and their bytes.
+    pub deleted_files: Vec<PathBuf>,
+    pub deleted_bytes: u64,
     /// Segments after the first: daemon restarts seen.
     pub restarts: u64,
     pub segments: Vec<SegmentStats>,
@@ -84,6 +96,11 @@ impl Summary {
             samples,
             gaps: segments.iter().map(|s| s.gaps).sum(),
             missing: segments.iter().map(|s| s.missing).sum(),
+            decimated: segments.iter().map(|s| s.decimated).sum(),
+            unwritten: 0,
+            disk_full: 0,
+            deleted_files: Vec::new(),
+            deleted_bytes: 0,
             restarts: segments.len().saturating_sub(1) as u64,
             segments,
             files,
@@ -125,8 +142,36 @@ impl Summary {
                 let _ = writeln!(t, "    cycle CPU         {cpu}");
             }
         }
+        if self.decimated > 0 {
+            let _ = writeln!(
+                t,
+                "  {} left out by --rate-hz (not gaps)",
+                plural(self.decimated, "sample", "samples")
+            );
+        }
+        if self.disk_full > 0 {
+            let _ = writeln!(
+                t,
+                "  the disk was full {}: {} could not be written",
+                plural(self.disk_full, "time", "times"),
+                plural(self.unwritten, "sample", "samples")
+            );
+        }
+        if !self.deleted_files.is_empty() {
+            let _ = writeln!(
+                t,
+                "  retention deleted {} ({:.1} MB) of older closed parts",
+                plural(self.deleted_files.len() as u64, "file", "files"),
+                self.deleted_bytes as f64 / 1e6
+            );
+        }
         for f in &self.files {
-            let _ = writeln!(t, "  {}", f.display());
+            let gone = if self.deleted_files.contains(f) {
+                " (deleted by retention)"
+            } else {
+                ""
+            };
+            let _ = writeln!(t, "  {}{gone}", f.display());
         }
         t
     }

@@ -163,7 +163,8 @@ pub enum PlotKind {
 
 #[derive(Debug, clap::Args)]
 pub struct PlotArgs {
-    /// A CSV with a header naming t, q1..q3, q_des1..q_des3 (and x, z, x_des, z_des for xz).
+    /// A CSV with a header naming t, q1..q3, q_des1..q_des3 (and x, z, x_des, z_des for xz),
+    /// or an MCAP file written by arm-logger.
     pub csv: PathBuf,
     #[arg(long, value_enum, default_value_t = PlotKind::Joints)]
     pub kind: PlotKind,

@@ -136,7 +136,7 @@ pub fn round(
 }
 
 /// Connects once the daemon has created its services.
-fn connect(prefix: &str, armd: &Proc) -> Connection {
+pub fn connect(prefix: &str, armd: &Proc) -> Connection {
     let start = Instant::now();
     loop {
         match Connection::connect(prefix, "bench") {
@@ -152,7 +152,7 @@ fn connect(prefix: &str, armd: &Proc) -> Connection {
 /// Waits until the state flows. The services exist before the plant is open, so on the
 /// serial plant this also waits out the handshake (up to `serial.handshake_timeout_ms`);
 /// a failed handshake ends the daemon.
-fn wait_for_state(sub: &StateSubscriber, armd: &mut Proc) {
+pub fn wait_for_state(sub: &StateSubscriber, armd: &mut Proc) {
     let start = Instant::now();
     while sub.next(Duration::from_millis(100)).is_none() {
         if !armd.alive() {

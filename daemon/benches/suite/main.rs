@@ -1,12 +1,12 @@
 //! armd's benchmark suite: every figure of `BENCHMARKS.md` in one run, each beside a
 //! reference measured in the same run, with its ratio and, where there is one, its target.
 //!
-//! Run as root on Linux: `cargo bench -p armd --bench suite` (about 14 minutes; writes
+//! Run as root on Linux: `cargo bench -p armd --bench suite` (about 18 minutes; writes
 //! `BENCHMARKS.md` at the repository root), `-- --quick` (a smoke run of about 5 minutes;
 //! writes `target/BENCHMARKS-quick.md`), `-- --only
-//! sim,cycle,codec,delivery,latency,serial,robustness` for some sections, `-- --out PATH`
-//! for another report path. Installs rt-tests (cyclictest) with apt-get if missing; builds
-//! `armctl`, `arm-vdev` and `arm-traj` (release) first.
+//! sim,cycle,codec,delivery,latency,serial,robustness,logger` for some sections, `-- --out
+//! PATH` for another report path. Installs rt-tests (cyclictest) with apt-get if missing;
+//! builds `armctl`, `arm-vdev`, `arm-traj` and `arm-logger` (release) first.
 
 mod armd_round;
 mod context;
@@ -14,6 +14,7 @@ mod cycle;
 mod cyclic;
 mod delivery;
 mod latency;
+mod logger;
 mod misses;
 mod procs;
 mod report;
@@ -36,7 +37,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
 
-const SECTIONS: [&str; 7] = [
+const SECTIONS: [&str; 8] = [
     "latency",
     "cycle",
     "delivery",
@@ -44,6 +45,7 @@ const SECTIONS: [&str; 7] = [
     "codec",
     "serial",
     "robustness",
+    "logger",
 ];
 
 /// How much each section measures.
@@ -58,6 +60,7 @@ struct Opts {
     live: latency::Settings,
     serial: serial::Settings,
     robustness: robustness::Settings,
+    logger: logger::Settings,
 }
 
 impl Opts {
@@ -86,6 +89,7 @@ impl Opts {
                     stall_runs: 1,
                     moves: 4,
                 },
+                logger: logger::Settings { rounds: 1, secs: 3 },
             }
         } else {
             Opts {
@@ -112,6 +116,10 @@ impl Opts {
                     runs: 20,
                     stall_runs: 3,
                     moves: 10,
+                },
+                logger: logger::Settings {
+                    rounds: 3,
+                    secs: 10,
                 },
             }
         };
@@ -236,7 +244,8 @@ fn settings(o: &Opts) -> String {
     let r = &o.robustness;
     format!(
         "{} run: live rounds of {} s (A/B alternated {}×), CPU/RSS over {} s, serial {}× {} \
-         s per side, robustness {} circles per load, {} per stall, {} serial moves",
+         s per side, robustness {} circles per load, {} per stall, {} serial moves, logger \
+         {}× {} s per case",
         if o.quick { "quick" } else { "full" },
         l.round_s,
         latency::ROUNDS,
@@ -245,7 +254,9 @@ fn settings(o: &Opts) -> String {
         o.serial.secs,
         r.runs,
         r.stall_runs,
-        r.moves
+        r.moves,
+        o.logger.rounds,
+        o.logger.secs
     )
 }
 
@@ -267,12 +278,18 @@ fn prepare(o: &Opts, ctx: &mut Vec<String>) {
                 .status();
         }
     }
-    if o.runs("latency") || o.runs("serial") || o.runs("robustness") {
-        eprintln!("building the clients: cargo build --release -p armctl -p arm-vdev -p arm-traj");
+    if ["latency", "serial", "robustness", "logger"]
+        .iter()
+        .any(|s| o.runs(s))
+    {
+        eprintln!(
+            "building the clients: cargo build --release -p armctl -p arm-vdev -p arm-traj \
+             -p arm-logger"
+        );
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
         let _ = Command::new(cargo)
             .args(["build", "--release", "-p", "armctl", "-p", "arm-vdev"])
-            .args(["-p", "arm-traj"])
+            .args(["-p", "arm-traj", "-p", "arm-logger"])
             .status();
     }
     ctx.push(if procs::recorder_priority(latency::RECORDER_PRIORITY) {
@@ -346,6 +363,9 @@ fn run(o: &Opts, prefix: &str, ctx: &mut Vec<String>) -> Vec<Row> {
     });
     section("robustness", ctx, &mut |ctx| {
         rows.extend(robustness::rows(prefix, o.robustness, ctx));
+    });
+    section("logger", ctx, &mut |ctx| {
+        rows.extend(logger::rows(prefix, o.logger, ctx));
     });
     rows
 }

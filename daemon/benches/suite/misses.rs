@@ -174,6 +174,15 @@ fn why(r: &Row, rows: &[Row], load: f64) -> String {
     if r.case.starts_with("robustness") {
         return robustness_why(r, note);
     }
+    if r.case.starts_with("logger") {
+        return format!(
+            "the shipped unit (`systemd/armd-logger.service`) records {} of every sample at \
+             1 kHz: its 8 GB budget keeps less than the target, and the oldest parts are \
+             deleted sooner.{note} What would close it: a larger --max-total-mb, or --rate-hz for \
+             long-term logs (the `logger` context lines give each case's bytes per sample).",
+            r.ours
+        );
+    }
     if m == "cycle p99" {
         return format!(
             "the live cycle's p99 was {}: inside the cycle the thread was interrupted or \

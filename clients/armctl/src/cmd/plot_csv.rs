@@ -1,5 +1,6 @@
 //! `armctl plot`: draws a CSV written by `arm-logger` or `armctl sim --out`, reading its
-//! columns by name so both layouts work.
+//! columns by name so both layouts work, or an MCAP file written by `arm-logger` (any
+//! encoding and compression), read as the rows of the CSV file it holds the samples of.
 
 use super::input_error;
 use crate::cli::{PlotArgs, PlotKind};
@@ -49,7 +50,7 @@ impl Table {
             .header
             .iter()
             .position(|h| h == name)
-            .ok_or_else(|| input_error(format!("the CSV has no column `{name}`")))?;
+            .ok_or_else(|| input_error(format!("the log has no column `{name}`")))?;
         Ok(self.rows.iter().map(|r| r[i]).collect())
     }
 
@@ -77,11 +78,26 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Draws `csv` as `kind` into `out` (.png or .svg).
+/// Reads a log: an MCAP file by its magic bytes, anything else as CSV text.
+fn read_log(path: &Path) -> anyhow::Result<Table> {
+    let origin = path.display().to_string();
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read {origin}"))?;
+    if arm_logger::read::is_mcap(&bytes) {
+        let rows = arm_logger::read::mcap_rows(&bytes[..])
+            .map_err(|e| input_error(format!("{origin}: {e}")))?;
+        return Ok(Table {
+            header: arm_logger::read::columns(),
+            rows,
+        });
+    }
+    let text = String::from_utf8(bytes)
+        .map_err(|_| input_error(format!("{origin}: neither an MCAP file nor CSV text")))?;
+    Table::parse(&text, &origin)
+}
+
+/// Draws the log `csv` (CSV or MCAP) as `kind` into `out` (.png or .svg).
 pub fn plot_file(csv: &Path, kind: PlotKind, out: &Path, title: &str) -> anyhow::Result<()> {
-    let origin = csv.display().to_string();
-    let text = std::fs::read_to_string(csv).with_context(|| format!("cannot read {origin}"))?;
-    let table = Table::parse(&text, &origin)?;
+    let table = read_log(csv)?;
     let drawn = match kind {
         PlotKind::Xz => plot::plot_xz(
             out,

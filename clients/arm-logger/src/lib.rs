@@ -1,0 +1,43 @@
+//! arm-logger records armd's state to CSV and MCAP (see README.md). The binary is
+//! [`run`]; the recording loop is `record`, the files `output` (`csv`, `mcap_out`,
+//! `retention`), the message encodings `format`, the end report `summary`, the read-back
+//! `inspect`. [`read`] is for other programs (`armctl plot`): every format the logger
+//! writes, back as samples.
+//!
+//! Exit codes: 0 after a recording ended by SIGINT/SIGTERM or `--duration`; 1 when no
+//! daemon runs (without `--wait`) or on any failure; 2 for bad arguments.
+
+mod cli;
+mod csv;
+mod format;
+mod inspect;
+mod mcap_out;
+mod output;
+pub mod read;
+mod record;
+mod retention;
+mod spread;
+mod summary;
+
+use clap::Parser;
+use std::process::ExitCode;
+
+/// The `arm-logger` program.
+pub fn run() -> ExitCode {
+    let cli = cli::Cli::parse();
+    let result = match &cli.command {
+        Some(cli::Command::Inspect(args)) => inspect::run(args),
+        None => record::run(&cli.record),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.is::<record::BadArguments>() => {
+            eprintln!("arm-logger: {e}");
+            ExitCode::from(2)
+        }
+        Err(e) => {
+            eprintln!("arm-logger: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -281,6 +281,11 @@ fn decimation_keeps_one_sample_per_period_and_gaps_stay_exact() {
     assert!(slots.windows(2).all(|w| w[1] > w[0]), "{slots:?}");
     let n = |k: &str| summary[k].as_u64().unwrap();
     assert!(n("decimated") > 8 * n("samples"), "{summary}");
+    // inspect reads the CSV file too.
+    let info: Value = serde_json::from_str(inspect(csv, false).trim()).unwrap();
+    assert_eq!(info["complete"], true, "{info}");
+    assert_eq!(info["messages"].as_u64().unwrap() as usize, rows.len());
+    assert_eq!(info["first_log_time_ns"].as_u64().unwrap(), t_ns[0]);
     assert!(n("samples") >= 100, "{summary}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -28,14 +28,14 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Read an MCAP file back (a finished one or the partial file of a killed logger) and
-    /// print what it holds as one JSON object.
+    /// Read a log back (MCAP in any encoding and compression, or CSV; a finished file or
+    /// the partial file of a killed logger) and print what it holds as one JSON object.
     Inspect(InspectArgs),
 }
 
 #[derive(Debug, clap::Args)]
 pub struct InspectArgs {
-    /// The MCAP file.
+    /// The MCAP or CSV file.
     #[arg(value_name = "FILE")]
     pub file: PathBuf,
     /// Print every message's JSON, one per line, instead of the summary object.

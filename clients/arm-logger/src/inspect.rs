@@ -13,7 +13,7 @@ use serde_json::Value;
 use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{BufReader, Read, Write};
+use std::io::{BufRead, BufReader, Read, Seek, SeekFrom, Write};
 
 #[derive(Debug, Default, Serialize)]
 pub struct Inspection {
@@ -54,20 +54,28 @@ pub struct ChannelInfo {
 }
 
 pub fn run(args: &InspectArgs) -> anyhow::Result<()> {
-    let file =
+    let mut file =
         File::open(&args.file).with_context(|| format!("cannot open {}", args.file.display()))?;
+    let mut head = [0u8; 8];
+    let n = file.read(&mut head)?;
+    file.seek(SeekFrom::Start(0))?;
     let mut out = std::io::stdout().lock();
-    let report = inspect(BufReader::new(file), |json| {
+    let mut each = |json: &[u8]| {
         if args.messages {
             // One JSON object without newlines.
             out.write_all(json)?;
             out.write_all(b"\n")?;
         }
         Ok(())
-    })?;
+    };
+    let report = if crate::read::is_mcap(&head[..n]) {
+        inspect(BufReader::new(file), &mut each)?
+    } else {
+        inspect_csv(BufReader::new(file), &mut each)?
+    };
     if report.messages == 0 && report.error.is_some() {
         anyhow::bail!(
-            "{} is not a readable MCAP file: {}",
+            "{} is neither a readable MCAP file nor an arm-logger CSV file: {}",
             args.file.display(),
             report.error.unwrap_or_default()
         );
@@ -158,6 +166,73 @@ pub fn inspect(
     Ok(r)
 }
 
+/// The same report for an arm-logger CSV file: its rows are the messages (as JSON
+/// objects of column → number), `channels` is empty, `complete` says that every row is
+/// whole (a killed logger's file still is: rows are written whole).
+pub fn inspect_csv(
+    source: impl BufRead,
+    mut each: impl FnMut(&[u8]) -> std::io::Result<()>,
+) -> anyhow::Result<Inspection> {
+    let mut r = Inspection::default();
+    let mut lines = source.lines();
+    let header: Vec<String> = match lines.next() {
+        Some(Ok(h)) if h.starts_with("t,seq,") => h.split(',').map(str::to_string).collect(),
+        _ => {
+            r.error = Some("no arm-logger CSV header (`t,seq,…`)".into());
+            return Ok(r);
+        }
+    };
+    let at = |name: &str| header.iter().position(|h| h == name);
+    let (seq_at, t_ns_at) = (at("seq"), at("t_ns"));
+    let (cycle_at, cpu_at) = (at("cycle_us"), at("cycle_cpu_us"));
+    let (mut cycle, mut cycle_cpu) = (Spread::default(), Spread::default());
+    let mut last_seq: Option<u64> = None;
+    for (n, line) in lines.enumerate() {
+        let line = line?;
+        let values: Result<Vec<f64>, _> = line.split(',').map(str::parse::<f64>).collect();
+        let values = match values {
+            Ok(v) if v.len() == header.len() => v,
+            _ => {
+                r.error = Some(format!("row {} is not {} numbers", n + 1, header.len()));
+                break;
+            }
+        };
+        let object: serde_json::Map<String, Value> = header
+            .iter()
+            .zip(&values)
+            .map(|(h, v)| (h.clone(), serde_json::json!(v)))
+            .collect();
+        let json = serde_json::to_vec(&object)?;
+        each(&json)?;
+        r.messages += 1;
+        let seq = seq_at.map_or(0, |i| values[i] as u64);
+        if let Some(i) = t_ns_at {
+            r.first_log_time_ns.get_or_insert(values[i] as u64);
+            r.last_log_time_ns = Some(values[i] as u64);
+        }
+        // The daemon's first state (seq 0) describes no earlier cycle.
+        for (at, spread) in [(cycle_at, &mut cycle), (cpu_at, &mut cycle_cpu)] {
+            if let Some(i) = at.filter(|_| seq > 0) {
+                spread.record((values[i] * 1000.0).round() as u64);
+            }
+        }
+        r.first_seq.get_or_insert(seq);
+        r.last_seq = Some(seq);
+        if let Some(prev) = last_seq.filter(|p| seq > p + 1) {
+            r.seq_gaps += 1;
+            r.seq_missing += seq - prev - 1;
+        }
+        last_seq = Some(seq);
+        if r.first_message.is_none() {
+            r.first_message = Some(Value::Object(object));
+        }
+    }
+    r.complete = r.error.is_none();
+    r.cycle_us = cycle.us();
+    r.cycle_cpu_us = cycle_cpu.us();
+    Ok(r)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -220,5 +295,43 @@ mod tests {
         assert_eq!(r.messages, 0);
         assert!(r.error.is_some());
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_csv_file_gives_the_same_report() {
+        let mut text = crate::csv::COLUMNS.join(",");
+        text.push('\n');
+        for seq in (0..30).chain(40..50) {
+            let s = State {
+                seq,
+                t_ns: seq * 1000,
+                cycle_ns: 20_000 + seq * 10,
+                cycle_cpu_ns: 5_000,
+                ..State::default()
+            };
+            crate::csv::format_row(&mut text, 0.0, &s);
+        }
+        let mut rows = 0;
+        let r = inspect_csv(text.as_bytes(), |_| {
+            rows += 1;
+            Ok(())
+        })
+        .unwrap();
+        assert!(r.complete, "{r:?}");
+        assert_eq!((r.messages, rows), (40, 40));
+        assert_eq!((r.first_seq, r.last_seq), (Some(0), Some(49)));
+        assert_eq!((r.seq_gaps, r.seq_missing), (1, 10));
+        assert_eq!(r.last_log_time_ns, Some(49_000));
+        assert_eq!(r.cycle_us.unwrap().max, 20.5);
+        assert_eq!(r.cycle_cpu_us.unwrap().p99, 5.0);
+        assert_eq!(r.first_message.unwrap()["seq"], 0.0);
+        // A torn last row (no logger writes one, but a copy may be cut short).
+        let torn = &text[..text.len() - 5];
+        let r = inspect_csv(torn.as_bytes(), |_| Ok(())).unwrap();
+        assert_eq!(r.messages, 39);
+        assert!(r.error.unwrap().contains("row 40"));
+        let r = inspect_csv(&b"a,b\n1,2\n"[..], |_| Ok(())).unwrap();
+        assert_eq!(r.messages, 0);
+        assert!(r.error.is_some());
     }
 }

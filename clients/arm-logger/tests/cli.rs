@@ -61,11 +61,15 @@ fn no_daemon_exits_1_and_says_so() {
 }
 
 #[test]
-fn inspect_refuses_a_file_that_is_not_mcap() {
+fn inspect_refuses_a_file_that_is_neither_mcap_nor_a_logger_csv() {
     let path = std::env::temp_dir().join(format!("arm-logger-cli-{}.mcap", std::process::id()));
-    std::fs::write(&path, b"t,seq\n0,1\n").unwrap();
+    std::fs::write(&path, b"a,b\n0,1\n").unwrap();
     let out = logger(&["inspect", path.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("not a readable MCAP file"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("neither a readable MCAP file nor an arm-logger CSV file"),
+        "{err}"
+    );
     std::fs::remove_file(&path).unwrap();
 }

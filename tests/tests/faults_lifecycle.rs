@@ -196,6 +196,16 @@ struct Rate {
 }
 
 /// Median, 99th percentile and max of `v`, ns → µs.
+/// The tests that start dozens of client processes (72 killed clients, 72 killed monitors,
+/// fifty churners) take turns: each judges the daemon beside its own crowd on a two-CPU
+/// machine, and three crowds at once only measure the machine. The others run beside them.
+static CROWD: Mutex<()> = Mutex::new(());
+
+fn crowd_turn() -> std::sync::MutexGuard<'static, ()> {
+    // A test that failed holding it leaves it poisoned; the next one still gets its turn.
+    CROWD.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn spread(mut v: Vec<u64>) -> [u64; 3] {
     v.sort_unstable();
     let at = |q: f64| v[((v.len() - 1) as f64 * q) as usize] / 1000;
@@ -434,6 +444,7 @@ fn a_client_killed_while_holding_control_leaves_the_arm_holding_and_control_free
 
 #[test]
 fn clients_killed_before_reading_their_reply_leave_no_stale_ports() {
+    let _turn = crowd_turn();
     let armd = Armd::start("lc_reply", &[]);
     ok(&armd.armctl("enable", &[]));
     let rec = Recorder::start(&armd.prefix);
@@ -476,6 +487,7 @@ fn clients_killed_before_reading_their_reply_leave_no_stale_ports() {
 
 #[test]
 fn killed_monitors_give_their_subscriber_ports_back() {
+    let _turn = crowd_turn();
     let armd = Armd::start("lc_monitor", &[]);
     ok(&armd.armctl("enable", &[]));
     let rec = Recorder::start(&armd.prefix);
@@ -538,6 +550,7 @@ fn spawn_churner(prefix: &str) -> Child {
 
 #[test]
 fn fifty_clients_churning_during_a_setpoint_stream_leave_the_loop_and_tracking_alone() {
+    let _turn = crowd_turn();
     // A slow ±0.01 rad wobble (setpoint-stream), not arm-traj's circle: after a stall of
     // the daemon longer than 50 ms (this machine, at load 30-60 from other builds, gives
     // the normal-priority test daemon stalls of up to 0.6 s) the circle's next setpoints
@@ -621,12 +634,17 @@ fn fifty_clients_churning_during_a_setpoint_stream_leave_the_loop_and_tracking_a
         "churn: max joint tracking error {err_kept:.5} rad ({err_all:.5} rad with the \
          {excluded} samples that recover from stalls of {LONG_STALL}+ periods)"
     );
-    assert!(err_kept < 0.05, "max joint tracking error {err_kept} rad");
-    assert!(
-        excluded * 2 < streamed.len(),
-        "{excluded} of {} samples recovering from stalls: the machine was not running the loop",
-        streamed.len()
-    );
+    // Every sample tracks, or else every sample but the recoveries, and those must be
+    // the minority, so that the check is not left with nothing to judge.
+    if err_all >= 0.05 {
+        assert!(err_kept < 0.05, "max joint tracking error {err_kept} rad");
+        assert!(
+            excluded * 2 < streamed.len(),
+            "{excluded} of {} samples recovering from stalls: the machine was not running \
+             the loop, and with them the error is {err_all} rad",
+            streamed.len()
+        );
+    }
     let mut rounds = 0;
     for c in &mut churners[10..] {
         drop(c.stdin.take());

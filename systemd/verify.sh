@@ -19,6 +19,9 @@
 # creates its paths owned by that user); the tmpfiles check needs root for its chown and
 # is skipped otherwise.
 #
+# The udev rules (*.rules) are checked with `udevadm verify` where it exists (systemd 254
+# and later); otherwise the script says so and skips them.
+#
 # Prints "systemd units verified" and exits 0 when everything is clean; exit 1 otherwise.
 set -euo pipefail
 
@@ -98,6 +101,23 @@ if [[ -f "$here/armd.tmpfiles" ]]; then
         fi
     else
         echo "verify.sh: not root, armd.tmpfiles not checked" >&2
+    fi
+fi
+
+# udev rules: `udevadm verify` (systemd 254 and later) checks their syntax; it prints
+# nothing but a summary when they are clean.
+rules=("$here"/*.rules)
+if ((${#rules[@]} > 0)); then
+    if command -v udevadm >/dev/null && udevadm verify --help >/dev/null 2>&1; then
+        status=0
+        out="$(udevadm verify --no-summary --resolve-names=never "${rules[@]}" 2>&1)" || status=$?
+        if [[ -n "$out" || $status -ne 0 ]]; then
+            echo "$out"
+            echo "verify.sh: udevadm verify reported problems with the udev rules (exit status $status)" >&2
+            exit 1
+        fi
+    else
+        echo "verify.sh: udevadm verify not available (Debian: apt-get install udev, systemd >= 254), udev rules not checked" >&2
     fi
 fi
 

@@ -19,11 +19,11 @@ import time
 import iceoryx2 as iox2
 
 MODES = ["disabled", "hold", "tracking", "moving", "faulted", "e-stopped"]
-PROTOCOL_VERSION = 2
+PROTOCOL_VERSION = 3
 
 
 class State(ctypes.Structure):
-    """`armd::State` of protocol 2, 288 bytes, fields in the order and types of
+    """`armd::State` of protocol 3, 288 bytes, fields in the order and types of
     ipc-types/README.md."""
 
     _fields_ = [

@@ -361,6 +361,10 @@ pub struct SerialConfig {
     pub reconnect: bool,
     /// Time between reconnection attempts, ms.
     pub reconnect_interval_ms: f64,
+    /// The longest device command watchdog (Info `watchdog_ms`) armd accepts, ms: a device
+    /// announcing a longer one is refused at connect (docs/serial-protocol.md §4), since it
+    /// would keep applying the last torque that long after the host stopped.
+    pub device_watchdog_max_ms: u32,
     /// Encoder counts per joint revolution; must equal what the device reports.
     pub encoder_counts_per_rev: [u32; 3],
     /// Joint angle at encoder count 0, rad (the device counts from the hanging pose).
@@ -378,6 +382,7 @@ impl Default for SerialConfig {
             link_timeout_periods: 20,
             reconnect: true,
             reconnect_interval_ms: 500.0,
+            device_watchdog_max_ms: 100,
             encoder_counts_per_rev: [1 << 20; 3],
             encoder_offset_rad: [0.0, PI, FRAC_PI_2],
             torque_nm_per_count: [0.0002; 3],

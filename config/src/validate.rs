@@ -94,6 +94,15 @@ impl SerialConfig {
             ));
         }
         positive("serial.reconnect_interval_ms", self.reconnect_interval_ms)?;
+        if !(1..=65_535).contains(&self.device_watchdog_max_ms) {
+            return Err((
+                "serial.device_watchdog_max_ms".into(),
+                format!(
+                    "must be between 1 and 65535 ms (the Info field is a u16), got {}",
+                    self.device_watchdog_max_ms
+                ),
+            ));
+        }
         for (i, &c) in self.encoder_counts_per_rev.iter().enumerate() {
             if c == 0 || c > i32::MAX as u32 {
                 return Err((

@@ -30,7 +30,7 @@ fn dynamics(c: &mut Criterion) {
     let mut plant = SimPlant::new(m, &cfg.plant, cfg.period_s(), q);
     // One control period: `plant.substeps` RK4 steps with the torque held.
     c.bench_function("plant/rk4 period (write)", |b| {
-        b.iter(|| plant.write(black_box(&tau)).unwrap())
+        b.iter(|| plant.write(black_box(&tau), true).unwrap())
     });
 }
 

@@ -34,6 +34,10 @@ pub const TRAJECTORY_QUEUE: usize = 1024;
 /// Trajectory points taken from the queue per cycle at most, so that a burst costs the
 /// cycle a bounded time (about 0.1 ms); the rest wait for the next cycle.
 pub const POINTS_PER_CYCLE: usize = 256;
+/// Setpoints the daemon's subscriber holds unread. A servo client sends one per cycle, so
+/// this is 16 cycles of slack; a cycle that finds it full counts in
+/// `Diagnostics.setpoint_queue_full`.
+pub const SETPOINT_QUEUE: usize = 16;
 /// Nodes that may open one service (each client process has one).
 pub const MAX_NODES: usize = 128;
 
@@ -111,7 +115,7 @@ impl Services {
             .max_subscribers(2)
             .max_nodes(MAX_NODES)
             .history_size(0)
-            .subscriber_max_buffer_size(16)
+            .subscriber_max_buffer_size(SETPOINT_QUEUE)
             .enable_safe_overflow(true)
             .open_or_create()
             .map_err(|e| iox("setpoint")(&e))?;
@@ -201,12 +205,13 @@ impl Services {
         })
     }
 
-    /// Real-time: publishes one state sample. A failure is counted by the caller, never fatal.
+    /// Real-time: publishes one state sample; false when it could not (the caller counts it).
     pub fn publish_state(&self, s: &State) -> bool {
         publish(&self.state, s)
     }
 
-    /// Real-time: publishes an event and wakes the clients waiting for events.
+    /// Real-time: publishes an event and wakes the clients waiting for events; false when
+    /// either failed (the caller counts it).
     pub fn publish_event(&self, e: &Event) -> bool {
         let sent = publish(&self.events, e);
         let woken = self
@@ -216,16 +221,21 @@ impl Services {
         sent && woken
     }
 
-    /// Real-time: publishes diagnostics.
+    /// Real-time: publishes diagnostics; false when it could not (the caller counts it).
     pub fn publish_diagnostics(&self, d: &Diagnostics) -> bool {
         publish(&self.diagnostics, d)
     }
 
-    /// Real-time: hands every setpoint received since the last call, oldest first, to `f`.
-    pub fn drain_setpoints(&self, mut f: impl FnMut(&Setpoint)) {
+    /// Real-time: hands every setpoint received since the last call, oldest first, to `f`,
+    /// and returns how many there were. [`SETPOINT_QUEUE`] of them means the queue was full
+    /// and older ones may have been dropped (iceoryx2 does not say how many).
+    pub fn drain_setpoints(&self, mut f: impl FnMut(&Setpoint)) -> usize {
+        let mut n = 0;
         while let Ok(Some(sample)) = self.setpoints.receive() {
             f(sample.payload());
+            n += 1;
         }
+        n
     }
 
     /// Real-time: hands the trajectory points received since the last call, oldest first

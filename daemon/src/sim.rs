@@ -65,7 +65,7 @@ impl<T: Trajectory> Simulation<T> {
         let des = self.traj.sample(t_s)?;
         let out = self.core.step(&q_meas, &des);
         // The simulated plant cannot fail; a serial plant would fault the loop here.
-        let _ = self.plant.write(&out.tau);
+        let _ = self.plant.write(&out.tau, true);
         self.k += 1;
         Ok(Sample {
             t_s,

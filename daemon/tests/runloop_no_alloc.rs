@@ -122,7 +122,9 @@ fn runloop_allocates_nothing() {
     assert_ne!(token, 0);
     let mut seq = 0;
     for kind in ControllerKind::ALL {
+        // While this client holds control, only commands with its token change the arm.
         let mut select = command(CommandCode::SelectController);
+        select.token = token;
         select.arg = ControllerCode::ALL
             .iter()
             .find(|c| c.text() == kind.name())

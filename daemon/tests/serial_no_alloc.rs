@@ -185,14 +185,14 @@ fn serial_read_and_write_allocate_nothing() {
     // Warm up, then count 1000 periods of read → write.
     for _ in 0..50 {
         let _ = plant.read();
-        plant.write(&tau).unwrap();
+        plant.write(&tau, true).unwrap();
         std::thread::sleep(Duration::from_millis(1));
     }
     let mut total = 0;
     for _ in 0..1000 {
         let (r, n) = counted(|| {
             let r = plant.read();
-            plant.write(&tau).map(|_| r)
+            plant.write(&tau, true).map(|_| r)
         });
         total += n;
         r.unwrap().unwrap();
@@ -207,7 +207,7 @@ fn serial_read_and_write_allocate_nothing() {
     for _ in 0..TIMEOUT_PERIODS + 25 {
         let (r, n) = counted(|| {
             let r = plant.read();
-            let _ = plant.write(&tau);
+            let _ = plant.write(&tau, true);
             r
         });
         total += n;
@@ -220,6 +220,24 @@ fn serial_read_and_write_allocate_nothing() {
     assert_eq!(result, Err(PlantError::Timeout));
     assert_eq!(total, 0, "allocations on the timeout path");
     assert_eq!(plant.counters().timeouts, 1);
+    // After the timeout the port stays open and every cycle still sends a frame (zero
+    // torque, ENABLE clear), allocation-free, also while the helper thread borrows the port
+    // for a handshake (after 500 ms) and gives it back (the device answers no torque frame).
+    let frames = plant.counters().torque_frames;
+    for _ in 0..800 {
+        let ((), n) = counted(|| {
+            let _ = plant.read();
+            let _ = plant.write(&tau, true);
+        });
+        total += n;
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    assert_eq!(total, 0, "allocations after the link timeout");
+    assert!(
+        plant.counters().torque_frames - frames >= 400,
+        "frames after the timeout: {}",
+        plant.counters()
+    );
     stop.store(true, Ordering::Relaxed);
     dev.join().unwrap();
 }
@@ -304,7 +322,7 @@ fn serial_readings_are_timed_by_the_device_clock() {
             // This thread descheduled between its read and its write.
             std::thread::sleep(Duration::from_millis(40));
         }
-        plant.write(&tau).unwrap();
+        plant.write(&tau, true).unwrap();
         std::thread::sleep(Duration::from_millis(1));
     }
     // The readings' intervals add up to the device time between the first and the last
@@ -349,7 +367,7 @@ fn answers_that_repeat_an_old_sample_are_no_new_measurement_and_time_the_link_ou
     let tau = Joints::new(0.1, -0.2, 0.3);
     for _ in 0..20 {
         let _ = plant.read().expect("read");
-        plant.write(&tau).unwrap();
+        plant.write(&tau, true).unwrap();
         std::thread::sleep(Duration::from_millis(1));
     }
     script.repeat.store(true, Ordering::Relaxed);
@@ -365,7 +383,7 @@ fn answers_that_repeat_an_old_sample_are_no_new_measurement_and_time_the_link_ou
                 break;
             }
         }
-        plant.write(&tau).unwrap();
+        plant.write(&tau, true).unwrap();
         std::thread::sleep(Duration::from_millis(1));
     }
     assert_eq!(result, Err(PlantError::Timeout));

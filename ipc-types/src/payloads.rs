@@ -295,6 +295,11 @@ pub struct Diagnostics {
     pub traj_underruns: u64,
     /// Trajectories executed to their last point.
     pub traj_completed: u64,
+    /// Cycles that found the setpoint queue full: older setpoints may have been dropped
+    /// unseen (the queue's overflow is not counted by iceoryx2 itself).
+    pub setpoint_queue_full: u64,
+    /// State, event and diagnostics samples the daemon could not publish.
+    pub publish_failed: u64,
 }
 
 /// Counters of the serial link, totals since start (part of [`Diagnostics`]).
@@ -363,7 +368,7 @@ mod tests {
         assert_eq!(size_of::<Event>(), 32);
         assert_eq!(
             (size_of::<Diagnostics>(), align_of::<Diagnostics>()),
-            (1104, 8)
+            (1120, 8)
         );
         assert_eq!(offset_of!(Diagnostics, setpoints_rejected), 32);
         assert_eq!(offset_of!(Diagnostics, latency_hist), 120);
@@ -378,6 +383,8 @@ mod tests {
         assert_eq!(offset_of!(Diagnostics, points_lost), 1080);
         assert_eq!(offset_of!(Diagnostics, traj_underruns), 1088);
         assert_eq!(offset_of!(Diagnostics, traj_completed), 1096);
+        assert_eq!(offset_of!(Diagnostics, setpoint_queue_full), 1104);
+        assert_eq!(offset_of!(Diagnostics, publish_failed), 1112);
         assert_eq!(crate::PointRejection::COUNT, 12);
         assert_eq!(crate::SetpointRejection::COUNT, 7);
     }

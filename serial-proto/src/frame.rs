@@ -17,6 +17,12 @@ pub const MAX_RAW: usize = len::MAX + CRC_LEN;
 pub const MAX_ENCODED: usize = cobs::max_encoded_len(MAX_RAW);
 /// Largest frame on the wire, delimiter included: a buffer this long holds any frame.
 pub const MAX_WIRE: usize = MAX_ENCODED + 1;
+/// Longest frame, delimiter excluded, that a receiver takes: frames of every version,
+/// present and future, fit (a payload of up to 59 bytes), so that a newer device's longer
+/// Hello or Info still decodes and names its version. Longer input before a 0x00 is
+/// garbage (a framing error).
+pub const MAX_RECEIVE: usize = 64;
+const _: () = assert!(MAX_ENCODED <= MAX_RECEIVE && MAX_RECEIVE <= 254);
 
 /// Encodes `msg` as one wire frame (delimiter included) into `out`. Returns its length, or
 /// `None` if `out` is shorter than the frame (never for `out.len() >= MAX_WIRE`).
@@ -32,10 +38,27 @@ pub fn encode(msg: &Message, out: &mut [u8]) -> Option<usize> {
     Some(stuffed + 1)
 }
 
+/// Encodes a raw `payload` (type byte first; any length up to [`MAX_RECEIVE`] − 5 bytes)
+/// as one wire frame into `out`: a payload this crate has no message for, such as a newer
+/// version's longer Info (the virtual device uses it). Returns the frame's length, or
+/// `None` if the payload is too long or `out` too short.
+pub fn encode_payload(payload: &[u8], out: &mut [u8]) -> Option<usize> {
+    let mut raw = [0u8; MAX_RECEIVE];
+    let n = payload.len();
+    if n + CRC_LEN > MAX_RECEIVE - 1 {
+        return None;
+    }
+    raw[..n].copy_from_slice(payload);
+    raw[n..n + CRC_LEN].copy_from_slice(&CRC.checksum(payload).to_le_bytes());
+    let stuffed = cobs::encode(&raw[..n + CRC_LEN], out)?;
+    *out.get_mut(stuffed)? = 0;
+    Some(stuffed + 1)
+}
+
 /// Why a frame was rejected.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FrameError {
-    /// More than [`MAX_ENCODED`] bytes without a delimiter (counted as a framing error).
+    /// More than [`MAX_RECEIVE`] bytes without a delimiter (counted as a framing error).
     Oversized,
     /// Not valid COBS (framing error).
     Cobs,
@@ -72,7 +95,7 @@ impl DecodeCounters {
 /// (consecutive 0x00, which a sender may use to flush the receiver) are skipped silently.
 #[derive(Debug, Clone)]
 pub struct Decoder {
-    buf: [u8; MAX_ENCODED],
+    buf: [u8; MAX_RECEIVE],
     len: usize,
     overflow: bool,
     counters: DecodeCounters,
@@ -87,7 +110,7 @@ impl Default for Decoder {
 impl Decoder {
     pub const fn new() -> Self {
         Self {
-            buf: [0; MAX_ENCODED],
+            buf: [0; MAX_RECEIVE],
             len: 0,
             overflow: false,
             counters: DecodeCounters {

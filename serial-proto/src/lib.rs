@@ -17,7 +17,9 @@ pub mod cobs;
 pub mod frame;
 pub mod msg;
 
-pub use frame::{encode, DecodeCounters, Decoder, FrameError, MAX_ENCODED, MAX_WIRE};
+pub use frame::{
+    encode, encode_payload, DecodeCounters, Decoder, FrameError, MAX_ENCODED, MAX_RECEIVE, MAX_WIRE,
+};
 pub use msg::{
     status, torque_flags, version, Hello, Info, Message, Sensor, Torque, Version, PROTOCOL_MAJOR,
     PROTOCOL_MINOR, PROTOCOL_VERSION,

@@ -119,7 +119,7 @@ pub struct Sensor {
     /// Joint positions in encoder counts.
     pub counts: [i32; 3],
     pub status: u8,
-    /// Frames the device rejected (CRC, framing), wrapping.
+    /// Frames the device rejected (framing, CRC, malformed), wrapping.
     pub rx_errors: u16,
     /// The device's free-running microsecond counter (wrapping) at the instant `counts`
     /// were sampled: the host takes the time between two measurements from it
@@ -152,9 +152,9 @@ fn u32_at(b: &[u8], i: usize) -> u32 {
 }
 
 impl Message {
-    /// Writes the payload (type byte first) into `out`, which must hold [`len::MAX`]
-    /// bytes; returns its length.
-    pub(crate) fn write(&self, out: &mut [u8; len::MAX]) -> usize {
+    /// Writes the payload (type byte first, no CRC) into `out`, which must hold
+    /// [`len::MAX`] bytes; returns its length.
+    pub fn write(&self, out: &mut [u8; len::MAX]) -> usize {
         let mut w = Writer { out, at: 0 };
         match *self {
             Message::Hello(h) => {

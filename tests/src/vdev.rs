@@ -91,6 +91,16 @@ impl Vdev {
         self.seen.iter().find(|v| v["event"] == name).cloned()
     }
 
+    /// Every event `name` that has arrived so far, in order, without waiting.
+    pub fn events(&mut self, name: &str) -> Vec<Value> {
+        let _ = self.try_event(name);
+        self.seen
+            .iter()
+            .filter(|v| v["event"] == name)
+            .cloned()
+            .collect()
+    }
+
     /// The `t_ns` (CLOCK_MONOTONIC, as armd's `State.t_ns`) of the event `name`.
     pub fn event_t_ns(&mut self, name: &str, timeout: Duration) -> u64 {
         self.event(name, timeout)["t_ns"].as_u64().expect("t_ns")

@@ -75,11 +75,21 @@ fn commands_refused(conn: &Connection, at_least: u64) -> u64 {
     panic!("commands_refused never reached {at_least}");
 }
 
-/// Sends each command, checks the reply's status and message, and that nothing changed.
-fn refuse_all(conn: &Connection, cases: &[(&str, Command, S, &str)]) {
+/// `c` carrying the control token (while this client holds control, only its commands
+/// change the arm); a command with a token of its own keeps it.
+fn held(token: u64, mut c: Command) -> Command {
+    if c.token == 0 {
+        c.token = token;
+    }
+    c
+}
+
+/// Sends each command with `token`, checks the reply's status and message, and that
+/// nothing changed.
+fn refuse_all(conn: &Connection, token: u64, cases: &[(&str, Command, S, &str)]) {
     let before = snapshot(conn);
     for (what, c, status, why) in cases {
-        let r = conn.request(*c, T).unwrap();
+        let r = conn.request(held(token, *c), T).unwrap();
         assert_eq!(
             r.status,
             status.code(),
@@ -270,12 +280,14 @@ fn malformed_commands_get_a_reply_naming_the_reason_and_change_nothing() {
             "does not hold control",
         ),
     ];
-    refuse_all(&conn, &cases);
+    refuse_all(&conn, token, &cases);
     // ctc: its own bounds, and no integral term.
-    check(&conn.request(cmd(C::SelectController, &[], 5), T).unwrap()).unwrap();
+    let select_ctc = held(token, cmd(C::SelectController, &[], 5));
+    check(&conn.request(select_ctc, T).unwrap()).unwrap();
     let ctc = |kp: f64, ki: f64| [kp, 1600.0, 1600.0, 80.0, 80.0, 80.0, ki, 0.0, 0.0];
     refuse_all(
         &conn,
+        token,
         &[
             (
                 "ctc ki > 0",
@@ -296,7 +308,7 @@ fn malformed_commands_get_a_reply_naming_the_reason_and_change_nothing() {
     assert_eq!(commands_refused(&conn, refused), refused);
     check(
         &conn
-            .request(cmd(C::SetGains, &ctc(900.0, 0.0), 0), T)
+            .request(held(token, cmd(C::SetGains, &ctc(900.0, 0.0), 0)), T)
             .unwrap(),
     )
     .unwrap();
@@ -347,7 +359,8 @@ fn while_e_stopped_only_reset_and_status_are_obeyed_and_torque_stays_zero() {
         ),
         ("step", cmd(C::Step, &[2.0, 0.1], 0), S::WrongMode, latched),
     ];
-    refuse_all(&conn, &cases);
+    // Nobody holds control here: no token needed.
+    refuse_all(&conn, 0, &cases);
     let mut seen = 0;
     states.drain(|s| {
         assert_eq!(s.mode, Mode::EStopped.code(), "seq {}", s.seq);

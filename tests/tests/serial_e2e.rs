@@ -12,8 +12,8 @@
 use armd_client::Connection;
 use armd_ipc_types::{fault, Mode};
 use armd_tests::vdev::{
-    counter, dist_to, log_of, ok, one_at_a_time, serial_armd, states_until, states_until_on,
-    SerialArmd, Spikes, Vdev, SPIKE_RAD,
+    counter, diagnostics_until, dist_to, log_of, ok, one_at_a_time, serial_armd, states_until,
+    states_until_on, SerialArmd, Spikes, Vdev, SPIKE_RAD,
 };
 use armd_tests::{bin, stderr, stdout};
 use serde_json::Value;
@@ -26,7 +26,9 @@ fn armd_with_timeout(test: &str, vdev: &Vdev, periods: u32) -> SerialArmd {
     let cfg = dir.join("armd.toml");
     std::fs::write(
         &cfg,
-        format!("[serial]\nlink_timeout_periods = {periods}\n"),
+        // The tests' device watchdogs of up to 1000 ms (see each test) are above the
+        // default bound of 100 ms.
+        format!("[serial]\nlink_timeout_periods = {periods}\ndevice_watchdog_max_ms = 1000\n"),
     )
     .unwrap();
     SerialArmd::start(test, vdev, &["--config", cfg.to_str().unwrap()])
@@ -318,4 +320,182 @@ fn a_missing_port_is_a_clear_runtime_failure() {
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(err.contains("cannot open /dev/does-not-exist"), "{err}");
+}
+
+/// armd refusing the device that `vdev_args` makes, at start-up: exit code 2 and stderr.
+fn refused(test: &str, vdev_args: &[&str]) -> String {
+    let _one = one_at_a_time();
+    let vdev = Vdev::start(vdev_args);
+    let out = Command::new(bin("armd"))
+        .args(["--prefix", &format!("t_{test}_{}/", std::process::id())])
+        .args(["--priority", "0", "--cpu", "-1", "--no-mlock"])
+        .args(["--plant", "serial", "--port", &vdev.path])
+        .output()
+        .unwrap();
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    err
+}
+
+#[test]
+fn a_newer_device_with_a_longer_info_is_refused_naming_its_version() {
+    // 1.2 appended fields to Info (37 bytes instead of 29): still read for its version.
+    let err = refused("ser_newer", &["--version", "1.2", "--info-len", "37"]);
+    assert!(
+        err.contains("speaks protocol version 1.2, armd speaks version 1.1"),
+        "{err}"
+    );
+    // The longest Info any version may send.
+    let err = refused("ser_newer_max", &["--version", "2.0", "--info-len", "59"]);
+    assert!(
+        err.contains("speaks protocol version 2.0, armd speaks version 1.1"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_device_of_another_rate_or_with_a_watchdog_out_of_bounds_is_refused() {
+    let err = refused("ser_rate", &["--rate", "500"]);
+    assert!(
+        err.contains(
+            "expects torque frames at 500 Hz (its Info rate_hz), armd's loop runs at 1000 Hz"
+        ),
+        "{err}"
+    );
+    let err = refused("ser_wd_long", &["--watchdog-ms", "250"]);
+    assert!(
+        err.contains(
+            "command watchdog of 250 ms (its Info watchdog_ms), longer than the maximum of 100 ms"
+        ),
+        "{err}"
+    );
+    let err = refused("ser_wd_short", &["--watchdog-ms", "4"]);
+    assert!(
+        err.contains(
+            "command watchdog of 4 ms (its Info watchdog_ms), shorter than the minimum of 5 ms"
+        ),
+        "{err}"
+    );
+}
+
+#[test]
+fn after_a_link_timeout_the_open_port_keeps_getting_zero_torque_with_enable_clear() {
+    let _one = one_at_a_time();
+    // The device stalls (deaf) for 600 ms while the arm is held: after 200 cycles without
+    // an answer the link faults; the port stays open and every cycle still sends a frame,
+    // zero torque with ENABLE clear, which the device reads when its stall ends, before
+    // the helper thread borrows the port for the new handshake (500 ms after the fault).
+    let mut vdev = Vdev::start(&[
+        "--stall-ms",
+        "600",
+        "--stall-after-s",
+        "0.2",
+        "--after-usr1",
+        "--watchdog-ms",
+        "1000",
+    ]);
+    let armd = armd_with_timeout("ser_open_port", &vdev, 200);
+    ok(&armd.armctl("enable", &[]));
+    ok(&armd.armctl(
+        "move",
+        &["--joint", "0.3,2.0,1.0", "--duration", "1.5", "--wait"],
+    ));
+    let conn = Connection::connect(&armd.prefix, "ser-open-port").unwrap();
+    let sub = conn.state_subscriber().unwrap();
+    vdev.signal(libc::SIGUSR1);
+    let got = states_until_on(&sub, Duration::from_secs(6), "link fault", |s| {
+        s.faults & fault::LINK != 0
+    });
+    let fault_seq = got.last().unwrap().seq;
+    let end = vdev.event_t_ns("stall_end", Duration::from_secs(3));
+    // The cycles from the fault to the stall's end: all before the port was lent.
+    let through = states_until_on(&sub, Duration::from_secs(3), "the stall's end", |s| {
+        s.t_ns >= end
+    });
+    let to_end = through.last().unwrap().seq - fault_seq;
+    // The control thread adopted the new link by the diagnostics that count it.
+    let d = diagnostics_until(&conn, Duration::from_secs(5), "reconnected", |d| {
+        d.link.reconnects == 1
+    });
+    let from = states_until_on(&sub, Duration::from_secs(2), "the reconnection", |s| {
+        s.t_ns >= d.t_ns
+    })
+    .last()
+    .unwrap()
+    .seq;
+    let after = states_until_on(&sub, Duration::from_secs(3), "500 cycles", |s| {
+        s.seq >= from + 500
+    });
+    assert!(through
+        .iter()
+        .chain(&after)
+        .all(|s| s.tau == [0.0; 3] && s.faults & fault::LINK != 0));
+    let log = log_of(armd);
+    let stats = vdev.stop();
+    let off = vdev.events("enable_off");
+    eprintln!("device: {stats}\noff: {off:?}\n{to_end} cycles from the fault to the stall's end");
+    assert_eq!(off.len(), 1, "{off:?}");
+    assert_eq!(vdev.events("enable_on").len(), 1);
+    let since = get_u64(&stats, "torque_disabled") - get_u64(&off[0], "torque_disabled");
+    assert!(
+        since >= to_end + 500,
+        "{since} disabled frames; {to_end} cycles before the stall's end and 500 after the \
+         reconnection\n{log}"
+    );
+    assert_eq!(get_u64(&stats, "torque_disabled_nonzero"), 0, "{stats}");
+    // The new handshake ran on the port armd kept open: no reopening, so no failure.
+    assert!(!log.contains("serial reconnect failed"), "{log}");
+}
+
+fn get_u64(v: &Value, key: &str) -> u64 {
+    v[key].as_u64().unwrap_or_else(|| panic!("no {key} in {v}"))
+}
+
+#[test]
+fn a_reconnect_that_keeps_failing_is_logged_again_rate_limited() {
+    let _one = one_at_a_time();
+    // Unplugged, and a device of another protocol version plugged in at the same path:
+    // every reconnection attempt (each 500 ms) fails alike. The failure is logged at once
+    // and again at most every 10 s, with how many attempts failed alike meanwhile.
+    let dir = armd_tests::scratch_dir("ser_refail");
+    let link = dir.join("ttyARM");
+    let link_s = link.to_str().unwrap();
+    let mut first = Vdev::start(&["--link", link_s]);
+    let armd = SerialArmd::start_on("ser_refail", link_s, &[]);
+    first.stop();
+    armd.wait_log("serial port", Duration::from_secs(5));
+    let _second = Vdev::start(&["--link", link_s, "--version", "2.0"]);
+    let line = "serial reconnect failed (retrying): serial device on";
+    let version = "speaks protocol version 2.0, armd speaks version 1.1";
+    let count = |log: &str| {
+        log.lines()
+            .filter(|l| l.contains(line) && l.contains(version))
+            .count()
+    };
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while count(&armd.log()) < 2 {
+        assert!(
+            Instant::now() < deadline,
+            "the version failure was not logged twice:\n{}",
+            armd.log()
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let log = log_of(armd);
+    let repeat = log
+        .lines()
+        .filter(|l| l.contains(line) && l.contains(version))
+        .nth(1)
+        .unwrap();
+    assert!(repeat.contains("more attempts failed alike"), "{repeat}");
+    // Not every attempt: about 20 of them in 10 s, at most 3 lines.
+    assert!(count(&log) <= 3, "{log}");
+    // The port was reopened several times; the low-latency warning came once.
+    assert_eq!(
+        log.lines()
+            .filter(|l| l.contains("cannot set it to low latency"))
+            .count(),
+        1,
+        "{log}"
+    );
 }

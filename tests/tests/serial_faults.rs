@@ -33,7 +33,9 @@ fn armd_with_timeout(test: &str, port: &str, periods: u32) -> SerialArmd {
     let cfg = dir.join("armd.toml");
     std::fs::write(
         &cfg,
-        format!("[serial]\nlink_timeout_periods = {periods}\n"),
+        // The tests' device watchdogs of up to 1000 ms (see each test) are above the
+        // default bound of 100 ms.
+        format!("[serial]\nlink_timeout_periods = {periods}\ndevice_watchdog_max_ms = 1000\n"),
     )
     .unwrap();
     SerialArmd::start_on(test, port, &["--config", cfg.to_str().unwrap()])
@@ -563,4 +565,112 @@ fn late_and_bursty_sensor_frames_are_not_motion_no_over_speed_and_the_estimate_s
     assert!(get(&stats, "late_frames") >= holds * 20, "{stats}");
     assert!(vdev.try_event("stall_end").is_some());
     assert_eq!((d.link.timeouts, d.link.reconnects), (0, 0));
+}
+
+/// Torque frames with ENABLE clear the device handled after its `enable_off` event `off`.
+fn disabled_since(stats: &Value, off: &Value) -> u64 {
+    get(stats, "torque_disabled") - get(off, "torque_disabled")
+}
+
+/// Every cycle the loop runs, the open port gets a torque frame: when the daemon does not
+/// control the arm, with zero torque and ENABLE clear. Counted by the device (`enable_off`
+/// and its stats) against the cycles the daemon ran (the states' `seq`).
+#[test]
+fn a_disabled_then_e_stopped_daemon_sends_zero_torque_with_enable_clear_every_cycle() {
+    let _one = one_at_a_time();
+    let mut vdev = Vdev::start(&[DEVICE_WATCHDOG[0], DEVICE_WATCHDOG[1]]);
+    let armd = armd_with_timeout("ser_disabled", &vdev.path, RELAXED_TIMEOUT);
+    hold(&armd);
+    let conn = Connection::connect(&armd.prefix, "ser-disabled").unwrap();
+    let sub = conn.state_subscriber().unwrap();
+    must(&armd, "disable", &[]);
+    let got = states_until_on(&sub, Duration::from_secs(5), "disabled", |s| {
+        s.mode == Mode::Disabled.code()
+    });
+    let first = got.last().unwrap().seq;
+    let mut seen = states_until_on(&sub, Duration::from_secs(5), "500 cycles disabled", |s| {
+        s.seq >= first + 500
+    });
+    must(&armd, "estop", &[]);
+    let stopped = states_until_on(&sub, Duration::from_secs(5), "e-stopped", |s| {
+        s.mode == Mode::EStopped.code()
+    });
+    let at = stopped.last().unwrap().seq;
+    seen.extend(stopped);
+    seen.extend(states_until_on(
+        &sub,
+        Duration::from_secs(5),
+        "500 cycles e-stopped",
+        |s| s.seq >= at + 500,
+    ));
+    let last = seen.last().unwrap().seq;
+    assert!(
+        seen.iter().all(|s| s.tau == [0.0; 3]),
+        "zero torque all along"
+    );
+    drop(log_of(armd));
+    let stats = vdev.stop();
+    let on = vdev.events("enable_on");
+    let off = vdev.events("enable_off");
+    eprintln!("device: {stats}\non: {on:?}\noff: {off:?}\ncycles {first}..={last}");
+    // Enabled once (the hold), then ENABLE clear from the disable on, never set again.
+    assert_eq!((on.len(), off.len()), (1, 1), "{on:?} {off:?}");
+    // One frame per cycle the daemon ran since the disable, each with zero torque.
+    let since = disabled_since(&stats, &off[0]);
+    assert!(
+        since > last - first,
+        "{since} disabled frames in {} cycles",
+        last - first + 1
+    );
+    assert_eq!(get(&stats, "torque_disabled_nonzero"), 0, "{stats}");
+}
+
+/// A device fault (the device's own watchdog, tripped by a 1 s stall while the arm is held)
+/// faults the daemon; the port stays open and gets zero torque with ENABLE clear every
+/// cycle, which also clears the device's watchdog latch, as §5 says.
+#[test]
+fn after_a_device_fault_the_device_gets_zero_torque_with_enable_clear_every_cycle() {
+    let _one = one_at_a_time();
+    // A link timeout longer than the stall: the fault is the device's, not the link's.
+    let mut vdev = Vdev::start(&[
+        "--watchdog-ms",
+        "500",
+        "--stall-ms",
+        "1000",
+        "--stall-after-s",
+        "0",
+        "--after-usr1",
+    ]);
+    let armd = armd_with_timeout("ser_dev_fault", &vdev.path, 5000);
+    hold(&armd);
+    let conn = Connection::connect(&armd.prefix, "ser-dev-fault").unwrap();
+    let sub = conn.state_subscriber().unwrap();
+    vdev.signal(libc::SIGUSR1);
+    let got = states_until_on(&sub, Duration::from_secs(10), "device fault", |s| {
+        s.faults & fault::DEVICE != 0
+    });
+    let faulted = *got.last().unwrap();
+    assert_eq!(faulted.mode, Mode::Faulted.code(), "{faulted:?}");
+    let after = states_until_on(&sub, Duration::from_secs(5), "1000 cycles faulted", |s| {
+        s.seq >= faulted.seq + 1000
+    });
+    let last = after.last().unwrap().seq;
+    assert!(after
+        .iter()
+        .all(|s| s.tau == [0.0; 3] && s.mode == Mode::Faulted.code()));
+    let log = log_of(armd);
+    let stats = vdev.stop();
+    let off = vdev.events("enable_off");
+    eprintln!("device: {stats}\noff: {off:?}");
+    assert_eq!(get(&stats, "watchdog_trips"), 1, "{stats}");
+    assert_eq!(off.len(), 1, "{off:?}");
+    assert_eq!(vdev.events("enable_on").len(), 1);
+    // The fault's cycle and every one after sent a disabled frame, and the device got them.
+    let since = disabled_since(&stats, &off[0]);
+    assert!(
+        since > last - faulted.seq,
+        "{since} disabled frames in {} cycles\n{log}",
+        last - faulted.seq + 1
+    );
+    assert_eq!(get(&stats, "torque_disabled_nonzero"), 0, "{stats}");
 }

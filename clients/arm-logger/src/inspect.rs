@@ -59,7 +59,8 @@ pub fn run(args: &InspectArgs) -> anyhow::Result<()> {
     let mut head = [0u8; 8];
     let n = file.read(&mut head)?;
     file.seek(SeekFrom::Start(0))?;
-    let mut out = std::io::stdout().lock();
+    // A closed reader (`arm-logger inspect F --messages | head`) ends the program quietly.
+    let mut out = armd_client::out::stdout();
     let mut each = |json: &[u8]| {
         if args.messages {
             // One JSON object without newlines.

@@ -31,6 +31,8 @@ pub fn run() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        // The reader of stdout went away: a quiet, successful end (see `armd_client::out`).
+        Err(e) if armd_client::out::closed(&e) => ExitCode::SUCCESS,
         Err(e) if e.is::<record::BadArguments>() => {
             eprintln!("arm-logger: {e}");
             ExitCode::from(2)

@@ -233,10 +233,12 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
             rec.started.map_or(0.0, |t| t.elapsed().as_secs_f64()),
         )
     };
+    // The files are closed by now: a closed stdout loses only the summary (a quiet end,
+    // see `armd_client::out`).
     if args.json {
-        println!("{}", summary.json());
+        armd_client::outln!("{}", summary.json())?;
     } else {
-        print!("{}", summary.text());
+        armd_client::out!("{}", summary.text())?;
     }
     Ok(())
 }

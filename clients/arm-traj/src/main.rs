@@ -28,11 +28,14 @@ const INTERRUPTED: u8 = 130;
 
 use armd_client::exit::exit_code;
 pub use armd_client::exit::input_error;
+use armd_client::{out, outln};
 
 fn main() -> ExitCode {
     let cli = cli::Cli::parse();
     match run(&cli) {
         Ok(code) => code,
+        // Not reached from the report (see `run`); any other write to a closed stdout.
+        Err(e) if armd_client::out::closed(&e) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("arm-traj: {e:#}");
             ExitCode::from(exit_code(&e))
@@ -94,11 +97,13 @@ fn run(cli: &cli::Cli) -> anyhow::Result<ExitCode> {
     .run();
     let released = stream::release(&conn, token, timeout);
 
-    if cli.json {
-        println!("{}", report::json(&plan, &run, predicted.as_ref()));
+    // Control is released by now. A closed stdout (`arm-traj … | head -0`) loses the report
+    // and nothing else: the exit status stays the run's (see `armd_client::out`).
+    let printed = if cli.json {
+        outln!("{}", report::json(&plan, &run, predicted.as_ref()))
     } else {
-        print!("{}", report::text(&plan, &run, predicted.as_ref()));
-    }
+        out!("{}", report::text(&plan, &run, predicted.as_ref()))
+    };
     if let Some(e) = run.failure.take() {
         if let Err(r) = released {
             eprintln!("arm-traj: {r:#}");
@@ -106,6 +111,12 @@ fn run(cli: &cli::Cli) -> anyhow::Result<ExitCode> {
         return Err(e);
     }
     released?;
+    match printed {
+        Err(e) if !armd_client::out::is_closed(&e) => {
+            return Err(anyhow::Error::new(e).context("cannot write the report"));
+        }
+        _ => {}
+    }
     Ok(if run.interrupted {
         ExitCode::from(INTERRUPTED)
     } else {

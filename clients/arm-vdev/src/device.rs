@@ -41,6 +41,19 @@ pub struct Counts {
     pub torque_ignored: u64,
     pub hellos: u64,
     pub watchdog_trips: u64,
+    /// Torque frames handled (in a session) with ENABLE set...
+    pub torque_enabled: u64,
+    /// ...and with ENABLE clear...
+    pub torque_disabled: u64,
+    /// ...of which carried a non-zero torque (the host sends zero with ENABLE clear).
+    pub torque_disabled_nonzero: u64,
+}
+
+/// The ENABLE flag of the torque frames changed: `on`, with the counts before this frame.
+#[derive(Debug, Clone, Copy)]
+pub struct EnableChange {
+    pub on: bool,
+    pub counts: Counts,
 }
 
 pub struct Device {
@@ -56,6 +69,9 @@ pub struct Device {
     enabled: bool,
     tripped: bool,
     last_torque_ns: u64,
+    /// The ENABLE flag of the last torque frame handled, and its changes not yet taken.
+    last_flag: bool,
+    changes: Vec<EnableChange>,
     pub counts: Counts,
     /// The largest |speed| of each simulated joint at a period's end while recording
     /// ([`Device::reset_peak`] to [`Device::freeze_peak`]; from the start without them),
@@ -78,6 +94,8 @@ impl Device {
             enabled: false,
             tripped: false,
             last_torque_ns: now_ns,
+            last_flag: false,
+            changes: Vec::new(),
             counts: Counts::default(),
             peak_speed: [0.0; 3],
             recording_peak: true,
@@ -102,7 +120,7 @@ impl Device {
     /// One period of the simulated arm with the applied torque.
     fn step(&mut self) {
         let tau = self.applied();
-        let _ = self.plant.write(&tau);
+        let _ = self.plant.write(&tau, true);
         self.ticks += 1;
         let qd = self.plant.qd();
         if !self.recording_peak {
@@ -183,7 +201,9 @@ impl Device {
 
     fn hello(&mut self, version: u16, nonce: u32) -> Message {
         self.counts.hellos += 1;
-        // A new session: nothing enabled, nothing latched.
+        // Any Hello ends the session: nothing enabled, nothing latched. Only one of this
+        // device's own version starts a new one; after another the device ignores torque
+        // frames until a matching Hello.
         self.running = version == self.spec.version;
         self.seq = 0;
         self.tau = [0; 3];
@@ -200,18 +220,38 @@ impl Device {
         })
     }
 
+    /// The ENABLE changes since the last call, oldest first (for the `enable` events).
+    pub fn take_changes(&mut self) -> Vec<EnableChange> {
+        std::mem::take(&mut self.changes)
+    }
+
     fn torque(&mut self, t: Torque, now_ns: u64, rx_errors: u16) -> Message {
+        let enable = t.flags & torque_flags::ENABLE != 0;
+        if enable != self.last_flag {
+            self.changes.push(EnableChange {
+                on: enable,
+                counts: self.counts,
+            });
+            self.last_flag = enable;
+        }
         self.counts.torque_frames += 1;
+        if enable {
+            self.counts.torque_enabled += 1;
+        } else {
+            self.counts.torque_disabled += 1;
+            self.counts.torque_disabled_nonzero += u64::from(t.tau != [0; 3]);
+        }
         // The arm moved on under the held torque until now; the watchdog runs after the
         // input is handled (see `on_clock`).
         self.catch_up(now_ns);
-        let enable = t.flags & torque_flags::ENABLE != 0;
         if !enable {
             // The host acknowledged: it no longer asks for torque.
             self.tripped = false;
         }
         self.enabled = enable;
-        self.tau = t.tau;
+        // −32768 has no positive counterpart: applied as −32767, so full scale is symmetric
+        // (the host never sends it).
+        self.tau = t.tau.map(|v| v.max(-i16::MAX));
         self.last_torque_ns = now_ns;
         if self.ticks <= self.wall_ticks(now_ns) + 1 {
             self.step();
@@ -241,6 +281,8 @@ impl Device {
         self.spec.clock_start_us.wrapping_add(us as u32)
     }
 
+    /// Angle → encoder counts: to the nearest count, halves away from zero (as a real
+    /// encoder's count is its nearest line; the host does not round counts → angle).
     fn encoder(&mut self) -> [i32; 3] {
         let q = self
             .plant
@@ -256,3 +298,108 @@ impl Device {
 
 /// The default announced version (overridden by `--version`).
 pub const VERSION: u16 = PROTOCOL_VERSION;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use armd::model::ArmModel;
+    use armd_config::Config;
+    use armd_serial_proto::{version, Hello};
+
+    fn device() -> Device {
+        let cfg = Config::default();
+        let spec = Spec {
+            version: VERSION,
+            device_id: 1,
+            counts_per_rev: cfg.serial.encoder_counts_per_rev,
+            offset_rad: cfg.serial.encoder_offset_rad,
+            nm_per_count: cfg.serial.torque_nm_per_count,
+            rate_hz: 1000,
+            watchdog_ms: 50,
+            clock_start_us: 0,
+        };
+        let q0 = Joints::from(cfg.plant.initial_q_rad);
+        let plant = SimPlant::new(ArmModel::from_config(&cfg.model), &cfg.plant, 0.001, q0);
+        Device::new(spec, plant, 0)
+    }
+
+    fn hello(d: &mut Device, v: u16) -> Option<Message> {
+        d.on_frame(
+            Message::Hello(Hello {
+                protocol_version: v,
+                nonce: 7,
+            }),
+            0,
+            0,
+        )
+    }
+
+    fn torque(d: &mut Device, seq: u16, tau: [i16; 3], flags: u8, now_ns: u64) -> Option<Message> {
+        d.on_frame(Message::Torque(Torque { seq, tau, flags }), now_ns, 0)
+    }
+
+    #[test]
+    fn a_mismatched_hello_ends_the_session_and_torque_frames_are_then_ignored() {
+        let mut d = device();
+        assert!(matches!(hello(&mut d, VERSION), Some(Message::Info(_))));
+        assert!(torque(&mut d, 1, [100, 0, 0], torque_flags::ENABLE, 1_000_000).is_some());
+        // Answered with the device's own version, and the session is over.
+        let Some(Message::Info(i)) = hello(&mut d, version(2, 0)) else {
+            panic!("no Info");
+        };
+        assert_eq!(i.protocol_version, VERSION);
+        assert!(torque(&mut d, 2, [100, 0, 0], torque_flags::ENABLE, 2_000_000).is_none());
+        assert_eq!(d.counts.torque_ignored, 1);
+        assert!(!d.enabled);
+    }
+
+    #[test]
+    fn minus_32768_is_applied_as_minus_32767() {
+        let mut d = device();
+        hello(&mut d, VERSION);
+        torque(
+            &mut d,
+            1,
+            [i16::MIN, 5, i16::MAX],
+            torque_flags::ENABLE,
+            1_000_000,
+        );
+        assert_eq!(d.tau, [-32767, 5, 32767]);
+    }
+
+    #[test]
+    fn enabled_and_disabled_torque_frames_are_counted_and_changes_reported() {
+        let mut d = device();
+        hello(&mut d, VERSION);
+        torque(&mut d, 0, [0; 3], 0, 1_000_000);
+        torque(&mut d, 1, [0; 3], torque_flags::ENABLE, 2_000_000);
+        torque(&mut d, 2, [10, 0, 0], torque_flags::ENABLE, 3_000_000);
+        torque(&mut d, 3, [0; 3], 0, 4_000_000);
+        torque(&mut d, 4, [3, 0, 0], 0, 5_000_000);
+        let c = d.counts;
+        assert_eq!(
+            (
+                c.torque_frames,
+                c.torque_enabled,
+                c.torque_disabled,
+                c.torque_disabled_nonzero
+            ),
+            (5, 2, 3, 1)
+        );
+        let ch = d.take_changes();
+        assert_eq!(ch.len(), 2);
+        assert!(ch[0].on && ch[0].counts.torque_disabled == 1);
+        assert!(!ch[1].on && ch[1].counts.torque_enabled == 2);
+        assert!(d.take_changes().is_empty());
+    }
+
+    #[test]
+    fn angles_round_to_the_nearest_count_halves_away_from_zero() {
+        let mut d = device();
+        let per_count = TAU / f64::from(1u32 << 20);
+        d.spec.offset_rad = [0.0; 3];
+        let q = Joints::new(2.5 * per_count, -2.5 * per_count, 0.49 * per_count);
+        d.plant.set_state(q, Joints::zeros());
+        assert_eq!(d.encoder(), [3, -3, 0]);
+    }
+}

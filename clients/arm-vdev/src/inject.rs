@@ -12,7 +12,8 @@
 //! errors, sensor sequence gaps), so tests can hold the daemon's counters to it exactly.
 
 use crate::pty::Pty;
-use armd_serial_proto::{encode, seq_distance, Decoder, Message, MAX_WIRE};
+use armd_serial_proto::msg::len;
+use armd_serial_proto::{encode, encode_payload, seq_distance, Decoder, Message, MAX_RECEIVE};
 
 #[derive(Debug, Default, Clone, Copy)]
 pub struct Counts {
@@ -138,6 +139,9 @@ pub struct Injector {
     held: Option<Vec<Message>>,
     /// When the last sensor frame went out whole (CLOCK_MONOTONIC, ns).
     last_sensor_ns: u64,
+    /// Info goes out with this many payload bytes (`--info-len`): the fields of this
+    /// version, then bytes appended as a newer version would.
+    pub info_len: usize,
 }
 
 impl Injector {
@@ -155,6 +159,7 @@ impl Injector {
             wire: Wire::new(),
             held: None,
             last_sensor_ns: 0,
+            info_len: len::INFO,
         }
     }
 
@@ -272,8 +277,18 @@ impl Injector {
             held.push(*m);
             return;
         }
-        let mut buf = [0u8; MAX_WIRE];
-        let Some(n) = encode(m, &mut buf) else { return };
+        let mut buf = [0u8; MAX_RECEIVE + 1];
+        let encoded = match m {
+            Message::Info(_) if self.info_len > len::INFO => {
+                let mut base = [0u8; len::MAX];
+                let k = m.write(&mut base);
+                let mut payload = [0x5Au8; MAX_RECEIVE];
+                payload[..k].copy_from_slice(&base[..k]);
+                encode_payload(&payload[..self.info_len.min(MAX_RECEIVE)], &mut buf)
+            }
+            _ => encode(m, &mut buf),
+        };
+        let Some(n) = encoded else { return };
         self.wire.before_send(m);
         if self.chance(self.drop) {
             self.counts.tx_dropped += 1;

@@ -9,8 +9,10 @@
 //! ```
 //!
 //! Later stdout lines are JSON events (`usr1`, `faults_begin`, `faults_end`, `stall_begin`,
-//! `stall_end`, `flood_begin`, `flood_end`, `late_begin`, `late_end`, `watchdog`, `closed`)
-//! and, at exit (SIGTERM, SIGINT, or after `--close-after-s`), one `stats` line.
+//! `stall_end`, `flood_begin`, `flood_end`, `late_begin`, `late_end`, `watchdog`, `closed`,
+//! `enable_on` and `enable_off` when the torque frames' ENABLE flag changes)
+//! and, at exit (SIGTERM, SIGINT, or after `--close-after-s`), one `stats` line. When the
+//! reader of stdout goes away, the device stops as on SIGTERM and exits 0, quietly.
 
 mod device;
 mod inject;
@@ -52,6 +54,10 @@ struct Args {
     /// 1.1). Another one makes armd refuse the device, as old firmware would be.
     #[arg(long, value_name = "V", value_parser = parse_version)]
     version: Option<u16>,
+    /// Send Info with this many payload bytes, 29 to 59: this version's 29, then bytes
+    /// appended as a newer version's longer Info would have them (with `--version 1.2`, say).
+    #[arg(long, value_name = "BYTES", default_value_t = 29)]
+    info_len: usize,
     /// The sample clock (`t_us` of sensor frames) starts at this many µs; near 4294967295
     /// it wraps soon, as a firmware's u32 timer does after 71.6 minutes.
     #[arg(long, value_name = "US", default_value_t = 0)]
@@ -178,6 +184,14 @@ fn run(args: &Args) -> Result<(), String> {
         fraction("corrupt", args.corrupt)?,
         fraction("drop", args.drop)?,
     );
+    let max_info = armd_serial_proto::MAX_RECEIVE - 5;
+    if !(armd_serial_proto::msg::len::INFO..=max_info).contains(&args.info_len) {
+        return Err(format!(
+            "--info-len must be between 29 and {max_info} bytes, got {}",
+            args.info_len
+        ));
+    }
+    inj.info_len = args.info_len;
     if !(args.garbage_bursts >= 0.0 && args.garbage_bursts <= 1e6) {
         return Err(format!(
             "--garbage-bursts must be between 0 and 1000000 per second, got {}",
@@ -213,7 +227,11 @@ fn run(args: &Args) -> Result<(), String> {
         ),
         None => None,
     };
-    println!("{}", pty.path);
+    timeline::line(format_args!("{}", pty.path));
+    if timeline::stdout_closed() {
+        // Nobody reads the path: nobody will open the device.
+        return Ok(());
+    }
     let port = args
         .link
         .as_ref()
@@ -237,7 +255,11 @@ fn run(args: &Args) -> Result<(), String> {
         },
         start,
     );
-    while !term.load(Ordering::Relaxed) {
+    while !timeline::stdout_closed() {
+        if term.load(Ordering::Relaxed) {
+            drain(&pty, &mut inj, &mut dev);
+            break;
+        }
         let now = now_ns();
         if usr1.load(Ordering::Relaxed) {
             timeline.usr1(now);
@@ -305,9 +327,36 @@ fn serve(pty: &pty::Pty, inj: &mut Injector, dev: &mut Device) {
                 .into_iter()
                 .for_each(|reply| inj.send(pty, &reply));
         }
+        for c in dev.take_changes() {
+            // The ENABLE flag of the torque frames changed, with the counts before it.
+            timeline::line(format_args!(
+                "{{\"event\":\"{}\",\"t_ns\":{},\"torque_frames\":{},\"torque_enabled\":{},\
+                 \"torque_disabled\":{}}}",
+                if c.on { "enable_on" } else { "enable_off" },
+                now_ns(),
+                c.counts.torque_frames,
+                c.counts.torque_enabled,
+                c.counts.torque_disabled
+            ));
+        }
     }
     if dev.on_clock(now_ns()) {
         event("watchdog", now_ns());
+    }
+}
+
+/// At exit (SIGTERM, SIGINT): what the host wrote before it stopped still counts, so the
+/// frames still on the way are handled (until 50 ms pass without any, at most 0.5 s).
+fn drain(pty: &pty::Pty, inj: &mut Injector, dev: &mut Device) {
+    let until = now_ns() + 500_000_000;
+    let handled = |d: &Device| d.counts.torque_frames + d.counts.torque_ignored + d.counts.hellos;
+    while now_ns() < until && pty.wait(50_000_000) {
+        let before = handled(dev);
+        serve(pty, inj, dev);
+        if handled(dev) == before {
+            // Readable but nothing new: the host hung up.
+            break;
+        }
     }
 }
 
@@ -347,13 +396,14 @@ fn stats(dev: &Device, inj: &Injector) {
     let c = dev.counts;
     let r = inj.counts();
     let w = inj.wire();
-    println!(
+    timeline::line(format_args!(
         "{{\"event\":\"stats\",\"torque_frames\":{},\"torque_ignored\":{},\"hellos\":{},\
          \"watchdog_trips\":{},\"rx_rejected\":{},\"rx_crc_errors\":{},\"rx_corrupted\":{},\
          \"rx_dropped\":{},\"corrupt_accepted\":{},\"sensor_sent\":{},\"tx_corrupted\":{},\
          \"tx_dropped\":{},\"tx_full\":{},\"garbage_bursts\":{},\"garbage_bytes\":{},\
          \"wire_frames\":{},\"wire_crc_errors\":{},\"wire_framing_errors\":{},\
          \"wire_seq_gaps\":{},\"late_holds\":{},\"late_frames\":{},\
+         \"torque_enabled\":{},\"torque_disabled\":{},\"torque_disabled_nonzero\":{},\
          \"peak_speed_rad_s\":[{},{},{}]}}",
         c.torque_frames,
         c.torque_ignored,
@@ -376,10 +426,13 @@ fn stats(dev: &Device, inj: &Injector) {
         w.seq_gaps,
         r.late_holds,
         r.late_frames,
+        c.torque_enabled,
+        c.torque_disabled,
+        c.torque_disabled_nonzero,
         dev.peak_speed()[0],
         dev.peak_speed()[1],
         dev.peak_speed()[2]
-    );
+    ));
 }
 
 #[cfg(test)]

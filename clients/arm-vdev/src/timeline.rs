@@ -4,6 +4,7 @@
 //! own set-up whatever the machine's speed.
 
 use crate::inject::Injector;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// The command line's schedule: offsets in seconds, durations in ms.
 pub struct Plan {
@@ -146,14 +147,36 @@ impl Timeline {
     }
 }
 
+/// Set when a line could not be written because the reader of stdout has gone away: the
+/// device then stops as on SIGTERM (`main` checks [`stdout_closed`]), so that its link is
+/// removed and its pty closed, and exits 0 without a message, as Unix tools do. Not by
+/// SIGPIPE's default disposition: a process killed by a signal would leave its `--link`
+/// behind (see `armd_client::out`).
+static STDOUT_CLOSED: AtomicBool = AtomicBool::new(false);
+
+pub fn stdout_closed() -> bool {
+    STDOUT_CLOSED.load(Ordering::Relaxed)
+}
+
+/// One line on stdout (a closed reader is noted, see [`STDOUT_CLOSED`]).
+pub fn line(text: std::fmt::Arguments) {
+    match armd_client::outln!("{text}") {
+        Err(e) if armd_client::out::is_closed(&e) => STDOUT_CLOSED.store(true, Ordering::Relaxed),
+        Err(e) => eprintln!("arm-vdev: cannot write to stdout: {e}"),
+        Ok(()) => {}
+    }
+}
+
 /// One JSON event line on stdout.
 pub fn event(name: &str, t_ns: u64) {
-    println!("{{\"event\":\"{name}\",\"t_ns\":{t_ns}}}");
+    line(format_args!("{{\"event\":\"{name}\",\"t_ns\":{t_ns}}}"));
 }
 
 /// One JSON event line with a count.
 pub fn event_n(name: &str, t_ns: u64, key: &str, n: u64) {
-    println!("{{\"event\":\"{name}\",\"t_ns\":{t_ns},\"{key}\":{n}}}");
+    line(format_args!(
+        "{{\"event\":\"{name}\",\"t_ns\":{t_ns},\"{key}\":{n}}}"
+    ));
 }
 
 #[cfg(test)]

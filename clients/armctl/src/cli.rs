@@ -2,8 +2,109 @@
 
 use armd_client::args;
 use armd_config::ControllerKind;
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
+
+/// One example per subcommand (its name, the command line, what it does): `armctl help`
+/// lists them all, `armctl help <subcommand>` shows its own, and the man page has them in
+/// EXAMPLES. The tests below check that every subcommand has one and that each parses.
+pub const EXAMPLES: &[(&str, &str, &str)] = &[
+    (
+        "ik",
+        "armctl ik 13.5 0 8",
+        "joint angles (rad) for a tip position (in)",
+    ),
+    (
+        "fk",
+        "armctl fk 0 0.367124 0.133762",
+        "tip position (in) for joint angles",
+    ),
+    (
+        "sim",
+        "armctl sim --controller pd --traj step --metrics",
+        "step response offline, with metrics",
+    ),
+    (
+        "status",
+        "armctl status --json",
+        "mode, faults, gains, timing, link",
+    ),
+    (
+        "enable",
+        "armctl enable",
+        "disabled → hold at the current pose",
+    ),
+    ("disable", "armctl disable", "zero torque"),
+    ("estop", "armctl estop", "emergency stop, latched"),
+    ("reset", "armctl reset", "faulted or e-stopped → disabled"),
+    ("hold", "armctl hold", "hold the current desired pose"),
+    (
+        "move",
+        "armctl move --xyz 13.5,0,8 --duration 2 --wait",
+        "move the tip, wait for the end",
+    ),
+    (
+        "controller",
+        "armctl controller pid-ff",
+        "select PID + feed-forward",
+    ),
+    (
+        "gains",
+        "armctl gains --kp 60 --kd 2",
+        "set Kp and Kd of every joint",
+    ),
+    (
+        "watch",
+        "armctl watch --rate 5 --count 10",
+        "ten state lines, five a second",
+    ),
+    (
+        "step",
+        "armctl step --joint 2 --size 0.3",
+        "step response on the live arm",
+    ),
+    (
+        "plot",
+        "armctl plot run.csv --kind xz -o xz.png",
+        "draw a recorded x–z path",
+    ),
+    (
+        "record",
+        "armctl record --out logs --duration 10",
+        "record 10 s to CSV and MCAP",
+    ),
+    (
+        "completions",
+        "armctl completions bash > armctl.bash",
+        "bash completions",
+    ),
+    ("man", "armctl man > armctl.1", "this manual page, in roff"),
+    ("demo", "armctl demo --out demo", "the whole system at work"),
+    ("help", "armctl help move", "the options of one subcommand"),
+];
+
+/// The command line with its examples (see [`EXAMPLES`]).
+pub fn command() -> clap::Command {
+    let width = EXAMPLES.iter().map(|(_, e, _)| e.len()).max().unwrap_or(0);
+    let mut all = String::from("Examples:\n");
+    let mut cmd = Cli::command();
+    for (name, example, what) in EXAMPLES {
+        all.push_str(&format!("  {example:<width$}  # {what}\n"));
+        // `help` is clap's own, added when the command is built.
+        if *name != "help" {
+            cmd = cmd.mut_subcommand(name, |sub| {
+                sub.after_help(format!("Example:\n  {example}  # {what}"))
+            });
+        }
+    }
+    cmd.after_help(all)
+}
+
+/// Parses the process's arguments (exits on bad ones, or after printing help).
+pub fn parse() -> Cli {
+    let matches = command().get_matches();
+    Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit())
+}
 
 #[derive(Debug, Parser)]
 #[command(
@@ -326,4 +427,57 @@ pub struct SimArgs {
 
 fn parse_controller(s: &str) -> Result<ControllerKind, String> {
     s.parse()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_interface_is_consistent() {
+        command().debug_assert();
+    }
+
+    /// Every subcommand clap knows (its own `help` too) has an example, each example names
+    /// a subcommand and parses, and `armctl help` and the man page show them all.
+    #[test]
+    fn every_subcommand_has_an_example_that_parses() {
+        let mut cmd = command();
+        cmd.build();
+        let mut names: Vec<&str> = cmd.get_subcommands().map(|s| s.get_name()).collect();
+        let mut with_example: Vec<&str> = EXAMPLES.iter().map(|(n, _, _)| *n).collect();
+        names.sort_unstable();
+        with_example.sort_unstable();
+        assert_eq!(names, with_example);
+        let help = command().render_long_help().to_string();
+        for (name, example, _) in EXAMPLES {
+            let words: Vec<&str> = example
+                .split_whitespace()
+                .take_while(|w| *w != ">")
+                .collect();
+            assert_eq!(&words[..2], &["armctl", *name], "{example}");
+            match command().try_get_matches_from(&words) {
+                Ok(m) => {
+                    Cli::from_arg_matches(&m).unwrap();
+                }
+                Err(e) => assert_eq!(
+                    e.kind(),
+                    clap::error::ErrorKind::DisplayHelp,
+                    "{example}: {e}"
+                ),
+            }
+            assert!(
+                help.contains(&format!("  {example}  ")),
+                "{example} not in:\n{help}"
+            );
+            if *name != "help" {
+                let own = command()
+                    .find_subcommand_mut(name)
+                    .unwrap()
+                    .render_long_help()
+                    .to_string();
+                assert!(own.contains(example), "{own}");
+            }
+        }
+    }
 }

@@ -101,10 +101,19 @@ pub fn check(reply: &Reply) -> Result<&Reply, Refused> {
     if reply.status == ReplyStatus::Ok.code() {
         return Ok(reply);
     }
+    let mut message = text_str(&reply.message).into_owned();
+    if reply.status == ReplyStatus::ControlHeld.code() && reply.holder_pid != 0 {
+        // The refusal names who holds the arm, so the operator knows what to stop.
+        message = format!(
+            "{message}; held by {} (pid {})",
+            text_str(&reply.holder_name),
+            reply.holder_pid
+        );
+    }
     Err(Refused {
         status: status_text(reply.status),
         code: reply.status,
-        message: text_str(&reply.message).into_owned(),
+        message,
     })
 }
 

@@ -14,6 +14,7 @@ mod access;
 pub mod args;
 mod commands;
 pub mod exit;
+pub mod out;
 mod ports;
 
 #[cfg(test)]

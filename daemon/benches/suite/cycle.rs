@@ -180,7 +180,7 @@ fn math_only(kind: ControllerKind, n: usize) -> (u64, u64) {
             let start = now_ns();
             let q = plant.read().expect("read").q;
             let out = core.step(&q, &des);
-            plant.write(&out.tau).expect("write");
+            plant.write(&out.tau, true).expect("write");
             now_ns() - start
         })
         .skip(WARM_UP)

@@ -43,7 +43,7 @@ fn bare_plant_once(cfg: &Config, periods: u64) -> f64 {
     let start = Instant::now();
     for _ in 0..periods {
         plant
-            .write(black_box(&Joints::new(0.0, 0.1, -0.1)))
+            .write(black_box(&Joints::new(0.0, 0.1, -0.1)), true)
             .unwrap();
     }
     start.elapsed().as_secs_f64()
@@ -65,7 +65,7 @@ fn plant_step_ns(cfg: &Config) -> f64 {
     let start = Instant::now();
     for _ in 0..STEPS {
         black_box(plant.read().unwrap());
-        plant.write(black_box(&tau)).unwrap();
+        plant.write(black_box(&tau), true).unwrap();
     }
     start.elapsed().as_nanos() as f64 / f64::from(STEPS)
 }

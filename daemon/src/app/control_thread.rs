@@ -3,7 +3,6 @@
 
 use super::Failure;
 use crate::model::ArmModel;
-use crate::plant::serial::LinkError;
 use crate::plant::{Plant, SerialPlant, SimPlant};
 use crate::rt::{self, ShutdownFlag, Ticker};
 use crate::runloop::Daemon;
@@ -88,7 +87,9 @@ fn body(cfg: &Config, shutdown: &ShutdownFlag, ready: Ready) -> Result<(), Failu
             }
         }
         Err(e) => {
-            let _ = ready.send(Err(Failure::Runtime(format!(
+            // Exit 2 like a bad configuration: a missing capability or CPU is not cured by
+            // a restart, so the unit must not loop on it (docs/faults.md).
+            let _ = ready.send(Err(Failure::Config(format!(
                 "real-time setup failed (rt.required = true): {e}"
             ))));
             return Ok(());
@@ -126,9 +127,7 @@ fn open_plant(cfg: &Config) -> Result<AnyPlant, Failure> {
         PlantKind::Serial => {
             let plant = SerialPlant::open(&cfg.serial, cfg.period_s()).map_err(|e| match e {
                 // Retrying cannot fix these: exit 2, which systemd does not restart.
-                LinkError::Version { .. } | LinkError::Encoder { .. } => {
-                    Failure::Config(e.to_string())
-                }
+                e if e.is_refusal() => Failure::Config(e.to_string()),
                 _ => Failure::Runtime(e.to_string()),
             })?;
             let i = plant.info();
@@ -143,13 +142,6 @@ fn open_plant(cfg: &Config) -> Result<AnyPlant, Failure> {
                 i.watchdog_ms,
                 i.counts_per_rev
             );
-            if u32::from(i.rate_hz) != cfg.loop_.rate_hz {
-                tracing::warn!(
-                    "the device expects {} Hz, the loop runs at {} Hz (loop.rate_hz)",
-                    i.rate_hz,
-                    cfg.loop_.rate_hz
-                );
-            }
             let q0 = plant.q();
             Ok(AnyPlant::Serial(Box::new(plant), q0))
         }
@@ -188,7 +180,7 @@ fn hold_latency(cfg: &Config) -> Result<Option<rt::CpuLatencyGuard>, Failure> {
     };
     match rt::hold_cpu_latency(us) {
         Ok(guard) => Ok(Some(guard)),
-        Err(e) if cfg.rt.required => Err(Failure::Runtime(format!(
+        Err(e) if cfg.rt.required => Err(Failure::Config(format!(
             "cannot hold /dev/cpu_dma_latency at {us} µs (rt.required = true): {e}"
         ))),
         Err(e) => {

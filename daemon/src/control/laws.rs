@@ -122,16 +122,6 @@ impl AnyController {
             }),
         }
     }
-
-    fn inner(&mut self) -> &mut dyn Controller {
-        match self {
-            AnyController::Off(c) => c,
-            AnyController::Pid(c, _) => c,
-            AnyController::PidFf(c) => c,
-            AnyController::ModelFf(c) => c,
-            AnyController::Ctc(c) => c,
-        }
-    }
 }
 
 impl Controller for AnyController {
@@ -144,11 +134,25 @@ impl Controller for AnyController {
             AnyController::Ctc(c) => c.name(),
         }
     }
+    // A match per call, not a `&mut dyn Controller`: the cycle's law is chosen by an
+    // enum tag, each arm a static call the compiler can inline.
     fn reset(&mut self) {
-        self.inner().reset();
+        match self {
+            AnyController::Off(c) => c.reset(),
+            AnyController::Pid(c, _) => c.reset(),
+            AnyController::PidFf(c) => c.reset(),
+            AnyController::ModelFf(c) => c.reset(),
+            AnyController::Ctc(c) => c.reset(),
+        }
     }
     fn update(&mut self, s: &ControlInput) -> Joints {
-        self.inner().update(s)
+        match self {
+            AnyController::Off(c) => c.update(s),
+            AnyController::Pid(c, _) => c.update(s),
+            AnyController::PidFf(c) => c.update(s),
+            AnyController::ModelFf(c) => c.update(s),
+            AnyController::Ctc(c) => c.update(s),
+        }
     }
 }
 

@@ -59,8 +59,11 @@ impl PlantError {
 pub trait Plant {
     /// Real-time: the newest sensor reading.
     fn read(&mut self) -> Result<SensorReading, PlantError>;
-    /// Real-time: apply `tau_nm` for the coming period.
-    fn write(&mut self, tau_nm: &Joints) -> Result<(), PlantError>;
+    /// Real-time: apply `tau_nm` for the coming period. `enable`: the amplifiers are on and
+    /// apply it (the loop controls the arm: the supervisor's mode commands torque, even when
+    /// that torque is exactly zero, as in Hold at an equilibrium); `false`: zero torque,
+    /// amplifiers off (disabled, faulted, e-stopped), whatever `tau_nm` says.
+    fn write(&mut self, tau_nm: &Joints, enable: bool) -> Result<(), PlantError>;
     /// Real-time: `periods` control periods passed without a cycle (missed deadlines) with
     /// the last torque held. Real hardware moves on by itself; a simulation must catch up
     /// so that it keeps real time.

@@ -112,9 +112,9 @@ impl Plant for SimPlant {
         })
     }
 
-    /// Holds `tau_nm` and advances the simulation by one period.
-    fn write(&mut self, tau_nm: &Joints) -> Result<(), PlantError> {
-        self.tau = *tau_nm;
+    /// Holds `tau_nm` (zero unless `enable`) and advances the simulation by one period.
+    fn write(&mut self, tau_nm: &Joints, enable: bool) -> Result<(), PlantError> {
+        self.tau = if enable { *tau_nm } else { Joints::zeros() };
         self.advance();
         Ok(())
     }
@@ -143,7 +143,7 @@ mod tests {
     fn hanging_arm_stays_put() {
         let mut p = plant(ArmModel::default(), 2, Joints::new(0.0, PI, FRAC_PI_2));
         for _ in 0..5000 {
-            p.write(&Joints::zeros()).unwrap();
+            p.write(&Joints::zeros(), true).unwrap();
         }
         assert!((p.q() - Joints::new(0.0, PI, FRAC_PI_2)).norm() < 1e-12);
     }
@@ -157,7 +157,7 @@ mod tests {
         let e0 = m.energy(&p.q(), &p.qd());
         let mut worst = 0.0f64;
         for _ in 0..10_000 {
-            p.write(&Joints::zeros()).unwrap();
+            p.write(&Joints::zeros(), true).unwrap();
             worst = worst.max((m.energy(&p.q(), &p.qd()) - e0).abs());
         }
         // The swing exchanges about 2 J between V and K; drift stays below 1e-9 J.
@@ -171,7 +171,7 @@ mod tests {
         let mut e = m.energy(&p.q(), &p.qd());
         for _ in 0..50 {
             for _ in 0..100 {
-                p.write(&Joints::zeros()).unwrap();
+                p.write(&Joints::zeros(), true).unwrap();
             }
             let e2 = m.energy(&p.q(), &p.qd());
             assert!(e2 <= e + 1e-12);
@@ -187,11 +187,23 @@ mod tests {
         let mut b = plant(ArmModel::default(), 100, q0);
         let mut worst = 0.0f64;
         for _ in 0..2000 {
-            a.write(&Joints::new(0.1, 0.2, -0.1)).unwrap();
-            b.write(&Joints::new(0.1, 0.2, -0.1)).unwrap();
+            a.write(&Joints::new(0.1, 0.2, -0.1), true).unwrap();
+            b.write(&Joints::new(0.1, 0.2, -0.1), true).unwrap();
             worst = worst.max((a.q() - b.q()).amax());
         }
         assert!(worst < 1e-10, "{worst:e}");
+    }
+
+    #[test]
+    fn a_disabled_write_applies_zero_torque() {
+        let q0 = Joints::new(0.0, FRAC_PI_2, 0.0);
+        let mut a = plant(ArmModel::default(), 2, q0);
+        let mut b = plant(ArmModel::default(), 2, q0);
+        for _ in 0..100 {
+            a.write(&Joints::new(1.0, 1.0, 1.0), false).unwrap();
+            b.write(&Joints::zeros(), true).unwrap();
+        }
+        assert_eq!(a.q(), b.q());
     }
 
     #[test]

@@ -41,6 +41,28 @@ fn pid_alive(pid: u32) -> bool {
     r == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
 }
 
+/// The commands that change the motion, the controller, the gains or the mode: while a
+/// client holds control, only it may send them (libfranka and UR allow one controlling
+/// client). E-stop is accepted from anyone; status and control ownership never change the
+/// arm. Exhaustive, so a new command must be placed on one side.
+pub(super) fn changes_the_arm(code: CommandCode) -> bool {
+    match code {
+        CommandCode::Enable
+        | CommandCode::Disable
+        | CommandCode::Reset
+        | CommandCode::Hold
+        | CommandCode::MoveJoint
+        | CommandCode::MoveCartesian
+        | CommandCode::SelectController
+        | CommandCode::SetGains
+        | CommandCode::Step => true,
+        CommandCode::EStop
+        | CommandCode::GetStatus
+        | CommandCode::TakeControl
+        | CommandCode::ReleaseControl => false,
+    }
+}
+
 fn triple(v: &[f64]) -> Joints {
     Joints::new(v[0], v[1], v[2])
 }
@@ -68,6 +90,9 @@ impl<P: Plant> Daemon<P> {
 
     fn execute(&mut self, code: CommandCode, cmd: &Command, t: u64) -> Result<u64, Refusal> {
         let v = &cmd.values;
+        if changes_the_arm(code) {
+            self.sup.authorize(t, cmd.token, pid_alive)?;
+        }
         let from = self.motion_start();
         match code {
             CommandCode::GetStatus => Ok(0),

@@ -14,7 +14,7 @@ use crate::control::{ControlCore, ControlOutput};
 use crate::model::{ArmModel, Kinematics};
 use crate::plant::{Plant, PlantError};
 use crate::rt::{thread_cpu_ns, Tick};
-use crate::services::Services;
+use crate::services::{Services, SETPOINT_QUEUE};
 use crate::supervisor::{Limits, SetpointIn, Supervisor};
 use crate::timing::Histogram;
 use crate::traj::Setpoint;
@@ -29,6 +29,15 @@ use std::sync::Arc;
 pub struct CommandCounters {
     pub ok: u64,
     pub refused: u64,
+}
+
+/// What the cycle could not pass on over shared memory, counted rather than fatal.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct IpcCounters {
+    /// Cycles that found the setpoint queue full (older setpoints may have been dropped).
+    pub setpoint_queue_full: u64,
+    /// State, event and diagnostics samples that could not be published.
+    pub publish_failed: u64,
 }
 
 /// The loop's state between cycles.
@@ -53,6 +62,7 @@ pub struct Daemon<P> {
     cycle_time: Histogram,
     cycle_cpu: Histogram,
     commands: CommandCounters,
+    ipc: IpcCounters,
     event_seq: u64,
     diag_every: u64,
     heartbeat: Arc<AtomicU64>,
@@ -90,6 +100,7 @@ impl<P: Plant> Daemon<P> {
             cycle_time: Histogram::default(),
             cycle_cpu: Histogram::default(),
             commands: CommandCounters::default(),
+            ipc: IpcCounters::default(),
             event_seq: 0,
             diag_every: ((rate / cfg.daemon.diagnostics_hz).round() as u64).max(1),
             heartbeat: Arc::new(AtomicU64::new(0)),
@@ -111,7 +122,9 @@ impl<P: Plant> Daemon<P> {
         let start = now_ns();
         let cpu_start = thread_cpu_ns();
         let t = self.sense(tick);
-        services.drain_setpoints(|sp| self.offer(t, sp));
+        if services.drain_setpoints(|sp| self.offer(t, sp)) >= SETPOINT_QUEUE {
+            self.ipc.setpoint_queue_full += 1;
+        }
         // Rejections are counted by the supervisor and published in diagnostics.
         services.drain_points(|p| {
             let _ = self.sup.offer_point(t, p);
@@ -173,7 +186,7 @@ impl<P: Plant> Daemon<P> {
     /// After setpoints and commands: control law, saturation, write to the plant.
     fn actuate(&mut self, t: u64) {
         self.control(t);
-        if let Err(e) = self.plant.write(&self.out.tau) {
+        if let Err(e) = self.plant.write(&self.out.tau, self.sup.enabled()) {
             self.plant_failed(t, e);
         }
     }
@@ -220,7 +233,7 @@ impl<P: Plant> Daemon<P> {
     pub fn shut_down(&mut self, services: &Services, tick: &Tick) {
         let t = tick.deadline_ns;
         // Zero torque first; a failing link can do no more than that anyway.
-        let _ = self.plant.write(&Joints::zeros());
+        let _ = self.plant.write(&Joints::zeros(), false);
         self.overruns += tick.missed;
         let _ = self.sup.disable(t);
         self.was_enabled = false;
@@ -245,3 +258,5 @@ impl<P: Plant> Daemon<P> {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod enable_tests;

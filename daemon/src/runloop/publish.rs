@@ -11,17 +11,18 @@ use armd_ipc_types::{flag, Diagnostics, Event, State, PROTOCOL_VERSION};
 impl<P: Plant> Daemon<P> {
     pub(super) fn publish(&mut self, services: &Services, tick: &Tick) {
         let state = self.state(tick);
-        services.publish_state(&state);
+        let mut sent = services.publish_state(&state);
         self.publish_events(services);
         if self.seq.is_multiple_of(self.diag_every) {
-            services.publish_diagnostics(&self.diagnostics(tick.deadline_ns));
+            sent &= services.publish_diagnostics(&self.diagnostics(tick.deadline_ns));
         }
+        self.ipc.publish_failed += u64::from(!sent);
     }
 
     pub(super) fn publish_events(&mut self, services: &Services) {
         while let Some(e) = self.sup.events.pop() {
             self.event_seq += 1;
-            services.publish_event(&Event {
+            let sent = services.publish_event(&Event {
                 seq: self.event_seq,
                 t_ns: e.t_ns,
                 kind: e.kind.code(),
@@ -29,6 +30,7 @@ impl<P: Plant> Daemon<P> {
                 faults: e.faults,
                 detail: e.detail,
             });
+            self.ipc.publish_failed += u64::from(!sent);
         }
     }
 
@@ -99,6 +101,8 @@ impl<P: Plant> Daemon<P> {
             points_lost: t.lost,
             traj_underruns: t.underruns,
             traj_completed: t.completed,
+            setpoint_queue_full: self.ipc.setpoint_queue_full,
+            publish_failed: self.ipc.publish_failed,
         }
     }
 }

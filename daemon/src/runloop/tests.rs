@@ -1,6 +1,7 @@
+use super::commands::changes_the_arm;
 use super::*;
 use crate::plant::SensorReading;
-use armd_ipc_types::fault;
+use armd_ipc_types::{fault, Command, CommandCode, ControllerCode, ReplyStatus};
 
 /// A plant that reads a fixed pose: enough to drive the daemon's fault handling.
 struct Still(Joints);
@@ -12,7 +13,7 @@ impl Plant for Still {
             periods: None,
         })
     }
-    fn write(&mut self, _: &Joints) -> Result<(), PlantError> {
+    fn write(&mut self, _: &Joints, _: bool) -> Result<(), PlantError> {
         Ok(())
     }
 }
@@ -50,4 +51,69 @@ fn a_link_timeout_faults_the_link() {
     let mut d = daemon();
     d.plant_failed(0, PlantError::Timeout);
     assert_eq!(d.supervisor().faults(), fault::LINK);
+}
+
+fn command(code: CommandCode, token: u64) -> Command {
+    let mut cmd = Command {
+        code: code.code(),
+        token,
+        pid: std::process::id(),
+        ..Command::default()
+    };
+    if code == CommandCode::SelectController {
+        cmd.arg = ControllerCode::Pd.code();
+    }
+    cmd
+}
+
+#[test]
+fn while_a_client_holds_control_only_its_token_changes_the_arm_and_e_stop_is_anyones() {
+    let mut d = daemon();
+    d.dispatch(&command(CommandCode::Enable, 0), 1);
+    let take = d.dispatch(&command(CommandCode::TakeControl, 0), 2);
+    assert_eq!(take.status, ReplyStatus::Ok.code());
+    let mut token = take.token;
+    let held = ReplyStatus::ControlHeld.code();
+    for &code in CommandCode::ALL {
+        let before = (d.supervisor().mode(), d.core.kind(), d.core.gains());
+        // Another process (pid 1 is always alive) without the token.
+        let stranger = Command {
+            pid: 1,
+            ..command(code, token ^ 2)
+        };
+        let reply = d.dispatch(&stranger, 3);
+        let refused = reply.status == held;
+        // take-control is refused for its own reason: a live client holds it.
+        let expected = changes_the_arm(code) || code == CommandCode::TakeControl;
+        assert_eq!(refused, expected, "{code:?} without the token");
+        if refused {
+            assert_eq!(
+                reply.holder_pid,
+                std::process::id(),
+                "the refusal names the holder"
+            );
+            assert_eq!(
+                before,
+                (d.supervisor().mode(), d.core.kind(), d.core.gains())
+            );
+        }
+        if code == CommandCode::EStop {
+            assert_eq!(reply.status, ReplyStatus::Ok.code());
+            assert_eq!(d.supervisor().mode(), Mode::EStopped);
+            let reset = d.dispatch(&command(CommandCode::Reset, token), 4);
+            assert_eq!(reset.status, ReplyStatus::Ok.code());
+            d.dispatch(&command(CommandCode::Enable, token), 5);
+        }
+    }
+    for &code in CommandCode::ALL
+        .iter()
+        .filter(|&&c| c != CommandCode::ReleaseControl)
+    {
+        let reply = d.dispatch(&command(code, token), 6);
+        assert_ne!(reply.status, held, "{code:?} with the holder's token");
+        if code == CommandCode::TakeControl {
+            // The holder taking control again gets a new token; the old one is void.
+            token = reply.token;
+        }
+    }
 }

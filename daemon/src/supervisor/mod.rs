@@ -214,12 +214,13 @@ impl Supervisor {
         }
         self.faults |= bits;
         self.motion = None;
+        // Before the mode change, carrying the mode the fault was raised in: a client learns
+        // what the arm was doing, then (`mode changed`) what it does now.
+        self.events
+            .push(now_ns, EventKind::Fault, self.mode, self.faults, bits);
         if self.mode != Mode::EStopped {
             self.set_mode(now_ns, Mode::Faulted);
         }
-        // After the mode change, so that the event carries the mode after the fault.
-        self.events
-            .push(now_ns, EventKind::Fault, self.mode, self.faults, bits);
     }
 
     /// Real-time: checks the measured state against the limits (only while enabled, so the
@@ -353,7 +354,7 @@ impl Supervisor {
     pub fn estop(&mut self, now_ns: u64) {
         self.motion = None;
         self.faults |= fault::ESTOP;
-        self.set_mode(now_ns, Mode::EStopped);
+        // As for a fault: the event carries the mode it was raised in, `mode changed` follows.
         self.events.push(
             now_ns,
             EventKind::Fault,
@@ -361,6 +362,7 @@ impl Supervisor {
             self.faults,
             fault::ESTOP,
         );
+        self.set_mode(now_ns, Mode::EStopped);
     }
 
     /// Faulted / e-stopped → Disabled, clearing the latched faults.

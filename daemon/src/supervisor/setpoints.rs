@@ -130,6 +130,31 @@ impl Supervisor {
         Ok(token)
     }
 
+    /// Whether a command that changes the motion, the controller, the gains or the mode may
+    /// run: always when nobody holds control or when it carries the holder's token. A
+    /// holder whose process is gone is released first (as `take_control` does), so a killed
+    /// client never locks the arm. E-stop and status do not come through here.
+    pub fn authorize(
+        &mut self,
+        now_ns: u64,
+        token: u64,
+        alive: impl Fn(u32) -> bool,
+    ) -> Result<(), Refusal> {
+        let Some(h) = self.holder else {
+            return Ok(());
+        };
+        if h.token == token {
+            return Ok(());
+        }
+        if alive(h.pid) {
+            return Err((
+                ReplyStatus::ControlHeld,
+                "only the holder's commands are accepted (e-stop always is)",
+            ));
+        }
+        self.release_control(now_ns, h.token)
+    }
+
     /// Releases control; the arm holds the last setpoint's pose.
     pub fn release_control(&mut self, now_ns: u64, token: u64) -> Result<(), Refusal> {
         match self.holder {

@@ -290,3 +290,54 @@ fn a_latched_e_stop_refuses_everything_that_would_change_the_arm() {
     s.reset(12).unwrap();
     assert_eq!(s.refuse_if_latched(), Ok(()));
 }
+
+#[test]
+fn while_control_is_held_only_the_holders_token_authorizes() {
+    let (mut s, token) = enabled_with_control();
+    let held = s.authorize(1, token + 2, |_| true);
+    assert_eq!(held.unwrap_err().0, ReplyStatus::ControlHeld);
+    assert_eq!(
+        s.authorize(1, 0, |_| true).unwrap_err().0,
+        ReplyStatus::ControlHeld
+    );
+    assert_eq!(s.authorize(1, token, |_| true), Ok(()));
+    assert_eq!(
+        s.holder().unwrap().token,
+        token,
+        "refusals leave the holder"
+    );
+    s.release_control(2, token).unwrap();
+    assert_eq!(s.authorize(3, 0, |_| true), Ok(()), "nobody holds control");
+}
+
+#[test]
+fn a_dead_holder_is_released_by_the_next_command() {
+    let (mut s, _) = enabled_with_control();
+    while s.events.pop().is_some() {}
+    assert_eq!(s.authorize(5, 0, |pid| pid != 100), Ok(()));
+    assert!(s.holder().is_none());
+    let e = s.events.pop().unwrap();
+    assert_eq!((e.kind, e.detail), (EventKind::ControlReleased, 100));
+}
+
+#[test]
+fn a_fault_event_carries_the_mode_it_was_raised_in_and_mode_changed_follows() {
+    let (mut s, _) = enabled_with_control();
+    while s.events.pop().is_some() {}
+    s.fault(10, fault::JOINT_LIMIT);
+    let f = s.events.pop().unwrap();
+    assert_eq!((f.kind, f.mode), (EventKind::Fault, Mode::Hold));
+    let m = s.events.pop().unwrap();
+    assert_eq!((m.kind, m.mode), (EventKind::ModeChanged, Mode::Faulted));
+    s.reset(11).unwrap();
+    s.enable(12, &pose()).unwrap();
+    while s.events.pop().is_some() {}
+    s.estop(13);
+    let f = s.events.pop().unwrap();
+    assert_eq!(
+        (f.kind, f.mode, f.detail),
+        (EventKind::Fault, Mode::Hold, fault::ESTOP)
+    );
+    let m = s.events.pop().unwrap();
+    assert_eq!((m.kind, m.mode), (EventKind::ModeChanged, Mode::EStopped));
+}

@@ -8,7 +8,7 @@ use super::plot_csv;
 use super::tools::sibling;
 use crate::cli::{DemoArgs, PlotKind};
 use anyhow::{anyhow, bail, Context};
-use armd_client::{check, command, mode_text, select_controller, ConnectError, Connection};
+use armd_client::{check, command, mode_text, outln, select_controller, ConnectError, Connection};
 use armd_ipc_types::{CommandCode, ControllerCode, Mode};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -32,12 +32,15 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     let prefix = &args.daemon.prefix;
     let mut daemon = ensure_daemon(prefix, &out)?;
     let result = run_all(args, &out);
+    let mut shown = Ok(());
     if let Some(child) = daemon.as_mut() {
         stop(child, libc::SIGTERM);
-        println!("stopped the armd this demo started");
+        shown = outln!("stopped the armd this demo started");
     }
+    // A failure of the runs comes before a closed stdout (a quiet end).
     let runs = result?;
-    print_table(&runs);
+    shown?;
+    print_table(&runs)?;
     Ok(())
 }
 
@@ -45,7 +48,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
 fn ensure_daemon(prefix: &str, out: &Path) -> anyhow::Result<Option<Child>> {
     match Connection::connect(prefix, "armctl-demo") {
         Ok(_) => {
-            println!("using the armd already running on `{prefix}`");
+            outln!("using the armd already running on `{prefix}`")?;
             return Ok(None);
         }
         Err(ConnectError::NoDaemon { .. }) => {}
@@ -67,10 +70,15 @@ fn ensure_daemon(prefix: &str, out: &Path) -> anyhow::Result<Option<Child>> {
             bail!("armd exited with {status} at start; see {}", log.display());
         }
         if Connection::connect(prefix, "armctl-demo").is_ok() {
-            println!(
+            let shown = outln!(
                 "started armd on the simulated plant (prefix `{prefix}`, log {})",
                 log.display()
             );
+            if let Err(e) = shown {
+                // Nobody reads on: stop the daemon this demo started.
+                stop(&mut child, libc::SIGTERM);
+                return Err(e.into());
+            }
             return Ok(Some(child));
         }
         std::thread::sleep(Duration::from_millis(100));
@@ -110,7 +118,7 @@ fn run_all(args: &DemoArgs, out: &Path) -> anyhow::Result<Vec<Run>> {
         check(&conn.request(select_controller(code), timeout(d))?)
             .map_err(|r| anyhow!("controller refused: {r}"))?;
         for traj in ["circle", "infinity"] {
-            println!("{traj} with {controller} …");
+            outln!("{traj} with {controller} …")?;
             runs.push(track(&d.prefix, out, controller, traj)?);
         }
     }
@@ -195,10 +203,10 @@ fn wait_for_file(dir: &Path, name: &str, ext: &str, logger: &mut Child) -> anyho
     bail!("arm-logger wrote no {ext} file for {name} within 5 s")
 }
 
-fn print_table(runs: &[Run]) {
+fn print_table(runs: &[Run]) -> std::io::Result<()> {
     let f = |v: &Value, k: &str| v[k].as_f64().map_or("-".into(), |x| format!("{x:.4}"));
-    println!();
-    println!(
+    outln!()?;
+    outln!(
         "{:<10} {:<9} {:>14} {:>14} {:>14} {:>14} {:>6}",
         "controller",
         "path",
@@ -207,9 +215,9 @@ fn print_table(runs: &[Run]) {
         "RMS err (rad)",
         "max err (rad)",
         "lost"
-    );
+    )?;
     for r in runs {
-        println!(
+        outln!(
             "{:<10} {:<9} {:>14} {:>14} {:>14} {:>14} {:>6}",
             r.controller,
             r.traj,
@@ -218,20 +226,21 @@ fn print_table(runs: &[Run]) {
             f(&r.metrics, "rms_joint_rad"),
             f(&r.metrics, "max_joint_rad"),
             r.lost
-        );
+        )?;
     }
-    println!();
+    outln!()?;
     for r in runs {
         let mcap = r
             .mcap
             .as_ref()
             .map_or(String::new(), |m| format!(", {}", m.display()));
-        println!(
+        outln!(
             "{} {}: {}{mcap}, plot {}",
             r.traj,
             r.controller,
             r.csv.display(),
             r.plot.display()
-        );
+        )?;
     }
+    Ok(())
 }

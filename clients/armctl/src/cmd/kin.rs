@@ -3,6 +3,7 @@
 use super::input_error;
 use armd::model::Kinematics;
 use armd::{Cartesian, Joints};
+use armd_client::outln;
 use serde_json::json;
 
 pub fn ik(p: [f64; 3], as_json: bool) -> anyhow::Result<()> {
@@ -10,9 +11,9 @@ pub fn ik(p: [f64; 3], as_json: bool) -> anyhow::Result<()> {
         .ik(&Cartesian::from(p))
         .map_err(|e| input_error(format!("no joint solution: {e}")))?;
     if as_json {
-        println!("{}", json!({ "q": [q[0], q[1], q[2]] }));
+        outln!("{}", json!({ "q": [q[0], q[1], q[2]] }))?;
     } else {
-        println!("{:.6} {:.6} {:.6}", q[0], q[1], q[2]);
+        outln!("{:.6} {:.6} {:.6}", q[0], q[1], q[2])?;
     }
     Ok(())
 }
@@ -20,9 +21,9 @@ pub fn ik(p: [f64; 3], as_json: bool) -> anyhow::Result<()> {
 pub fn fk(q: [f64; 3], as_json: bool) -> anyhow::Result<()> {
     let p = Kinematics::default().fk(&Joints::from(q));
     if as_json {
-        println!("{}", json!({ "x": p[0], "y": p[1], "z": p[2] }));
+        outln!("{}", json!({ "x": p[0], "y": p[1], "z": p[2] }))?;
     } else {
-        println!("{:.6} {:.6} {:.6}", p[0], p[1], p[2]);
+        outln!("{:.6} {:.6} {:.6}", p[0], p[1], p[2])?;
     }
     Ok(())
 }

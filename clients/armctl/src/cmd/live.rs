@@ -3,15 +3,17 @@
 //! reached or does not answer is exit 1.
 
 use super::input_error;
-use super::timing::{trajectory_json, trajectory_text, LoopTiming};
+use super::timing::{link_json, link_text, trajectory_json, trajectory_text, LoopTiming};
 use crate::cli::{DaemonArgs, GainsArgs, MoveArgs};
 use anyhow::{anyhow, bail};
 use armd_client::{
     check, command, controller_text, event_text, fault_names, mode_text, move_cartesian,
-    move_joint, select_controller, set_gains, Connection, Gains,
+    move_joint, outln, select_controller, set_gains, Connection, Gains,
 };
 use armd_config::ControllerKind;
-use armd_ipc_types::{text_str, Command, CommandCode, ControllerCode, EventKind, Mode, Reply};
+use armd_ipc_types::{
+    text_str, Command, CommandCode, ControllerCode, Diagnostics, EventKind, Mode, Reply,
+};
 use serde_json::json;
 use std::time::{Duration, Instant};
 
@@ -37,7 +39,7 @@ fn request(conn: &Connection, d: &DaemonArgs, what: &str, cmd: Command) -> anyho
 pub fn simple(d: &DaemonArgs, code: CommandCode) -> anyhow::Result<()> {
     let conn = connect(d)?;
     request(&conn, d, code.text(), command(code))?;
-    println!("ok");
+    outln!("ok")?;
     Ok(())
 }
 
@@ -64,7 +66,7 @@ pub fn status(d: &DaemonArgs, as_json: bool) -> anyhow::Result<()> {
     let faults = fault_names(reply.faults);
     if as_json {
         let control = holder.map(|(name, pid)| json!({ "name": name, "pid": pid }));
-        println!(
+        outln!(
             "{}",
             json!({
                 "mode": mode_text(reply.mode),
@@ -89,8 +91,10 @@ pub fn status(d: &DaemonArgs, as_json: bool) -> anyhow::Result<()> {
                 "timing": timing.as_ref().map(LoopTiming::json),
                 "cycles": diag.map(|d| d.cycles),
                 "trajectory": diag.as_ref().map(trajectory_json),
+                "link": diag.as_ref().map(|d| link_json(&d.link)),
+                "ipc": diag.as_ref().map(ipc_json),
             })
-        );
+        )?;
         return Ok(());
     }
     let faults = if faults.is_empty() {
@@ -103,45 +107,69 @@ pub fn status(d: &DaemonArgs, as_json: bool) -> anyhow::Result<()> {
     });
     let v = |a: [f64; 3]| format!("{:+.6} {:+.6} {:+.6}", a[0], a[1], a[2]);
     let g = |a: [f64; 3]| format!("{} {} {}", a[0], a[1], a[2]);
-    println!("mode        {}", mode_text(reply.mode));
-    println!("controller  {}", controller_text(reply.controller));
-    println!("faults      {faults}");
-    println!("control     {control}");
-    println!(
+    outln!("mode        {}", mode_text(reply.mode))?;
+    outln!("controller  {}", controller_text(reply.controller))?;
+    outln!("faults      {faults}")?;
+    outln!("control     {control}")?;
+    outln!(
         "gains       kp {}  kd {}  ki {}",
         g(gains.kp),
         g(gains.kd),
         g(gains.ki)
-    );
-    println!("q           {} rad", v(s.q));
-    println!("q_des       {} rad", v(s.q_des));
-    println!("tau         {} N·m", v(s.tau));
-    println!("tip         {} in", v(s.tip_in));
-    println!(
+    )?;
+    outln!("q           {} rad", v(s.q))?;
+    outln!("q_des       {} rad", v(s.q_des))?;
+    outln!("tau         {} N·m", v(s.tau))?;
+    outln!("tip         {} in", v(s.tip_in))?;
+    outln!(
         "loop        latency {:.1} µs, cycle {:.1} µs wall, {:.1} µs CPU, overruns {}",
         s.wake_latency_ns as f64 / 1e3,
         s.cycle_ns as f64 / 1e3,
         f64::from(s.cycle_cpu_ns) / 1e3,
         s.overruns
-    );
+    )?;
     match (&timing, &diag) {
         (Some(t), Some(dg)) => {
-            println!("timing      over {} cycles:", dg.cycles);
+            outln!("timing      over {} cycles:", dg.cycles)?;
             for line in t.lines() {
-                println!("              {line}");
+                outln!("              {line}")?;
             }
         }
-        _ => println!("timing      no diagnostics within {} ms", d.timeout_ms),
+        _ => outln!("timing      no diagnostics within {} ms", d.timeout_ms)?,
     }
-    println!("setpoints   {} rejected", s.setpoints_rejected);
-    println!(
+    outln!("setpoints   {} rejected", s.setpoints_rejected)?;
+    outln!(
         "trajectory  {} of {} points buffered, last seq taken {}",
-        s.traj_buffered, s.traj_capacity, s.traj_seq
-    );
+        s.traj_buffered,
+        s.traj_capacity,
+        s.traj_seq
+    )?;
     if let Some(dg) = &diag {
-        println!("points      {}", trajectory_text(dg));
+        outln!("points      {}", trajectory_text(dg))?;
+        // Always shown: all 0 on the simulated plant, which has no serial link.
+        outln!("link        {}", link_text(&dg.link))?;
+        outln!(
+            "ipc         commands {} ok, {} refused; setpoint queue full in {} cycles; \
+             {} samples unpublished, {} events dropped",
+            dg.commands_ok,
+            dg.commands_refused,
+            dg.setpoint_queue_full,
+            dg.publish_failed,
+            dg.events_dropped
+        )?;
     }
     Ok(())
+}
+
+/// What the daemon could not pass on over shared memory, and its command counts.
+fn ipc_json(d: &Diagnostics) -> serde_json::Value {
+    json!({
+        "commands_ok": d.commands_ok,
+        "commands_refused": d.commands_refused,
+        "setpoint_queue_full": d.setpoint_queue_full,
+        "publish_failed": d.publish_failed,
+        "events_dropped": d.events_dropped,
+    })
 }
 
 pub fn move_to(args: &MoveArgs) -> anyhow::Result<()> {
@@ -154,7 +182,7 @@ pub fn move_to(args: &MoveArgs) -> anyhow::Result<()> {
     let conn = connect(d)?;
     if !args.wait {
         request(&conn, d, "move", cmd)?;
-        println!("ok");
+        outln!("ok")?;
         return Ok(());
     }
     let events = conn.event_subscriber()?;
@@ -168,7 +196,7 @@ pub fn move_to(args: &MoveArgs) -> anyhow::Result<()> {
     drop(states);
     let t0 = Instant::now();
     request(&conn, d, "move", cmd)?;
-    println!("ok");
+    outln!("ok")?;
     let limit = Duration::from_secs_f64(args.duration + 2.0);
     let deadline = t0 + limit;
     loop {
@@ -182,7 +210,7 @@ pub fn move_to(args: &MoveArgs) -> anyhow::Result<()> {
         for e in events.wait(left).iter().filter(|e| e.t_ns > before) {
             match EventKind::from_code(e.kind) {
                 Some(EventKind::MoveDone) => {
-                    println!("done in {:.2} s", t0.elapsed().as_secs_f64());
+                    outln!("done in {:.2} s", t0.elapsed().as_secs_f64())?;
                     return Ok(());
                 }
                 Some(EventKind::Fault) => {
@@ -215,7 +243,7 @@ pub fn controller(d: &DaemonArgs, kind: ControllerKind) -> anyhow::Result<()> {
         .ok_or_else(|| anyhow!("controller `{kind}` has no IPC code in this build"))?;
     let conn = connect(d)?;
     request(&conn, d, "controller", select_controller(code))?;
-    println!("ok");
+    outln!("ok")?;
     Ok(())
 }
 
@@ -225,6 +253,6 @@ pub fn gains(args: &GainsArgs) -> anyhow::Result<()> {
     let current = request(&conn, d, "status", command(CommandCode::GetStatus))?;
     let g = args.gains.over(Gains::from_values(&current.gains));
     request(&conn, d, "gains", set_gains(&g))?;
-    println!("ok");
+    outln!("ok")?;
     Ok(())
 }

@@ -6,6 +6,7 @@ use super::input_error;
 use crate::cli::{PlotArgs, PlotKind};
 use crate::plot;
 use anyhow::Context;
+use armd_client::outln;
 use std::path::Path;
 
 /// The columns of one CSV, by header name.
@@ -74,7 +75,7 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
         .file_stem()
         .map_or("log".into(), |s| s.to_string_lossy().into_owned());
     plot_file(&args.csv, args.kind, &args.out, &title)?;
-    println!("wrote {}", args.out.display());
+    outln!("wrote {}", args.out.display())?;
     Ok(())
 }
 

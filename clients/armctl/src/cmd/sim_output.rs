@@ -8,6 +8,7 @@ use armd::metrics::{step_metrics, StepMetrics, TrackingAccumulator, TrackingMetr
 use armd::model::Kinematics;
 use armd::sim::Sample;
 use armd::Joints;
+use armd_client::{out, outln};
 use serde_json::json;
 use std::fs::File;
 use std::io::{self, BufWriter, Write};
@@ -20,7 +21,10 @@ pub fn emit(
 ) -> anyhow::Result<()> {
     if let Some(path) = &args.out {
         if path.as_os_str() == "-" {
-            write_csv(&mut io::stdout().lock(), kin, samples)?;
+            // A closed reader (`armctl sim --out - | head`) ends here, quietly (see main).
+            let mut w = BufWriter::new(out::stdout());
+            write_csv(&mut w, kin, samples)?;
+            w.flush()?;
         } else {
             let file =
                 File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
@@ -34,7 +38,7 @@ pub fn emit(
         draw(args, kin, samples, path).map_err(input_error)?;
     }
     if args.metrics || args.json || (args.out.is_none() && args.plot.is_none()) {
-        print_metrics(args, kin, q0, samples);
+        print_metrics(args, kin, q0, samples)?;
     }
     Ok(())
 }
@@ -84,7 +88,12 @@ fn tracking(kin: &Kinematics, samples: &[Sample]) -> TrackingMetrics {
     acc.finish()
 }
 
-fn print_metrics(args: &SimArgs, kin: &Kinematics, q0: Joints, samples: &[Sample]) {
+fn print_metrics(
+    args: &SimArgs,
+    kin: &Kinematics,
+    q0: Joints,
+    samples: &[Sample],
+) -> io::Result<()> {
     if args.traj == TrajKind::Step {
         let table = step_table(args, q0, samples);
         if args.json {
@@ -100,14 +109,14 @@ fn print_metrics(args: &SimArgs, kin: &Kinematics, q0: Joints, samples: &[Sample
                     })
                 })
                 .collect();
-            println!("{}", json!({ "joints": joints }));
+            outln!("{}", json!({ "joints": joints }))?;
         } else {
-            print_step_table(args, &table);
+            print_step_table(args, &table)?;
         }
     } else {
         let m = tracking(kin, samples);
         if args.json {
-            println!(
+            outln!(
                 "{}",
                 json!({
                     "rms_cartesian_in": m.rms_cartesian_in,
@@ -115,36 +124,40 @@ fn print_metrics(args: &SimArgs, kin: &Kinematics, q0: Joints, samples: &[Sample
                     "rms_joint_rad": m.rms_joint_rad,
                     "max_joint_rad": m.max_joint_rad,
                 })
-            );
+            )?;
         } else {
-            println!("controller {}  trajectory {:?}", args.controller, args.traj);
-            println!(
+            outln!("controller {}  trajectory {:?}", args.controller, args.traj)?;
+            outln!(
                 "  joint error      RMS {:.6} rad   max {:.6} rad",
-                m.rms_joint_rad, m.max_joint_rad
-            );
-            println!(
+                m.rms_joint_rad,
+                m.max_joint_rad
+            )?;
+            outln!(
                 "  Cartesian error  RMS {:.6} in    max {:.6} in",
-                m.rms_cartesian_in, m.max_cartesian_in
-            );
+                m.rms_cartesian_in,
+                m.max_cartesian_in
+            )?;
         }
     }
+    Ok(())
 }
 
-fn print_step_table(args: &SimArgs, table: &[StepMetrics]) {
+fn print_step_table(args: &SimArgs, table: &[StepMetrics]) -> io::Result<()> {
     let cell =
         |v: Option<f64>, scale: f64| v.map_or("-".to_string(), |v| format!("{:.3}", v * scale));
-    println!("controller {}  step {} rad", args.controller, args.step);
-    println!("joint  rise (ms)  overshoot (%)  steady-state error (%)  settling (ms)");
+    outln!("controller {}  step {} rad", args.controller, args.step)?;
+    outln!("joint  rise (ms)  overshoot (%)  steady-state error (%)  settling (ms)")?;
     for m in table {
-        println!(
+        outln!(
             "{:>5}  {:>9}  {:>13}  {:>22}  {:>13}",
             m.joint,
             cell(m.rise_time_s, 1e3),
             cell(m.overshoot_pct, 1.0),
             cell(m.steady_state_error_pct, 1.0),
             cell(m.settling_time_s, 1e3),
-        );
+        )?;
     }
+    Ok(())
 }
 
 fn draw(

@@ -6,7 +6,7 @@ use super::live::{connect, timeout};
 use crate::cli::StepArgs;
 use anyhow::{anyhow, bail};
 use armd::metrics::step_metrics;
-use armd_client::{check, command, move_joint, set_gains, Connection, Gains};
+use armd_client::{check, command, move_joint, outln, set_gains, Connection, Gains};
 use armd_ipc_types::{CommandCode, Mode, Reply, State};
 use serde_json::json;
 use std::time::{Duration, Instant};
@@ -113,7 +113,7 @@ fn measure(conn: &Connection, args: &StepArgs, gains: &Gains) -> anyhow::Result<
     let y0 = before.q_des[j];
     let m = step_metrics(j + 1, &t, &y, y0, y0 + args.size);
     if args.json {
-        println!(
+        outln!(
             "{}",
             json!({
                 "joint": args.joint, "size_rad": args.size,
@@ -121,20 +121,28 @@ fn measure(conn: &Connection, args: &StepArgs, gains: &Gains) -> anyhow::Result<
                 "rise_time_s": m.rise_time_s, "overshoot_pct": m.overshoot_pct,
                 "steady_state_error_pct": m.steady_state_error_pct, "settling_time_s": m.settling_time_s,
             })
-        );
+        )?;
         return Ok(());
     }
     let cell =
         |v: Option<f64>, scale: f64| v.map_or("-".to_string(), |v| format!("{:.2}", v * scale));
-    println!(
+    outln!(
         "joint {} step {:+.3} rad from {:.3} rad",
-        args.joint, args.size, y0
-    );
-    println!(
+        args.joint,
+        args.size,
+        y0
+    )?;
+    outln!(
         "{:>6} {:>6} {:>6} {:>10} {:>13} {:>20} {:>14}",
-        "Kp", "Kd", "Ki", "rise (s)", "overshoot (%)", "steady-state err (%)", "settling (s)"
-    );
-    println!(
+        "Kp",
+        "Kd",
+        "Ki",
+        "rise (s)",
+        "overshoot (%)",
+        "steady-state err (%)",
+        "settling (s)"
+    )?;
+    outln!(
         "{:>6} {:>6} {:>6} {:>10} {:>13} {:>20} {:>14}",
         gains.kp[j],
         gains.kd[j],
@@ -143,6 +151,6 @@ fn measure(conn: &Connection, args: &StepArgs, gains: &Gains) -> anyhow::Result<
         cell(m.overshoot_pct, 1.0),
         cell(m.steady_state_error_pct, 1.0),
         cell(m.settling_time_s, 1.0),
-    );
+    )?;
     Ok(())
 }

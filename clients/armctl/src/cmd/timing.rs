@@ -1,8 +1,9 @@
-//! The daemon's timing and trajectory counters from `Diagnostics`, as `armctl status` shows
-//! them: percentiles of the histograms (`ipc-types/README.md`, "Histogram bins") and the
-//! trajectory buffer's counters by reason.
+//! The daemon's timing, trajectory and link counters from `Diagnostics`, as `armctl status`
+//! shows them: percentiles of the histograms (`ipc-types/README.md`, "Histogram bins"), the
+//! trajectory buffer's counters by reason, and the serial link's counters (`armctl watch`
+//! shows those too, compactly).
 
-use armd_ipc_types::{Diagnostics, PointRejection, HIST_BINS, HIST_EDGES_US};
+use armd_ipc_types::{Diagnostics, LinkCounters, PointRejection, HIST_BINS, HIST_EDGES_US};
 use serde_json::{json, Value};
 
 /// Quantiles of one histogram, µs. A percentile is known only to its bin: `p50` and `p99`
@@ -136,6 +137,63 @@ pub fn trajectory_text(d: &Diagnostics) -> String {
     t
 }
 
+/// The serial link's counters (`Diagnostics.link`, all 0 on the simulated plant): the JSON
+/// key (the field's name), the words of `armctl status`, the label of `armctl watch`.
+type LinkField = (
+    &'static str,
+    &'static str,
+    &'static str,
+    fn(&LinkCounters) -> u64,
+);
+const LINK: [LinkField; 8] = [
+    ("sensor_frames", "sensor frames", "rx", |l| l.sensor_frames),
+    ("crc_errors", "CRC errors", "crc", |l| l.crc_errors),
+    ("framing_errors", "framing errors", "framing", |l| {
+        l.framing_errors
+    }),
+    ("seq_gaps", "sequence gaps", "gaps", |l| l.seq_gaps),
+    ("late_frames", "late frames", "late", |l| l.late_frames),
+    ("timeouts", "timeouts", "timeouts", |l| l.timeouts),
+    ("reconnects", "reconnects", "reconnects", |l| l.reconnects),
+    ("tx_dropped", "torque frames dropped", "tx-dropped", |l| {
+        l.tx_dropped
+    }),
+];
+
+/// One key per counter.
+pub fn link_json(l: &LinkCounters) -> Value {
+    let counters: serde_json::Map<String, Value> = LINK
+        .iter()
+        .map(|(key, _, _, get)| (key.to_string(), json!(get(l))))
+        .collect();
+    Value::Object(counters)
+}
+
+/// Every counter, in words.
+pub fn link_text(l: &LinkCounters) -> String {
+    let words: Vec<String> = LINK
+        .iter()
+        .map(|(_, words, _, get)| format!("{} {words}", get(l)))
+        .collect();
+    words.join(", ")
+}
+
+/// `armctl watch`'s form: the sensor frames received, then only the counters of trouble
+/// that are not 0; `None` when every counter is 0 (the simulated plant has no link).
+pub fn link_compact(l: &LinkCounters) -> Option<String> {
+    if LINK.iter().all(|(_, _, _, get)| get(l) == 0) {
+        return None;
+    }
+    let mut t = String::from("link");
+    for (i, (_, _, label, get)) in LINK.iter().enumerate() {
+        let n = get(l);
+        if i == 0 || n != 0 {
+            t.push_str(&format!(" {label} {n}"));
+        }
+    }
+    Some(t)
+}
+
 fn rejections(d: &Diagnostics) -> impl Iterator<Item = (PointRejection, u64)> + '_ {
     PointRejection::ALL
         .iter()
@@ -162,6 +220,30 @@ mod tests {
         let mut bins = [0u64; HIST_BINS];
         bins[HIST_BINS - 1] = 3;
         assert_eq!(HistSpread::of(&bins, 25_000_000).unwrap().p99, 25_000.0);
+    }
+
+    #[test]
+    fn link_counters_have_one_key_each_and_watch_shows_the_trouble_only() {
+        let l = LinkCounters {
+            sensor_frames: 5000,
+            crc_errors: 2,
+            reconnects: 1,
+            ..LinkCounters::default()
+        };
+        let j = link_json(&l);
+        assert_eq!(j.as_object().unwrap().len(), 8);
+        assert_eq!(
+            (j["sensor_frames"].as_u64(), j["crc_errors"].as_u64()),
+            (Some(5000), Some(2))
+        );
+        assert_eq!(j["tx_dropped"].as_u64(), Some(0));
+        assert_eq!(
+            link_text(&l),
+            "5000 sensor frames, 2 CRC errors, 0 framing errors, 0 sequence gaps, \
+             0 late frames, 0 timeouts, 1 reconnects, 0 torque frames dropped"
+        );
+        assert_eq!(link_compact(&l).unwrap(), "link rx 5000 crc 2 reconnects 1");
+        assert_eq!(link_compact(&LinkCounters::default()), None);
     }
 
     #[test]

@@ -1,14 +1,20 @@
 //! `armctl watch`: one line per tick with the newest state. Lines are a rate-reduced view,
-//! so the sequence numbers between two lines are skipped on purpose, not lost.
+//! so the sequence numbers between two lines are skipped on purpose, not lost. With the
+//! serial plant a line ends with the link's counters from the newest diagnostics (`link rx
+//! N`, then only the error counters that are not 0); on the simulated plant, which has no
+//! link, they are all 0 and left out of the text. JSON lines always have `link`: null
+//! until the first diagnostics sample (they come at `daemon.diagnostics_hz`), or without a
+//! diagnostics port.
 
 use super::live::{connect, timeout};
+use super::timing::{link_compact, link_json};
 use crate::cli::WatchArgs;
 use anyhow::{bail, Context};
-use armd_client::mode_text;
-use armd_ipc_types::State;
+use armd_client::{mode_text, out};
+use armd_ipc_types::{LinkCounters, State};
 use serde_json::json;
 use signal_hook::consts::{SIGINT, SIGTERM};
-use std::io::{self, Write};
+use std::io::Write;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -28,9 +34,13 @@ pub fn run(args: &WatchArgs) -> anyhow::Result<()> {
     let conn = connect(&args.daemon)?;
     // Only the newest sample matters to a watcher: a buffer of one costs the daemon least.
     let states = conn.state_subscriber_with_buffer(1)?;
+    // The link's counters are extra: without a diagnostics port (the service allows fewer
+    // subscribers than the state's) the lines go without them.
+    let diagnostics = conn.diagnostics_subscriber().ok();
+    let mut link: Option<LinkCounters> = None;
     let silence_limit = timeout(&args.daemon);
     let period = Duration::from_secs_f64(1.0 / args.rate);
-    let mut out = io::stdout().lock();
+    let mut out = out::stdout();
     let mut printed = 0u64;
     let mut last_seq = None;
     let mut next_tick = Instant::now();
@@ -42,16 +52,17 @@ pub fn run(args: &WatchArgs) -> anyhow::Result<()> {
                 last_seq = Some(s.seq);
                 silent_since = Instant::now();
                 warned = false;
-                let written = if args.json {
-                    writeln!(out, "{}", json_line(&s))
-                } else {
-                    writeln!(out, "{}", text_line(&s))
-                };
-                match written {
-                    // `armctl watch | head` is a normal way to stop.
-                    Err(e) if e.kind() == io::ErrorKind::BrokenPipe => return Ok(()),
-                    r => r.context("cannot write to stdout")?,
+                if let Some(d) = diagnostics.as_ref().and_then(|d| d.latest()) {
+                    link = Some(d.link);
                 }
+                let written = if args.json {
+                    writeln!(out, "{}", json_line(&s, link.as_ref()))
+                } else {
+                    writeln!(out, "{}", text_line(&s, link.as_ref()))
+                };
+                // `armctl watch | head` is a normal way to stop: main ends quietly, after
+                // the ports are dropped.
+                written.context("cannot write to stdout")?;
                 printed += 1;
                 if args.count.is_some_and(|n| printed >= n) {
                     return Ok(());
@@ -93,9 +104,9 @@ pub fn run(args: &WatchArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn text_line(s: &State) -> String {
+fn text_line(s: &State, link: Option<&LinkCounters>) -> String {
     let v = |a: [f64; 3], p: usize| format!("{:+.p$} {:+.p$} {:+.p$}", a[0], a[1], a[2]);
-    format!(
+    let mut line = format!(
         "seq {:>10}  {:<9}  q {}  q_des {}  tau {}  tip {}  cycle {:>6.1}/{:>6.1} µs wall/CPU  buffer {:>4}/{}",
         s.seq,
         mode_text(s.mode),
@@ -107,10 +118,16 @@ fn text_line(s: &State) -> String {
         f64::from(s.cycle_cpu_ns) / 1e3,
         s.traj_buffered,
         s.traj_capacity
-    )
+    );
+    if let Some(l) = link.and_then(link_compact) {
+        line.push_str("  ");
+        line.push_str(&l);
+    }
+    line
 }
 
-fn json_line(s: &State) -> serde_json::Value {
+/// `link` is null until the first diagnostics sample (or without a diagnostics port).
+fn json_line(s: &State, link: Option<&LinkCounters>) -> serde_json::Value {
     json!({
         "seq": s.seq,
         "t_ns": s.t_ns,
@@ -123,6 +140,7 @@ fn json_line(s: &State) -> serde_json::Value {
         "cycle_cpu_ns": s.cycle_cpu_ns,
         "traj_buffered": s.traj_buffered,
         "traj_capacity": s.traj_capacity,
+        "link": link.map(link_json),
     })
 }
 
@@ -140,15 +158,29 @@ mod tests {
             traj_capacity: 4096,
             ..State::default()
         };
-        let line = text_line(&s);
+        let line = text_line(&s, None);
         assert!(
             line.ends_with("cycle   25.3/  11.0 µs wall/CPU  buffer   42/4096"),
             "{line}"
         );
-        let j = json_line(&s);
+        // The simulated plant's link counters are all 0: no link in the text.
+        assert_eq!(text_line(&s, Some(&LinkCounters::default())), line);
+        let j = json_line(&s, None);
         assert_eq!(
             (j["cycle_cpu_ns"].as_u64(), j["traj_buffered"].as_u64()),
             (Some(11_040), Some(42))
         );
+        assert!(j["link"].is_null());
+        let serial = LinkCounters {
+            sensor_frames: 1234,
+            seq_gaps: 3,
+            ..LinkCounters::default()
+        };
+        let line = text_line(&s, Some(&serial));
+        assert!(
+            line.ends_with("buffer   42/4096  link rx 1234 gaps 3"),
+            "{line}"
+        );
+        assert_eq!(json_line(&s, Some(&serial))["link"]["seq_gaps"], 3);
     }
 }

@@ -43,8 +43,52 @@ pub enum LinkError {
         device: u32,
         config: u32,
     },
+    #[error(
+        "serial device on {port} expects torque frames at {device} Hz (its Info rate_hz), \
+         armd's loop runs at {host} Hz (loop.rate_hz): they must be equal"
+    )]
+    Rate {
+        port: String,
+        device: u16,
+        host: u32,
+    },
+    #[error(
+        "serial device on {port} has a command watchdog of {device} ms (its Info \
+         watchdog_ms), shorter than the minimum of {min} ms ({MIN_WATCHDOG_PERIODS} control \
+         periods): it would trip on the host's ordinary timing"
+    )]
+    WatchdogShort { port: String, device: u16, min: u32 },
+    #[error(
+        "serial device on {port} has a command watchdog of {device} ms (its Info \
+         watchdog_ms), longer than the maximum of {max} ms (serial.device_watchdog_max_ms): \
+         it would keep applying the last torque that long after armd stopped"
+    )]
+    WatchdogLong { port: String, device: u16, max: u32 },
     #[error("serial device on {port}: {reason}")]
     Io { port: String, reason: String },
+}
+
+impl LinkError {
+    /// A refusal of the device itself, which retrying cannot fix: at start-up armd exits
+    /// with code 2 (the systemd unit does not restart it).
+    pub fn is_refusal(&self) -> bool {
+        matches!(
+            self,
+            LinkError::Version { .. }
+                | LinkError::Encoder { .. }
+                | LinkError::Rate { .. }
+                | LinkError::WatchdogShort { .. }
+                | LinkError::WatchdogLong { .. }
+        )
+    }
+}
+
+/// The device's command watchdog must be at least this many control periods long.
+pub const MIN_WATCHDOG_PERIODS: u32 = 5;
+
+/// The shortest device watchdog accepted at `rate_hz`, ms (rounded up).
+pub fn min_watchdog_ms(rate_hz: u32) -> u32 {
+    (MIN_WATCHDOG_PERIODS * 1000).div_ceil(rate_hz.max(1))
 }
 
 /// A connected device: the port, what it said, and its first reading.
@@ -57,13 +101,25 @@ pub struct Link {
 /// Hello is repeated this often until the Info arrives (a device may still be booting).
 const HELLO_EVERY: Duration = Duration::from_millis(100);
 
-/// Opens `cfg.port` and runs the handshake within `cfg.handshake_timeout_ms`.
-pub fn connect(cfg: &SerialConfig) -> Result<Link, LinkError> {
-    let mut port = Port::open(&cfg.port, cfg.baud).map_err(LinkError::Open)?;
+/// Opens `cfg.port` and runs the handshake within `cfg.handshake_timeout_ms`, for a loop at
+/// `rate_hz`.
+pub fn connect(cfg: &SerialConfig, rate_hz: u32) -> Result<Link, LinkError> {
+    let port = Port::open(&cfg.port, cfg.baud).map_err(LinkError::Open)?;
+    resume(port, cfg, rate_hz).map_err(|(e, _)| e)
+}
+
+/// Runs the handshake on a port that is already open (after a link timeout the port stays
+/// open); on failure the port comes back with the reason.
+pub fn resume(mut port: Port, cfg: &SerialConfig, rate_hz: u32) -> Result<Link, (LinkError, Port)> {
     let deadline = Instant::now() + Duration::from_secs_f64(cfg.handshake_timeout_ms / 1e3);
-    let info = hello(&mut port, cfg, deadline)?;
-    let first = first_sensor(&mut port, cfg, deadline)?;
-    Ok(Link { port, info, first })
+    let info = match hello(&mut port, cfg, rate_hz, deadline) {
+        Ok(i) => i,
+        Err(e) => return Err((e, port)),
+    };
+    match first_sensor(&mut port, cfg, deadline) {
+        Ok(first) => Ok(Link { port, info, first }),
+        Err(e) => Err((e, port)),
+    }
 }
 
 fn send(port: &mut Port, cfg: &SerialConfig, msg: &Message) -> Result<(), LinkError> {
@@ -115,7 +171,12 @@ fn receive<T>(
     None
 }
 
-fn hello(port: &mut Port, cfg: &SerialConfig, deadline: Instant) -> Result<Info, LinkError> {
+fn hello(
+    port: &mut Port,
+    cfg: &SerialConfig,
+    rate_hz: u32,
+    deadline: Instant,
+) -> Result<Info, LinkError> {
     // The nonce tells this session's Info from a stale one still in a buffer.
     let nonce = (crate::rt::now_ns() as u32) ^ std::process::id().rotate_left(16);
     let mut dec = Decoder::new();
@@ -127,7 +188,7 @@ fn hello(port: &mut Port, cfg: &SerialConfig, deadline: Instant) -> Result<Info,
         send(port, cfg, &hello)?;
         let until = deadline.min(Instant::now() + HELLO_EVERY);
         let got = receive(port, cfg, &mut dec, until, |m| match m {
-            Message::Info(i) if i.nonce == nonce => Some(check_info(cfg, i)),
+            Message::Info(i) if i.nonce == nonce => Some(check_info(cfg, rate_hz, i)),
             Message::Foreign {
                 kind: kind::INFO,
                 protocol_version,
@@ -167,9 +228,34 @@ fn version_error(cfg: &SerialConfig, device: u16) -> LinkError {
     }
 }
 
-fn check_info(cfg: &SerialConfig, i: Info) -> Result<Info, LinkError> {
+/// The device's Info against what armd needs: the same protocol version, the configured
+/// encoder resolution, the loop's rate, and a command watchdog of at least
+/// [`MIN_WATCHDOG_PERIODS`] periods and at most `serial.device_watchdog_max_ms`.
+pub fn check_info(cfg: &SerialConfig, rate_hz: u32, i: Info) -> Result<Info, LinkError> {
     if i.protocol_version != PROTOCOL_VERSION {
         return Err(version_error(cfg, i.protocol_version));
+    }
+    if u32::from(i.rate_hz) != rate_hz {
+        return Err(LinkError::Rate {
+            port: cfg.port.clone(),
+            device: i.rate_hz,
+            host: rate_hz,
+        });
+    }
+    let min = min_watchdog_ms(rate_hz);
+    if u32::from(i.watchdog_ms) < min {
+        return Err(LinkError::WatchdogShort {
+            port: cfg.port.clone(),
+            device: i.watchdog_ms,
+            min,
+        });
+    }
+    if u32::from(i.watchdog_ms) > cfg.device_watchdog_max_ms {
+        return Err(LinkError::WatchdogLong {
+            port: cfg.port.clone(),
+            device: i.watchdog_ms,
+            max: cfg.device_watchdog_max_ms,
+        });
     }
     for (joint, (&device, &config)) in i
         .counts_per_rev

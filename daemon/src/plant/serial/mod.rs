@@ -18,6 +18,13 @@
 //! and late frames alone are only counted ([`stats`]). After a loss the helper thread
 //! reconnects (`serial.reconnect`); the daemon stays faulted until `reset`.
 //!
+//! ENABLE is explicit: `write`'s `enable` (the loop's mode commands torque) sets the flag,
+//! never the torque's value, so Hold at an exact equilibrium keeps the amplifiers on. As
+//! long as the port is open, a torque frame goes out every cycle the loop runs, with zero
+//! torque and ENABLE clear whenever the loop does not control the arm. After a link
+//! timeout the port stays open and those frames go on; the helper thread borrows the port
+//! for each handshake attempt (whose Hellos switch the device off too) and gives it back.
+//!
 //! Steady state allocates nothing: the buffers live in the struct, the counters are atomics.
 
 mod handshake;
@@ -39,7 +46,7 @@ use stats::{add, set, LinkState, Shared};
 
 use std::f64::consts::TAU;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{self, Receiver, SyncSender};
+use std::sync::mpsc::{self, Receiver, SyncSender, TrySendError};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 
@@ -97,8 +104,9 @@ impl Scale {
         Joints::from_fn(|i, _| self.offset_rad[i] + f64::from(counts[i]) * self.rad_per_count[i])
     }
 
-    /// Rounded to the nearest count, clipped to ±32767; NaN becomes 0 (Rust's saturating
-    /// float → int cast).
+    /// Rounded to the nearest count, halves away from zero (`f64::round`: 0.5 → 1,
+    /// −2.5 → −3), clipped to ±32767 (never −32768); NaN becomes 0 (Rust's saturating float
+    /// → int cast).
     fn dac(&self, tau: &Joints) -> [i16; 3] {
         std::array::from_fn(|i| {
             (tau[i] / self.nm_per_count[i])
@@ -106,6 +114,32 @@ impl Scale {
                 .clamp(-32767.0, 32767.0) as i16
         })
     }
+}
+
+/// The torque frame `seq` for `tau` and `enable`: the ENABLE flag is `enable`, never
+/// inferred from the torque, and without it the torque sent is zero.
+fn torque_frame(scale: &Scale, seq: u16, tau: &Joints, enable: bool) -> Torque {
+    Torque {
+        seq,
+        tau: if enable { scale.dac(tau) } else { [0; 3] },
+        flags: if enable { torque_flags::ENABLE } else { 0 },
+    }
+}
+
+/// From the control thread to the helper thread.
+pub(crate) enum ToHelper {
+    /// A port given up: close it (closing a tty may wait).
+    Close(Port),
+    /// The port held after a link timeout, lent for a handshake attempt.
+    Handshake(Port),
+}
+
+/// From the helper thread to the control thread.
+pub(crate) enum Offer {
+    /// A new link: handshaken, with its first reading.
+    Link(Link),
+    /// The lent port back after a failed handshake attempt.
+    Back(Port),
 }
 
 /// The serial link as a [`Plant`].
@@ -133,11 +167,14 @@ pub struct SerialPlant {
     stale: u32,
     timeout_periods: u32,
     reconnect: bool,
+    /// After a link timeout (with `reconnect`): the port, if held, gets zero torque with
+    /// ENABLE clear every cycle and its input is only counted, until a new handshake.
+    resync: bool,
     info: Info,
     shared: Arc<Shared>,
     offered: Arc<AtomicBool>,
-    links: Receiver<Link>,
-    dead: SyncSender<Port>,
+    links: Receiver<Offer>,
+    dead: SyncSender<ToHelper>,
     stop: Arc<AtomicBool>,
     helper: Option<JoinHandle<()>>,
 }
@@ -148,7 +185,8 @@ impl SerialPlant {
     /// does not inherit them. `period_s` is the loop's period, the unit of
     /// [`SensorReading::periods`].
     pub fn open(cfg: &SerialConfig, period_s: f64) -> Result<Self, LinkError> {
-        let link = handshake::connect(cfg)?;
+        let rate_hz = (1.0 / period_s).round() as u32;
+        let link = handshake::connect(cfg, rate_hz)?;
         let shared = Arc::new(Shared::default());
         let stop = Arc::new(AtomicBool::new(false));
         let offered = Arc::new(AtomicBool::new(false));
@@ -157,6 +195,7 @@ impl SerialPlant {
         let (dead, dead_rx) = mpsc::sync_channel(4);
         let helper = helper::Helper {
             cfg: cfg.clone(),
+            rate_hz,
             shared: Arc::clone(&shared),
             stop: Arc::clone(&stop),
             dead: dead_rx,
@@ -187,6 +226,7 @@ impl SerialPlant {
             stale: 0,
             timeout_periods: cfg.link_timeout_periods,
             reconnect: cfg.reconnect,
+            resync: false,
             info,
             shared,
             offered,
@@ -217,6 +257,7 @@ impl SerialPlant {
     }
 
     fn adopt(&mut self, link: Link) {
+        self.set_resync(false);
         self.port = Some(link.port);
         self.info = link.info;
         self.dec.reset();
@@ -232,12 +273,18 @@ impl SerialPlant {
         add(&self.shared.counters.reconnects, 1);
     }
 
+    fn set_resync(&mut self, on: bool) {
+        self.resync = on;
+        self.shared.resync.store(on, Ordering::Release);
+    }
+
     /// Gives up the port (closed by the helper thread) after `why`.
     fn lose(&mut self, state: LinkState, errno: i32) {
+        self.set_resync(false);
         if let Some(mut port) = self.port.take() {
             port.discard_output();
-            if let Err(mpsc::TrySendError::Full(p) | mpsc::TrySendError::Disconnected(p)) =
-                self.dead.try_send(port)
+            if let Err(TrySendError::Full(p) | TrySendError::Disconnected(p)) =
+                self.dead.try_send(ToHelper::Close(port))
             {
                 drop(p);
             }
@@ -287,14 +334,24 @@ impl Plant for SerialPlant {
     }
 
     fn read(&mut self) -> Result<SensorReading, PlantError> {
-        if self.port.is_none() {
+        if self.port.is_none() || self.resync {
             match self.links.try_recv() {
-                Ok(link) => {
+                Ok(Offer::Link(link)) => {
                     self.offered.store(false, Ordering::Release);
                     self.adopt(link);
                 }
-                Err(_) => return Err(PlantError::LinkDown),
+                Ok(Offer::Back(port)) => {
+                    self.dec.reset();
+                    self.port = Some(port);
+                }
+                Err(_) => {}
             }
+        }
+        if self.resync {
+            return self.idle();
+        }
+        if self.port.is_none() {
+            return Err(PlantError::LinkDown);
         }
         let mut newest = None;
         while let Some(port) = self.port.as_mut() {
@@ -352,19 +409,15 @@ impl Plant for SerialPlant {
         })
     }
 
-    fn write(&mut self, tau_nm: &Joints) -> Result<(), PlantError> {
+    fn write(&mut self, tau_nm: &Joints, enable: bool) -> Result<(), PlantError> {
         let Some(port) = self.port.as_mut() else {
             return Err(PlantError::LinkDown);
         };
         let seq = self.tx_seq.wrapping_add(1);
-        // Zero torque is sent disabled: the loop commands exactly zero only when it does not
-        // control (disabled, faulted, e-stopped), and the device then switches off.
-        let enable = tau_nm.iter().any(|&t| t != 0.0);
-        let frame = Message::Torque(Torque {
-            seq,
-            tau: self.scale.dac(tau_nm),
-            flags: if enable { torque_flags::ENABLE } else { 0 },
-        });
+        // ENABLE is the loop's: its mode commands torque (Hold at an exact equilibrium too).
+        // After a link timeout nothing is enabled, whatever the caller asks.
+        let enable = enable && !self.resync;
+        let frame = Message::Torque(torque_frame(&self.scale, seq, tau_nm, enable));
         let n = encode(&frame, &mut self.tx).unwrap_or(0);
         let c = &self.shared.counters;
         match port.write(&self.tx[..n]) {
@@ -383,6 +436,40 @@ impl Plant for SerialPlant {
 }
 
 impl SerialPlant {
+    /// A read after a link timeout (with reconnection on): the port, while held, only
+    /// drains and counts its input (`write` sends zero torque, ENABLE clear); it is lent to
+    /// the helper thread when that asks, for a handshake attempt.
+    fn idle(&mut self) -> Result<SensorReading, PlantError> {
+        if self.shared.want_port.load(Ordering::Acquire) {
+            if let Some(port) = self.port.take() {
+                match self.dead.try_send(ToHelper::Handshake(port)) {
+                    Ok(()) => self.shared.want_port.store(false, Ordering::Release),
+                    Err(TrySendError::Full(m) | TrySendError::Disconnected(m)) => {
+                        let (ToHelper::Handshake(p) | ToHelper::Close(p)) = m;
+                        self.port = Some(p);
+                    }
+                }
+            }
+        }
+        while let Some(port) = self.port.as_mut() {
+            let n = match port.read(&mut self.rx) {
+                Ok(n) => n,
+                Err(gone) => {
+                    self.lose(LinkState::Lost, gone.0);
+                    break;
+                }
+            };
+            for i in 0..n {
+                let _ = self.dec.push(self.rx[i]);
+            }
+            if n < self.rx.len() {
+                break;
+            }
+        }
+        self.publish_decoder_counters();
+        Err(PlantError::LinkDown)
+    }
+
     /// The previous reading again: nothing new was measured.
     fn again(&self) -> SensorReading {
         SensorReading {
@@ -407,11 +494,11 @@ impl SerialPlant {
             add(&c.timeouts, 1);
         }
         if self.reconnect {
-            // Start afresh: the device may have rebooted and wait for a Hello.
-            self.lose(LinkState::TimedOut, 0);
-        } else {
-            self.shared.set_state(LinkState::TimedOut);
+            // Start afresh: the device may have rebooted and wait for a Hello. The port stays
+            // open meanwhile, sending zero torque with ENABLE clear.
+            self.set_resync(true);
         }
+        self.shared.set_state(LinkState::TimedOut);
         Err(PlantError::Timeout)
     }
 }

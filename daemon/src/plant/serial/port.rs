@@ -7,6 +7,7 @@
 
 use serialport::SerialPort;
 use std::os::fd::AsRawFd;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// An errno from the device: it is gone or broken (EIO when unplugged, hung up).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -47,6 +48,12 @@ impl Port {
                 "cannot make {path} non-blocking: {}",
                 std::io::Error::last_os_error()
             ));
+        }
+        if let Err(e) = set_low_latency(fd) {
+            // Once per process: a reconnection reopens the same port.
+            if !LOW_LATENCY_WARNED.swap(true, Ordering::Relaxed) {
+                tracing::warn!("{}", low_latency_warning(path, &e));
+            }
         }
         let port = Port { tty };
         // Stale bytes from before we opened it belong to nobody.
@@ -97,4 +104,64 @@ impl Port {
     pub fn discard_output(&mut self) {
         let _ = self.tty.clear(serialport::ClearBuffer::Output);
     }
+}
+
+static LOW_LATENCY_WARNED: AtomicBool = AtomicBool::new(false);
+
+/// `struct serial_struct` of `<linux/serial.h>`, for TIOCGSERIAL/TIOCSSERIAL.
+#[repr(C)]
+struct SerialStruct {
+    kind: libc::c_int,
+    line: libc::c_int,
+    port: libc::c_uint,
+    irq: libc::c_int,
+    flags: libc::c_int,
+    xmit_fifo_size: libc::c_int,
+    custom_divisor: libc::c_int,
+    baud_base: libc::c_int,
+    close_delay: libc::c_ushort,
+    io_type: libc::c_char,
+    reserved_char: [libc::c_char; 1],
+    hub6: libc::c_int,
+    closing_wait: libc::c_ushort,
+    closing_wait2: libc::c_ushort,
+    iomem_base: *mut libc::c_uchar,
+    iomem_reg_shift: libc::c_ushort,
+    port_high: libc::c_uint,
+    iomap_base: libc::c_ulong,
+}
+
+/// `ASYNC_LOW_LATENCY` (`<linux/tty_flags.h>`, bit 13): the driver hands received bytes on
+/// at once; for an FTDI adapter the kernel sets its latency timer to 1 ms (default 16 ms).
+pub const ASYNC_LOW_LATENCY: libc::c_int = 1 << 13;
+
+/// Sets ASYNC_LOW_LATENCY on the serial port `fd` (TIOCGSERIAL, then TIOCSSERIAL if it is
+/// not set yet). A pseudo-terminal refuses it (ENOTTY); so may a driver without the flag.
+pub fn set_low_latency(fd: libc::c_int) -> Result<(), std::io::Error> {
+    // SAFETY: serial_struct is plain data (an all-zero pointer field is null).
+    let mut ss: SerialStruct = unsafe { std::mem::zeroed() };
+    // SAFETY: TIOCGSERIAL fills a `struct serial_struct`, which `ss` is.
+    if unsafe { libc::ioctl(fd, libc::TIOCGSERIAL, &mut ss as *mut SerialStruct) } != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    if ss.flags & ASYNC_LOW_LATENCY != 0 {
+        return Ok(());
+    }
+    ss.flags |= ASYNC_LOW_LATENCY;
+    // SAFETY: TIOCSSERIAL reads a `struct serial_struct`, which `ss` is.
+    if unsafe { libc::ioctl(fd, libc::TIOCSSERIAL, &ss as *const SerialStruct) } != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    Ok(())
+}
+
+/// The warning when the port refuses low latency, with the fix.
+pub fn low_latency_warning(path: &str, e: &std::io::Error) -> String {
+    format!(
+        "serial port {path}: cannot set it to low latency ({e}); expected on a \
+         pseudo-terminal (arm-vdev), but a USB-serial adapter then passes the device's answers \
+         on in bursts of its latency timer (FTDI: 16 ms) and the link watchdog trips. Fix: \
+         `setserial {path} low_latency`, or install systemd/99-armd-serial.rules (FTDI latency \
+         timer 1 ms, /dev/armd-arm) in /etc/udev/rules.d/"
+    )
 }

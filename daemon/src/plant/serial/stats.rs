@@ -81,6 +81,11 @@ pub struct Shared {
     pub status: AtomicU8,
     /// The control thread holds an open port (false after a loss, until a new link).
     pub has_port: AtomicBool,
+    /// The port is held after a link timeout and needs a new handshake (set by the control
+    /// thread).
+    pub resync: AtomicBool,
+    /// The helper thread asks for that port, to lend it for a handshake attempt.
+    pub want_port: AtomicBool,
 }
 
 impl Shared {

@@ -9,8 +9,8 @@
 //! arm give both watchdogs more room than a vCPU stall of this VM (about 100 ms).
 //! `ARMD_LONG_TESTS=1` runs the corruption test for 100 000 frames instead of 5 000.
 
-use armd_client::Connection;
-use armd_ipc_types::{fault, Mode};
+use armd_client::{Connection, StateSubscriber};
+use armd_ipc_types::{fault, Mode, State};
 use armd_tests::vdev::{
     counter, diagnostics_until, dist_to, log_of, ok, one_at_a_time, serial_armd, states_until,
     states_until_on, SerialArmd, Spikes, Vdev, SPIKE_RAD,
@@ -147,6 +147,47 @@ fn corrupted_frames_are_counted_never_applied_and_never_fault_the_daemon() {
     assert_eq!(counter(&log, "timeouts"), 0);
 }
 
+/// A device stall that begins `after_s` after SIGUSR1, sent once a move has ended and the
+/// states are watched (however long this machine took to get there).
+struct Stall {
+    ms: &'static str,
+    after_s: &'static str,
+    watchdog_ms: &'static str,
+    timeout_periods: u32,
+}
+
+impl Stall {
+    /// Starts device and daemon, moves, starts the stall and returns once the link faulted,
+    /// with the states seen up to the fault.
+    fn after_a_move(
+        &self,
+        test: &str,
+    ) -> (Vdev, SerialArmd, Connection, StateSubscriber, Vec<State>) {
+        let vdev = Vdev::start(&[
+            "--stall-ms",
+            self.ms,
+            "--stall-after-s",
+            self.after_s,
+            "--after-usr1",
+            "--watchdog-ms",
+            self.watchdog_ms,
+        ]);
+        let armd = armd_with_timeout(test, &vdev, self.timeout_periods);
+        ok(&armd.armctl("enable", &[]));
+        ok(&armd.armctl(
+            "move",
+            &["--joint", "0.3,2.0,1.0", "--duration", "1.5", "--wait"],
+        ));
+        let conn = Connection::connect(&armd.prefix, test).unwrap();
+        let sub = conn.state_subscriber().unwrap();
+        vdev.signal(libc::SIGUSR1);
+        let got = states_until_on(&sub, Duration::from_secs(6), "link fault", |s| {
+            s.faults & fault::LINK != 0
+        });
+        (vdev, armd, conn, sub, got)
+    }
+}
+
 #[test]
 fn a_device_stall_faults_the_link_within_the_timeout_with_zero_torque() {
     let _one = one_at_a_time();
@@ -155,27 +196,13 @@ fn a_device_stall_faults_the_link_within_the_timeout_with_zero_torque() {
     // cycles and 50 ms, would trip on them before the stall), and a 1 s stall beyond both,
     // half a second after SIGUSR1, which comes once the move has ended and the states are
     // watched, however long this machine took to get there.
-    let mut vdev = Vdev::start(&[
-        "--stall-ms",
-        "1000",
-        "--stall-after-s",
-        "0.5",
-        "--after-usr1",
-        "--watchdog-ms",
-        "500",
-    ]);
-    let armd = armd_with_timeout("ser_stall", &vdev, 300);
-    ok(&armd.armctl("enable", &[]));
-    ok(&armd.armctl(
-        "move",
-        &["--joint", "0.3,2.0,1.0", "--duration", "1.5", "--wait"],
-    ));
-    let conn = Connection::connect(&armd.prefix, "ser-stall").unwrap();
-    let sub = conn.state_subscriber().unwrap();
-    vdev.signal(libc::SIGUSR1);
-    let got = states_until_on(&sub, Duration::from_secs(6), "link fault", |s| {
-        s.faults & fault::LINK != 0
-    });
+    let stall = Stall {
+        ms: "1000",
+        after_s: "0.5",
+        watchdog_ms: "500",
+        timeout_periods: 300,
+    };
+    let (mut vdev, armd, conn, _sub, got) = stall.after_a_move("ser_stall");
     let begin = vdev.event("stall_begin", Duration::from_secs(1));
     let stall = begin["t_ns"].as_u64().unwrap();
     let last_answer = begin["last_sensor_ns"].as_u64().unwrap();
@@ -385,27 +412,13 @@ fn after_a_link_timeout_the_open_port_keeps_getting_zero_torque_with_enable_clea
     // an answer the link faults; the port stays open and every cycle still sends a frame,
     // zero torque with ENABLE clear, which the device reads when its stall ends, before
     // the helper thread borrows the port for the new handshake (500 ms after the fault).
-    let mut vdev = Vdev::start(&[
-        "--stall-ms",
-        "600",
-        "--stall-after-s",
-        "0.2",
-        "--after-usr1",
-        "--watchdog-ms",
-        "1000",
-    ]);
-    let armd = armd_with_timeout("ser_open_port", &vdev, 200);
-    ok(&armd.armctl("enable", &[]));
-    ok(&armd.armctl(
-        "move",
-        &["--joint", "0.3,2.0,1.0", "--duration", "1.5", "--wait"],
-    ));
-    let conn = Connection::connect(&armd.prefix, "ser-open-port").unwrap();
-    let sub = conn.state_subscriber().unwrap();
-    vdev.signal(libc::SIGUSR1);
-    let got = states_until_on(&sub, Duration::from_secs(6), "link fault", |s| {
-        s.faults & fault::LINK != 0
-    });
+    let stall = Stall {
+        ms: "600",
+        after_s: "0.2",
+        watchdog_ms: "1000",
+        timeout_periods: 200,
+    };
+    let (mut vdev, armd, conn, sub, got) = stall.after_a_move("ser_open_port");
     let fault_seq = got.last().unwrap().seq;
     let end = vdev.event_t_ns("stall_end", Duration::from_secs(3));
     // The cycles from the fault to the stall's end: all before the port was lent.

@@ -257,6 +257,6 @@ impl<P: Plant> Daemon<P> {
 }
 
 #[cfg(test)]
-mod tests;
-#[cfg(test)]
 mod enable_tests;
+#[cfg(test)]
+mod tests;

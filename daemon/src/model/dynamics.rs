@@ -26,6 +26,11 @@ pub struct ArmModel {
 /// fixed-step integrator from chattering around zero speed.
 const COULOMB_SMOOTHING_RAD_S: f64 = 1e-3;
 
+/// The sign of a speed as Coulomb friction sees it: tanh(ω / 1 mrad/s).
+pub(crate) fn smooth_sign(w: f64) -> f64 {
+    (w / COULOMB_SMOOTHING_RAD_S).tanh()
+}
+
 impl Default for ArmModel {
     fn default() -> Self {
         Self::from_config(&ModelConfig::default())
@@ -72,8 +77,7 @@ impl ArmModel {
             // The common case: skip three tanh per call of the integrator's inner loop.
             return viscous;
         }
-        let smooth_sign = qd.map(|w| (w / COULOMB_SMOOTHING_RAD_S).tanh());
-        viscous + self.coulomb.component_mul(&smooth_sign)
+        viscous + self.coulomb.component_mul(&qd.map(smooth_sign))
     }
 
     /// Forward dynamics: θ̈ for torque τ at state (θ, θ̇).

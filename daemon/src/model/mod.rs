@@ -2,6 +2,7 @@
 
 mod dynamics;
 mod kinematics;
+pub mod regressor;
 
 pub use dynamics::ArmModel;
 pub use kinematics::{IkError, Kinematics};

@@ -102,8 +102,10 @@ mod tests {
 
     #[test]
     fn the_regressor_times_the_parameters_is_the_inverse_dynamics() {
-        let mut m = ArmModel::default();
-        m.coulomb = Joints::new(0.03, 0.05, 0.04);
+        let m = ArmModel {
+            coulomb: Joints::new(0.03, 0.05, 0.04),
+            ..ArmModel::default()
+        };
         for (q, qd, qdd) in states() {
             let tau = regressor(&q, &qd, &qdd, m.g) * m.params();
             let want = m.inverse(&q, &qd, &qdd);
@@ -116,8 +118,10 @@ mod tests {
 
     #[test]
     fn params_round_trip() {
-        let mut m = ArmModel::default();
-        m.coulomb = Joints::new(0.01, 0.02, 0.03);
+        let m = ArmModel {
+            coulomb: Joints::new(0.01, 0.02, 0.03),
+            ..ArmModel::default()
+        };
         assert_eq!(m.with_params(&m.params()), m);
         assert_eq!(NAMES.len(), PARAMS);
     }

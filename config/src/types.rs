@@ -99,6 +99,64 @@ pub struct PlantConfig {
     pub encoder_counts_per_rev: u32,
     pub sensor_noise_rad: f64,
     pub noise_seed: u64,
+    /// Torque resolution of the actuators, N·m per joint: the applied torque is rounded to
+    /// a multiple of it (halves away from zero, as the serial link's DAC counts are); 0
+    /// means exact torques.
+    pub torque_quantum_nm: PerJoint,
+    /// The commanded torque reaches the arm this many control periods late (0 to
+    /// [`PlantConfig::MAX_ACTUATION_DELAY_PERIODS`]).
+    pub actuation_delay_periods: u32,
+    /// `[plant.truth]`: the arm as it really is. Absent: the plant integrates `[model]`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub truth: Option<TruthConfig>,
+}
+
+impl PlantConfig {
+    /// The longest actuation delay accepted, control periods (the plant's fixed-size ring).
+    pub const MAX_ACTUATION_DELAY_PERIODS: u32 = 100;
+
+    /// The dynamic parameters the simulated plant integrates: `[model]`'s, with every key
+    /// that `[plant.truth]` gives replaced.
+    pub fn truth_of(&self, model: &ModelConfig) -> ModelConfig {
+        match &self.truth {
+            Some(t) => t.apply(model),
+            None => model.clone(),
+        }
+    }
+}
+
+/// `[plant.truth]`: the dynamic parameters of the simulated arm, when they differ from the
+/// controller's `[model]`. The keys are `[model]`'s dynamic ones; each key left out is
+/// `[model]`'s value.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TruthConfig {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub g: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub p: Option<[f64; 5]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub j1_kg_m2: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub viscous_friction: Option<PerJoint>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub coulomb_friction_nm: Option<PerJoint>,
+}
+
+impl TruthConfig {
+    /// `model` with the keys given here replaced (`link_length_in` is always the model's).
+    pub fn apply(&self, model: &ModelConfig) -> ModelConfig {
+        ModelConfig {
+            link_length_in: model.link_length_in,
+            g: self.g.unwrap_or(model.g),
+            p: self.p.unwrap_or(model.p),
+            j1_kg_m2: self.j1_kg_m2.unwrap_or(model.j1_kg_m2),
+            viscous_friction: self.viscous_friction.unwrap_or(model.viscous_friction),
+            coulomb_friction_nm: self
+                .coulomb_friction_nm
+                .unwrap_or(model.coulomb_friction_nm),
+        }
+    }
 }
 
 impl Default for PlantConfig {
@@ -110,6 +168,9 @@ impl Default for PlantConfig {
             encoder_counts_per_rev: 0,
             sensor_noise_rad: 0.0,
             noise_seed: 1,
+            torque_quantum_nm: [0.0; 3],
+            actuation_delay_periods: 0,
+            truth: None,
         }
     }
 }

@@ -64,7 +64,7 @@ impl Config {
             ));
         }
         self.model.validate()?;
-        self.plant.validate()?;
+        self.plant.validate(&self.model)?;
         self.controller.validate()?;
         self.trajectory.validate()?;
         self.limits.validate()?;
@@ -195,23 +195,28 @@ impl RtConfig {
 impl ModelConfig {
     fn validate(&self) -> Result<(), Invalid> {
         positive("model.link_length_in", self.link_length_in)?;
-        non_negative("model.g", self.g)?;
-        each("model.p", &self.p, positive)?;
+        self.validate_dynamics("model")
+    }
+
+    /// The dynamic parameters' rules, with keys under `section` (`model`, `plant.truth`).
+    fn validate_dynamics(&self, section: &str) -> Result<(), Invalid> {
+        non_negative(&format!("{section}.g"), self.g)?;
+        each(&format!("{section}.p"), &self.p, positive)?;
         let [p1, p2, p3, ..] = self.p;
         if p1 * p2 <= p3 * p3 {
             return Err((
-                "model.p".into(),
+                format!("{section}.p"),
                 format!("p1·p2 must exceed p3² so that the inertia matrix is positive definite ({} <= {})", p1 * p2, p3 * p3),
             ));
         }
-        positive("model.j1_kg_m2", self.j1_kg_m2)?;
+        positive(&format!("{section}.j1_kg_m2"), self.j1_kg_m2)?;
         each(
-            "model.viscous_friction",
+            &format!("{section}.viscous_friction"),
             &self.viscous_friction,
             non_negative,
         )?;
         each(
-            "model.coulomb_friction_nm",
+            &format!("{section}.coulomb_friction_nm"),
             &self.coulomb_friction_nm,
             non_negative,
         )
@@ -219,7 +224,7 @@ impl ModelConfig {
 }
 
 impl PlantConfig {
-    fn validate(&self) -> Result<(), Invalid> {
+    fn validate(&self, model: &ModelConfig) -> Result<(), Invalid> {
         if !(1..=1000).contains(&self.substeps) {
             return Err((
                 "plant.substeps".into(),
@@ -227,7 +232,24 @@ impl PlantConfig {
             ));
         }
         each("plant.initial_q_rad", &self.initial_q_rad, finite)?;
-        non_negative("plant.sensor_noise_rad", self.sensor_noise_rad)
+        non_negative("plant.sensor_noise_rad", self.sensor_noise_rad)?;
+        each(
+            "plant.torque_quantum_nm",
+            &self.torque_quantum_nm,
+            non_negative,
+        )?;
+        let max_delay = Self::MAX_ACTUATION_DELAY_PERIODS;
+        if self.actuation_delay_periods > max_delay {
+            return Err((
+                "plant.actuation_delay_periods".into(),
+                format!(
+                    "must be between 0 and {max_delay} control periods, got {}",
+                    self.actuation_delay_periods
+                ),
+            ));
+        }
+        // `[model]` is valid by now, so only a key given in `[plant.truth]` can fail here.
+        self.truth_of(model).validate_dynamics("plant.truth")
     }
 }
 
@@ -338,6 +360,35 @@ mod tests {
             ),
             ("[plant]\nsubsteps = 0\n", "plant.substeps"),
             (
+                "[plant.truth]\np = [0.03, 0.0128, -0.0076, 0.0753, 0.0298]\n",
+                "plant.truth.p[2]",
+            ),
+            // Each value valid, the inertia matrix not positive definite.
+            (
+                "[plant.truth]\np = [0.001, 0.001, 0.0076, 0.0753, 0.0298]\n",
+                "plant.truth.p",
+            ),
+            // Valid alone, not with the model's p2 and p3.
+            ("[plant.truth]\np = [0.004, 0.0128, 0.0076, 0.0753, 0.0298]\n", "plant.truth.p"),
+            ("[plant.truth]\nj1_kg_m2 = 0.0\n", "plant.truth.j1_kg_m2"),
+            (
+                "[plant.truth]\nviscous_friction = [0.04, -0.01, 0.037]\n",
+                "plant.truth.viscous_friction[1]",
+            ),
+            (
+                "[plant.truth]\ncoulomb_friction_nm = [0.0, 0.0, nan]\n",
+                "plant.truth.coulomb_friction_nm[2]",
+            ),
+            ("[plant.truth]\ng = -9.81\n", "plant.truth.g"),
+            (
+                "[plant]\ntorque_quantum_nm = [0.0002, -0.0002, 0.0002]\n",
+                "plant.torque_quantum_nm[1]",
+            ),
+            (
+                "[plant]\nactuation_delay_periods = 101\n",
+                "plant.actuation_delay_periods",
+            ),
+            (
                 "[plant]\nkind = \"serial\"\n[serial]\ntorque_nm_per_count = [0.0001, 0.0002, 0.0002]\n",
                 "serial.torque_nm_per_count[0]",
             ),
@@ -348,6 +399,46 @@ mod tests {
             assert!(e.contains(&format!("`{key}`")), "{text}: {e}");
             assert!(e.starts_with("bad.toml"), "{e}");
         }
+    }
+
+    #[test]
+    fn the_truth_replaces_only_the_keys_it_gives() {
+        let cfg = Config::from_toml_str(
+            "[plant]\nactuation_delay_periods = 100\n[plant.truth]\np = [0.033, 0.01408, 0.00836, 0.08283, 0.03278]\nviscous_friction = [0.05, 0.05, 0.05]\n",
+            "x",
+        )
+        .unwrap();
+        let truth = cfg.plant.truth_of(&cfg.model);
+        assert_eq!(truth.p, [0.033, 0.01408, 0.00836, 0.08283, 0.03278]);
+        assert_eq!(truth.viscous_friction, [0.05; 3]);
+        let model = ModelConfig::default();
+        assert_eq!(cfg.model, model);
+        assert_eq!(truth.g, model.g);
+        assert_eq!(truth.j1_kg_m2, model.j1_kg_m2);
+        assert_eq!(truth.coulomb_friction_nm, model.coulomb_friction_nm);
+        // No section: the truth is the model.
+        let plain = Config::default();
+        assert_eq!(plain.plant.truth, None);
+        assert_eq!(plain.plant.truth_of(&plain.model), plain.model);
+        // An unknown key in the section is refused like any other.
+        let e = err("[plant.truth]\np3 = 0.1\n");
+        assert!(e.contains("unknown field `p3`"), "{e}");
+    }
+
+    #[test]
+    fn the_shipped_files_commented_truth_is_valid() {
+        // Uncomment the `[plant.truth]` example of armd.toml: a valid, different arm.
+        let mut text = String::new();
+        let mut in_truth = false;
+        for line in crate::DEFAULT_TOML.lines() {
+            in_truth = (in_truth && line.starts_with("# ")) || line == "# [plant.truth]";
+            text.push_str(if in_truth { &line[2..] } else { line });
+            text.push('\n');
+        }
+        let cfg = Config::from_toml_str(&text, "armd.toml").unwrap();
+        let truth = cfg.plant.truth.expect("the example is in the file");
+        assert_eq!(truth.p, Some([0.0330, 0.01408, 0.00836, 0.08283, 0.03278]));
+        assert_eq!(truth.g, Some(9.81));
     }
 
     #[test]

@@ -6,9 +6,10 @@
 //! - [`control`]: velocity filter, controllers behind one [`control::Controller`] trait,
 //!   saturation, and [`control::ControlCore`], the per-cycle read → estimate → control step.
 //! - [`traj`]: trajectories that yield desired q, q̇, q̈ at any time.
-//! - [`plant`]: what the loop drives; [`plant::SimPlant`] integrates the model.
+//! - [`plant`]: what the loop drives; [`plant::SimPlant`] integrates the arm as it really is (`[plant.truth]`, else the model).
 //! - [`sim`]: the offline lockstep simulator, which runs the same `ControlCore` as the daemon.
 //! - [`metrics`]: step-response and tracking metrics.
+//! - [`ident`]: identification of the model's parameters from logged motion.
 //!
 //! Conventions follow `DESIGN.md`: θ2 from vertical-up, θ3 from horizontal positive
 //! downward, hanging at rest is (θ2, θ3) = (π, π/2); Cartesian positions are inches with the
@@ -16,6 +17,7 @@
 
 pub mod app;
 pub mod control;
+pub mod ident;
 pub mod metrics;
 pub mod model;
 pub mod plant;

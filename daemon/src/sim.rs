@@ -1,5 +1,6 @@
 //! The offline simulator: the daemon's control step against the simulated plant in
 //! lockstep, as fast as the CPU allows. Deterministic: the same inputs give the same samples.
+//! The controller uses `[model]`; the plant integrates `[plant.truth]` when there is one.
 
 use crate::control::{ControlCore, ControlOutput};
 use crate::model::{ArmModel, Kinematics};
@@ -34,7 +35,9 @@ pub struct Simulation<T> {
 }
 
 impl<T: Trajectory> Simulation<T> {
-    /// A simulation of `cfg`'s arm at rest at `q0`, controlled by `kind` along `traj`.
+    /// A simulation of `cfg`'s arm at rest at `q0`, controlled by `kind` along `traj`: the
+    /// control core gets `cfg.model`, the plant `cfg.plant` (its truth, delay and
+    /// quantisation included).
     pub fn new(cfg: &Config, kind: ControllerKind, traj: T, q0: Joints) -> Self {
         let model = ArmModel::from_config(&cfg.model);
         let dt = cfg.period_s();
@@ -106,6 +109,43 @@ mod tests {
         assert!((e[2] - (-p5 * g * q[2].cos() / kp)).abs() < 1e-6, "{e:?}");
         assert!(e[0].abs() < 1e-9);
         assert!(e[1].abs() > 0.01, "the offset is real: {e:?}");
+    }
+
+    #[test]
+    fn pd_settles_at_the_truths_gravity_offset_not_the_models() {
+        // The plant's links are heavier than the controller believes: the offset is the
+        // truth's, p4' g sin θ2 / Kp, with the model's controller unchanged.
+        let text = "[plant.truth]\np = [0.0330, 0.01408, 0.00836, 0.0900, 0.0350]\n";
+        let cfg = Config::from_toml_str(text, "truth.toml").unwrap();
+        let target = Joints::new(0.3, FRAC_PI_2, 0.0);
+        let mut sim = Simulation::new(&cfg, ControllerKind::Pd, Hold(target), target);
+        sim.run(10_000, |_| {}).unwrap();
+        let q = sim.plant().q();
+        let e = target - q;
+        let (p4, p5, g, kp) = (0.0900, 0.0350, 9.81, 60.0);
+        assert!((e[1] - (-p4 * g * q[1].sin() / kp)).abs() < 1e-6, "{e:?}");
+        assert!((e[2] - (-p5 * g * q[2].cos() / kp)).abs() < 1e-6, "{e:?}");
+        // The model's offset would be 0.0753 g / 60 ≈ 0.0123 rad; the truth's is ≈ 0.0147.
+        assert!(
+            (e[1] - (-0.0753 * g * q[1].sin() / kp)).abs() > 1e-3,
+            "{e:?}"
+        );
+    }
+
+    #[test]
+    fn a_truth_equal_to_the_model_changes_nothing() {
+        let plain = Config::default();
+        let text = "[plant.truth]\ng = 9.81\np = [0.0300, 0.0128, 0.0076, 0.0753, 0.0298]\n\
+                    j1_kg_m2 = 0.0167\nviscous_friction = [0.04, 0.04, 0.037]\n\
+                    coulomb_friction_nm = [0.0, 0.0, 0.0]\n";
+        let same = Config::from_toml_str(text, "same.toml").unwrap();
+        let q0 = Joints::new(0.0, FRAC_PI_2, 0.0);
+        let target = Joints::new(0.2, 1.8, 0.3);
+        let mut a = Simulation::new(&plain, ControllerKind::Pid, Hold(target), q0);
+        let mut b = Simulation::new(&same, ControllerKind::Pid, Hold(target), q0);
+        for _ in 0..3000 {
+            assert_eq!(a.step().unwrap(), b.step().unwrap());
+        }
     }
 
     #[test]

@@ -41,7 +41,10 @@ impl Harness {
     /// the initial pose and the prefix.
     fn start(name: &str) -> (Self, Joints, String) {
         let prefix = format!("{name}_{}/", std::process::id());
-        let cfg = Config::default();
+        let mut cfg = Config::default();
+        // The plant's delay line and torque quantisation run in the measured cycles too.
+        cfg.plant.actuation_delay_periods = 3;
+        cfg.plant.torque_quantum_nm = cfg.serial.torque_nm_per_count;
         let q0 = Joints::from(cfg.plant.initial_q_rad);
         let plant = SimPlant::new(ArmModel::default(), &cfg.plant, cfg.period_s(), q0);
         let h = Self {

@@ -357,3 +357,48 @@ fn a_daemon_stall_leaves_the_buffered_trajectory_running() {
     assert_eq!(report["rejected"].as_u64(), Some(0), "{report}");
     assert_eq!(report["underruns"].as_u64(), Some(0), "{report}");
 }
+
+/// An identification excitation through the buffer: one 4 s period from the held pose,
+/// back to rest there, with nothing refused, no underrun and no fault.
+#[test]
+fn an_excitation_completes_with_no_underrun_and_no_fault() {
+    let (armd, config) = start("traj_excite");
+    ok(&armd.armctl("enable", &[]));
+    let conn = Connection::connect(&armd.prefix, "traj-excite-test").unwrap();
+    let before = wait_state(&conn, T, "state", |_| true);
+    let out = finish(
+        spawn(
+            &armd,
+            &config,
+            &["--json", "excite", "--period-s", "4", "--periods", "1"],
+        ),
+        Duration::from_secs(60),
+    );
+    ok(&out);
+    let report = json(&out);
+    assert_eq!(report["completed"], Value::Bool(true), "{report}");
+    assert_eq!(report["rejected"].as_u64(), Some(0), "{report}");
+    assert_eq!(report["underruns"].as_u64(), Some(0), "{report}");
+    assert_eq!(num(&report, "lead_in_s"), 0.0, "{report}");
+    assert_eq!(num(&report, "duration_s"), 4.0, "{report}");
+    let cond = num(&report, "condition_number");
+    assert!(cond > 1.0 && cond < 4.0, "{report}");
+    assert!(
+        stderr(&out).contains("condition number"),
+        "{}",
+        stderr(&out)
+    );
+    // Back at rest where it started, holding, no fault, nobody in control.
+    let held = wait_state(&conn, T, "state", |_| true);
+    assert_eq!(held.mode, Mode::Hold.code());
+    assert!(
+        (0..3).all(|i| (held.q_des[i] - before.q_des[i]).abs() < 1e-6),
+        "{:?} vs {:?}",
+        held.q_des,
+        before.q_des
+    );
+    let s = status(&armd);
+    assert_eq!(s["mode"], "hold", "{s}");
+    assert_eq!(s["faults"], serde_json::json!([]), "{s}");
+    assert!(s["control"].is_null(), "{s}");
+}

@@ -156,6 +156,36 @@ const CASES: &[Case] = &[
         &["`plant.substeps`", "between 1 and 1000"],
     ),
     bad(
+        "truth-p-negative",
+        "[plant.truth]\np = [0.03, 0.0128, -0.0076, 0.0753, 0.0298]\n",
+        &["`plant.truth.p[2]`", "finite number > 0, got -0.0076"],
+    ),
+    bad(
+        "truth-inertia-indefinite",
+        "[plant.truth]\np = [0.001, 0.001, 0.0076, 0.0753, 0.0298]\n",
+        &["`plant.truth.p`", "p1·p2 must exceed p3²"],
+    ),
+    bad(
+        "truth-friction-negative",
+        "[plant.truth]\nviscous_friction = [0.04, 0.04, -0.01]\n",
+        &["`plant.truth.viscous_friction[2]`", ">= 0"],
+    ),
+    bad(
+        "truth-unknown-key",
+        "[plant.truth]\nlink_length_in = 12.0\n",
+        &["unknown field `link_length_in`"],
+    ),
+    bad(
+        "delay-too-long",
+        "[plant]\nactuation_delay_periods = 1000\n",
+        &["`plant.actuation_delay_periods`", "between 0 and 100"],
+    ),
+    bad(
+        "torque-quantum-negative",
+        "[plant]\ntorque_quantum_nm = [0.0002, 0.0002, -0.0002]\n",
+        &["`plant.torque_quantum_nm[2]`", ">= 0"],
+    ),
+    bad(
         "plant-unknown",
         "[plant]\nkind = \"hardware\"\n",
         &["kind", "unknown variant `hardware`"],

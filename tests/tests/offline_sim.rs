@@ -89,6 +89,44 @@ fn pd_settles_at_the_gravity_offset() {
 }
 
 #[test]
+fn pd_settles_at_the_gravity_offset_of_the_plants_truth() {
+    // `[plant.truth]`: the simulated links are heavier than `[model]` says. The controller
+    // (PD, no model in it) settles where the truth's gravity balances Kp e.
+    let dir = scratch_dir("truth");
+    let path = dir.join("truth.toml");
+    let (p4, p5) = (0.0900, 0.0350);
+    std::fs::write(
+        &path,
+        format!("[plant.truth]\np = [0.0330, 0.0141, 0.0084, {p4}, {p5}]\n"),
+    )
+    .unwrap();
+    let args = [
+        "--controller",
+        "pd",
+        "--traj",
+        "hold",
+        "--q0",
+        "0,1.5707963,0.2",
+        "--duration",
+        "4",
+    ];
+    let mut with_truth = vec!["--config", path.to_str().unwrap()];
+    with_truth.extend_from_slice(&args);
+    let (h, rows) = sim_csv(&with_truth);
+    let last = rows.last().unwrap();
+    let (q2, q3) = (last[col(&h, "q2")], last[col(&h, "q3")]);
+    let e2 = last[col(&h, "q_des2")] - q2;
+    let e3 = last[col(&h, "q_des3")] - q3;
+    assert!((e2 - (-p4 * G * q2.sin() / 60.0)).abs() < 1e-6, "e2 = {e2}");
+    assert!((e3 - (-p5 * G * q3.cos() / 60.0)).abs() < 1e-6, "e3 = {e3}");
+    // Without the section the plant is the model, which settles elsewhere.
+    let (h0, rows0) = sim_csv(&args);
+    let e2_model =
+        rows0.last().unwrap()[col(&h0, "q_des2")] - rows0.last().unwrap()[col(&h0, "q2")];
+    assert!((e2 - e2_model).abs() > 1e-3, "{e2} vs {e2_model}");
+}
+
+#[test]
 fn natural_response_loses_energy_to_friction_and_ends_hanging() {
     // Released from horizontal with zero torque: V + K from the report's equations never
     // rises, and the arm ends at the equilibrium (π, π/2).
@@ -307,4 +345,111 @@ fn a_broken_config_file_names_file_and_key() {
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("bad.toml") && err.contains("kp"), "{err}");
+}
+
+/// The number after "condition number " on a line of `text`.
+fn condition_number(text: &str) -> f64 {
+    let rest = text
+        .split("condition number ")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no condition number in: {text}"));
+    rest.split_whitespace().next().unwrap().parse().unwrap()
+}
+
+#[test]
+fn the_excitation_stays_within_the_limits_and_reports_its_condition_number() {
+    let dir = scratch_dir("excite");
+    let file = dir.join("excite.csv");
+    let out = sim(&[
+        "--controller",
+        "ctc",
+        "--traj",
+        "excite",
+        "--period-s",
+        "4",
+        "--periods",
+        "2",
+        "--out",
+        file.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let cond = condition_number(&stderr(&out));
+    assert!(cond > 1.0 && cond < 4.0, "{}", stderr(&out));
+    let (h, rows) = read_csv(&std::fs::read_to_string(&file).unwrap());
+    // Two 4 s periods and the default second of hold after them.
+    assert_eq!(rows.len(), 9_000);
+    // The shipped soft limits and speed limits, from the hanging pose (the default q0).
+    let (q_min, q_max) = ([-3.0, -1.0, -2.5], [3.0, 4.0, 2.5]);
+    let hanging = [0.0, std::f64::consts::PI, FRAC_PI_2];
+    let mut moved = [0.0f64; 3];
+    for r in &rows {
+        for j in 0..3 {
+            let (q, q_des) = (
+                r[col(&h, &format!("q{}", j + 1))],
+                r[col(&h, &format!("q_des{}", j + 1))],
+            );
+            // The desired motion keeps 0.1 rad inside the soft limits, the arm follows it.
+            assert!(q_des >= q_min[j] + 0.1 && q_des <= q_max[j] - 0.1, "{r:?}");
+            assert!(q >= q_min[j] && q <= q_max[j], "{r:?}");
+            assert!(
+                r[col(&h, &format!("qd_des{}", j + 1))].abs() <= 5.0,
+                "{r:?}"
+            );
+            assert!(
+                r[col(&h, &format!("qdd_des{}", j + 1))].abs() <= 20.0,
+                "{r:?}"
+            );
+            // Well below the 5 N·m saturation (the bound is 80 % of it, feedback included).
+            assert!(r[col(&h, &format!("tau{}", j + 1))].abs() <= 4.0, "{r:?}");
+            moved[j] = moved[j].max((q_des - hanging[j]).abs());
+        }
+    }
+    assert!(moved.iter().all(|m| *m > 0.3), "{moved:?}");
+    // At rest at the start and at the end, where it started.
+    for r in [&rows[0], &rows[8_000], &rows[8_999]] {
+        for j in 0..3 {
+            assert!(
+                (r[col(&h, &format!("q_des{}", j + 1))] - hanging[j]).abs() < 1e-9,
+                "{r:?}"
+            );
+            assert!(
+                r[col(&h, &format!("qd_des{}", j + 1))].abs() < 1e-9,
+                "{r:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn an_excitation_beyond_the_limits_is_refused_naming_the_limit() {
+    let out = sim(&[
+        "--controller",
+        "ctc",
+        "--traj",
+        "excite",
+        "--amplitude",
+        "1.5",
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    let msg = stderr(&out);
+    assert!(
+        msg.contains("trajectory refused: at t = ")
+            && msg.contains("joint ")
+            && msg.contains("(limits."),
+        "{msg}"
+    );
+    let out = sim(&[
+        "--controller",
+        "ctc",
+        "--traj",
+        "excite",
+        "--period-s",
+        "0.3",
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    let msg = stderr(&out);
+    assert!(
+        msg.contains("limits.qdd_stop_rad_s2") && msg.contains("period is too short"),
+        "{msg}"
+    );
 }

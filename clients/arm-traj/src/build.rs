@@ -7,8 +7,10 @@ use armd::metrics::{TrackingAccumulator, TrackingMetrics};
 use armd::model::Kinematics;
 use armd::sim::Simulation;
 use armd::supervisor::{path_within_limits, Limits, TrajPoint};
+use armd::traj::excite::{Design, Envelope};
 use armd::traj::{
-    CartesianPath, LeadIn, PolySegments, Setpoint, ThreePoint, TrajError, Trajectory,
+    CartesianPath, Excitation, ExciteParams, LeadIn, PolySegments, Setpoint, ThreePoint, TrajError,
+    Trajectory,
 };
 use armd::{Cartesian, Joints};
 use armd_config::{Config, ControllerKind, DerivativeKind};
@@ -23,6 +25,8 @@ pub struct Plan {
     pub cartesian: bool,
     /// For a step: the pose before, the joints stepped and the target.
     pub step: Option<StepInfo>,
+    /// For an excitation: its condition number and sizing.
+    pub excitation: Option<Design>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -55,6 +59,7 @@ enum What {
         amplitude: f64,
     },
     Path(CartesianPath),
+    Excite(ExciteParams),
     File(file::Rows),
 }
 
@@ -83,6 +88,11 @@ pub fn source(kind: &Kind, cfg: &Config) -> Result<Source, String> {
         },
         Kind::Circle(p) => What::Path(cartesian_path(false, p, kin)?),
         Kind::Infinity(p) => What::Path(cartesian_path(true, p, kin)?),
+        Kind::Excite(e) => {
+            let params = e.params();
+            params.validate().map_err(|e| e.to_string())?;
+            What::Excite(params)
+        }
         Kind::File { path, cartesian } => {
             let text = std::fs::read_to_string(path)
                 .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
@@ -109,6 +119,7 @@ pub fn plan(source: &Source, cfg: &Config, from: Joints) -> Result<Plan, String>
         let lead_s = led.lead_s();
         Ok((Box::new(led), lead_s))
     };
+    let mut excitation = None;
     let (traj, lead_s, cartesian, step) = match &source.what {
         What::Step {
             joints,
@@ -140,6 +151,14 @@ pub fn plan(source: &Source, cfg: &Config, from: Joints) -> Result<Plan, String>
             let (traj, lead_s) = lead(with_derivatives(*path, cfg))?;
             (traj, lead_s, true, None)
         }
+        What::Excite(params) => {
+            // From rest at the held pose back to it: no lead-in. Checked here against its
+            // envelope (the safe volume with the daemon's rule); `check` adds arm-traj's.
+            let (excite, design) = Excitation::optimised(from, params, &Envelope::from_config(cfg))
+                .map_err(|e| e.to_string())?;
+            excitation = Some(design);
+            (with_derivatives(excite, cfg), 0.0, false, None)
+        }
         What::File(rows) => {
             let spline = file::spline(&rows.t, &rows.values).map_err(|e| e.to_string())?;
             match rows.columns {
@@ -161,6 +180,7 @@ pub fn plan(source: &Source, cfg: &Config, from: Joints) -> Result<Plan, String>
         lead_s,
         cartesian,
         step,
+        excitation,
     })
 }
 
@@ -589,9 +609,48 @@ mod tests {
             lead_s: 0.0,
             cartesian: false,
             step: None,
+            excitation: None,
         };
         let e = predict(&steep, &cfg, ControllerKind::PidFf, &gains, from).unwrap_err();
         assert!(e.contains("over-speed"), "{e}");
+    }
+
+    #[test]
+    fn an_excitation_passes_the_checks_and_the_prediction_and_a_too_large_one_is_refused() {
+        let cfg = Config::default();
+        let c = &cfg.controller;
+        let mut gains = [0.0; 9];
+        gains[..3].copy_from_slice(&c.kp);
+        gains[3..6].copy_from_slice(&c.kd);
+        gains[6..].copy_from_slice(&c.ki);
+        // The defaults (three 10 s periods) and one short period, from the hanging pose.
+        for args in [
+            &["excite"][..],
+            &["excite", "--period-s", "4", "--periods", "1"],
+        ] {
+            let p = plan_of(args, HANGING).unwrap();
+            assert_eq!(p.lead_s, 0.0, "{args:?}");
+            check(&p, &cfg, EVERY).unwrap_or_else(|e| panic!("{args:?}: {e}"));
+            predict(
+                &p,
+                &cfg,
+                ControllerKind::PidFf,
+                &gains,
+                Joints::from(HANGING),
+            )
+            .unwrap_or_else(|e| panic!("{args:?}: {e}"));
+            let d = p.excitation.unwrap();
+            assert!(d.condition < 4.0, "{d:?}");
+            let end = p.traj.sample(p.duration()).unwrap();
+            assert_eq!(end, Setpoint::rest(Joints::from(HANGING)));
+        }
+        let e = plan_of(&["excite", "--amplitude", "1.5"], HANGING)
+            .err()
+            .unwrap();
+        assert!(
+            e.starts_with("at t = ") && e.contains("joint ") && e.contains("(limits."),
+            "{e}"
+        );
     }
 
     #[test]

@@ -95,6 +95,22 @@ pub enum Kind {
     Circle(PathArgs),
     /// The report's figure-eight in the x–z plane (centre 10,0,8 in, radius 6 in, period 10 s).
     Infinity(PathArgs),
+    /// An excitation for identifying the dynamics (armctl identify), from the held pose.
+    ///
+    /// A Fourier series per joint (Swevers et al. 1997) from rest at the held pose back to
+    /// rest there, its coefficients searched (deterministically for --seed) for the lowest
+    /// condition number of the dynamics regressor (columns scaled to unit norm), each
+    /// joint's motion as large as the limits allow (soft joint limits less 0.1 rad, half the
+    /// speed limits, limits.qdd_stop_rad_s2, 80 % of controller.tau_max_nm by the model's
+    /// inverse dynamics, the safe volume), times --amplitude. Everything is checked before
+    /// control is taken; the condition number is printed on stderr (and in --json). See
+    /// docs/identification.md.
+    #[command(
+        after_help = "Examples:\n  arm-traj excite --amplitude 0.3 --json   # a first, \
+        reduced run on a real arm\n  arm-traj excite --seed 2 --period-s 8    # another \
+        excitation, for validation"
+    )]
+    Excite(ExciteArgs),
     /// Waypoints from a CSV file, interpolated smoothly (quintic; at rest at both ends).
     ///
     /// The header is `t,q1,q2,q3` (joint angles, rad) or `t,x,y,z` (tip positions, in);
@@ -119,6 +135,7 @@ impl Kind {
             Kind::Cubic { .. } => "cubic",
             Kind::Circle(_) => "circle",
             Kind::Infinity(_) => "infinity",
+            Kind::Excite(_) => "excite",
             Kind::File { .. } => "file",
         }
     }
@@ -144,6 +161,39 @@ pub struct PathArgs {
         value_parser = clap::value_parser!(u32).range(1..=100)
     )]
     pub repetitions: u32,
+}
+
+/// The excitation's options (`armctl sim --traj excite` has the same).
+#[derive(Debug, Clone, Copy, clap::Args)]
+pub struct ExciteArgs {
+    /// Seed of the coefficient search (the same seed, the same trajectory).
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub seed: u64,
+    /// Period of the Fourier series, s.
+    #[arg(long = "period-s", value_name = "S", value_parser = positive, default_value_t = 10.0)]
+    pub period_s: f64,
+    /// Harmonics per joint.
+    #[arg(long, value_name = "N", default_value_t = 5, value_parser = clap::value_parser!(u32).range(2..=20))]
+    pub harmonics: u32,
+    /// Periods run.
+    #[arg(long, value_name = "N", default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=100))]
+    pub periods: u32,
+    /// Scale of the optimised motion, 0 < A ≤ 1 (1: as large as the limits allow; e.g. 0.3
+    /// for a first run on a real arm; above 1 is refused by the limits).
+    #[arg(long, value_name = "A", value_parser = positive, default_value_t = 1.0)]
+    pub amplitude: f64,
+}
+
+impl ExciteArgs {
+    pub fn params(&self) -> armd::traj::ExciteParams {
+        armd::traj::ExciteParams {
+            seed: self.seed,
+            period_s: self.period_s,
+            harmonics: self.harmonics as usize,
+            periods: self.periods,
+            amplitude: self.amplitude,
+        }
+    }
 }
 
 pub use armd_client::args::{finite, positive, triple};

@@ -67,6 +67,9 @@ fn run(cli: &cli::Cli) -> anyhow::Result<ExitCode> {
 
     // Everything is checked before control is taken.
     let plan = build::plan(&source, &cfg, Joints::from(now.q_des)).map_err(refused)?;
+    if let Some(d) = &plan.excitation {
+        eprintln!("arm-traj: {}", d.summary());
+    }
     build::check(&plan, &cfg, pacing.every_ns).map_err(refused)?;
     let predicted = match controller_kind(status.controller) {
         Some(kind) => Some(

@@ -164,6 +164,9 @@ pub fn json(plan: &Plan, run: &Run, predicted: Option<&Prediction>) -> Value {
     if !step.is_empty() {
         v["step"] = Value::Array(step);
     }
+    if let Some(d) = &plan.excitation {
+        v["condition_number"] = json!(d.condition);
+    }
     if let Some(e) = &run.failure {
         v["error"] = json!(format!("{e:#}"));
     }
@@ -217,6 +220,13 @@ pub fn text(plan: &Plan, run: &Run, predicted: Option<&Prediction>) -> String {
     }
     if let Some(p) = predicted {
         row(&mut out, "offline prediction", &p.path);
+    }
+    if let Some(d) = &plan.excitation {
+        let _ = writeln!(
+            out,
+            "  condition number {:.3} (column-scaled regressor, one period)",
+            d.condition
+        );
     }
     let table = run.step_table();
     if !table.is_empty() {

@@ -32,6 +32,7 @@ fn help_lists_the_trajectory_kinds() {
         "cubic",
         "circle",
         "infinity",
+        "excite",
         "file",
         "--json",
         "--no-progress",

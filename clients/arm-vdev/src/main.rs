@@ -38,7 +38,9 @@ use timeline::{event, Timeline};
 // `--version` is the protocol version to announce (fault injection), not the program's.
 #[command(name = "arm-vdev", about, disable_version_flag = true)]
 struct Args {
-    /// armd configuration file: the arm model and [serial] encoder and torque scales.
+    /// armd configuration file: the simulated arm ([plant.truth], else [model]; [plant]'s
+    /// initial pose, actuation delay, torque and encoder quantisation, noise) and [serial]
+    /// encoder and torque scales.
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// Device rate announced in Info and used for the arm's clock, Hz (default loop.rate_hz).
@@ -157,11 +159,24 @@ fn fraction(name: &str, v: f64) -> Result<f64, String> {
     }
 }
 
+/// The configuration of `--config`, or the defaults.
+fn config(args: &Args) -> Result<Config, String> {
+    match &args.config {
+        Some(p) => Config::from_file(p).map_err(|e| e.to_string()),
+        None => Ok(Config::default()),
+    }
+}
+
+/// The simulated arm behind the device, at rest at `plant.initial_q_rad`: `SimPlant`
+/// integrates `[plant.truth]` where the file has one (the arm as it really is, which the
+/// host's controllers do not know), else `[model]`.
+fn arm(cfg: &Config, period_s: f64) -> SimPlant {
+    let q0 = Joints::from(cfg.plant.initial_q_rad);
+    SimPlant::new(ArmModel::from_config(&cfg.model), &cfg.plant, period_s, q0)
+}
+
 fn run(args: &Args) -> Result<(), String> {
-    let cfg = match &args.config {
-        Some(p) => Config::from_file(p).map_err(|e| e.to_string())?,
-        None => Config::default(),
-    };
+    let cfg = config(args)?;
     let rate = args
         .rate
         .unwrap_or_else(|| u16::try_from(cfg.loop_.rate_hz).unwrap_or(1000));
@@ -175,9 +190,8 @@ fn run(args: &Args) -> Result<(), String> {
         watchdog_ms: args.watchdog_ms,
         clock_start_us: args.clock_start_us,
     };
-    let q0 = Joints::from(cfg.plant.initial_q_rad);
     let period_s = 1.0 / f64::from(rate.max(1));
-    let plant = SimPlant::new(ArmModel::from_config(&cfg.model), &cfg.plant, period_s, q0);
+    let plant = arm(&cfg, period_s);
     let seed = args.seed.unwrap_or_else(now_ns);
     let mut inj = Injector::new(
         seed,
@@ -437,8 +451,85 @@ fn stats(dev: &Device, inj: &Injector) {
 
 #[cfg(test)]
 mod tests {
-    use super::parse_version;
-    use armd_serial_proto::{version, PROTOCOL_VERSION};
+    use super::{arm, config, parse_version, Args};
+    use armd::model::ArmModel;
+    use armd::plant::SimPlant;
+    use armd::Joints;
+    use armd_config::PlantConfig;
+    use armd_serial_proto::{torque_flags, version, Hello, Message, Torque, PROTOCOL_VERSION};
+    use clap::Parser;
+    use std::f64::consts::TAU;
+
+    /// Released from horizontal with zero torque, the device's arm of a `--config` with a
+    /// `[plant.truth]` swings as the truth does (its encoder counts, over the protocol),
+    /// not as `[model]` does.
+    #[test]
+    fn the_device_simulates_the_configured_truth() {
+        let path = std::env::temp_dir().join(format!("arm-vdev-truth-{}.toml", std::process::id()));
+        std::fs::write(
+            &path,
+            "[plant]\ninitial_q_rad = [0.0, 1.5707963267948966, 0.0]\n\
+             [plant.truth]\np = [0.033, 0.01152, 0.00836, 0.08283, 0.02682]\n\
+             viscous_friction = [0.05, 0.05, 0.05]\n",
+        )
+        .unwrap();
+        let args = Args::try_parse_from(["arm-vdev", "--config", path.to_str().unwrap()]).unwrap();
+        let cfg = config(&args);
+        std::fs::remove_file(&path).unwrap();
+        let cfg = cfg.unwrap();
+        let spec = super::Spec {
+            version: super::device::VERSION,
+            device_id: 1,
+            counts_per_rev: cfg.serial.encoder_counts_per_rev,
+            offset_rad: cfg.serial.encoder_offset_rad,
+            nm_per_count: cfg.serial.torque_nm_per_count,
+            rate_hz: 1000,
+            watchdog_ms: 50,
+            clock_start_us: 0,
+        };
+        let mut dev = super::Device::new(spec, arm(&cfg, 0.001), 0);
+        let hello = Message::Hello(Hello {
+            protocol_version: PROTOCOL_VERSION,
+            nonce: 1,
+        });
+        assert!(matches!(dev.on_frame(hello, 0, 0), Some(Message::Info(_))));
+        // References: the truth's and the model's arm, each as a plain plant.
+        let q0 = Joints::from(cfg.plant.initial_q_rad);
+        let truth = ArmModel::from_config(&cfg.plant.truth_of(&cfg.model));
+        assert_eq!(truth.p, [0.033, 0.01152, 0.00836, 0.08283, 0.02682]);
+        assert_eq!(truth.viscous, Joints::repeat(0.05));
+        let plain = PlantConfig::default();
+        let mut want = SimPlant::new(truth, &plain, 0.001, q0);
+        let mut as_model = SimPlant::new(ArmModel::from_config(&cfg.model), &plain, 0.001, q0);
+        let counts = |q: Joints| -> [i32; 3] {
+            std::array::from_fn(|i| {
+                let per_count = TAU / f64::from(cfg.serial.encoder_counts_per_rev[i]);
+                ((q[i] - cfg.serial.encoder_offset_rad[i]) / per_count).round() as i32
+            })
+        };
+        let mut last = [0; 3];
+        for k in 1..=500u16 {
+            let frame = Message::Torque(Torque {
+                seq: k,
+                tau: [0; 3],
+                flags: torque_flags::ENABLE,
+            });
+            let Some(Message::Sensor(s)) = dev.on_frame(frame, u64::from(k) * 1_000_000, 0) else {
+                panic!("no sensor frame for torque frame {k}");
+            };
+            use armd::plant::Plant;
+            want.write(&Joints::zeros(), true).unwrap();
+            as_model.write(&Joints::zeros(), true).unwrap();
+            assert_eq!(s.counts, counts(want.q()), "period {k}");
+            last = s.counts;
+        }
+        let model_counts = counts(as_model.q());
+        let apart = (last[1] - model_counts[1])
+            .abs()
+            .max((last[2] - model_counts[2]).abs());
+        // 2²⁰ counts per revolution: thousands of counts are tens of mrad.
+        assert!(apart > 1000, "device {last:?}, model {model_counts:?}");
+    }
 
     #[test]
     fn versions_parse_as_major_minor_and_a_bare_number_is_its_dot_zero() {

@@ -5,9 +5,10 @@ use armd_config::ControllerKind;
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
-/// One example per subcommand (its name, the command line, what it does): `armctl help`
-/// lists them all, `armctl help <subcommand>` shows its own, and the man page has them in
-/// EXAMPLES. The tests below check that every subcommand has one and that each parses.
+/// At least one example per subcommand (its name, the command line, what it does):
+/// `armctl help` lists them all, `armctl help <subcommand>` shows its own, and the man page
+/// has them in EXAMPLES. The tests below check that every subcommand has one and that each
+/// parses.
 pub const EXAMPLES: &[(&str, &str, &str)] = &[
     (
         "ik",
@@ -23,6 +24,11 @@ pub const EXAMPLES: &[(&str, &str, &str)] = &[
         "sim",
         "armctl sim --controller pd --traj step --metrics",
         "step response offline, with metrics",
+    ),
+    (
+        "sim",
+        "armctl sim --controller ctc --traj excite --seed 3 --out excite.csv",
+        "identification excitation offline, to CSV",
     ),
     (
         "status",
@@ -80,6 +86,11 @@ pub const EXAMPLES: &[(&str, &str, &str)] = &[
     ),
     ("man", "armctl man > armctl.1", "this manual page, in roff"),
     ("demo", "armctl demo --out demo", "the whole system at work"),
+    (
+        "identify",
+        "armctl identify run.csv --validate check.csv --out arm.toml",
+        "fit the model to logged motion",
+    ),
     ("help", "armctl help move", "the options of one subcommand"),
 ];
 
@@ -88,12 +99,25 @@ pub fn command() -> clap::Command {
     let width = EXAMPLES.iter().map(|(_, e, _)| e.len()).max().unwrap_or(0);
     let mut all = String::from("Examples:\n");
     let mut cmd = Cli::command();
+    let mut own: Vec<(&str, Vec<String>)> = Vec::new();
     for (name, example, what) in EXAMPLES {
         all.push_str(&format!("  {example:<width$}  # {what}\n"));
+        let line = format!("  {example}  # {what}");
+        match own.iter_mut().find(|(n, _)| n == name) {
+            Some((_, lines)) => lines.push(line),
+            None => own.push((name, vec![line])),
+        }
+    }
+    for (name, lines) in own {
         // `help` is clap's own, added when the command is built.
-        if *name != "help" {
+        if name != "help" {
+            let heading = if lines.len() > 1 {
+                "Examples"
+            } else {
+                "Example"
+            };
             cmd = cmd.mut_subcommand(name, |sub| {
-                sub.after_help(format!("Example:\n  {example}  # {what}"))
+                sub.after_help(format!("{heading}:\n{}", lines.join("\n")))
             });
         }
     }
@@ -214,6 +238,41 @@ pub enum Command {
     /// The whole system at work: circle and figure-eight with pid-ff and ctc, recorded
     /// and plotted (starts armd on the simulated plant if none is running).
     Demo(DemoArgs),
+    /// Identify the model's parameters ([model], controller.ff_inertia) from logged motion
+    /// (arm-logger or `armctl sim --out` CSV files); see docs/identification.md.
+    Identify(IdentifyArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct IdentifyArgs {
+    /// Logs to fit (CSV from arm-logger or `armctl sim --out`, or arm-logger's MCAP).
+    #[arg(required = true, value_name = "LOG")]
+    pub logs: Vec<PathBuf>,
+    /// Logs not used for the fit, to report the torque prediction error on.
+    #[arg(long, value_name = "LOG", num_args = 1..)]
+    pub validate: Vec<PathBuf>,
+    /// Write the configuration with the identified [model] and controller.ff_inertia.
+    #[arg(long, value_name = "FILE.toml")]
+    pub out: Option<PathBuf>,
+    /// Overwrite --out if it exists.
+    #[arg(long, requires = "out")]
+    pub force: bool,
+    /// Configuration the written file is based on (default: the shipped defaults); its
+    /// model.g is the gravity of the fit.
+    #[arg(long, value_name = "BASE.toml")]
+    pub config: Option<PathBuf>,
+    /// Cut-off of the zero-phase Butterworth low-pass on q and τ, Hz.
+    #[arg(long, value_name = "HZ", value_parser = args::positive, default_value_t = armd::ident::filter::DEFAULT_CUTOFF_HZ)]
+    pub cutoff_hz: f64,
+    /// Refuse when the condition number of the column-scaled regressor exceeds this.
+    #[arg(long, value_name = "K", value_parser = args::positive, default_value_t = armd::ident::DEFAULT_MAX_CONDITION)]
+    pub max_condition: f64,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+    /// Plot measured and predicted torque per joint (validation logs when given).
+    #[arg(long, value_name = "FILE.png|svg")]
+    pub plot: Option<PathBuf>,
 }
 
 #[derive(Debug, clap::Args)]
@@ -373,6 +432,43 @@ pub enum TrajKind {
     Circle,
     /// The report's figure-eight in the x–z plane.
     Infinity,
+    /// An excitation for identifying the dynamics from --q0: a Fourier series per joint
+    /// optimised for the regressor's condition number, at rest at both ends (--seed,
+    /// --period-s, --harmonics, --periods, --amplitude).
+    Excite,
+}
+
+/// The excitation's options (`--traj excite`; `arm-traj excite` has the same).
+#[derive(Debug, Clone, Copy, clap::Args)]
+pub struct ExciteFlags {
+    /// Excitation: seed of the coefficient search (the same seed, the same trajectory).
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub seed: u64,
+    /// Excitation: period of the Fourier series, s.
+    #[arg(long = "period-s", value_name = "S", value_parser = args::positive, default_value_t = 10.0)]
+    pub period_s: f64,
+    /// Excitation: harmonics per joint.
+    #[arg(long, value_name = "N", default_value_t = 5, value_parser = clap::value_parser!(u32).range(2..=20))]
+    pub harmonics: u32,
+    /// Excitation: periods run.
+    #[arg(long, value_name = "N", default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=100))]
+    pub periods: u32,
+    /// Excitation: scale of the optimised motion, 0 < A ≤ 1 (1: as large as the limits
+    /// allow; e.g. 0.3 for a first run on a real arm; above 1 is refused by the limits).
+    #[arg(long, value_name = "A", value_parser = args::positive, default_value_t = 1.0)]
+    pub amplitude: f64,
+}
+
+impl ExciteFlags {
+    pub fn params(&self) -> armd::traj::ExciteParams {
+        armd::traj::ExciteParams {
+            seed: self.seed,
+            period_s: self.period_s,
+            harmonics: self.harmonics as usize,
+            periods: self.periods,
+            amplitude: self.amplitude,
+        }
+    }
 }
 
 #[derive(Debug, clap::Args)]
@@ -405,6 +501,8 @@ pub struct SimArgs {
     /// Period of circle or infinity, s.
     #[arg(long, value_name = "S", value_parser = args::positive, default_value_t = 10.0)]
     pub period: f64,
+    #[command(flatten)]
+    pub excite: ExciteFlags,
     /// Simulated time, s (default: the trajectory's length plus 1 s; 2 s for a step).
     #[arg(long, value_name = "S", value_parser = args::positive)]
     pub duration: Option<f64>,
@@ -448,6 +546,7 @@ mod tests {
         let mut with_example: Vec<&str> = EXAMPLES.iter().map(|(n, _, _)| *n).collect();
         names.sort_unstable();
         with_example.sort_unstable();
+        with_example.dedup();
         assert_eq!(names, with_example);
         let help = command().render_long_help().to_string();
         for (name, example, _) in EXAMPLES {

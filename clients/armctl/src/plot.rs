@@ -73,6 +73,28 @@ pub fn plot_joints(
     )
 }
 
+/// Measured and model-predicted torque per joint (one panel each), N·m against time.
+pub fn plot_torque(
+    path: &Path,
+    title: &str,
+    t_s: &[f64],
+    measured: &[[f64; 3]],
+    predicted: &[[f64; 3]],
+) -> Result<()> {
+    let format = Format::of(path)?;
+    check_joint_series(t_s, measured, predicted)?;
+    render(
+        path,
+        format,
+        &TorqueFigure(JointData {
+            title,
+            t_s,
+            q: measured,
+            q_des: predicted,
+        }),
+    )
+}
+
 /// Desired and actual tip path in the x–z plane, inches, equal axis scaling so a circle looks round.
 ///
 /// The two paths are independent curves, so their lengths may differ.
@@ -389,6 +411,32 @@ impl Figure for StepFigure<'_> {
                 ("actual", color, &act),
             )?;
             draw_legend(&mut chart, &[des, act])?;
+        }
+        Ok(())
+    }
+}
+
+/// [`JointData`] with measured torque as `q` and predicted torque as `q_des`.
+struct TorqueFigure<'a>(JointData<'a>);
+
+impl Figure for TorqueFigure<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let d = &self.0;
+        let body = titled(root, d.title)?;
+        for (j, panel) in body.split_evenly((3, 1)).iter().enumerate() {
+            let mut chart = new_chart(panel, d.time_range(), d.angle_range(j..j + 1))?;
+            draw_mesh(&mut chart, "t (s)", &format!("τ{} (N·m)", j + 1))?;
+            let color = JOINT_COLORS[j];
+            let (predicted, measured) = (d.points(d.q_des, j), d.points(d.q, j));
+            draw_pair(
+                &mut chart,
+                ("predicted", color, &predicted),
+                ("measured", color, &measured),
+            )?;
+            draw_legend(&mut chart, &[predicted, measured])?;
         }
         Ok(())
     }

@@ -104,13 +104,13 @@ fn body(cfg: &Config, shutdown: &ShutdownFlag, ready: Ready) -> Result<(), Failu
         }
     };
     match plant {
-        AnyPlant::Sim(p, q0) => run(cfg, &services, shutdown, ready, p, q0),
+        AnyPlant::Sim(p, q0) => run(cfg, &services, shutdown, ready, *p, q0),
         AnyPlant::Serial(p, q0) => run(cfg, &services, shutdown, ready, *p, q0),
     }
 }
 
 enum AnyPlant {
-    Sim(SimPlant, Joints),
+    Sim(Box<SimPlant>, Joints),
     Serial(Box<SerialPlant>, Joints),
 }
 
@@ -122,7 +122,7 @@ fn open_plant(cfg: &Config) -> Result<AnyPlant, Failure> {
             let q0 = Joints::from(cfg.plant.initial_q_rad);
             let model = ArmModel::from_config(&cfg.model);
             let plant = SimPlant::new(model, &cfg.plant, cfg.period_s(), q0);
-            Ok(AnyPlant::Sim(plant, q0))
+            Ok(AnyPlant::Sim(Box::new(plant), q0))
         }
         PlantKind::Serial => {
             let plant = SerialPlant::open(&cfg.serial, cfg.period_s()).map_err(|e| match e {

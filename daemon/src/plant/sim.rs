@@ -1,7 +1,11 @@
-//! The simulated plant: the model integrated with fixed-step RK4.
+//! The simulated plant: the arm's dynamics integrated with fixed-step RK4.
 //!
-//! The commanded torque is held over each control period (a zero-order hold, as an
-//! amplifier does) while friction and gravity act continuously inside the integrator.
+//! The arm integrated is `[plant.truth]` where the configuration has one (the arm as it
+//! really is), else the controller's own `[model]`. The commanded torque is rounded to the
+//! actuators' resolution (`plant.torque_quantum_nm`), reaches the arm
+//! `plant.actuation_delay_periods` periods late, and is held over each control period (a
+//! zero-order hold, as an amplifier does) while friction and gravity act continuously
+//! inside the integrator. The sensors add seeded noise and encoder quantisation.
 //! Accuracy (measured by `rk4_accuracy_at_default_substeps`): with the default 2 substeps
 //! per 1 ms period, a freely swinging arm stays within 1e-10 rad of a 100-substep reference
 //! over 2 s (measured: ~4e-13 rad; 1 substep gives ~6e-12). RK4's global error shrinks as
@@ -13,13 +17,27 @@ use crate::Joints;
 use armd_config::PlantConfig;
 use std::f64::consts::TAU;
 
-/// Integrated arm dynamics with optional encoder quantisation and sensor noise.
+/// The longest actuation delay, periods: the largest delay line.
+const MAX_DELAY: usize = PlantConfig::MAX_ACTUATION_DELAY_PERIODS as usize;
+
+/// Integrated arm dynamics with optional torque quantisation, actuation delay, encoder
+/// quantisation and sensor noise.
 #[derive(Debug, Clone)]
 pub struct SimPlant {
+    /// The arm integrated: the truth, not necessarily the controller's model.
     model: ArmModel,
     q: Joints,
     qd: Joints,
+    /// The torque applied over the current period.
     tau: Joints,
+    /// The last torque commanded (quantised, zero when disabled), held through `elapse`.
+    commanded: Joints,
+    torque_quantum: Joints,
+    /// Commanded torques on their way to the arm: a ring of one entry per period of delay
+    /// (at most `MAX_DELAY`), allocated once here, never resized, so the real-time path
+    /// allocates nothing; `head` is the oldest, due this period.
+    pending: Box<[Joints]>,
+    head: usize,
     period_s: f64,
     substeps: u32,
     counts_per_rev: u32,
@@ -28,13 +46,32 @@ pub struct SimPlant {
 }
 
 impl SimPlant {
-    /// A plant at rest at `q0`.
+    /// A plant at rest at `q0`. `model` is the controller's arm (`[model]`); when `cfg` has
+    /// a `[plant.truth]`, each dynamic parameter it gives replaces the model's, and that
+    /// arm is the one integrated. No torque reaches the arm in its first
+    /// `cfg.actuation_delay_periods` periods.
     pub fn new(model: ArmModel, cfg: &PlantConfig, period_s: f64, q0: Joints) -> Self {
+        let model = match &cfg.truth {
+            Some(t) => ArmModel {
+                p: t.p.unwrap_or(model.p),
+                g: t.g.unwrap_or(model.g),
+                j1: t.j1_kg_m2.unwrap_or(model.j1),
+                viscous: t.viscous_friction.map_or(model.viscous, Joints::from),
+                coulomb: t.coulomb_friction_nm.map_or(model.coulomb, Joints::from),
+            },
+            None => model,
+        };
         Self {
             model,
             q: q0,
             qd: Joints::zeros(),
             tau: Joints::zeros(),
+            commanded: Joints::zeros(),
+            torque_quantum: Joints::from(cfg.torque_quantum_nm),
+            // Validation bounds the delay; clamp anyway for a hand-made config.
+            pending: vec![Joints::zeros(); (cfg.actuation_delay_periods as usize).min(MAX_DELAY)]
+                .into_boxed_slice(),
+            head: 0,
             period_s,
             substeps: cfg.substeps,
             counts_per_rev: cfg.encoder_counts_per_rev,
@@ -53,6 +90,17 @@ impl SimPlant {
         self.qd
     }
 
+    /// The arm this plant integrates (the truth, or the model when there is none).
+    pub fn truth(&self) -> &ArmModel {
+        &self.model
+    }
+
+    /// The torque applied over the last period advanced, N·m (after quantisation and
+    /// delay).
+    pub fn applied_torque(&self) -> Joints {
+        self.tau
+    }
+
     /// Puts the arm in a state, e.g. a released pose for a natural-response test.
     pub fn set_state(&mut self, q: Joints, qd: Joints) {
         self.q = q;
@@ -64,6 +112,32 @@ impl SimPlant {
         let h = self.period_s / f64::from(self.substeps);
         for _ in 0..self.substeps {
             self.rk4_step(h);
+        }
+    }
+
+    /// `tau` rounded to the actuators' resolution, halves away from zero (as the serial
+    /// link's DAC counts are); joints with a zero quantum pass exactly.
+    fn quantise(&self, tau: &Joints) -> Joints {
+        Joints::from_fn(|i, _| {
+            let step = self.torque_quantum[i];
+            if step > 0.0 {
+                (tau[i] / step).round() * step
+            } else {
+                tau[i]
+            }
+        })
+    }
+
+    /// Commands `tau` for the coming period: with a delay of N periods (N = the ring's
+    /// length) it is applied N periods from now, and the torque commanded N periods ago
+    /// is applied now.
+    fn command(&mut self, tau: Joints) {
+        self.commanded = tau;
+        if self.pending.is_empty() {
+            self.tau = tau;
+        } else {
+            self.tau = std::mem::replace(&mut self.pending[self.head], tau);
+            self.head = (self.head + 1) % self.pending.len();
         }
     }
 
@@ -112,15 +186,24 @@ impl Plant for SimPlant {
         })
     }
 
-    /// Holds `tau_nm` (zero unless `enable`) and advances the simulation by one period.
+    /// Commands `tau_nm` (zero unless `enable`; the zero travels through the delay like
+    /// any command), quantised, and advances the simulation by one period with the torque
+    /// due now.
     fn write(&mut self, tau_nm: &Joints, enable: bool) -> Result<(), PlantError> {
-        self.tau = if enable { *tau_nm } else { Joints::zeros() };
+        let tau = if enable {
+            self.quantise(tau_nm)
+        } else {
+            Joints::zeros()
+        };
+        self.command(tau);
         self.advance();
         Ok(())
     }
 
+    /// Each missed period commands the last torque again (the amplifier holds it).
     fn elapse(&mut self, periods: u64) {
         for _ in 0..periods {
+            self.command(self.commanded);
             self.advance();
         }
     }
@@ -204,6 +287,170 @@ mod tests {
             b.write(&Joints::zeros(), true).unwrap();
         }
         assert_eq!(a.q(), b.q());
+    }
+
+    /// RK4 of `m.forward` with the torque held, written out here: `periods` periods of
+    /// `substeps` steps of 1 ms / `substeps`, from (q, qd).
+    fn reference(m: &ArmModel, q: Joints, qd: Joints, tau: Joints, periods: usize) -> Joints {
+        let (mut q, mut w) = (q, qd);
+        let h = 0.001 / 2.0;
+        for _ in 0..periods * 2 {
+            let k1 = m.forward(&q, &w, &tau);
+            let w2 = w + k1 * (h / 2.0);
+            let k2 = m.forward(&(q + w * (h / 2.0)), &w2, &tau);
+            let w3 = w + k2 * (h / 2.0);
+            let k3 = m.forward(&(q + w2 * (h / 2.0)), &w3, &tau);
+            let w4 = w + k3 * h;
+            let k4 = m.forward(&(q + w3 * h), &w4, &tau);
+            q += (w + w2 * 2.0 + w3 * 2.0 + w4) * (h / 6.0);
+            w += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+        }
+        q
+    }
+
+    /// Each p 10 % off the model's, in both directions.
+    const TRUTH_P_RATIO: [f64; 5] = [1.1, 0.9, 1.1, 1.1, 0.9];
+
+    fn truth_p() -> [f64; 5] {
+        let p = ArmModel::default().p;
+        std::array::from_fn(|i| p[i] * TRUTH_P_RATIO[i])
+    }
+
+    #[test]
+    fn without_a_truth_the_plant_integrates_the_model_bit_for_bit() {
+        let q0 = Joints::new(0.0, FRAC_PI_2, 0.0);
+        let tau = Joints::new(0.1, 0.2, -0.1);
+        let m = ArmModel::default();
+        let mut p = plant(m, 2, q0);
+        for _ in 0..500 {
+            p.write(&tau, true).unwrap();
+        }
+        assert_eq!(p.truth(), &m);
+        assert_eq!(p.q(), reference(&m, q0, Joints::zeros(), tau, 500));
+        // A truth that repeats every value of the model is the same arm, bit for bit.
+        let c = armd_config::ModelConfig::default();
+        let cfg = PlantConfig {
+            truth: Some(armd_config::TruthConfig {
+                g: Some(c.g),
+                p: Some(c.p),
+                j1_kg_m2: Some(c.j1_kg_m2),
+                viscous_friction: Some(c.viscous_friction),
+                coulomb_friction_nm: Some(c.coulomb_friction_nm),
+            }),
+            ..PlantConfig::default()
+        };
+        let mut same = SimPlant::new(m, &cfg, 0.001, q0);
+        for _ in 0..500 {
+            same.write(&tau, true).unwrap();
+        }
+        assert_eq!((same.q(), same.qd()), (p.q(), p.qd()));
+    }
+
+    #[test]
+    fn free_motion_follows_the_truth_not_the_model() {
+        // Released from horizontal with zero torque; the truth's p are the model's ± 10 %.
+        let q0 = Joints::new(0.0, FRAC_PI_2, 0.0);
+        let model = ArmModel::default();
+        let cfg = PlantConfig {
+            truth: Some(armd_config::TruthConfig {
+                p: Some(truth_p()),
+                ..Default::default()
+            }),
+            ..PlantConfig::default()
+        };
+        let mut p = SimPlant::new(model, &cfg, 0.001, q0);
+        let truth = ArmModel {
+            p: truth_p(),
+            ..model
+        };
+        assert_eq!(p.truth(), &truth);
+        for _ in 0..1000 {
+            p.write(&Joints::zeros(), true).unwrap();
+        }
+        let want = reference(&truth, q0, Joints::zeros(), Joints::zeros(), 1000);
+        let as_model = reference(&model, q0, Joints::zeros(), Joints::zeros(), 1000);
+        assert!((p.q() - want).amax() < 1e-9, "{:e}", (p.q() - want).amax());
+        // The model's arm would be elsewhere after 1 s.
+        let off = (p.q() - as_model).amax();
+        assert!(off > 0.01, "truth and model differ by only {off:e} rad");
+    }
+
+    #[test]
+    fn a_delayed_torque_step_arrives_exactly_n_periods_later() {
+        const N: usize = 7;
+        let q0 = Joints::new(0.0, PI, FRAC_PI_2);
+        let step = Joints::new(0.5, 0.3, -0.2);
+        let delayed_cfg = PlantConfig {
+            actuation_delay_periods: N as u32,
+            ..PlantConfig::default()
+        };
+        let mut delayed = SimPlant::new(ArmModel::default(), &delayed_cfg, 0.001, q0);
+        // The undelayed plant is given the step N periods later by hand.
+        let mut shifted = plant(ArmModel::default(), 2, q0);
+        for k in 0..300 {
+            let cmd = if k >= 10 { step } else { Joints::zeros() };
+            let late = if k >= 10 + N { step } else { Joints::zeros() };
+            delayed.write(&cmd, true).unwrap();
+            shifted.write(&late, true).unwrap();
+            assert_eq!(
+                (delayed.q(), delayed.qd()),
+                (shifted.q(), shifted.qd()),
+                "{k}"
+            );
+            // The base (a free inertia at rest) moves in the period the step arrives.
+            let moved = delayed.qd()[0] != 0.0;
+            assert_eq!(
+                moved,
+                k >= 10 + N,
+                "period {k}: base speed {}",
+                delayed.qd()[0]
+            );
+            let applied = if k >= 10 + N { step } else { Joints::zeros() };
+            assert_eq!(delayed.applied_torque(), applied, "{k}");
+        }
+        // Missed periods command the held torque again: a disabled write's zero, then
+        // N missed periods, and the zero has arrived.
+        delayed.write(&step, false).unwrap();
+        assert_eq!(delayed.applied_torque(), step);
+        delayed.elapse(N as u64 - 1);
+        assert_eq!(delayed.applied_torque(), step);
+        delayed.elapse(1);
+        assert_eq!(delayed.applied_torque(), Joints::zeros());
+    }
+
+    #[test]
+    fn torques_round_to_the_quantum() {
+        // The serial link's DAC step; each torque lies between two steps.
+        let quantum = 0.0002;
+        let cfg = PlantConfig {
+            torque_quantum_nm: [quantum; 3],
+            ..PlantConfig::default()
+        };
+        let q0 = Joints::new(0.0, FRAC_PI_2, 0.0);
+        let mut p = SimPlant::new(ArmModel::default(), &cfg, 0.001, q0);
+        let mut exact = plant(ArmModel::default(), 2, q0);
+        let mut by_hand = plant(ArmModel::default(), 2, q0);
+        // 0.65, −1.55 and 1.45 steps: nearest 1, −2 and 1.
+        let tau = Joints::new(0.00013, -0.00031, 0.00029);
+        let rounded = Joints::new(quantum, -2.0 * quantum, quantum);
+        for _ in 0..200 {
+            p.write(&tau, true).unwrap();
+            exact.write(&tau, true).unwrap();
+            by_hand.write(&rounded, true).unwrap();
+        }
+        assert_eq!(p.applied_torque(), rounded);
+        assert_eq!((p.q(), p.qd()), (by_hand.q(), by_hand.qd()));
+        assert_ne!(p.q(), exact.q());
+        // Halves round away from zero, as the serial link's DAC counts do.
+        let cfg4 = PlantConfig {
+            torque_quantum_nm: [0.25, 0.25, 0.0],
+            ..PlantConfig::default()
+        };
+        let p4 = SimPlant::new(ArmModel::default(), &cfg4, 0.001, q0);
+        assert_eq!(
+            p4.quantise(&Joints::new(0.125, -0.375, 0.3)),
+            Joints::new(0.25, -0.5, 0.3)
+        );
     }
 
     #[test]

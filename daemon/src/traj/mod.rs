@@ -3,12 +3,14 @@
 //! Sampling is real-time safe (no allocation); building one may allocate.
 
 mod cartesian;
+pub mod excite;
 mod jet;
 mod lead_in;
 mod poly;
 mod three_point;
 
 pub use cartesian::{CartesianPath, Shape};
+pub use excite::{Excitation, ExciteParams};
 pub use jet::Jet;
 pub use lead_in::LeadIn;
 pub use poly::{Order, PolySegments, Segment, Waypoint};

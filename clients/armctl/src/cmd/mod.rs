@@ -2,6 +2,7 @@
 //! (bad values, unreachable targets, invalid configuration), 1 for anything else.
 
 mod demo;
+mod identify;
 mod kin;
 mod live;
 mod plot_csv;
@@ -38,5 +39,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Completions { shell } => tools::completions(shell),
         Command::Man => tools::man(),
         Command::Demo(args) => demo::run(&args),
+        Command::Identify(args) => identify::run(&args),
     }
 }

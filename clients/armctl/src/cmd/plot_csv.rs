@@ -10,9 +10,9 @@ use armd_client::outln;
 use std::path::Path;
 
 /// The columns of one CSV, by header name.
-struct Table {
-    header: Vec<String>,
-    rows: Vec<Vec<f64>>,
+pub(super) struct Table {
+    pub(super) header: Vec<String>,
+    pub(super) rows: Vec<Vec<f64>>,
 }
 
 impl Table {
@@ -80,7 +80,7 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
 }
 
 /// Reads a log: an MCAP file by its magic bytes, anything else as CSV text.
-fn read_log(path: &Path) -> anyhow::Result<Table> {
+pub(super) fn read_log(path: &Path) -> anyhow::Result<Table> {
     let origin = path.display().to_string();
     let bytes = std::fs::read(path).with_context(|| format!("cannot read {origin}"))?;
     if arm_logger::read::is_mcap(&bytes) {

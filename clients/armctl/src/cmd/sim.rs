@@ -5,7 +5,8 @@ use super::{input_error, sim_output};
 use crate::cli::{SimArgs, TrajKind};
 use armd::model::Kinematics;
 use armd::sim::{Sample, Simulation};
-use armd::traj::{CartesianPath, Hold, LeadIn, PolySegments, ThreePoint, Trajectory};
+use armd::traj::excite::Envelope;
+use armd::traj::{CartesianPath, Excitation, Hold, LeadIn, PolySegments, ThreePoint, Trajectory};
 use armd::{Cartesian, Joints};
 use armd_config::{Config, ControllerKind, DerivativeKind};
 
@@ -75,6 +76,14 @@ fn trajectory(args: &SimArgs, cfg: &Config) -> anyhow::Result<(Box<dyn Trajector
         TrajKind::Hold => Box::new(Hold(base)),
         TrajKind::Step => Box::new(Hold(base + Joints::repeat(args.step))),
         TrajKind::Cubic => Box::new(PolySegments::report_cubic(base, args.step)),
+        TrajKind::Excite => {
+            // From rest at the initial pose, checked against the limits before it runs.
+            let (excite, design) =
+                Excitation::optimised(base, &args.excite.params(), &Envelope::from_config(cfg))
+                    .map_err(|e| input_error(format!("trajectory refused: {e}")))?;
+            eprintln!("armctl sim: {}", design.summary());
+            return Ok((with_derivatives(excite, cfg), base));
+        }
         TrajKind::Circle | TrajKind::Infinity => {
             let path = cartesian_path(args, kin)?;
             let start = path

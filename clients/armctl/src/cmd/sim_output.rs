@@ -172,7 +172,9 @@ fn draw(
     let qd: Vec<[f64; 3]> = samples.iter().map(|s| s.des.q.into()).collect();
     match args.traj {
         TrajKind::Step => plot::plot_step(path, &title, &t, &q, &qd),
-        TrajKind::Hold | TrajKind::Cubic => plot::plot_joints(path, &title, &t, &q, &qd),
+        TrajKind::Hold | TrajKind::Cubic | TrajKind::Excite => {
+            plot::plot_joints(path, &title, &t, &q, &qd)
+        }
         TrajKind::Circle | TrajKind::Infinity => {
             let xz = |q: &Joints| {
                 let p = kin.fk(q);

@@ -31,13 +31,17 @@ fn trajectories() -> Vec<(&'static str, Box<dyn Trajectory>)> {
     ]
 }
 
-#[test]
-fn simulation_steps_allocate_nothing() {
-    let cfg = Config::default();
-    for kind in ControllerKind::ALL {
+/// Runs every trajectory under each of `kinds` for 5000 steps after a warm-up step,
+/// asserting that the steps allocate nothing, then hands each simulation to `after`.
+fn assert_steps_allocate_nothing(
+    cfg: &Config,
+    kinds: &[ControllerKind],
+    after: impl Fn(&Simulation<Box<dyn Trajectory>>),
+) {
+    for &kind in kinds {
         for (name, traj) in trajectories() {
             let q0 = traj.sample(0.0).unwrap().q;
-            let mut sim = Simulation::new(&cfg, kind, traj, q0);
+            let mut sim = Simulation::new(cfg, kind, traj, q0);
             sim.step().unwrap(); // warm-up outside the measured window
             let (last, n) = counted(|| {
                 let mut last = 0.0;
@@ -48,8 +52,14 @@ fn simulation_steps_allocate_nothing() {
             });
             assert_eq!(n, 0, "{kind} on {name}: {n} allocations in 5000 steps");
             assert!(last.is_finite());
+            after(&sim);
         }
     }
+}
+
+#[test]
+fn simulation_steps_allocate_nothing() {
+    assert_steps_allocate_nothing(&Config::default(), &ControllerKind::ALL, |_| {});
 }
 
 #[test]
@@ -61,24 +71,11 @@ fn simulation_steps_with_every_plant_effect_allocate_nothing() {
                 encoder_counts_per_rev = 4096\nsensor_noise_rad = 1e-4\n\
                 [plant.truth]\np = [0.033, 0.0115, 0.0084, 0.083, 0.027]\n";
     let cfg = Config::from_toml_str(text, "effects.toml").unwrap();
-    for kind in [ControllerKind::PidFf, ControllerKind::Ctc] {
-        for (name, traj) in trajectories() {
-            let q0 = traj.sample(0.0).unwrap().q;
-            let mut sim = Simulation::new(&cfg, kind, traj, q0);
-            sim.step().unwrap();
-            let (last, n) = counted(|| {
-                let mut last = 0.0;
-                for _ in 0..5_000 {
-                    last = sim.step().unwrap().out.tau[1];
-                }
-                last
-            });
-            assert_eq!(n, 0, "{kind} on {name}: {n} allocations in 5000 steps");
-            assert!(last.is_finite());
-            // The delay line was full and turned over many times.
-            assert!(sim.plant().applied_torque()[1].is_finite());
-        }
-    }
+    let kinds = [ControllerKind::PidFf, ControllerKind::Ctc];
+    assert_steps_allocate_nothing(&cfg, &kinds, |sim| {
+        // The delay line was full and turned over many times.
+        assert!(sim.plant().applied_torque()[1].is_finite());
+    });
 }
 
 #[test]

@@ -8,7 +8,7 @@ pub mod daemon;
 pub mod logger;
 pub mod vdev;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 /// Path of a workspace binary, e.g. `bin("armctl")`.
@@ -69,4 +69,37 @@ pub fn col(header: &[String], name: &str) -> usize {
         .iter()
         .position(|h| h == name)
         .unwrap_or_else(|| panic!("no column {name}"))
+}
+
+/// The numbers of a JSON array.
+pub fn floats(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .expect("a JSON array")
+        .iter()
+        .map(|x| x.as_f64().expect("a number"))
+        .collect()
+}
+
+/// `armctl identify TRAIN --validate CHECK --out OUT`, then `extra`, then `--json`.
+pub fn identify_json(train: &Path, check: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "identify",
+        train.to_str().unwrap(),
+        "--validate",
+        check.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    args.push("--json");
+    run("armctl", &args)
+}
+
+/// `armd --check-config FILE`, run to completion.
+pub fn check_config(file: &Path) -> Output {
+    Command::new(bin("armd"))
+        .arg("--check-config")
+        .arg(file)
+        .output()
+        .expect("spawn")
 }

@@ -2,7 +2,7 @@
 //! writes accepted by the real `armd --check-config`, and every refusal with exit 2.
 
 use armd_config::{Config, ModelConfig};
-use armd_tests::{bin, run, scratch_dir, stderr, stdout};
+use armd_tests::{check_config, floats, identify_json, run, scratch_dir, stderr, stdout};
 use serde_json::Value;
 use std::path::Path;
 
@@ -13,14 +13,6 @@ fn sim(out: &Path, extra: &[&str]) {
     assert!(o.status.success(), "{}", stderr(&o));
 }
 
-fn floats(v: &Value) -> Vec<f64> {
-    v.as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect()
-}
-
 #[test]
 fn an_excitation_log_gives_the_simulated_model_and_a_configuration_armd_accepts() {
     let dir = scratch_dir("identify-ok");
@@ -29,20 +21,7 @@ fn an_excitation_log_gives_the_simulated_model_and_a_configuration_armd_accepts(
     sim(&check, &["--traj", "excite", "--seed", "2"]);
     let toml = dir.join("arm.toml");
     let png = dir.join("torque.png");
-    let o = run(
-        "armctl",
-        &[
-            "identify",
-            train.to_str().unwrap(),
-            "--validate",
-            check.to_str().unwrap(),
-            "--out",
-            toml.to_str().unwrap(),
-            "--plot",
-            png.to_str().unwrap(),
-            "--json",
-        ],
-    );
+    let o = identify_json(&train, &check, &toml, &["--plot", png.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
     let j: Value = serde_json::from_str(&stdout(&o)).unwrap();
     // The simulator's plant is the default model (no Coulomb friction): the filtered,
@@ -78,10 +57,7 @@ fn an_excitation_log_gives_the_simulated_model_and_a_configuration_armd_accepts(
 
     // The real daemon accepts the file, and its values are the JSON's (to the last bit but
     // one: the TOML reader may round a tiny exponent's last digit the other way).
-    let o = std::process::Command::new(bin("armd"))
-        .args(["--check-config", toml.to_str().unwrap()])
-        .output()
-        .unwrap();
+    let o = check_config(&toml);
     assert!(o.status.success(), "{}", stderr(&o));
     let cfg = Config::from_file(&toml).unwrap();
     let same = |a: &[f64], b: &[f64]| {

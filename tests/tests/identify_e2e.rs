@@ -9,7 +9,7 @@
 
 use armd_tests::daemon::Armd;
 use armd_tests::logger::Logger;
-use armd_tests::{bin, run, scratch_dir, stderr, stdout};
+use armd_tests::{bin, check_config, floats, identify_json, scratch_dir, stderr, stdout};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -101,14 +101,6 @@ fn record_excitation(armd: &Armd, config: &Path, dir: &Path, seed: &str) -> Path
     csv[0].clone()
 }
 
-fn floats(v: &Value) -> Vec<f64> {
-    v.as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect()
-}
-
 #[test]
 fn excite_record_identify_apply_and_track_better_than_the_nominal_model() {
     let dir = scratch_dir("identify_e2e");
@@ -123,19 +115,11 @@ fn excite_record_identify_apply_and_track_better_than_the_nominal_model() {
     drop(armd);
 
     let identified = dir.join("identified.toml");
-    let out = run(
-        "armctl",
-        &[
-            "identify",
-            train.to_str().unwrap(),
-            "--validate",
-            check.to_str().unwrap(),
-            "--config",
-            nominal.to_str().unwrap(),
-            "--out",
-            identified.to_str().unwrap(),
-            "--json",
-        ],
+    let out = identify_json(
+        &train,
+        &check,
+        &identified,
+        &["--config", nominal.to_str().unwrap()],
     );
     ok(&out, "armctl identify");
     let j: Value = serde_json::from_str(stdout(&out).trim()).unwrap();
@@ -166,10 +150,7 @@ fn excite_record_identify_apply_and_track_better_than_the_nominal_model() {
     );
 
     // Apply: a restart with the written configuration (docs/identification.md says why).
-    let check_cfg = Command::new(bin("armd"))
-        .args(["--check-config", identified.to_str().unwrap()])
-        .output()
-        .unwrap();
+    let check_cfg = check_config(&identified);
     ok(&check_cfg, "armd --check-config");
     let rms_nominal = circle_rms("ident_nominal", &nominal);
     let rms_identified = circle_rms("ident_identified", &identified);

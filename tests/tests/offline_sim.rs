@@ -61,10 +61,11 @@ fn the_same_command_gives_byte_identical_csv() {
     assert_eq!(a, b);
 }
 
-#[test]
-fn pd_settles_at_the_gravity_offset() {
-    // At rest under PD, Kp e = −G(θ): e2 = −p4 g sin θ2 / Kp, e3 = −p5 g cos θ3 / Kp.
-    let (h, rows) = sim_csv(&[
+/// PD holding `0,1.5707963,0.2` for 4 s, after `extra` arguments: the last row's q2 and q3
+/// and the errors e2 = q_des2 − q2, e3 = q_des3 − q3.
+fn pd_hold_at_rest(extra: &[&str]) -> (f64, f64, f64, f64) {
+    let mut args = extra.to_vec();
+    args.extend_from_slice(&[
         "--controller",
         "pd",
         "--traj",
@@ -74,10 +75,18 @@ fn pd_settles_at_the_gravity_offset() {
         "--duration",
         "4",
     ]);
+    let (h, rows) = sim_csv(&args);
     let last = rows.last().unwrap();
     let (q2, q3) = (last[col(&h, "q2")], last[col(&h, "q3")]);
     let e2 = last[col(&h, "q_des2")] - q2;
     let e3 = last[col(&h, "q_des3")] - q3;
+    (q2, q3, e2, e3)
+}
+
+#[test]
+fn pd_settles_at_the_gravity_offset() {
+    // At rest under PD, Kp e = −G(θ): e2 = −p4 g sin θ2 / Kp, e3 = −p5 g cos θ3 / Kp.
+    let (q2, q3, e2, e3) = pd_hold_at_rest(&[]);
     assert!(
         (e2 - (-P[3] * G * q2.sin() / 60.0)).abs() < 1e-6,
         "e2 = {e2}"
@@ -100,29 +109,11 @@ fn pd_settles_at_the_gravity_offset_of_the_plants_truth() {
         format!("[plant.truth]\np = [0.0330, 0.0141, 0.0084, {p4}, {p5}]\n"),
     )
     .unwrap();
-    let args = [
-        "--controller",
-        "pd",
-        "--traj",
-        "hold",
-        "--q0",
-        "0,1.5707963,0.2",
-        "--duration",
-        "4",
-    ];
-    let mut with_truth = vec!["--config", path.to_str().unwrap()];
-    with_truth.extend_from_slice(&args);
-    let (h, rows) = sim_csv(&with_truth);
-    let last = rows.last().unwrap();
-    let (q2, q3) = (last[col(&h, "q2")], last[col(&h, "q3")]);
-    let e2 = last[col(&h, "q_des2")] - q2;
-    let e3 = last[col(&h, "q_des3")] - q3;
+    let (q2, q3, e2, e3) = pd_hold_at_rest(&["--config", path.to_str().unwrap()]);
     assert!((e2 - (-p4 * G * q2.sin() / 60.0)).abs() < 1e-6, "e2 = {e2}");
     assert!((e3 - (-p5 * G * q3.cos() / 60.0)).abs() < 1e-6, "e3 = {e3}");
     // Without the section the plant is the model, which settles elsewhere.
-    let (h0, rows0) = sim_csv(&args);
-    let e2_model =
-        rows0.last().unwrap()[col(&h0, "q_des2")] - rows0.last().unwrap()[col(&h0, "q2")];
+    let (_, _, e2_model, _) = pd_hold_at_rest(&[]);
     assert!((e2 - e2_model).abs() > 1e-3, "{e2} vs {e2_model}");
 }
 
@@ -422,32 +413,20 @@ fn the_excitation_stays_within_the_limits_and_reports_its_condition_number() {
 
 #[test]
 fn an_excitation_beyond_the_limits_is_refused_naming_the_limit() {
-    let out = sim(&[
-        "--controller",
-        "ctc",
-        "--traj",
-        "excite",
-        "--amplitude",
-        "1.5",
-    ]);
-    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
-    let msg = stderr(&out);
+    // The refusal's message, for `--traj excite` with one more option.
+    let refused = |option: &str, value: &str| {
+        let out = sim(&["--controller", "ctc", "--traj", "excite", option, value]);
+        assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+        stderr(&out)
+    };
+    let msg = refused("--amplitude", "1.5");
     assert!(
         msg.contains("trajectory refused: at t = ")
             && msg.contains("joint ")
             && msg.contains("(limits."),
         "{msg}"
     );
-    let out = sim(&[
-        "--controller",
-        "ctc",
-        "--traj",
-        "excite",
-        "--period-s",
-        "0.3",
-    ]);
-    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
-    let msg = stderr(&out);
+    let msg = refused("--period-s", "0.3");
     assert!(
         msg.contains("limits.qdd_stop_rad_s2") && msg.contains("period is too short"),
         "{msg}"

@@ -514,6 +514,16 @@ mod tests {
         }
     }
 
+    /// The configured Kp, Kd, Ki per joint, as `get-status` reports them.
+    fn default_gains(cfg: &Config) -> [f64; 9] {
+        let c = &cfg.controller;
+        let mut gains = [0.0; 9];
+        gains[..3].copy_from_slice(&c.kp);
+        gains[3..6].copy_from_slice(&c.kd);
+        gains[6..].copy_from_slice(&c.ki);
+        gains
+    }
+
     fn plan_of(args: &[&str], from: [f64; 3]) -> Result<Plan, String> {
         let cli =
             Cli::try_parse_from(std::iter::once("arm-traj").chain(args.iter().copied())).unwrap();
@@ -593,11 +603,7 @@ mod tests {
     #[test]
     fn a_plan_the_arm_would_follow_too_fast_is_predicted_to_fault_and_refused() {
         let cfg = Config::default();
-        let c = &cfg.controller;
-        let mut gains = [0.0; 9];
-        gains[..3].copy_from_slice(&c.kp);
-        gains[3..6].copy_from_slice(&c.kd);
-        gains[6..].copy_from_slice(&c.ki);
+        let gains = default_gains(&cfg);
         let from = Joints::new(0.0, 2.0, 0.5);
         // arm-traj's own step, limited to 80 % of the speed limit, is followed safely.
         let big = plan_of(&["step", "--joint", "1", "--size", "1.5"], from.into()).unwrap();
@@ -618,11 +624,7 @@ mod tests {
     #[test]
     fn an_excitation_passes_the_checks_and_the_prediction_and_a_too_large_one_is_refused() {
         let cfg = Config::default();
-        let c = &cfg.controller;
-        let mut gains = [0.0; 9];
-        gains[..3].copy_from_slice(&c.kp);
-        gains[3..6].copy_from_slice(&c.kd);
-        gains[6..].copy_from_slice(&c.ki);
+        let gains = default_gains(&cfg);
         // The defaults (three 10 s periods) and one short period, from the hanging pose.
         for args in [
             &["excite"][..],
@@ -657,11 +659,7 @@ mod tests {
     fn the_prediction_of_the_circle_matches_the_simulator() {
         // Started on the path, the prediction is `armctl sim --traj circle --duration 11`.
         let cfg = Config::default();
-        let c = &cfg.controller;
-        let mut gains = [0.0; 9];
-        gains[..3].copy_from_slice(&c.kp);
-        gains[3..6].copy_from_slice(&c.kd);
-        gains[6..].copy_from_slice(&c.ki);
+        let gains = default_gains(&cfg);
         let kin = Kinematics::default();
         let start = kin.ik(&Cartesian::new(10.0, 0.0, 12.0)).unwrap();
         let p = plan_of(&["circle"], start.into()).unwrap();

@@ -1,5 +1,6 @@
 //! The command-line interface. Names and flags here are arm-traj's public interface.
 
+use armd::traj::ExciteParams;
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
@@ -185,14 +186,14 @@ pub struct ExciteArgs {
 }
 
 impl ExciteArgs {
-    pub fn params(&self) -> armd::traj::ExciteParams {
-        armd::traj::ExciteParams {
-            seed: self.seed,
-            period_s: self.period_s,
-            harmonics: self.harmonics as usize,
-            periods: self.periods,
-            amplitude: self.amplitude,
-        }
+    pub fn params(&self) -> ExciteParams {
+        ExciteParams::new(
+            self.seed,
+            self.period_s,
+            self.harmonics,
+            self.periods,
+            self.amplitude,
+        )
     }
 }
 

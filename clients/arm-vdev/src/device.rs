@@ -15,6 +15,7 @@
 
 use armd::plant::{Plant, SimPlant};
 use armd::Joints;
+use armd_config::Config;
 use armd_serial_proto::{status, torque_flags, Info, Message, Sensor, Torque, PROTOCOL_VERSION};
 use std::f64::consts::TAU;
 
@@ -30,6 +31,23 @@ pub struct Spec {
     pub watchdog_ms: u16,
     /// The sample clock's value at the start, µs (it wraps at 2³²).
     pub clock_start_us: u32,
+}
+
+impl Spec {
+    /// The unit conversions of `cfg.serial`, announcing the default version as device 1 at
+    /// 1000 Hz with a 50 ms watchdog and the clock starting at 0.
+    pub fn from_config(cfg: &Config) -> Self {
+        Self {
+            version: VERSION,
+            device_id: 1,
+            counts_per_rev: cfg.serial.encoder_counts_per_rev,
+            offset_rad: cfg.serial.encoder_offset_rad,
+            nm_per_count: cfg.serial.torque_nm_per_count,
+            rate_hz: 1000,
+            watchdog_ms: 50,
+            clock_start_us: 0,
+        }
+    }
 }
 
 pub const FIRMWARE_VERSION: u16 = 0x0001;
@@ -303,21 +321,11 @@ pub const VERSION: u16 = PROTOCOL_VERSION;
 mod tests {
     use super::*;
     use armd::model::ArmModel;
-    use armd_config::Config;
     use armd_serial_proto::{version, Hello};
 
     fn device() -> Device {
         let cfg = Config::default();
-        let spec = Spec {
-            version: VERSION,
-            device_id: 1,
-            counts_per_rev: cfg.serial.encoder_counts_per_rev,
-            offset_rad: cfg.serial.encoder_offset_rad,
-            nm_per_count: cfg.serial.torque_nm_per_count,
-            rate_hz: 1000,
-            watchdog_ms: 50,
-            clock_start_us: 0,
-        };
+        let spec = Spec::from_config(&cfg);
         let q0 = Joints::from(cfg.plant.initial_q_rad);
         let plant = SimPlant::new(ArmModel::from_config(&cfg.model), &cfg.plant, 0.001, q0);
         Device::new(spec, plant, 0)

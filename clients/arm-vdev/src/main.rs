@@ -183,12 +183,10 @@ fn run(args: &Args) -> Result<(), String> {
     let spec = Spec {
         version: args.version.unwrap_or(device::VERSION),
         device_id: args.device_id,
-        counts_per_rev: cfg.serial.encoder_counts_per_rev,
-        offset_rad: cfg.serial.encoder_offset_rad,
-        nm_per_count: cfg.serial.torque_nm_per_count,
         rate_hz: rate,
         watchdog_ms: args.watchdog_ms,
         clock_start_us: args.clock_start_us,
+        ..Spec::from_config(&cfg)
     };
     let period_s = 1.0 / f64::from(rate.max(1));
     let plant = arm(&cfg, period_s);
@@ -477,16 +475,7 @@ mod tests {
         let cfg = config(&args);
         std::fs::remove_file(&path).unwrap();
         let cfg = cfg.unwrap();
-        let spec = super::Spec {
-            version: super::device::VERSION,
-            device_id: 1,
-            counts_per_rev: cfg.serial.encoder_counts_per_rev,
-            offset_rad: cfg.serial.encoder_offset_rad,
-            nm_per_count: cfg.serial.torque_nm_per_count,
-            rate_hz: 1000,
-            watchdog_ms: 50,
-            clock_start_us: 0,
-        };
+        let spec = super::Spec::from_config(&cfg);
         let mut dev = super::Device::new(spec, arm(&cfg, 0.001), 0);
         let hello = Message::Hello(Hello {
             protocol_version: PROTOCOL_VERSION,

@@ -1,5 +1,6 @@
 //! The command-line interface. Names and flags here are armctl's public interface.
 
+use armd::traj::ExciteParams;
 use armd_client::args;
 use armd_config::ControllerKind;
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand, ValueEnum};
@@ -460,14 +461,14 @@ pub struct ExciteFlags {
 }
 
 impl ExciteFlags {
-    pub fn params(&self) -> armd::traj::ExciteParams {
-        armd::traj::ExciteParams {
-            seed: self.seed,
-            period_s: self.period_s,
-            harmonics: self.harmonics as usize,
-            periods: self.periods,
-            amplitude: self.amplitude,
-        }
+    pub fn params(&self) -> ExciteParams {
+        ExciteParams::new(
+            self.seed,
+            self.period_s,
+            self.harmonics,
+            self.periods,
+            self.amplitude,
+        )
     }
 }
 

@@ -391,6 +391,31 @@ impl JointData<'_> {
     }
 }
 
+impl JointData<'_> {
+    /// One panel per joint: `q_des` dashed and `q` solid, labelled `labels` (in that
+    /// order), the y axis named by `y_label` of the joint's number (1-based).
+    fn draw_per_joint<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        y_label: impl Fn(usize) -> String,
+        labels: (&str, &str),
+    ) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let body = titled(root, self.title)?;
+        for (j, panel) in body.split_evenly((3, 1)).iter().enumerate() {
+            let mut chart = new_chart(panel, self.time_range(), self.angle_range(j..j + 1))?;
+            draw_mesh(&mut chart, "t (s)", &y_label(j + 1))?;
+            let color = JOINT_COLORS[j];
+            let (des, act) = (self.points(self.q_des, j), self.points(self.q, j));
+            draw_pair(&mut chart, (labels.0, color, &des), (labels.1, color, &act))?;
+            draw_legend(&mut chart, &[des, act])?;
+        }
+        Ok(())
+    }
+}
+
 struct StepFigure<'a>(JointData<'a>);
 
 impl Figure for StepFigure<'_> {
@@ -398,21 +423,8 @@ impl Figure for StepFigure<'_> {
     where
         DB::ErrorType: 'static,
     {
-        let d = &self.0;
-        let body = titled(root, d.title)?;
-        for (j, panel) in body.split_evenly((3, 1)).iter().enumerate() {
-            let mut chart = new_chart(panel, d.time_range(), d.angle_range(j..j + 1))?;
-            draw_mesh(&mut chart, "t (s)", &format!("θ{} (rad)", j + 1))?;
-            let color = JOINT_COLORS[j];
-            let (des, act) = (d.points(d.q_des, j), d.points(d.q, j));
-            draw_pair(
-                &mut chart,
-                ("desired", color, &des),
-                ("actual", color, &act),
-            )?;
-            draw_legend(&mut chart, &[des, act])?;
-        }
-        Ok(())
+        let y_label = |j| format!("θ{j} (rad)");
+        self.0.draw_per_joint(root, y_label, ("desired", "actual"))
     }
 }
 
@@ -424,21 +436,9 @@ impl Figure for TorqueFigure<'_> {
     where
         DB::ErrorType: 'static,
     {
-        let d = &self.0;
-        let body = titled(root, d.title)?;
-        for (j, panel) in body.split_evenly((3, 1)).iter().enumerate() {
-            let mut chart = new_chart(panel, d.time_range(), d.angle_range(j..j + 1))?;
-            draw_mesh(&mut chart, "t (s)", &format!("τ{} (N·m)", j + 1))?;
-            let color = JOINT_COLORS[j];
-            let (predicted, measured) = (d.points(d.q_des, j), d.points(d.q, j));
-            draw_pair(
-                &mut chart,
-                ("predicted", color, &predicted),
-                ("measured", color, &measured),
-            )?;
-            draw_legend(&mut chart, &[predicted, measured])?;
-        }
-        Ok(())
+        let y_label = |j| format!("τ{j} (N·m)");
+        self.0
+            .draw_per_joint(root, y_label, ("predicted", "measured"))
     }
 }
 

@@ -4,7 +4,7 @@
 //! Run as root on Linux: `cargo bench -p armd --bench suite` (about 18 minutes; writes
 //! `BENCHMARKS.md` at the repository root), `-- --quick` (a smoke run of about 5 minutes;
 //! writes `target/BENCHMARKS-quick.md`), `-- --only
-//! sim,cycle,codec,delivery,latency,serial,robustness,logger` for some sections, `-- --out
+//! sim,cycle,codec,delivery,latency,serial,robustness,logger,identify` for some sections, `-- --out
 //! PATH` for another report path. Installs rt-tests (cyclictest) with apt-get if missing;
 //! builds `armctl`, `arm-vdev`, `arm-traj` and `arm-logger` (release) first.
 
@@ -13,6 +13,7 @@ mod context;
 mod cycle;
 mod cyclic;
 mod delivery;
+mod identify;
 mod latency;
 mod logger;
 mod misses;
@@ -37,7 +38,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
 
-const SECTIONS: [&str; 8] = [
+const SECTIONS: [&str; 9] = [
     "latency",
     "cycle",
     "delivery",
@@ -46,6 +47,7 @@ const SECTIONS: [&str; 8] = [
     "serial",
     "robustness",
     "logger",
+    "identify",
 ];
 
 /// How much each section measures.
@@ -61,6 +63,7 @@ struct Opts {
     serial: serial::Settings,
     robustness: robustness::Settings,
     logger: logger::Settings,
+    identify: identify::Settings,
 }
 
 impl Opts {
@@ -90,6 +93,10 @@ impl Opts {
                     moves: 4,
                 },
                 logger: logger::Settings { rounds: 1, secs: 3 },
+                identify: identify::Settings {
+                    period_s: 5,
+                    periods: 2,
+                },
             }
         } else {
             Opts {
@@ -120,6 +127,10 @@ impl Opts {
                 logger: logger::Settings {
                     rounds: 3,
                     secs: 10,
+                },
+                identify: identify::Settings {
+                    period_s: 10,
+                    periods: 3,
                 },
             }
         };
@@ -278,7 +289,7 @@ fn prepare(o: &Opts, ctx: &mut Vec<String>) {
                 .status();
         }
     }
-    if ["latency", "serial", "robustness", "logger"]
+    if ["latency", "serial", "robustness", "logger", "identify"]
         .iter()
         .any(|s| o.runs(s))
     {
@@ -366,6 +377,9 @@ fn run(o: &Opts, prefix: &str, ctx: &mut Vec<String>) -> Vec<Row> {
     });
     section("logger", ctx, &mut |ctx| {
         rows.extend(logger::rows(prefix, o.logger, ctx));
+    });
+    section("identify", ctx, &mut |ctx| {
+        rows.extend(identify::rows(prefix, o.identify, ctx));
     });
     rows
 }

@@ -9,8 +9,11 @@
 
 use biquad::{Biquad, Coefficients, DirectForm2Transposed, ToHertz, Type, Q_BUTTERWORTH_F64};
 
-/// Default cut-off of the zero-phase filter, Hz.
-pub const DEFAULT_CUTOFF_HZ: f64 = 20.0;
+/// Default cut-off of the zero-phase filter, Hz. Measured on the live daemon's logs
+/// (docs/identification.md, "Choosing the cut-off"): 30 Hz predicted the validation torque
+/// best; lower cut-offs take away the feedback torque's content, higher ones let the
+/// encoder noise through the second difference.
+pub const DEFAULT_CUTOFF_HZ: f64 = 30.0;
 
 /// The zero-phase Butterworth low-pass for one sampling rate.
 #[derive(Debug, Clone, Copy)]
@@ -51,8 +54,8 @@ impl Filter {
         })
     }
 
-    /// Samples dropped at each end of a filtered segment: 2 fs / fc (100 at 1 kHz and
-    /// 20 Hz, about nine time constants of the filter's slowest pole pair).
+    /// Samples dropped at each end of a filtered segment: 2 fs / fc (67 at 1 kHz and
+    /// 30 Hz, about nine time constants of the filter's slowest pole pair).
     pub fn trim(&self) -> usize {
         (2.0 * self.fs_hz / self.cutoff_hz).ceil() as usize
     }

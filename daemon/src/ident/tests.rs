@@ -157,7 +157,7 @@ fn noisy_logs_land_within_the_stated_bounds() {
             id.params[j]
         );
     }
-    // The filter passes about 20 Hz of the noise's 500 Hz: 0.02 × √(2·20/500) ≈ 0.006.
+    // The filter passes about 30 Hz of the noise's 500 Hz: 0.02 × √(2·30/500) ≈ 0.007.
     assert!(
         id.fit_rms_nm.iter().all(|r| *r > 0.002 && *r < 0.02),
         "{:?}",

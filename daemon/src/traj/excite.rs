@@ -43,6 +43,7 @@
 use super::{Setpoint, TrajError, Trajectory};
 use crate::model::regressor::{regressor, PARAMS};
 use crate::model::{ArmModel, Kinematics};
+use crate::supervisor::Limits;
 use crate::{Cartesian, Joints};
 use armd_config::Config;
 use nalgebra::{SMatrix, SymmetricEigen};
@@ -105,6 +106,17 @@ impl Default for ExciteParams {
 }
 
 impl ExciteParams {
+    /// The parameters as the clients' command lines give them (`harmonics` as a `u32`).
+    pub fn new(seed: u64, period_s: f64, harmonics: u32, periods: u32, amplitude: f64) -> Self {
+        Self {
+            seed,
+            period_s,
+            harmonics: harmonics as usize,
+            periods,
+            amplitude,
+        }
+    }
+
     pub fn validate(&self) -> Result<(), ExciteError> {
         let bad = |m: String| Err(ExciteError::Invalid(m));
         if !(self.period_s.is_finite() && self.period_s > 0.0) {
@@ -203,18 +215,18 @@ pub enum ExciteError {
 
 impl Envelope {
     pub fn from_config(cfg: &Config) -> Self {
-        let l = &cfg.limits;
+        let l = Limits::from_config(cfg);
         Self {
-            q_min: l.q_min_rad.into(),
-            q_max: l.q_max_rad.into(),
-            qd_max: l.qd_max_rad_s.into(),
-            qdd_stop: l.qdd_stop_rad_s2.into(),
+            q_min: l.q_min,
+            q_max: l.q_max,
+            qd_max: l.qd_max,
+            qdd_stop: l.qdd_stop,
             tau_max: cfg.controller.tau_max_nm.into(),
-            safe_min_in: l.safe_min_in.into(),
-            safe_max_in: l.safe_max_in.into(),
+            safe_min_in: l.safe_min_in,
+            safe_max_in: l.safe_max_in,
             model: ArmModel::from_config(&cfg.model),
             kinematics: Kinematics::new(cfg.model.link_length_in),
-            dt_s: cfg.period_s(),
+            dt_s: l.period_s,
         }
     }
 

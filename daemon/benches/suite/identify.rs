@@ -7,6 +7,7 @@
 
 use crate::procs::{self, Proc};
 use crate::report::{self, Row};
+use crate::serial;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -92,16 +93,70 @@ fn arm_traj(prefix: &str, config: &Path, args: &[&str]) -> Result<Value, String>
     run_json(&mut cmd, &format!("arm-traj {args:?}"))
 }
 
+/// What the daemon drives: the built-in simulator, or arm-vdev (this binary) behind a
+/// pseudo-terminal, both integrating the configuration's `[plant.truth]`.
+#[derive(Clone)]
+enum Link {
+    Sim,
+    Serial(PathBuf),
+}
+
+impl Link {
+    fn name(&self) -> &'static str {
+        match self {
+            Link::Sim => "sim",
+            Link::Serial(_) => "serial, arm-vdev",
+        }
+    }
+}
+
+/// A running daemon and, on the serial link, its device.
+struct Daemon {
+    armd: Proc,
+    vdev: Option<serial::Vdev>,
+}
+
+impl Daemon {
+    fn stop(self) {
+        let _ = self.armd.terminate(Duration::from_secs(5));
+        if let Some(v) = self.vdev {
+            let _ = v.stop();
+        }
+    }
+}
+
 /// armd as shipped (FIFO 80, pinned) with `config`, up and publishing.
-fn daemon(prefix: &str, config: &Path) -> Proc {
-    let armd = procs::spawn_armd(prefix, &["--config".into(), config.display().to_string()]);
+fn daemon(prefix: &str, config: &Path, link: &Link) -> Daemon {
+    let mut extra = vec!["--config".to_string(), config.display().to_string()];
+    let vdev = match link {
+        Link::Sim => None,
+        Link::Serial(bin) => {
+            // A real board does not share the host's CPUs: the device runs at SCHED_FIFO
+            // (below armd's 80) with the longest watchdog armd accepts
+            // (serial.device_watchdog_max_ms), as this VM stalls a vCPU for tens of ms now
+            // and then and the 50 ms default trips on it (a device fault ends the run).
+            let cfg = config.display().to_string();
+            let v = serial::Vdev::start_with(
+                bin,
+                &["--config", &cfg, "--watchdog-ms", "100", "--priority", "70"],
+            );
+            extra.extend([
+                "--plant".into(),
+                "serial".into(),
+                "--port".into(),
+                v.path.clone(),
+            ]);
+            Some(v)
+        }
+    };
+    let armd = procs::spawn_armd(prefix, &extra);
     for _ in 0..100 {
         if armctl(prefix, &["status"]).is_ok() {
             break;
         }
         std::thread::sleep(Duration::from_millis(100));
     }
-    armd
+    Daemon { armd, vdev }
 }
 
 /// Records one excitation with arm-logger (CSV); returns the file.
@@ -169,8 +224,8 @@ type Tracked = Vec<(String, Result<f64, String>)>;
 
 /// The tracking cases on one daemon with `config`: each law on the circle and the
 /// figure-eight.
-fn track(prefix: &str, config: &Path, laws: &[&str]) -> Tracked {
-    let armd = daemon(prefix, config);
+fn track(prefix: &str, config: &Path, link: &Link, laws: &[&str]) -> Tracked {
+    let armd = daemon(prefix, config, link);
     let mut out = Vec::new();
     for law in laws {
         for traj in ["circle", "infinity"] {
@@ -186,13 +241,38 @@ fn track(prefix: &str, config: &Path, laws: &[&str]) -> Tracked {
             out.push((case, rms));
         }
     }
-    let _ = armd.terminate(Duration::from_secs(5));
+    armd.stop();
     out
 }
 
-/// The section's rows.
+/// The section's rows: the workflow on the built-in simulator, then through the serial
+/// link (arm-vdev with the truth; ctc only).
 pub fn rows(prefix: &str, s: Settings, ctx: &mut Vec<String>) -> Vec<Row> {
-    let dir = crate::target_dir().join(format!("bench-identify-{}", std::process::id()));
+    let mut rows = workflow(prefix, s, &Link::Sim, &["ctc", "model-ff"], ctx);
+    match serial::vdev_binary() {
+        Some(bin) => rows.extend(workflow(prefix, s, &Link::Serial(bin), &["ctc"], ctx)),
+        None => ctx.push("identify: serial not measured: no arm-vdev binary".into()),
+    }
+    rows
+}
+
+/// Excite, record, identify, track with the nominal, identified and true models.
+fn workflow(
+    prefix: &str,
+    s: Settings,
+    link: &Link,
+    laws: &[&str],
+    ctx: &mut Vec<String>,
+) -> Vec<Row> {
+    let dir = crate::target_dir().join(format!(
+        "bench-identify-{}-{}",
+        std::process::id(),
+        if matches!(link, Link::Sim) {
+            "sim"
+        } else {
+            "serial"
+        }
+    ));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("scratch directory");
     let (nominal, identified, truth) = (
@@ -203,20 +283,22 @@ pub fn rows(prefix: &str, s: Settings, ctx: &mut Vec<String>) -> Vec<Row> {
     std::fs::write(&nominal, plant()).expect("write nominal.toml");
     std::fs::write(&truth, oracle()).expect("write oracle.toml");
     ctx.push(format!(
-        "identify: armd as shipped (sim) on an arm whose [plant.truth] differs from [model] \
+        "identify ({}): armd as shipped on an arm whose [plant.truth] differs from [model] \
          (p {TRUE_P:?} vs {NOMINAL_P:?}, J1 {TRUE_J1} vs {NOMINAL_J1}, viscous \
          {TRUE_VISCOUS:?} vs {NOMINAL_VISCOUS:?}, Coulomb {TRUE_COULOMB:?} vs 0; 2^20-count \
          encoders, 2 µrad noise); excitation {} s × {} periods (arm-traj excite, pid-ff) \
          recorded by arm-logger (CSV), identified by armctl identify, validated on a second \
          excitation (seed 2); tracking = arm-traj's RMS tip error after the lead-in",
-        s.period_s, s.periods
+        link.name(),
+        s.period_s,
+        s.periods
     ));
-    let daemon_a = daemon(prefix, &nominal);
+    let daemon_a = daemon(prefix, &nominal, link);
     let logs = armctl(prefix, &["enable"])
         .and_then(|()| armctl(prefix, &["controller", "pid-ff"]))
         .and_then(|()| record(prefix, &nominal, &dir, 1, s))
         .and_then(|train| record(prefix, &nominal, &dir, 2, s).map(|check| (train, check)));
-    let _ = daemon_a.terminate(Duration::from_secs(5));
+    daemon_a.stop();
     let (train, check) = match logs {
         Ok(l) => l,
         Err(e) => {
@@ -242,19 +324,18 @@ pub fn rows(prefix: &str, s: Settings, ctx: &mut Vec<String>) -> Vec<Row> {
         }
     };
     ctx.push(format!("identify: armctl identify --json: {j}"));
-    let mut rows = identification_rows(&j);
-    let laws = ["ctc", "model-ff"];
+    let mut rows = identification_rows(&j, link);
     let runs = [
-        ("nominal", track(prefix, &nominal, &laws)),
-        ("identified", track(prefix, &identified, &laws)),
-        ("oracle", track(prefix, &truth, &laws)),
+        ("nominal", track(prefix, &nominal, link, laws)),
+        ("identified", track(prefix, &identified, link, laws)),
+        ("oracle", track(prefix, &truth, link, laws)),
     ];
-    let pid_ff = track(prefix, &nominal, &["pid-ff"]);
-    rows.extend(tracking_rows(&runs, &pid_ff, ctx));
+    let pid_ff = track(prefix, &nominal, link, &["pid-ff"]);
+    rows.extend(tracking_rows(&runs, &pid_ff, link, ctx));
     rows
 }
 
-fn identification_rows(j: &Value) -> Vec<Row> {
+fn identification_rows(j: &Value, link: &Link) -> Vec<Row> {
     let m = &j["model"];
     let mut inertial = floats(&m["p"]);
     inertial.push(m["j1_kg_m2"].as_f64().unwrap_or(f64::NAN));
@@ -273,7 +354,7 @@ fn identification_rows(j: &Value) -> Vec<Row> {
         .into_iter()
         .fold(0.0, f64::max);
     let row = |metric: &str, ours: String, reference: String, ratio: String, target: String| Row {
-        case: "identify (live, 1 kHz)".into(),
+        case: format!("identify ({}, live, 1 kHz)", link.name()),
         metric: metric.into(),
         ours,
         reference,
@@ -312,7 +393,12 @@ fn identification_rows(j: &Value) -> Vec<Row> {
     ]
 }
 
-fn tracking_rows(runs: &[(&str, Tracked); 3], pid_ff: &Tracked, ctx: &mut Vec<String>) -> Vec<Row> {
+fn tracking_rows(
+    runs: &[(&str, Tracked); 3],
+    pid_ff: &Tracked,
+    link: &Link,
+    ctx: &mut Vec<String>,
+) -> Vec<Row> {
     let mut rows = Vec::new();
     for (i, (case, _)) in runs[0].1.iter().enumerate() {
         let get = |k: usize| runs[k].1[i].1.clone();
@@ -324,7 +410,7 @@ fn tracking_rows(runs: &[(&str, Tracked); 3], pid_ff: &Tracked, ctx: &mut Vec<St
             }
         };
         let row = |metric: &str, reference: String, ratio: f64, target: String| Row {
-            case: format!("track {case}, identified model"),
+            case: format!("track {case} ({}), identified model", link.name()),
             metric: metric.into(),
             ours: format!("{identified:.5} in"),
             reference,
@@ -350,7 +436,7 @@ fn tracking_rows(runs: &[(&str, Tracked); 3], pid_ff: &Tracked, ctx: &mut Vec<St
     for (case, rms) in pid_ff {
         match rms {
             Ok(r) => rows.push(Row {
-                case: format!("track {case} (model-free reference)"),
+                case: format!("track {case} ({}, model-free reference)", link.name()),
                 metric: "RMS tip error".into(),
                 ours: format!("{r:.5} in"),
                 reference: "—".into(),

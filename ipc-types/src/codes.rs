@@ -216,4 +216,8 @@ pub mod flag {
     pub const CONTROL_HELD: u32 = 1 << 8;
     /// The last cycle overran its deadline.
     pub const OVERRAN: u32 = 1 << 9;
+    /// This cycle's measurement is not one new sample one period after the previous one:
+    /// none came (`q` is the previous reading again), or the plant's clock puts it more
+    /// than 0.1 period off (a late serial frame and the one after it, a skipped deadline).
+    pub const SAMPLE_OFF_GRID: u32 = 1 << 10;
 }

@@ -13,7 +13,7 @@
 //! The tests run one at a time (see `one_at_a_time`).
 
 use armd_client::Connection;
-use armd_ipc_types::{fault, Diagnostics, Mode, State};
+use armd_ipc_types::{fault, flag, Diagnostics, Mode, State};
 use armd_tests::stdout;
 use armd_tests::vdev::{
     diagnostics_until, dist_to, log_of, ok, one_at_a_time, states_until, states_until_on,
@@ -563,6 +563,17 @@ fn late_and_bursty_sensor_frames_are_not_motion_no_over_speed_and_the_estimate_s
     let holds = get(&stats, "late_holds");
     assert!(holds >= 20, "{stats}");
     assert!(get(&stats, "late_frames") >= holds * 20, "{stats}");
+    // Each held answer left a cycle without a new measurement, and each burst's newest
+    // sample came several periods after the last: flagged for whoever differentiates the
+    // logged angles (armctl identify leaves those rows out).
+    let off_grid = window
+        .iter()
+        .filter(|s| s.flags & flag::SAMPLE_OFF_GRID != 0)
+        .count() as u64;
+    assert!(
+        off_grid >= holds * 10,
+        "{off_grid} states flagged off the sample grid in {holds} holds"
+    );
     assert!(vdev.try_event("stall_end").is_some());
     assert_eq!((d.link.timeouts, d.link.reconnects), (0, 0));
 }

@@ -47,6 +47,9 @@ pub struct Extracted {
     pub other_mode: usize,
     /// Rows with a non-finite q or τ.
     pub non_finite: usize,
+    /// Rows whose q is not a new measurement one period after the previous row's
+    /// (`flags` has `SAMPLE_OFF_GRID`: a late serial frame and the one after it).
+    pub off_grid: usize,
     /// Breaks in seq or time between valid rows.
     pub gaps: usize,
     /// Whether the log has `mode` and `faults` columns (arm-logger's; `armctl sim`'s has not).
@@ -118,7 +121,8 @@ impl fmt::Display for IdentError {
 impl std::error::Error for IdentError {}
 
 /// The valid rows of one log (header names and rows of numbers), split into segments at
-/// every skipped row and every break in `seq` (when present) or in time (a step more than
+/// every skipped row (faulted, not commanding torque, not finite, or flagged off the
+/// sample grid where the log has `flags`) and every break in `seq` (when present) or in time (a step more than
 /// 1.5 × the log's median step, or not forward).
 pub fn extract(file: &str, header: &[String], rows: &[Vec<f64>]) -> Result<Extracted, IdentError> {
     let col = |name: &str| header.iter().position(|h| h == name);
@@ -130,6 +134,7 @@ pub fn extract(file: &str, header: &[String], rows: &[Vec<f64>]) -> Result<Extra
         })?;
     }
     let (mode, faults, seq) = (col("mode"), col("faults"), col("seq"));
+    let flags = col("flags");
     let mut out = Extracted {
         rows: rows.len(),
         has_status: mode.is_some() && faults.is_some(),
@@ -162,6 +167,12 @@ pub fn extract(file: &str, header: &[String], rows: &[Vec<f64>]) -> Result<Extra
         } else if values.iter().any(|v| !v.is_finite()) {
             out.non_finite += 1;
             true
+        } else if flags.is_some_and(|f| off_grid(row[f])) {
+            // A repeated reading differentiates to a stop and the next one to a jump: one
+            // such spike through the filter biases the inertias (measured on the serial
+            // link: p1 5 % low from 83 late frames in 30 s).
+            out.off_grid += 1;
+            true
         } else {
             false
         };
@@ -189,12 +200,20 @@ pub fn extract(file: &str, header: &[String], rows: &[Vec<f64>]) -> Result<Extra
         return Err(IdentError::NothingValid {
             file: file.to_string(),
             detail: format!(
-                "{} rows: {} faulted, {} in a mode other than hold/tracking/moving, {} not finite",
-                out.rows, out.faulted, out.other_mode, out.non_finite
+                "{} rows: {} faulted, {} in a mode other than hold/tracking/moving, {} not \
+                 finite, {} off the sample grid",
+                out.rows, out.faulted, out.other_mode, out.non_finite, out.off_grid
             ),
         });
     }
     Ok(out)
+}
+
+/// Whether a `flags` value has `SAMPLE_OFF_GRID` (a log writes the u32 as a number).
+fn off_grid(flags: f64) -> bool {
+    flags.is_finite()
+        && flags >= 0.0
+        && (flags as u64) & u64::from(armd_ipc_types::flag::SAMPLE_OFF_GRID) != 0
 }
 
 fn median(mut v: Vec<f64>) -> Option<f64> {

@@ -269,11 +269,12 @@ fn logs_without_a_needed_column_are_named() {
 }
 
 #[test]
-fn faulted_rows_and_other_modes_are_skipped_and_split_segments() {
+fn faulted_other_mode_and_off_grid_rows_are_skipped_and_split_segments() {
     let h = header(&[
-        "t", "seq", "mode", "q1", "q2", "q3", "tau1", "tau2", "tau3", "faults",
+        "t", "seq", "mode", "q1", "q2", "q3", "tau1", "tau2", "tau3", "faults", "flags",
     ]);
-    let row = |k: usize, mode: f64, faults: f64| {
+    let held = f64::from(armd_ipc_types::flag::CONTROL_HELD);
+    let row = |k: usize, mode: f64, faults: f64, flags: f64| {
         vec![
             k as f64 * DT,
             k as f64,
@@ -285,18 +286,26 @@ fn faulted_rows_and_other_modes_are_skipped_and_split_segments() {
             2.0,
             3.0,
             faults,
+            flags,
         ]
     };
-    let mut rows: Vec<Vec<f64>> = (0..10).map(|k| row(k, 2.0, 0.0)).collect();
-    rows[3] = row(3, 4.0, 8.0); // faulted
-    rows[6] = row(6, 0.0, 0.0); // disabled
+    let mut rows: Vec<Vec<f64>> = (0..13).map(|k| row(k, 2.0, 0.0, held)).collect();
+    rows[3] = row(3, 4.0, 8.0, held); // faulted
+    rows[6] = row(6, 0.0, 0.0, 0.0); // disabled
+    // A late frame and the one after it: off the sample grid, whatever else is set.
+    let off = f64::from(armd_ipc_types::flag::SAMPLE_OFF_GRID);
+    rows[10] = row(10, 2.0, 0.0, off + held);
+    rows[11] = row(11, 2.0, 0.0, off);
     rows.remove(8); // a lost sample: seq 7 → 9
     let x = extract("log.csv", &h, &rows).unwrap();
-    assert_eq!((x.rows, x.faulted, x.other_mode, x.gaps), (9, 1, 1, 1));
+    assert_eq!(
+        (x.rows, x.faulted, x.other_mode, x.off_grid, x.gaps),
+        (12, 1, 1, 2, 1)
+    );
     let lens: Vec<usize> = x.segments.iter().map(|s| s.t.len()).collect();
-    assert_eq!(lens, [3, 2, 1, 1]);
+    assert_eq!(lens, [3, 2, 1, 1, 1]);
     assert!(x.has_status);
-    let all_faulted: Vec<Vec<f64>> = (0..5).map(|k| row(k, 4.0, 1.0)).collect();
+    let all_faulted: Vec<Vec<f64>> = (0..5).map(|k| row(k, 4.0, 1.0, 0.0)).collect();
     let e = extract("log.csv", &h, &all_faulted).unwrap_err();
     assert!(e.to_string().contains("5 faulted"), "{e}");
 }

@@ -24,6 +24,10 @@ use armd_ipc_types::Mode;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
+/// How far (in periods) a measurement's interval may be from one period and still be on
+/// the grid: a device's clock jitters by microseconds; a late frame is a whole period off.
+const OFF_GRID_TOLERANCE: f64 = 0.1;
+
 /// Counters of the command service.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct CommandCounters {
@@ -54,6 +58,9 @@ pub struct Daemon<P> {
     out: ControlOutput,
     was_enabled: bool,
     at_limit: u32,
+    /// This cycle's measurement is not one new sample one period after the previous one
+    /// (`flag::SAMPLE_OFF_GRID`).
+    off_grid: bool,
     seq: u64,
     overruns: u64,
     last_cycle_ns: u64,
@@ -92,6 +99,7 @@ impl<P: Plant> Daemon<P> {
             },
             was_enabled: false,
             at_limit: 0,
+            off_grid: false,
             seq: 0,
             overruns: 0,
             last_cycle_ns: 0,
@@ -164,6 +172,9 @@ impl<P: Plant> Daemon<P> {
         if periods > 0.0 {
             self.qd = self.core.estimate_over(&self.q, periods);
         }
+        // Said in the state, so that a consumer differentiating the logged q (armctl
+        // identify) can leave out the rows that are not on the period grid.
+        self.off_grid = (periods - 1.0).abs() > OFF_GRID_TOLERANCE;
         self.at_limit = self.sup.check_state(t, &self.q, &self.qd);
         t
     }

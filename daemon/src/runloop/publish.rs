@@ -47,6 +47,9 @@ impl<P: Plant> Daemon<P> {
         if tick.missed > 0 {
             flags |= flag::OVERRAN;
         }
+        if self.off_grid {
+            flags |= flag::SAMPLE_OFF_GRID;
+        }
         let traj = self.sup.traj_status();
         State {
             seq: self.seq,

@@ -117,3 +117,50 @@ fn while_a_client_holds_control_only_its_token_changes_the_arm_and_e_stop_is_any
         }
     }
 }
+
+/// A plant with its own clock that reports a scripted interval per read.
+struct Clocked(Joints, std::vec::IntoIter<Option<f64>>);
+
+impl Plant for Clocked {
+    fn read(&mut self) -> Result<SensorReading, PlantError> {
+        Ok(SensorReading {
+            q: self.0,
+            periods: self.1.next().flatten(),
+        })
+    }
+    fn write(&mut self, _: &Joints, _: bool) -> Result<(), PlantError> {
+        Ok(())
+    }
+}
+
+#[test]
+fn a_measurement_off_the_period_grid_is_flagged_in_the_state() {
+    use armd_ipc_types::flag::SAMPLE_OFF_GRID;
+    let cfg = Config::default();
+    let q0 = Joints::from(cfg.plant.initial_q_rad);
+    // On the grid: the loop's own (None), one device period, its µs jitter. Off: a late
+    // frame (nothing new), the one after it (three periods of motion), 20 % off.
+    let script = [None, Some(1.0), Some(1.05), Some(0.0), Some(3.0), Some(0.8)];
+    let want = [false, false, false, true, true, true];
+    let mut d = Daemon::new(&cfg, Clocked(q0, script.to_vec().into_iter()), q0, 1);
+    for (k, off) in want.into_iter().enumerate() {
+        let tick = Tick {
+            deadline_ns: (k as u64 + 1) * 1_000_000,
+            woke_ns: (k as u64 + 1) * 1_000_000,
+            latency_ns: 0,
+            missed: 0,
+        };
+        d.sense(&tick);
+        let flags = d.state(&tick).flags;
+        assert_eq!(flags & SAMPLE_OFF_GRID != 0, off, "read {k}: {:?}", script[k]);
+    }
+    // A skipped deadline on the loop's own grid: the row is two periods after the last.
+    let late = Tick {
+        deadline_ns: 9_000_000,
+        woke_ns: 9_000_000,
+        latency_ns: 0,
+        missed: 1,
+    };
+    d.sense(&late);
+    assert_ne!(d.state(&late).flags & SAMPLE_OFF_GRID, 0);
+}

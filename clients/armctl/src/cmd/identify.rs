@@ -81,12 +81,13 @@ fn samples(logs: &[std::path::PathBuf], cutoff_hz: f64) -> anyhow::Result<Vec<Sa
         let name = path.display().to_string();
         let table = read_log(path)?;
         let x = ident::extract(&name, &table.header, &table.rows).map_err(input_error)?;
-        let skipped = x.faulted + x.other_mode + x.non_finite;
+        let skipped = x.faulted + x.other_mode + x.non_finite + x.off_grid;
         if skipped > 0 || x.gaps > 0 {
             eprintln!(
                 "armctl identify: {name}: skipped {skipped} of {} rows ({} faulted, {} in a mode \
-                 other than hold/tracking/moving, {} not finite); {} gaps in seq or time",
-                x.rows, x.faulted, x.other_mode, x.non_finite, x.gaps
+                 other than hold/tracking/moving, {} not finite, {} off the sample grid); {} \
+                 gaps in seq or time",
+                x.rows, x.faulted, x.other_mode, x.non_finite, x.off_grid, x.gaps
             );
         }
         if !x.has_status {

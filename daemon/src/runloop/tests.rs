@@ -119,9 +119,9 @@ fn while_a_client_holds_control_only_its_token_changes_the_arm_and_e_stop_is_any
 }
 
 /// A plant with its own clock that reports a scripted interval per read.
-struct Clocked(Joints, std::vec::IntoIter<Option<f64>>);
+struct Clocked<I>(Joints, I);
 
-impl Plant for Clocked {
+impl<I: Iterator<Item = Option<f64>>> Plant for Clocked<I> {
     fn read(&mut self) -> Result<SensorReading, PlantError> {
         Ok(SensorReading {
             q: self.0,
@@ -142,7 +142,7 @@ fn a_measurement_off_the_period_grid_is_flagged_in_the_state() {
     // frame (nothing new), the one after it (three periods of motion), 20 % off.
     let script = [None, Some(1.0), Some(1.05), Some(0.0), Some(3.0), Some(0.8)];
     let want = [false, false, false, true, true, true];
-    let mut d = Daemon::new(&cfg, Clocked(q0, script.to_vec().into_iter()), q0, 1);
+    let mut d = Daemon::new(&cfg, Clocked(q0, script.into_iter()), q0, 1);
     for (k, off) in want.into_iter().enumerate() {
         let tick = Tick {
             deadline_ns: (k as u64 + 1) * 1_000_000,

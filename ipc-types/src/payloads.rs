@@ -4,6 +4,7 @@
 //! Angles are rad, speeds rad/s, torques N·m, Cartesian positions inches, times ns on the
 //! daemon's CLOCK_MONOTONIC.
 
+#[cfg(feature = "iceoryx2")]
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Fixed-size text, NUL-padded UTF-8.
@@ -27,9 +28,9 @@ pub fn text_str(t: &[u8]) -> std::borrow::Cow<'_, str> {
 }
 
 /// Daemon → clients, every cycle, on `<prefix>state`.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("armd::State"))]
 #[repr(C)]
-#[type_name("armd::State")]
 pub struct State {
     /// Cycle counter, +1 per cycle; a gap means the subscriber lost samples.
     pub seq: u64,
@@ -80,9 +81,9 @@ pub struct State {
 }
 
 /// Client in control → daemon, on `<prefix>setpoint`. The newest valid sample wins each cycle.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("armd::Setpoint"))]
 #[repr(C)]
-#[type_name("armd::Setpoint")]
 pub struct Setpoint {
     /// The control token from `take-control`.
     pub token: u64,
@@ -97,9 +98,9 @@ pub struct Setpoint {
 /// with the daemon-clock time it applies at and sent ahead of time. The daemon buffers the
 /// points and interpolates between them in the loop (quintic in q, q̇, q̈), so a client that
 /// is late by less than its look-ahead changes nothing.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("armd::TrajectoryPoint"))]
 #[repr(C)]
-#[type_name("armd::TrajectoryPoint")]
 pub struct TrajectoryPoint {
     /// The control token from `take-control`.
     pub token: u64,
@@ -117,9 +118,9 @@ pub struct TrajectoryPoint {
 }
 
 /// Client → daemon request on `<prefix>command`.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("armd::Command"))]
 #[repr(C)]
-#[type_name("armd::Command")]
 pub struct Command {
     /// Control token, where the command needs one.
     pub token: u64,
@@ -151,9 +152,9 @@ impl Default for Command {
 }
 
 /// Daemon → client response to a [`Command`].
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("armd::Reply"))]
 #[repr(C)]
-#[type_name("armd::Reply")]
 pub struct Reply {
     /// The control token (take-control), else 0.
     pub token: u64,
@@ -200,9 +201,9 @@ impl Default for Reply {
 
 /// Daemon → clients on `<prefix>events` (pub/sub); each is also notified on the event
 /// service of the same name, so clients can sleep on a WaitSet.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("armd::Event"))]
 #[repr(C)]
-#[type_name("armd::Event")]
 pub struct Event {
     pub seq: u64,
     pub t_ns: u64,
@@ -258,9 +259,9 @@ pub const HIST_EDGES_US: [u32; HIST_BINS] = [
 
 /// Daemon → clients at `daemon.diagnostics_hz`, on `<prefix>diagnostics`. Counters are
 /// totals since start; histograms too.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("armd::Diagnostics"))]
 #[repr(C)]
-#[type_name("armd::Diagnostics")]
 pub struct Diagnostics {
     pub t_ns: u64,
     pub cycles: u64,
@@ -303,9 +304,9 @@ pub struct Diagnostics {
 }
 
 /// Counters of the serial link, totals since start (part of [`Diagnostics`]).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("armd::LinkCounters"))]
 #[repr(C)]
-#[type_name("armd::LinkCounters")]
 pub struct LinkCounters {
     /// Valid sensor frames received.
     pub sensor_frames: u64,

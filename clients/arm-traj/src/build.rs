@@ -3,16 +3,16 @@
 
 use crate::cli::{Kind, PathArgs};
 use crate::file::{self, Columns};
-use armd::metrics::{TrackingAccumulator, TrackingMetrics};
-use armd::model::Kinematics;
-use armd::sim::Simulation;
-use armd::supervisor::{path_within_limits, Limits, TrajPoint};
-use armd::traj::excite::{Design, Envelope};
-use armd::traj::{
+use armd_core::metrics::{TrackingAccumulator, TrackingMetrics};
+use armd_core::model::Kinematics;
+use armd_core::sim::Simulation;
+use armd_core::supervisor::{path_within_limits, Limits, TrajPoint};
+use armd_core::traj::excite::{Design, Envelope};
+use armd_core::traj::{
     CartesianPath, Excitation, ExciteParams, LeadIn, PolySegments, Setpoint, ThreePoint, TrajError,
     Trajectory,
 };
-use armd::{Cartesian, Joints};
+use armd_core::{Cartesian, Joints};
 use armd_config::{Config, ControllerKind, DerivativeKind};
 
 /// A trajectory ready to stream: the lead-in from the held pose, then the motion proper.

@@ -1,6 +1,6 @@
 //! The command-line interface. Names and flags here are arm-traj's public interface.
 
-use armd::traj::ExciteParams;
+use armd_core::traj::ExciteParams;
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 

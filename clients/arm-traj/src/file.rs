@@ -1,8 +1,8 @@
 //! Waypoint files: CSV rows `t,q1,q2,q3` (rad) or `t,x,y,z` (inches), and the smooth
 //! interpolation through them.
 
-use armd::traj::{Order, PolySegments, Setpoint, TrajError, Waypoint};
-use armd::Joints;
+use armd_core::traj::{Order, PolySegments, Setpoint, TrajError, Waypoint};
+use armd_core::Joints;
 
 /// What the three value columns hold.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -133,7 +133,7 @@ pub fn spline(t: &[f64], points: &[[f64; 3]]) -> Result<PolySegments, TrajError>
 #[cfg(test)]
 mod tests {
     use super::*;
-    use armd::traj::Trajectory;
+    use armd_core::traj::Trajectory;
 
     #[test]
     fn headers_decide_the_columns_and_times_start_at_zero() {

@@ -9,7 +9,7 @@ mod report;
 mod stream;
 
 use anyhow::Context;
-use armd::Joints;
+use armd_core::Joints;
 use armd_config::{Config, ControllerKind};
 use armd_ipc_types::ControllerCode;
 use clap::Parser;
@@ -138,7 +138,7 @@ fn pacing(cli: &cli::Cli, cfg: &Config) -> Result<stream::Pacing, String> {
         ));
     }
     let points = cli.lookahead_s * cli.point_hz;
-    let capacity = armd::supervisor::TRAJ_CAPACITY as f64;
+    let capacity = armd_core::supervisor::TRAJ_CAPACITY as f64;
     // A margin for the points in flight, which count against the buffer too.
     if points > capacity - 64.0 {
         return Err(format!(

@@ -1,9 +1,9 @@
 //! The run's measurements and the final report: a table, or one JSON object.
 
 use crate::build::{Plan, Prediction, StepInfo};
-use armd::metrics::{step_metrics, StepMetrics, TrackingAccumulator, TrackingMetrics};
-use armd::model::Kinematics;
-use armd::Joints;
+use armd_core::metrics::{step_metrics, StepMetrics, TrackingAccumulator, TrackingMetrics};
+use armd_core::model::Kinematics;
+use armd_core::Joints;
 use armd_ipc_types::State;
 use serde_json::{json, Value};
 

@@ -5,9 +5,9 @@ use crate::build::Plan;
 use crate::report::Run;
 use crate::{input_error, CLIENT_NAME};
 use anyhow::{anyhow, bail, Context};
-use armd::model::Kinematics;
-use armd::traj::Setpoint;
-use armd::Joints;
+use armd_core::model::Kinematics;
+use armd_core::traj::Setpoint;
+use armd_core::Joints;
 use armd_client::{
     check, command, fault_names, mode_text, release_control, take_control, Connection,
     EventSubscriber, StateSubscriber, TrajectoryPublisher,

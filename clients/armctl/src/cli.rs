@@ -1,6 +1,6 @@
 //! The command-line interface. Names and flags here are armctl's public interface.
 
-use armd::traj::ExciteParams;
+use armd_core::traj::ExciteParams;
 use armd_client::args;
 use armd_config::ControllerKind;
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand, ValueEnum};
@@ -263,10 +263,10 @@ pub struct IdentifyArgs {
     #[arg(long, value_name = "BASE.toml")]
     pub config: Option<PathBuf>,
     /// Cut-off of the zero-phase Butterworth low-pass on q and τ, Hz.
-    #[arg(long, value_name = "HZ", value_parser = args::positive, default_value_t = armd::ident::filter::DEFAULT_CUTOFF_HZ)]
+    #[arg(long, value_name = "HZ", value_parser = args::positive, default_value_t = armd_core::ident::filter::DEFAULT_CUTOFF_HZ)]
     pub cutoff_hz: f64,
     /// Refuse when the condition number of the column-scaled regressor exceeds this.
-    #[arg(long, value_name = "K", value_parser = args::positive, default_value_t = armd::ident::DEFAULT_MAX_CONDITION)]
+    #[arg(long, value_name = "K", value_parser = args::positive, default_value_t = armd_core::ident::DEFAULT_MAX_CONDITION)]
     pub max_condition: f64,
     /// Print one JSON object.
     #[arg(long)]

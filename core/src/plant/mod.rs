@@ -1,12 +1,11 @@
-//! What the control loop drives. One trait; the simulated plant and the serial link.
+//! What the control loop drives: one trait, and the simulated plant. The serial link's
+//! plant is the daemon's (`armd::plant::SerialPlant`): it does I/O.
 //!
 //! Both methods run in the real-time cycle: implementations must not allocate, and block only
 //! on their own device I/O.
 
-pub mod serial;
 mod sim;
 
-pub use serial::SerialPlant;
 pub use sim::SimPlant;
 
 use crate::Joints;

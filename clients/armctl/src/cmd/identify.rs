@@ -1,13 +1,13 @@
 //! `armctl identify`: the model's parameters from logged motion. The math is
-//! `armd::ident`; this reads the logs, prints the result and writes the configuration.
+//! `armd_core::ident`; this reads the logs, prints the result and writes the configuration.
 
 use super::input_error;
 use super::plot_csv::read_log;
 use crate::cli::IdentifyArgs;
 use crate::plot;
 use anyhow::Context;
-use armd::ident::report::{self, ModelValues};
-use armd::ident::{self, estimate, Identification, Options, Sample};
+use armd_core::ident::report::{self, ModelValues};
+use armd_core::ident::{self, estimate, Identification, Options, Sample};
 use armd_client::outln;
 use armd_config::Config;
 use serde_json::{json, Value};

@@ -1,8 +1,8 @@
 //! `armctl ik` and `armctl fk`.
 
 use super::input_error;
-use armd::model::Kinematics;
-use armd::{Cartesian, Joints};
+use armd_core::model::Kinematics;
+use armd_core::{Cartesian, Joints};
 use armd_client::outln;
 use serde_json::json;
 

@@ -3,11 +3,11 @@
 
 use super::{input_error, sim_output};
 use crate::cli::{SimArgs, TrajKind};
-use armd::model::Kinematics;
-use armd::sim::{Sample, Simulation};
-use armd::traj::excite::Envelope;
-use armd::traj::{CartesianPath, Excitation, Hold, LeadIn, PolySegments, ThreePoint, Trajectory};
-use armd::{Cartesian, Joints};
+use armd_core::model::Kinematics;
+use armd_core::sim::{Sample, Simulation};
+use armd_core::traj::excite::Envelope;
+use armd_core::traj::{CartesianPath, Excitation, Hold, LeadIn, PolySegments, ThreePoint, Trajectory};
+use armd_core::{Cartesian, Joints};
 use armd_config::{Config, ControllerKind, DerivativeKind};
 
 /// Samples are kept for metrics and plots: bound them (10⁷ × ~300 B = 3 GB).

@@ -5,7 +5,7 @@ use super::input_error;
 use super::live::{connect, timeout};
 use crate::cli::StepArgs;
 use anyhow::{anyhow, bail};
-use armd::metrics::step_metrics;
+use armd_core::metrics::step_metrics;
 use armd_client::{check, command, move_joint, outln, set_gains, Connection, Gains};
 use armd_ipc_types::{CommandCode, Mode, Reply, State};
 use serde_json::json;

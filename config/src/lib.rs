@@ -13,6 +13,7 @@
 mod error;
 mod types;
 mod validate;
+mod wire;
 
 pub use error::ConfigError;
 pub use types::*;
@@ -47,8 +48,21 @@ impl Config {
         Self::from_toml_str(&text, &path.display().to_string())
     }
 
-    /// The control period in seconds.
-    pub fn period_s(&self) -> f64 {
-        1.0 / f64::from(self.loop_.rate_hz)
+    /// The control period in ns: the loop's deadlines are this far apart. The one
+    /// definition ([`period_ns_at`]); everything on the loop's grid takes it from here.
+    pub fn period_ns(&self) -> u64 {
+        period_ns_at(self.loop_.rate_hz)
     }
+
+    /// The control period in seconds: [`Config::period_ns`] as seconds.
+    pub fn period_s(&self) -> f64 {
+        self.period_ns() as f64 / 1e9
+    }
+}
+
+/// The period of a loop at `rate_hz`, ns, truncated to whole ns (at 1500 Hz 666 666 ns;
+/// a rounded copy elsewhere would differ by 1 ns at 600, 1500 or 6000 Hz). 0 Hz gives
+/// 1 s, so that a caller never divides by zero (validation refuses 0 Hz).
+pub fn period_ns_at(rate_hz: u32) -> u64 {
+    1_000_000_000 / u64::from(rate_hz.max(1))
 }

@@ -19,6 +19,8 @@
 //! downward, hanging at rest is (θ2, θ3) = (π, π/2); Cartesian positions are inches with the
 //! origin at the shoulder axis and z up.
 
+#![deny(missing_docs)]
+
 pub mod control;
 pub mod ident;
 pub mod metrics;

@@ -14,9 +14,14 @@ use crate::Joints;
 pub struct StepMetrics {
     /// 1-based joint number.
     pub joint: usize,
+    /// Time from 10 % to 90 % of y_ss − y0, s.
     pub rise_time_s: Option<f64>,
+    /// Peak past y_ss, percent of y_ss − y0 (0 without overshoot).
     pub overshoot_pct: Option<f64>,
+    /// |target − y_ss|, percent of the step size.
     pub steady_state_error_pct: Option<f64>,
+    /// Time (on the axis of `t`) from which the response stays within 2 % of y_ss − y0
+    /// around y_ss, s.
     pub settling_time_s: Option<f64>,
 }
 
@@ -98,6 +103,7 @@ impl TrackingAccumulator {
         self.max_cart = self.max_cart.max(c);
     }
 
+    /// The metrics of the samples added so far (all zero when there are none).
     pub fn finish(&self) -> TrackingMetrics {
         if self.n == 0 {
             return TrackingMetrics::default();

@@ -51,10 +51,12 @@ impl<T: Trajectory> Simulation<T> {
         }
     }
 
+    /// Kinematics of the configured arm (`model.link_length_in`).
     pub fn kinematics(&self) -> &Kinematics {
         &self.kinematics
     }
 
+    /// The simulated plant, for its true state ([`SimPlant::q`], [`SimPlant::qd`]).
     pub fn plant(&self) -> &SimPlant {
         &self.plant
     }

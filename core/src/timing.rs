@@ -5,8 +5,11 @@ use armd_ipc_types::{HIST_BINS, HIST_EDGES_US};
 /// Counts of durations in the bins of [`HIST_EDGES_US`], plus the exact maximum.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Histogram {
+    /// Counts per bin of [`HIST_EDGES_US`] (the last bin is unbounded).
     pub bins: [u64; HIST_BINS],
+    /// Longest duration recorded, ns.
     pub max_ns: u64,
+    /// Number of durations recorded.
     pub count: u64,
 }
 

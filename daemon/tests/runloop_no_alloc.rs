@@ -128,11 +128,7 @@ fn runloop_allocates_nothing() {
         // While this client holds control, only commands with its token change the arm.
         let mut select = command(CommandCode::SelectController);
         select.token = token;
-        select.arg = ControllerCode::ALL
-            .iter()
-            .find(|c| c.text() == kind.name())
-            .unwrap()
-            .code();
+        select.arg = ControllerCode::from(kind).code();
         assert_eq!(h.command(&client, select).status, ReplyStatus::Ok.code());
         let mut worst = 0;
         let mut last = Joints::zeros();

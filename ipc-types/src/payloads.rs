@@ -82,7 +82,11 @@ pub struct State {
 
 /// Client in control → daemon, on `<prefix>setpoint`. The newest valid sample wins each cycle.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("armd::Setpoint"))]
+#[cfg_attr(
+    feature = "iceoryx2",
+    derive(ZeroCopySend),
+    type_name("armd::Setpoint")
+)]
 #[repr(C)]
 pub struct Setpoint {
     /// The control token from `take-control`.
@@ -99,7 +103,11 @@ pub struct Setpoint {
 /// points and interpolates between them in the loop (quintic in q, q̇, q̈), so a client that
 /// is late by less than its look-ahead changes nothing.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("armd::TrajectoryPoint"))]
+#[cfg_attr(
+    feature = "iceoryx2",
+    derive(ZeroCopySend),
+    type_name("armd::TrajectoryPoint")
+)]
 #[repr(C)]
 pub struct TrajectoryPoint {
     /// The control token from `take-control`.
@@ -260,7 +268,11 @@ pub const HIST_EDGES_US: [u32; HIST_BINS] = [
 /// Daemon → clients at `daemon.diagnostics_hz`, on `<prefix>diagnostics`. Counters are
 /// totals since start; histograms too.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("armd::Diagnostics"))]
+#[cfg_attr(
+    feature = "iceoryx2",
+    derive(ZeroCopySend),
+    type_name("armd::Diagnostics")
+)]
 #[repr(C)]
 pub struct Diagnostics {
     pub t_ns: u64,
@@ -305,7 +317,11 @@ pub struct Diagnostics {
 
 /// Counters of the serial link, totals since start (part of [`Diagnostics`]).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("armd::LinkCounters"))]
+#[cfg_attr(
+    feature = "iceoryx2",
+    derive(ZeroCopySend),
+    type_name("armd::LinkCounters")
+)]
 #[repr(C)]
 pub struct LinkCounters {
     /// Valid sensor frames received.

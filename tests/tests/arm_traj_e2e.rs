@@ -402,3 +402,35 @@ fn an_excitation_completes_with_no_underrun_and_no_fault() {
     assert_eq!(s["faults"], serde_json::json!([]), "{s}");
     assert!(s["control"].is_null(), "{s}");
 }
+
+/// At 1500 Hz the period is 666 666 ns (truncated, `Config::period_ns`): arm-traj, which
+/// checks that the daemon runs the configuration's grid, takes the period from the same
+/// definition and streams to such a daemon (a rounded copy once refused it by 1 ns).
+#[test]
+fn arm_traj_drives_a_daemon_at_1500_hz() {
+    let config = scratch_dir("traj_1500").join("armd.toml");
+    std::fs::write(&config, format!("{CONFIG}\n[loop]\nrate_hz = 1500\n")).unwrap();
+    let armd = Armd::start("traj_1500", &["--config", config.to_str().unwrap()]);
+    ok(&armd.armctl("enable", &[]));
+    let conn = Connection::connect(&armd.prefix, "traj-1500-test").unwrap();
+    let a = wait_state(&conn, T, "state", |_| true);
+    let b = wait_state(&conn, T, "a later state", |s| s.seq > a.seq);
+    assert_eq!(
+        (b.t_ns - a.t_ns) % 666_666,
+        0,
+        "{} ns apart",
+        b.t_ns - a.t_ns
+    );
+    let out = finish(
+        spawn(
+            &armd,
+            &config,
+            &["--json", "excite", "--period-s", "2", "--periods", "1"],
+        ),
+        Duration::from_secs(60),
+    );
+    ok(&out);
+    let report = json(&out);
+    assert_eq!(report["completed"], Value::Bool(true), "{report}");
+    assert_eq!(report["rejected"].as_u64(), Some(0), "{report}");
+}

@@ -3,6 +3,7 @@
 
 use crate::cli::{Kind, PathArgs};
 use crate::file::{self, Columns};
+use armd_config::{Config, ControllerKind, DerivativeKind};
 use armd_core::metrics::{TrackingAccumulator, TrackingMetrics};
 use armd_core::model::Kinematics;
 use armd_core::sim::Simulation;
@@ -13,7 +14,6 @@ use armd_core::traj::{
     Trajectory,
 };
 use armd_core::{Cartesian, Joints};
-use armd_config::{Config, ControllerKind, DerivativeKind};
 
 /// A trajectory ready to stream: the lead-in from the held pose, then the motion proper.
 pub struct Plan {

@@ -9,9 +9,8 @@ mod report;
 mod stream;
 
 use anyhow::Context;
-use armd_core::Joints;
 use armd_config::{Config, ControllerKind};
-use armd_ipc_types::ControllerCode;
+use armd_core::Joints;
 use clap::Parser;
 use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
 use std::io::IsTerminal;
@@ -71,7 +70,7 @@ fn run(cli: &cli::Cli) -> anyhow::Result<ExitCode> {
         eprintln!("arm-traj: {}", d.summary());
     }
     build::check(&plan, &cfg, pacing.every_ns).map_err(refused)?;
-    let predicted = match controller_kind(status.controller) {
+    let predicted = match ControllerKind::from_code(status.controller) {
         Some(kind) => Some(
             build::predict(&plan, &cfg, kind, &status.gains, Joints::from(now.q))
                 .map_err(refused)?,
@@ -151,10 +150,4 @@ fn pacing(cli: &cli::Cli, cfg: &Config) -> Result<stream::Pacing, String> {
         every_ns: (1e9 / cli.point_hz).round() as u64,
         lookahead_ns: (cli.lookahead_s * 1e9).round() as u64,
     })
-}
-
-/// The configuration's controller kind for the daemon's controller code (None when this
-/// build does not know the code).
-fn controller_kind(code: u32) -> Option<ControllerKind> {
-    ControllerCode::from_code(code).and_then(|c| c.text().parse().ok())
 }

@@ -5,14 +5,14 @@ use crate::build::Plan;
 use crate::report::Run;
 use crate::{input_error, CLIENT_NAME};
 use anyhow::{anyhow, bail, Context};
-use armd_core::model::Kinematics;
-use armd_core::traj::Setpoint;
-use armd_core::Joints;
 use armd_client::{
     check, command, fault_names, mode_text, release_control, take_control, Connection,
     EventSubscriber, StateSubscriber, TrajectoryPublisher,
 };
 use armd_config::Config;
+use armd_core::model::Kinematics;
+use armd_core::traj::Setpoint;
+use armd_core::Joints;
 use armd_ipc_types::{
     flag, point_flag, text_str, CommandCode, EventKind, Mode, PointRejection, Reply, ReplyStatus,
     State, TrajectoryPoint,
@@ -94,7 +94,7 @@ fn check_rate(
     mut prev: State,
     timeout: Duration,
 ) -> anyhow::Result<()> {
-    let period_ns = period_ns(cfg);
+    let period_ns = cfg.period_ns();
     let deadline = Instant::now() + timeout;
     while Instant::now() < deadline {
         let Some(s) = states.next(deadline.saturating_duration_since(Instant::now())) else {
@@ -117,11 +117,6 @@ fn check_rate(
         "armd published no two consecutive states within {} ms (stalled?)",
         timeout.as_millis()
     )
-}
-
-/// The control period in ns, as the daemon computes it (integer division).
-fn period_ns(cfg: &Config) -> u64 {
-    1_000_000_000 / u64::from(cfg.loop_.rate_hz)
 }
 
 /// The newest state from cycle `seq` on (so it reflects the reply's cycle).

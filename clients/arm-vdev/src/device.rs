@@ -101,7 +101,7 @@ pub struct Device {
 impl Device {
     pub fn new(spec: Spec, plant: SimPlant, now_ns: u64) -> Self {
         Self {
-            period_ns: 1_000_000_000 / u64::from(spec.rate_hz.max(1)),
+            period_ns: armd_config::period_ns_at(u32::from(spec.rate_hz)),
             spec,
             plant,
             t0_ns: now_ns,

@@ -1,8 +1,8 @@
 //! The command-line interface. Names and flags here are armctl's public interface.
 
-use armd_core::traj::ExciteParams;
 use armd_client::args;
 use armd_config::ControllerKind;
+use armd_core::traj::ExciteParams;
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 

@@ -23,6 +23,7 @@ impl Controller for ZeroTorque {
 /// PID plus J·θ̈d (report §3).
 #[derive(Debug, Clone, Copy)]
 pub struct PidFeedforward {
+    /// The feedback law.
     pub pid: Pid,
     /// Feed-forward inertia per joint, kg·m².
     pub inertia: Joints,
@@ -43,7 +44,9 @@ impl Controller for PidFeedforward {
 /// PID plus the full model evaluated at the desired state: D θ̈d + C θ̇d + G + friction.
 #[derive(Debug, Clone, Copy)]
 pub struct ModelFeedforward {
+    /// The feedback law.
     pub pid: Pid,
+    /// The model whose inverse dynamics at the desired state is the feed-forward.
     pub model: ArmModel,
 }
 
@@ -64,8 +67,11 @@ impl Controller for ModelFeedforward {
 /// ë + Kd ė + Kp e = 0 when the model is exact.
 #[derive(Debug, Clone, Copy)]
 pub struct ComputedTorque {
+    /// The model whose inverse dynamics at the measured state maps the demand to torque.
     pub model: ArmModel,
+    /// Outer-loop stiffness per joint, 1/s².
     pub kp: Joints,
+    /// Outer-loop damping per joint, 1/s.
     pub kd: Joints,
 }
 
@@ -85,11 +91,15 @@ impl Controller for ComputedTorque {
 /// Any of the laws, chosen by [`ControllerKind`].
 #[derive(Debug, Clone, Copy)]
 pub enum AnyController {
+    /// `off`: zero torque.
     Off(ZeroTorque),
     /// PD and PID share the implementation; PD has Ki = 0.
     Pid(Pid, ControllerKind),
+    /// `pid-ff`: PID plus J θ̈d.
     PidFf(PidFeedforward),
+    /// `model-ff`: PID plus the model at the desired state.
     ModelFf(ModelFeedforward),
+    /// `ctc`: computed torque.
     Ctc(ComputedTorque),
 }
 

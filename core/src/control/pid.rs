@@ -6,8 +6,11 @@ use crate::Joints;
 /// Gains per joint: N·m/rad, N·m·s/rad, N·m/(rad·s).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PidGains {
+    /// Proportional gain on e = θd − θ, N·m/rad.
     pub kp: Joints,
+    /// Derivative gain on θ̇d − θ̇, N·m·s/rad.
     pub kd: Joints,
+    /// Integral gain on ∫e dt, N·m/(rad·s).
     pub ki: Joints,
 }
 
@@ -15,13 +18,17 @@ pub struct PidGains {
 /// reset to zero while |e| ≥ threshold. With `ki = 0` this is the report's PD.
 #[derive(Debug, Clone, Copy)]
 pub struct Pid {
+    /// Gains per joint.
     pub gains: PidGains,
+    /// |e| at or above which a joint's integral is reset to zero, rad.
     pub threshold_rad: f64,
     integral: Joints,
     e_prev: Joints,
 }
 
 impl Pid {
+    /// A PID with `gains` and integral threshold `threshold_rad` (rad), integral and
+    /// previous error zero.
     pub fn new(gains: PidGains, threshold_rad: f64) -> Self {
         Self {
             gains,

@@ -26,6 +26,8 @@ pub const FRICTION_ZERO_SIGMAS: f64 = 3.0;
 /// 1e-7 of zero).
 pub const FRICTION_NEGLIGIBLE: f64 = 1e-6;
 
+/// Settings of [`identify`]. Defaults: g = 9.81 m/s², [`DEFAULT_MAX_CONDITION`],
+/// [`MIN_SAMPLES`].
 #[derive(Debug, Clone, Copy)]
 pub struct Options {
     /// Gravity, m/s² (p4, p5 multiply it).
@@ -49,6 +51,7 @@ impl Default for Options {
 /// Torque prediction error on logs not used for the fit.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Validation {
+    /// Validation samples compared.
     pub samples: usize,
     /// RMS of measured − predicted torque per joint, N·m.
     pub rms_nm: [f64; 3],
@@ -56,6 +59,7 @@ pub struct Validation {
     pub rms_pct: [f64; 3],
 }
 
+/// What [`identify`] found: the estimate, its precision and the fit's errors.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Identification {
     /// π̂ after the physical checks (friction within noise below zero set to 0).
@@ -68,9 +72,11 @@ pub struct Identification {
     pub condition_number: f64,
     /// RMS of the fit's residual per joint, N·m.
     pub fit_rms_nm: [f64; 3],
+    /// Training samples in the fit.
     pub samples: usize,
     /// Friction parameters set to 0 (estimate in [−max(3σ, 1e-6), 0)).
     pub zeroed: Vec<&'static str>,
+    /// Prediction error on the validation samples, when given.
     pub validation: Option<Validation>,
 }
 

@@ -19,9 +19,13 @@ pub use estimate::{identify, Identification, Options, Validation};
 /// One instant: the state with its derivatives and the torque that produced them.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sample {
+    /// Joint angles, rad.
     pub q: Joints,
+    /// Joint speeds, rad/s.
     pub qd: Joints,
+    /// Joint accelerations, rad/s².
     pub qdd: Joints,
+    /// Joint torques, N·m.
     pub tau: Joints,
 }
 
@@ -39,7 +43,9 @@ pub struct Segment {
 /// A log's valid segments and what was left out.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Extracted {
+    /// The valid rows, in the log's order, split at every skipped row and every break.
     pub segments: Vec<Segment>,
+    /// Rows in the log, valid or not.
     pub rows: usize,
     /// Rows with a fault bit set.
     pub faulted: usize,
@@ -68,27 +74,50 @@ pub const DEFAULT_MAX_CONDITION: f64 = 1e4;
 /// Why identification refused; every variant names what failed.
 #[derive(Debug, Clone, PartialEq)]
 pub enum IdentError {
+    /// The log lacks one of [`REQUIRED_COLUMNS`].
     MissingColumn {
+        /// The log, as named to [`extract`].
         file: String,
+        /// The missing column.
         column: String,
     },
+    /// No row of the log is usable.
     NothingValid {
+        /// The log, as named to [`extract`].
         file: String,
+        /// The rows skipped, counted by reason.
         detail: String,
     },
+    /// Fewer training samples than [`Options::min_samples`] (and at least one per
+    /// parameter) after filtering and trimming.
     TooShort {
+        /// Samples available.
         usable: usize,
+        /// Samples needed.
         min: usize,
     },
+    /// The log's time column is unusable.
     BadTime {
+        /// The log.
         file: String,
+        /// What is wrong with the time.
         detail: String,
     },
+    /// [`filter::Filter::new`] refused the segment's sampling rate or the cut-off; its
+    /// message.
     Filter(String),
+    /// The data do not determine some parameters: a regressor column is zero, κ exceeds
+    /// [`Options::max_condition`], or a mass or gravity parameter's standard deviation
+    /// exceeds [`estimate::MAX_RELATIVE_STD`] of its value.
     NotExcited {
+        /// The parameters concerned, as [`NAMES`](crate::model::regressor::NAMES) spells
+        /// them.
         params: Vec<&'static str>,
+        /// Which test failed, with its numbers.
         detail: String,
     },
+    /// The estimate fails a check of [`estimate::check_consistency`]: which one, with the
+    /// values.
     Inconsistent(String),
 }
 
@@ -226,7 +255,7 @@ fn median(mut v: Vec<f64>) -> Option<f64> {
 
 /// The samples of one segment: q filtered with the zero-phase low-pass at `cutoff_hz`
 /// ([`filter::Filter`]), θ̇ its central difference, θ̈ its second difference
-/// (x[k+1] − 2x[k] + x[k−1]) / dt²; τ centred on the row's time (the mean of the torques
+/// `(x[k+1] − 2x[k] + x[k−1]) / dt²`; τ centred on the row's time (the mean of the torques
 /// held before and after it, since each is held over the period that follows its row)
 /// and filtered the same way; [`filter::Filter::trim`] samples dropped at each end. A
 /// segment no longer than twice the trim gives nothing. The sampling step is the

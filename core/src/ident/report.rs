@@ -8,13 +8,18 @@ use std::fmt::Write as _;
 /// π split as `[model]` spells it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ModelValues {
+    /// p1..p5: p1, p2, p3 kg·m², p4, p5 kg·m.
     pub p: [f64; 5],
+    /// Base inertia J1, kg·m².
     pub j1_kg_m2: f64,
+    /// Viscous friction per joint, N·m·s/rad.
     pub viscous_friction: [f64; 3],
+    /// Coulomb friction per joint, N·m.
     pub coulomb_friction_nm: [f64; 3],
 }
 
 impl ModelValues {
+    /// Splits π, in the order of [`NAMES`].
     pub fn of(v: &Params) -> Self {
         Self {
             p: [v[0], v[1], v[2], v[3], v[4]],

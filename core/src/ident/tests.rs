@@ -292,7 +292,7 @@ fn faulted_other_mode_and_off_grid_rows_are_skipped_and_split_segments() {
     let mut rows: Vec<Vec<f64>> = (0..13).map(|k| row(k, 2.0, 0.0, held)).collect();
     rows[3] = row(3, 4.0, 8.0, held); // faulted
     rows[6] = row(6, 0.0, 0.0, 0.0); // disabled
-    // A late frame and the one after it: off the sample grid, whatever else is set.
+                                     // A late frame and the one after it: off the sample grid, whatever else is set.
     let off = f64::from(armd_ipc_types::flag::SAMPLE_OFF_GRID);
     rows[10] = row(10, 2.0, 0.0, off + held);
     rows[11] = row(11, 2.0, 0.0, off);

@@ -13,8 +13,11 @@ use nalgebra::{Matrix2, Vector2};
 /// Dynamic parameters of the arm (SI units). Every method is real-time safe.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ArmModel {
+    /// p1..p5 of joints 2, 3 (module docs): p1, p2, p3 kg·m², p4, p5 kg·m.
     pub p: [f64; 5],
+    /// Gravity, m/s².
     pub g: f64,
+    /// Base inertia J1, kg·m².
     pub j1: f64,
     /// Viscous friction per joint, N·m·s/rad.
     pub viscous: Joints,
@@ -38,6 +41,8 @@ impl Default for ArmModel {
 }
 
 impl ArmModel {
+    /// The dynamics of a `[model]` section; its link length is for
+    /// [`Kinematics`](super::Kinematics).
     pub fn from_config(c: &ModelConfig) -> Self {
         Self {
             p: c.p,

@@ -8,12 +8,28 @@ use thiserror::Error;
 /// Why a Cartesian target has no joint solution (or no joint rates).
 #[derive(Debug, Clone, Copy, PartialEq, Error)]
 pub enum IkError {
+    /// A coordinate of the target is NaN or infinite.
     #[error("target ({x}, {y}, {z}) in is not finite")]
-    NonFinite { x: f64, y: f64, z: f64 },
+    NonFinite {
+        /// Target x, inches.
+        x: f64,
+        /// Target y, inches.
+        y: f64,
+        /// Target z, inches.
+        z: f64,
+    },
+    /// The target is farther from the shoulder than the stretched arm reaches (2L).
     #[error("target is {distance_in:.3} in from the shoulder, beyond the reach of {reach_in} in")]
-    OutOfReach { distance_in: f64, reach_in: f64 },
+    OutOfReach {
+        /// Distance of the target from the shoulder, inches.
+        distance_in: f64,
+        /// The reach 2L, inches.
+        reach_in: f64,
+    },
+    /// The target is the shoulder itself (the origin).
     #[error("target is at the shoulder axis, where the elbow angle is undefined")]
     AtShoulder,
+    /// From [`Kinematics::joint_rates`]: J is singular at the pose.
     #[error("pose is singular (arm stretched, folded or over the base axis): Cartesian rates have no joint solution")]
     Singular,
 }
@@ -32,6 +48,7 @@ impl Default for Kinematics {
 }
 
 impl Kinematics {
+    /// Kinematics with link length `link_in`, inches.
     pub fn new(link_in: f64) -> Self {
         Self { link_in }
     }

@@ -30,8 +30,10 @@ pub struct SensorReading {
 /// Why a plant could not be read or written.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum PlantError {
+    /// The link to the device is closed or lost (or being re-established after a timeout).
     #[error("the plant link is down")]
     LinkDown,
+    /// No new sensor reading arrived within the link timeout.
     #[error("no sensor reading within the link timeout")]
     Timeout,
     /// The device reports a fault (its status bits).

@@ -14,8 +14,11 @@ pub const CAPACITY: usize = 4096;
 /// One accepted point.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Point {
+    /// When the arm is to be at this point, on the loop's clock, ns.
     pub t_ns: u64,
+    /// The client's sequence number (0 for the anchor a trajectory starts from).
     pub seq: u64,
+    /// The desired state at `t_ns`.
     pub state: Setpoint,
     /// The trajectory ends here (at rest).
     pub last: bool,

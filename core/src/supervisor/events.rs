@@ -5,9 +5,13 @@ use armd_ipc_types::{EventKind, Mode};
 /// One event waiting to be published.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct PendingEvent {
+    /// Loop time at which it was raised, ns.
     pub t_ns: u64,
+    /// What happened.
     pub kind: EventKind,
+    /// The mode after the event; a `Fault` event carries the mode the fault was raised in.
     pub mode: Mode,
+    /// The latched fault bits after the event.
     pub faults: u32,
     /// Kind-specific detail: the fault bits raised, or the new control token's low bits.
     pub detail: u32,
@@ -22,6 +26,7 @@ pub struct EventQueue {
     items: [Option<PendingEvent>; CAPACITY],
     head: usize,
     len: usize,
+    /// Events dropped since start because the queue was full (more than 16 pending).
     pub dropped: u64,
 }
 
@@ -66,6 +71,7 @@ impl EventQueue {
         e
     }
 
+    /// Whether no event is waiting.
     pub fn is_empty(&self) -> bool {
         self.len == 0
     }

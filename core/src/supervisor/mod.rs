@@ -35,24 +35,35 @@ const LATCHED: Refusal = (
 /// Limits and timeouts, taken from the configuration once.
 #[derive(Debug, Clone, Copy)]
 pub struct Limits {
+    /// Lower soft joint limits, rad.
     pub q_min: Joints,
+    /// Upper soft joint limits, rad.
     pub q_max: Joints,
+    /// Joint speed limits (on |q̇|), rad/s.
     pub qd_max: Joints,
     /// Deceleration of the stop when a trajectory's buffer runs dry, rad/s².
     pub qdd_stop: Joints,
     /// The control period, s.
     pub period_s: f64,
+    /// Slack beyond the soft joint limits before a measured angle faults, rad.
     pub margin_rad: f64,
+    /// Lower corner of the Cartesian safe volume of the tip, inches.
     pub safe_min_in: Cartesian,
+    /// Upper corner of the Cartesian safe volume of the tip, inches.
     pub safe_max_in: Cartesian,
     /// Cycles without a new setpoint after which tracking falls back to hold.
     pub setpoint_timeout_cycles: u64,
+    /// Largest accepted step of any joint between consecutive setpoints (or from the held
+    /// pose), rad.
     pub max_jump_rad: f64,
+    /// Longest move-to duration accepted, s.
     pub max_move_s: f64,
+    /// Largest step input accepted by `step`, rad.
     pub max_step_rad: f64,
 }
 
 impl Limits {
+    /// Reads them from `cfg`; the setpoint timeout is rounded up to whole cycles.
     pub fn from_config(cfg: &Config) -> Self {
         let l = &cfg.limits;
         Self {
@@ -88,20 +99,27 @@ impl Limits {
 /// The client that holds control.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Holder {
+    /// Token granted by `take_control`; the holder's commands, setpoints and points carry it.
     pub token: u64,
+    /// The client's process id, checked to release the control of a client that died.
     pub pid: u32,
+    /// The client's name, NUL-padded UTF-8.
     pub name: [u8; 32],
 }
 
 /// Counters published in diagnostics.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Counters {
+    /// Streamed setpoints accepted.
     pub setpoints_accepted: u64,
+    /// Streamed setpoints rejected, element `i` for `SetpointRejection` code `i`.
     pub setpoints_rejected: [u64; SetpointRejection::COUNT],
+    /// Setpoint streams that went stale (tracking fell back to hold).
     pub setpoint_timeouts: u64,
 }
 
 impl Counters {
+    /// Setpoints rejected, all reasons.
     pub fn setpoints_rejected_total(&self) -> u64 {
         self.setpoints_rejected.iter().sum()
     }
@@ -133,7 +151,9 @@ pub struct Supervisor {
     /// What `desired` returned last (where a takeover's stop starts).
     last_des: Setpoint,
     traj: TrajCounters,
+    /// Setpoint counters since start, published in diagnostics.
     pub counters: Counters,
+    /// Events raised and not yet published; the loop drains it every cycle.
     pub events: EventQueue,
 }
 
@@ -164,18 +184,22 @@ impl Supervisor {
         }
     }
 
+    /// The operating mode.
     pub fn mode(&self) -> Mode {
         self.mode
     }
 
+    /// The latched fault bits (`armd_ipc_types::fault`), 0 when none.
     pub fn faults(&self) -> u32 {
         self.faults
     }
 
+    /// The client holding control, if any.
     pub fn holder(&self) -> Option<&Holder> {
         self.holder.as_ref()
     }
 
+    /// The limits and timeouts enforced.
     pub fn limits(&self) -> &Limits {
         &self.limits
     }
@@ -392,6 +416,7 @@ impl Supervisor {
         Ok(())
     }
 
+    /// The kinematics of the Cartesian checks: move-to targets and the safe volume.
     pub fn kinematics(&self) -> &Kinematics {
         &self.kinematics
     }

@@ -10,8 +10,11 @@ const REJECTION_REPORT_NS: u64 = 1_000_000_000;
 /// A setpoint as received from the client in control.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SetpointIn {
+    /// The control token the client got from `take_control`.
     pub token: u64,
+    /// The client's sequence number: must exceed every one accepted since it took control.
     pub seq: u64,
+    /// The desired state to follow.
     pub setpoint: Setpoint,
 }
 

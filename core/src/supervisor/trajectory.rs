@@ -19,14 +19,20 @@ const REST_QDD: f64 = 1e-4;
 /// Counters of the trajectory buffer, published in diagnostics.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct TrajCounters {
+    /// Points accepted into the buffer.
     pub accepted: u64,
+    /// Points refused, element `i` for `PointRejection` code `i`.
     pub rejected: [u64; PointRejection::COUNT],
+    /// Points of the holder missing by seq (dropped before the supervisor was offered them).
     pub lost: u64,
+    /// Times the buffer ran dry before a last point (the arm stopped along its path).
     pub underruns: u64,
+    /// Trajectories followed to their last point.
     pub completed: u64,
 }
 
 impl TrajCounters {
+    /// Points refused, all reasons.
     pub fn rejected_total(&self) -> u64 {
         self.rejected.iter().sum()
     }
@@ -37,7 +43,9 @@ impl TrajCounters {
 pub struct TrajStatus {
     /// Seq of the newest point taken from the holder.
     pub seq: u64,
+    /// Points waiting in the buffer (accepted, their time not yet reached).
     pub buffered: u32,
+    /// Capacity of the buffer, points.
     pub capacity: u32,
 }
 
@@ -208,10 +216,12 @@ impl Supervisor {
         self.stopping = Some(stop_segment(&self.limits, t_ns, from));
     }
 
+    /// Counters of the trajectory buffer since start.
     pub fn traj_counters(&self) -> &TrajCounters {
         &self.traj
     }
 
+    /// Where the trajectory stands now.
     pub fn traj_status(&self) -> TrajStatus {
         TrajStatus {
             seq: self.point_seq_seen,
@@ -224,7 +234,7 @@ impl Supervisor {
 /// Whether the quintic from `a` to `b` stays inside the soft joint limits and the speed
 /// limits. A quintic lies in the convex hull of its Bernstein control points (q0, q0 +
 /// q̇0·T/5, q0 + 2q̇0·T/5 + q̈0·T²/20 and the mirror images at the end), and its derivative in
-/// the hull of 5·(P[k+1] − P[k])/T: checking those bounds the whole path, conservatively by
+/// the hull of `5·(P[k+1] − P[k])/T`: checking those bounds the whole path, conservatively by
 /// O(q̈·T) only, so a client may send points as sparse as it likes.
 pub fn path_within_limits(l: &Limits, a: &Point, b: &Point) -> bool {
     let t = (b.t_ns - a.t_ns) as f64 * 1e-9;

@@ -20,6 +20,7 @@ pub enum Shape {
 /// the arm starts and ends at rest on the path's start point. Duration: repetitions·T + ramp.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CartesianPath {
+    /// The curve the tip traces.
     pub shape: Shape,
     /// Centre (x0, y0, z0), inches.
     pub center_in: Cartesian,
@@ -27,9 +28,11 @@ pub struct CartesianPath {
     pub radius_in: f64,
     /// Period T, seconds.
     pub period_s: f64,
+    /// Periods traced in all, ramps included (> 0; may be fractional).
     pub repetitions: f64,
     /// Length of each speed ramp, seconds (0: start at full speed, as the report does).
     pub ramp_s: f64,
+    /// Arm geometry for the inverse kinematics.
     pub kinematics: Kinematics,
 }
 

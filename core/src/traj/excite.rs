@@ -117,6 +117,8 @@ impl ExciteParams {
         }
     }
 
+    /// Checks each parameter's range: period > 0, 2 to 20 harmonics, 1 or more periods, at
+    /// most 3600 s in all, amplitude > 0 (a motion too large is left to the envelope check).
     pub fn validate(&self) -> Result<(), ExciteError> {
         let bad = |m: String| Err(ExciteError::Invalid(m));
         if !(self.period_s.is_finite() && self.period_s > 0.0) {
@@ -152,6 +154,7 @@ impl ExciteParams {
 pub struct Envelope {
     /// Soft joint limits (the bound is [`JOINT_MARGIN_RAD`] inside), rad.
     pub q_min: Joints,
+    /// Upper soft joint limits, rad; `q_min` holds the lower ones.
     pub q_max: Joints,
     /// Speed limits (the bound is [`SPEED_FRACTION`] of them), rad/s.
     pub qd_max: Joints,
@@ -159,9 +162,13 @@ pub struct Envelope {
     pub qdd_stop: Joints,
     /// Torque saturation (the bound is [`TORQUE_FRACTION`] of it), N·m.
     pub tau_max: Joints,
+    /// Lower corner (x, y, z) of the Cartesian safe volume, inches.
     pub safe_min_in: Cartesian,
+    /// Upper corner (x, y, z) of the Cartesian safe volume, inches.
     pub safe_max_in: Cartesian,
+    /// The dynamics whose inverse gives the torque a motion needs (friction included).
     pub model: ArmModel,
+    /// Arm geometry, for the tip's position in the safe-volume check.
     pub kinematics: Kinematics,
     /// The check's sampling interval: the control period, s.
     pub dt_s: f64,
@@ -170,10 +177,15 @@ pub struct Envelope {
 /// A bound of the envelope.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Limit {
+    /// The soft joint limits less [`JOINT_MARGIN_RAD`].
     Joint,
+    /// [`SPEED_FRACTION`] of the speed limits.
     Speed,
+    /// [`ACCEL_FRACTION`] of the stop deceleration.
     Acceleration,
+    /// [`TORQUE_FRACTION`] of the torque saturation.
     Torque,
+    /// The Cartesian safe volume: a tip that starts inside stays inside, one outside stays out.
     SafeVolume,
 }
 
@@ -193,27 +205,37 @@ impl Limit {
 /// Why an excitation is refused.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum ExciteError {
+    /// A parameter out of range ([`ExciteParams::validate`]); the text says which.
     #[error("{0}")]
     Invalid(String),
     /// The first sample outside the envelope; `joint` is 1-based (none for the volume).
     #[error("at t = {t_s:.3} s {message}")]
     Limit {
+        /// Time of the sample, s.
         t_s: f64,
+        /// The bound it breaks.
         limit: Limit,
+        /// The joint, 1-based; `None` for the safe volume.
         joint: Option<usize>,
+        /// What the joint or tip would do and the bound it passes, for a person.
         message: String,
     },
     /// The envelope leaves a joint too little motion (`joint` 1-based).
     #[error("{message}")]
     TooSmall {
+        /// The joint, 1-based.
         joint: usize,
+        /// The bound that sized the joint's motion.
         limit: Limit,
+        /// The most the joint could move from the held pose, rad (under [`MIN_EXCURSION_RAD`]).
         excursion_rad: f64,
+        /// The explanation, with what to change, for a person.
         message: String,
     },
 }
 
 impl Envelope {
+    /// The envelope of `cfg`: its limits, torque saturation, model and control period.
     pub fn from_config(cfg: &Config) -> Self {
         let l = Limits::from_config(cfg);
         Self {
@@ -237,16 +259,20 @@ impl Envelope {
             self.q_max[j] - JOINT_MARGIN_RAD,
         )
     }
+    /// The speed bound of joint `j` (0-based), rad/s.
     pub fn qd_bound(&self, j: usize) -> f64 {
         SPEED_FRACTION * self.qd_max[j]
     }
+    /// The acceleration bound of joint `j` (0-based), rad/s².
     pub fn qdd_bound(&self, j: usize) -> f64 {
         ACCEL_FRACTION * self.qdd_stop[j]
     }
+    /// The torque bound of joint `j` (0-based), N·m.
     pub fn tau_bound(&self, j: usize) -> f64 {
         TORQUE_FRACTION * self.tau_max[j]
     }
 
+    /// Whether the tip at pose `q` is inside the safe volume (its boundary included).
     pub fn inside_safe_volume(&self, q: &Joints) -> bool {
         let p = self.kinematics.fk(q);
         (0..3).all(|i| p[i] >= self.safe_min_in[i] && p[i] <= self.safe_max_in[i])

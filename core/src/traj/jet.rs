@@ -6,30 +6,38 @@ use std::ops::{Add, Mul, Neg, Sub};
 /// f, ḟ, f̈ at one instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Jet {
+    /// Value f.
     pub v: f64,
+    /// First time derivative ḟ.
     pub d: f64,
+    /// Second time derivative f̈.
     pub dd: f64,
 }
 
 impl Jet {
+    /// From f, ḟ and f̈.
     pub const fn new(v: f64, d: f64, dd: f64) -> Self {
         Self { v, d, dd }
     }
 
+    /// A constant: both derivatives zero.
     pub const fn constant(v: f64) -> Self {
         Self::new(v, 0.0, 0.0)
     }
 
+    /// sin f, derivatives by the chain rule.
     pub fn sin(self) -> Self {
         let (s, c) = self.v.sin_cos();
         Self::new(s, c * self.d, -s * self.d * self.d + c * self.dd)
     }
 
+    /// cos f, derivatives by the chain rule.
     pub fn cos(self) -> Self {
         let (s, c) = self.v.sin_cos();
         Self::new(c, -s * self.d, -c * self.d * self.d - s * self.dd)
     }
 
+    /// 1/f, derivatives by the chain rule (not finite at f = 0).
     pub fn recip(self) -> Self {
         let u = self.v;
         Self::new(
@@ -39,6 +47,7 @@ impl Jet {
         )
     }
 
+    /// k·f for a constant k.
     pub fn scale(self, k: f64) -> Self {
         Self::new(self.v * k, self.d * k, self.dd * k)
     }

@@ -23,8 +23,11 @@ use thiserror::Error;
 /// A desired state: q (rad), q̇ (rad/s), q̈ (rad/s²).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Setpoint {
+    /// Joint angles, rad.
     pub q: Joints,
+    /// Joint velocities, rad/s.
     pub qd: Joints,
+    /// Joint accelerations, rad/s².
     pub qdd: Joints,
 }
 
@@ -42,12 +45,17 @@ impl Setpoint {
 /// Why a trajectory cannot be followed.
 #[derive(Debug, Clone, Copy, PartialEq, Error)]
 pub enum TrajError {
+    /// A point of a Cartesian path has no joint solution (or no joint rates).
     #[error("at t = {t_s:.3} s the path reaches ({:.3}, {:.3}, {:.3}) in: {source}", point[0], point[1], point[2])]
     Unreachable {
+        /// Time of the failing sample, s.
         t_s: f64,
+        /// The tip position asked for there, inches.
         point: Cartesian,
+        /// Why the kinematics failed.
         source: IkError,
     },
+    /// Parameters that define no trajectory; the text names the rule they break.
     #[error("{0}")]
     Invalid(&'static str),
 }

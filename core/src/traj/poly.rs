@@ -7,14 +7,18 @@ use crate::Joints;
 /// also q̈.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Waypoint {
+    /// Time from the start, s.
     pub t_s: f64,
+    /// Desired state at `t_s`.
     pub state: Setpoint,
 }
 
 /// Polynomial order of each segment.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Order {
+    /// Third order: meets each waypoint's q and q̇; q̈ is ignored and may jump there.
     Cubic,
+    /// Fifth order: meets q, q̇ and q̈, so the acceleration is continuous too.
     Quintic,
 }
 

@@ -7,7 +7,9 @@ use super::{Setpoint, TrajError, Trajectory};
 /// the samples swapped; its C code is right and this follows it.)
 #[derive(Debug, Clone)]
 pub struct ThreePoint<T> {
+    /// The trajectory whose positions are differenced.
     pub inner: T,
+    /// Step δ of the differences, s.
     pub delta_s: f64,
 }
 

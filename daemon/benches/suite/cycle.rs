@@ -235,11 +235,7 @@ pub fn measure(n: usize, ctx: &mut Vec<String>) -> Cycles {
     let mut monitors = vec![b.monitor()];
     let mut rows = Vec::new();
     for kind in ControllerKind::ALL {
-        let code = ControllerCode::ALL
-            .iter()
-            .find(|c| c.text() == kind.name())
-            .expect("controller code")
-            .code();
+        let code = ControllerCode::from(kind).code();
         b.command(CommandCode::SelectController, code);
         stream.run_uncounted(&mut b, &monitors, WARM_UP);
         let ours = p50_p99(stream.run(&mut b, &monitors, n));

@@ -159,8 +159,7 @@ fn run<P: Plant>(
 ) -> Result<(), Failure> {
     let mut daemon = Daemon::new(cfg, plant, q0, rt::now_ns());
     let _ = ready.send(Ok(daemon.heartbeat()));
-    let period_ns = 1_000_000_000 / u64::from(cfg.loop_.rate_hz);
-    let mut ticker = Ticker::new(period_ns, rt::now_ns());
+    let mut ticker = Ticker::new(cfg.period_ns(), rt::now_ns());
     while !shutdown.requested() {
         let tick = ticker.wait();
         daemon.cycle(services, &tick, rt::now_ns);

@@ -20,20 +20,6 @@ const MAX_KI: f64 = 1e4;
 const MAX_CTC_KP: f64 = 1e6;
 const MAX_CTC_KD: f64 = 1e4;
 
-/// The wire code of a controller kind (the names are shared).
-pub fn controller_code(kind: ControllerKind) -> ControllerCode {
-    ControllerCode::ALL
-        .iter()
-        .copied()
-        .find(|c| c.text() == kind.name())
-        .unwrap_or(ControllerCode::Off)
-}
-
-fn controller_kind(code: u32) -> Option<ControllerKind> {
-    let text = ControllerCode::from_code(code)?.text();
-    ControllerKind::ALL.into_iter().find(|k| k.name() == text)
-}
-
 /// Whether process `pid` exists (signal 0 probes without delivering anything).
 fn pid_alive(pid: u32) -> bool {
     // SAFETY: kill with signal 0 performs only the existence and permission check.
@@ -114,7 +100,7 @@ impl<P: Plant> Daemon<P> {
             }
             CommandCode::SelectController => {
                 self.sup.refuse_if_latched()?;
-                let kind = controller_kind(cmd.arg)
+                let kind = ControllerKind::from_code(cmd.arg)
                     .ok_or((ReplyStatus::BadValue, "unknown controller code"))?;
                 self.core.select(kind);
                 Ok(0)
@@ -185,7 +171,7 @@ impl<P: Plant> Daemon<P> {
             status: status.code(),
             code: cmd.code,
             mode: self.sup.mode().code(),
-            controller: controller_code(self.core.kind()).code(),
+            controller: ControllerCode::from(self.core.kind()).code(),
             faults: self.sup.faults(),
             holder_pid: holder.map_or(0, |h| h.pid),
             message: text(message),

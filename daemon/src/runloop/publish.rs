@@ -1,12 +1,11 @@
 //! What the cycle publishes: state every cycle, events as they happen, diagnostics at a
 //! low rate. All real-time safe: payloads are built on the stack.
 
-use super::commands::controller_code;
 use super::Daemon;
 use crate::plant::Plant;
 use crate::rt::Tick;
 use crate::services::Services;
-use armd_ipc_types::{flag, Diagnostics, Event, State, PROTOCOL_VERSION};
+use armd_ipc_types::{flag, ControllerCode, Diagnostics, Event, State, PROTOCOL_VERSION};
 
 impl<P: Plant> Daemon<P> {
     pub(super) fn publish(&mut self, services: &Services, tick: &Tick) {
@@ -68,7 +67,7 @@ impl<P: Plant> Daemon<P> {
             setpoints_rejected: self.sup.counters.setpoints_rejected_total(),
             protocol_version: PROTOCOL_VERSION,
             mode: self.sup.mode().code(),
-            controller: controller_code(self.core.kind()).code(),
+            controller: ControllerCode::from(self.core.kind()).code(),
             faults: self.sup.faults(),
             flags,
             cycle_cpu_ns: self.last_cycle_cpu_ns.min(u64::from(u32::MAX)) as u32,

@@ -152,7 +152,12 @@ fn a_measurement_off_the_period_grid_is_flagged_in_the_state() {
         };
         d.sense(&tick);
         let flags = d.state(&tick).flags;
-        assert_eq!(flags & SAMPLE_OFF_GRID != 0, off, "read {k}: {:?}", script[k]);
+        assert_eq!(
+            flags & SAMPLE_OFF_GRID != 0,
+            off,
+            "read {k}: {:?}",
+            script[k]
+        );
     }
     // A skipped deadline on the loop's own grid: the row is two periods after the last.
     let late = Tick {

@@ -1,9 +1,9 @@
 //! `armctl ik` and `armctl fk`.
 
 use super::input_error;
+use armd_client::outln;
 use armd_core::model::Kinematics;
 use armd_core::{Cartesian, Joints};
-use armd_client::outln;
 use serde_json::json;
 
 pub fn ik(p: [f64; 3], as_json: bool) -> anyhow::Result<()> {

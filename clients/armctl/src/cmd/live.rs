@@ -236,11 +236,7 @@ pub fn move_to(args: &MoveArgs) -> anyhow::Result<()> {
 }
 
 pub fn controller(d: &DaemonArgs, kind: ControllerKind) -> anyhow::Result<()> {
-    let code = ControllerCode::ALL
-        .iter()
-        .copied()
-        .find(|c| c.text() == kind.name())
-        .ok_or_else(|| anyhow!("controller `{kind}` has no IPC code in this build"))?;
+    let code = ControllerCode::from(kind);
     let conn = connect(d)?;
     request(&conn, d, "controller", select_controller(code))?;
     outln!("ok")?;

@@ -3,12 +3,14 @@
 
 use super::{input_error, sim_output};
 use crate::cli::{SimArgs, TrajKind};
+use armd_config::{Config, ControllerKind, DerivativeKind};
 use armd_core::model::Kinematics;
 use armd_core::sim::{Sample, Simulation};
 use armd_core::traj::excite::Envelope;
-use armd_core::traj::{CartesianPath, Excitation, Hold, LeadIn, PolySegments, ThreePoint, Trajectory};
+use armd_core::traj::{
+    CartesianPath, Excitation, Hold, LeadIn, PolySegments, ThreePoint, Trajectory,
+};
 use armd_core::{Cartesian, Joints};
-use armd_config::{Config, ControllerKind, DerivativeKind};
 
 /// Samples are kept for metrics and plots: bound them (10⁷ × ~300 B = 3 GB).
 const MAX_PERIODS: u64 = 10_000_000;

@@ -9,6 +9,8 @@
 //!   the per-cycle read → estimate → control step.
 //! - [`traj`]: trajectories that yield desired q, q̇, q̈ at any time.
 //! - [`supervisor`]: modes, limits, setpoint and trajectory checks, events.
+//! - [`cycle`]: the control cycle itself ([`cycle::ControlLoop`]) over a [`cycle::Bus`] of
+//!   ports and a [`cycle::Host`]; the daemon runs it over iceoryx2, tests and tools in memory.
 //! - [`plant`]: what the loop drives; [`plant::SimPlant`] integrates the arm as it really
 //!   is (`[plant.truth]`, else the model).
 //! - [`sim`]: the offline lockstep simulator.
@@ -22,6 +24,7 @@
 #![deny(missing_docs)]
 
 pub mod control;
+pub mod cycle;
 pub mod ident;
 pub mod metrics;
 pub mod model;

@@ -2,6 +2,7 @@
 //! real-time safe with iceoryx2 0.9.3 (no heap allocation in loan/send/receive, see
 //! docs/ipc.md), and never wait for a client: slow subscribers lose their oldest samples.
 
+use armd_core::cycle::Bus;
 use armd_ipc_types::{
     service, Command, Diagnostics, Event, Reply, Setpoint, State, TrajectoryPoint,
 };
@@ -204,15 +205,19 @@ impl Services {
             _node: node,
         })
     }
+}
 
-    /// Real-time: publishes one state sample; false when it could not (the caller counts it).
-    pub fn publish_state(&self, s: &State) -> bool {
+/// The cycle's ports over iceoryx2: real-time safe with iceoryx2 0.9.3 (no heap allocation
+/// in loan/send/receive, see docs/ipc.md), and never waiting for a client.
+impl Bus for Services {
+    /// Publishes one state sample; false when it could not (the caller counts it).
+    fn publish_state(&mut self, s: &State) -> bool {
         publish(&self.state, s)
     }
 
-    /// Real-time: publishes an event and wakes the clients waiting for events; false when
-    /// either failed (the caller counts it).
-    pub fn publish_event(&self, e: &Event) -> bool {
+    /// Publishes an event and wakes the clients waiting for events; false when either
+    /// failed (the caller counts it).
+    fn publish_event(&mut self, e: &Event) -> bool {
         let sent = publish(&self.events, e);
         let woken = self
             .event_notifier
@@ -221,26 +226,26 @@ impl Services {
         sent && woken
     }
 
-    /// Real-time: publishes diagnostics; false when it could not (the caller counts it).
-    pub fn publish_diagnostics(&self, d: &Diagnostics) -> bool {
+    /// Publishes diagnostics; false when it could not (the caller counts it).
+    fn publish_diagnostics(&mut self, d: &Diagnostics) -> bool {
         publish(&self.diagnostics, d)
     }
 
-    /// Real-time: hands every setpoint received since the last call, oldest first, to `f`,
-    /// and returns how many there were. [`SETPOINT_QUEUE`] of them means the queue was full
-    /// and older ones may have been dropped (iceoryx2 does not say how many).
-    pub fn drain_setpoints(&self, mut f: impl FnMut(&Setpoint)) -> usize {
+    /// Hands every setpoint received since the last call, oldest first, to `f`. Full when
+    /// [`SETPOINT_QUEUE`] of them were waiting: older ones may have been dropped (iceoryx2
+    /// does not say how many).
+    fn drain_setpoints(&mut self, mut f: impl FnMut(&Setpoint)) -> bool {
         let mut n = 0;
         while let Ok(Some(sample)) = self.setpoints.receive() {
             f(sample.payload());
             n += 1;
         }
-        n
+        n >= SETPOINT_QUEUE
     }
 
-    /// Real-time: hands the trajectory points received since the last call, oldest first
-    /// and at most [`POINTS_PER_CYCLE`], to `f`.
-    pub fn drain_points(&self, mut f: impl FnMut(&TrajectoryPoint)) {
+    /// Hands the trajectory points received since the last call, oldest first and at most
+    /// [`POINTS_PER_CYCLE`], to `f`.
+    fn drain_points(&mut self, mut f: impl FnMut(&TrajectoryPoint)) {
         for _ in 0..POINTS_PER_CYCLE {
             match self.points.receive() {
                 Ok(Some(sample)) => f(sample.payload()),
@@ -251,7 +256,7 @@ impl Services {
 
     /// Handles every pending command with `f` and sends its reply. Allocates inside
     /// iceoryx2 (one small block per request), so only cycles with a command do.
-    pub fn handle_commands(&self, mut f: impl FnMut(&Command) -> Reply) {
+    fn handle_commands(&mut self, mut f: impl FnMut(&Command) -> Reply) {
         while let Ok(Some(request)) = self.commands.receive() {
             let reply = f(request.payload());
             // A client that vanished before its reply is not the daemon's problem.

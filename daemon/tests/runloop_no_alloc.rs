@@ -3,10 +3,11 @@
 //! allocator counts only while a cycle runs on this thread; the client's own work between
 //! cycles is not counted.
 
+use armd::cycle::ControlLoop;
 use armd::model::ArmModel;
 use armd::plant::SimPlant;
+use armd::rt::SystemHost;
 use armd::rt::Tick;
-use armd::runloop::Daemon;
 use armd::services::Services;
 use armd::Joints;
 use armd_config::{Config, ControllerKind};
@@ -31,7 +32,7 @@ fn tick(k: u64) -> Tick {
 type Client = iceoryx2::port::client::Client<ipc::Service, Command, (), Reply, ()>;
 
 struct Harness {
-    daemon: Daemon<SimPlant>,
+    daemon: ControlLoop<SimPlant>,
     services: Services,
     k: u64,
 }
@@ -48,7 +49,7 @@ impl Harness {
         let q0 = Joints::from(cfg.plant.initial_q_rad);
         let plant = SimPlant::new(ArmModel::default(), &cfg.plant, cfg.period_s(), q0);
         let h = Self {
-            daemon: Daemon::new(&cfg, plant, q0, 1),
+            daemon: ControlLoop::new(&cfg, plant, q0, 1),
             services: Services::create(&prefix).unwrap(),
             k: 0,
         };
@@ -58,7 +59,7 @@ impl Harness {
     fn cycle(&mut self) -> Joints {
         self.k += 1;
         self.daemon
-            .cycle(&self.services, &tick(self.k), armd::rt::now_ns)
+            .cycle(&mut self.services, &SystemHost, &tick(self.k))
     }
 
     /// Sends a command and runs (uncounted) cycles until its reply arrives.

@@ -7,7 +7,7 @@ use armd_config::{Config, ControllerKind, DerivativeKind};
 use armd_core::metrics::{TrackingAccumulator, TrackingMetrics};
 use armd_core::model::Kinematics;
 use armd_core::sim::Simulation;
-use armd_core::supervisor::{path_within_limits, Limits, TrajPoint};
+use armd_core::supervisor::{path_within_limits, Limits, TrajPoint, Violation};
 use armd_core::traj::excite::{Design, Envelope};
 use armd_core::traj::{
     CartesianPath, Excitation, ExciteParams, LeadIn, PolySegments, Setpoint, ThreePoint, TrajError,
@@ -367,8 +367,11 @@ fn check_points(plan: &Plan, cfg: &Config, every_ns: u64) -> Result<(), String> 
     Ok(())
 }
 
+/// Every control period of the plan through the daemon's own state checks
+/// ([`Limits::check_state`]), with the time, the joint and the tip named.
 fn check_samples(plan: &Plan, cfg: &Config) -> Result<(), String> {
     let kin = Kinematics::new(cfg.model.link_length_in);
+    let limits = Limits::from_config(cfg);
     let l = &cfg.limits;
     let dt = cfg.period_s();
     let n = (plan.duration() / dt).ceil() as u64;
@@ -381,34 +384,11 @@ fn check_samples(plan: &Plan, cfg: &Config) -> Result<(), String> {
             .map_err(|e| refusal_at(t, plan.lead_s, &e))?;
         let tip = kin.fk(&s.q);
         let at = when(t, plan.lead_s);
-        for j in 0..3 {
-            if !(s.q[j].is_finite() && s.qd[j].is_finite() && s.qdd[j].is_finite()) {
-                return Err(format!("{at} joint {} is not finite", j + 1));
-            }
-            if s.q[j] < l.q_min_rad[j] || s.q[j] > l.q_max_rad[j] {
-                return Err(format!(
-                    "{at} joint {} would be at {:.4} rad, outside its soft limits [{}, {}] rad \
-                     (limits.q_min_rad, q_max_rad); the tip would be at {}",
-                    j + 1,
-                    s.q[j],
-                    l.q_min_rad[j],
-                    l.q_max_rad[j],
-                    point(&tip)
-                ));
-            }
-            if s.qd[j].abs() > l.qd_max_rad_s[j] {
-                return Err(format!(
-                    "{at} joint {} would move at {:.3} rad/s, over its limit of {} rad/s \
-                     (limits.qd_max_rad_s); the tip would be at {}",
-                    j + 1,
-                    s.qd[j].abs(),
-                    l.qd_max_rad_s[j],
-                    point(&tip)
-                ));
-            }
-        }
+        limits
+            .check_state(&s)
+            .map_err(|v| violation(&at, v, l, &point(&tip)))?;
         if plan.cartesian {
-            let inside = (0..3).all(|i| tip[i] >= l.safe_min_in[i] && tip[i] <= l.safe_max_in[i]);
+            let inside = limits.within_safe_volume(&tip);
             entered |= inside;
             if !inside && (entered || t >= plan.lead_s) {
                 return Err(format!(
@@ -422,6 +402,27 @@ fn check_samples(plan: &Plan, cfg: &Config) -> Result<(), String> {
         }
     }
     Ok(())
+}
+
+/// The refusal of a state the daemon's checks would reject, naming the configuration keys.
+fn violation(at: &str, v: Violation, l: &armd_config::LimitsConfig, tip: &str) -> String {
+    match v {
+        Violation::NonFinite { joint } => format!("{at} joint {} is not finite", joint + 1),
+        Violation::OutsideJointLimits { joint, q } => format!(
+            "{at} joint {} would be at {q:.4} rad, outside its soft limits [{}, {}] rad \
+             (limits.q_min_rad, q_max_rad); the tip would be at {tip}",
+            joint + 1,
+            l.q_min_rad[joint],
+            l.q_max_rad[joint],
+        ),
+        Violation::OverSpeed { joint, qd } => format!(
+            "{at} joint {} would move at {:.3} rad/s, over its limit of {} rad/s \
+             (limits.qd_max_rad_s); the tip would be at {tip}",
+            joint + 1,
+            qd.abs(),
+            l.qd_max_rad_s[joint],
+        ),
+    }
 }
 
 /// What the offline simulator predicts for a plan.

@@ -85,6 +85,40 @@ impl Limits {
         }
     }
 
+    /// The first limit a desired state breaks, in the order the daemon checks them
+    /// (finite, soft joint limits, speed limits; joint by joint within each): the one home
+    /// of these checks, for streamed setpoints, buffered points and clients that check a
+    /// plan before sending it (arm-traj).
+    pub fn check_state(&self, s: &Setpoint) -> Result<(), Violation> {
+        Self::check_finite(s)?;
+        self.check_within(s)
+    }
+
+    /// Whether every value of `s` is finite.
+    pub fn check_finite(s: &Setpoint) -> Result<(), Violation> {
+        match (0..3).find(|&j| ![s.q[j], s.qd[j], s.qdd[j]].iter().all(|v| v.is_finite())) {
+            Some(joint) => Err(Violation::NonFinite { joint }),
+            None => Ok(()),
+        }
+    }
+
+    /// Whether `s` is within the soft joint limits and the speed limits.
+    pub fn check_within(&self, s: &Setpoint) -> Result<(), Violation> {
+        if let Some(joint) = (0..3).find(|&j| !(self.q_min[j]..=self.q_max[j]).contains(&s.q[j])) {
+            return Err(Violation::OutsideJointLimits {
+                joint,
+                q: s.q[joint],
+            });
+        }
+        if let Some(joint) = (0..3).find(|&j| s.qd[j].abs() > self.qd_max[j]) {
+            return Err(Violation::OverSpeed {
+                joint,
+                qd: s.qd[joint],
+            });
+        }
+        Ok(())
+    }
+
     /// Whether `q` is within the soft joint limits.
     pub fn within_joint_limits(&self, q: &Joints) -> bool {
         (0..3).all(|i| q[i] >= self.q_min[i] && q[i] <= self.q_max[i])
@@ -94,6 +128,30 @@ impl Limits {
     pub fn within_safe_volume(&self, p: &Cartesian) -> bool {
         (0..3).all(|i| p[i] >= self.safe_min_in[i] && p[i] <= self.safe_max_in[i])
     }
+}
+
+/// A limit a desired state breaks ([`Limits::check_state`]); `joint` is 0-based.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Violation {
+    /// A position, speed or acceleration of the joint is NaN or infinite.
+    NonFinite {
+        /// The joint, 0-based.
+        joint: usize,
+    },
+    /// The joint's angle is outside its soft limits.
+    OutsideJointLimits {
+        /// The joint, 0-based.
+        joint: usize,
+        /// Its angle, rad.
+        q: f64,
+    },
+    /// The joint's speed is over its limit.
+    OverSpeed {
+        /// The joint, 0-based.
+        joint: usize,
+        /// Its speed, rad/s.
+        qd: f64,
+    },
 }
 
 /// The client that holds control.

@@ -1,6 +1,6 @@
 //! Validation of streamed setpoints and control ownership.
 
-use super::{Holder, Refusal, Supervisor};
+use super::{Holder, Limits, Refusal, Supervisor, Violation};
 use crate::traj::Setpoint;
 use armd_ipc_types::{EventKind, Mode, ReplyStatus, SetpointRejection};
 
@@ -71,13 +71,7 @@ impl Supervisor {
             return Err(SetpointRejection::NotInControl);
         }
         let s = &sp.setpoint;
-        if !s
-            .q
-            .iter()
-            .chain(s.qd.iter())
-            .chain(s.qdd.iter())
-            .all(|v| v.is_finite())
-        {
+        if Limits::check_finite(s).is_err() {
             return Err(SetpointRejection::NonFinite);
         }
         // Newer than every setpoint accepted since this client took control, also after the
@@ -91,11 +85,13 @@ impl Supervisor {
             (Mode::Tracking, Some((last, _))) => last.setpoint.q,
             _ => self.hold,
         };
-        if !self.limits.within_joint_limits(&s.q) {
-            return Err(SetpointRejection::OutsideJointLimits);
-        }
-        if (0..3).any(|i| s.qd[i].abs() > self.limits.qd_max[i]) {
-            return Err(SetpointRejection::OverSpeed);
+        match self.limits.check_within(s) {
+            Err(Violation::OutsideJointLimits { .. }) => {
+                return Err(SetpointRejection::OutsideJointLimits)
+            }
+            Err(Violation::OverSpeed { .. }) => return Err(SetpointRejection::OverSpeed),
+            Err(Violation::NonFinite { .. }) => return Err(SetpointRejection::NonFinite),
+            Ok(()) => {}
         }
         if (s.q - previous).amax() > self.limits.max_jump_rad {
             return Err(SetpointRejection::Jump);

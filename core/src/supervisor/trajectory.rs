@@ -4,7 +4,7 @@
 //! brings the arm to rest along its path.
 
 use super::buffer::{Point, Sample, CAPACITY};
-use super::{Limits, Supervisor};
+use super::{Limits, Supervisor, Violation};
 use crate::traj::{Order, Segment, Setpoint, Waypoint};
 use crate::Joints;
 use armd_ipc_types::{point_flag, EventKind, Mode, PointRejection, TrajectoryPoint};
@@ -112,7 +112,7 @@ impl Supervisor {
             return Err(PointRejection::NotInControl);
         }
         let s = &p.state;
-        if !s.q.iter().chain(&s.qd).chain(&s.qdd).all(|v| v.is_finite()) {
+        if Limits::check_finite(s).is_err() {
             return Err(PointRejection::NonFinite);
         }
         if p.seq <= self.point_seq_accepted {
@@ -131,11 +131,13 @@ impl Supervisor {
             return Err(PointRejection::BufferFull);
         }
         let l = &self.limits;
-        if !l.within_joint_limits(&s.q) {
-            return Err(PointRejection::OutsideJointLimits);
-        }
-        if (0..3).any(|i| s.qd[i].abs() > l.qd_max[i]) {
-            return Err(PointRejection::OverSpeed);
+        match l.check_within(s) {
+            Err(Violation::OutsideJointLimits { .. }) => {
+                return Err(PointRejection::OutsideJointLimits)
+            }
+            Err(Violation::OverSpeed { .. }) => return Err(PointRejection::OverSpeed),
+            Err(Violation::NonFinite { .. }) => return Err(PointRejection::NonFinite),
+            Ok(()) => {}
         }
         if p.last && !(s.qd.amax() <= REST_QD && s.qdd.amax() <= REST_QDD) {
             return Err(PointRejection::LastNotAtRest);

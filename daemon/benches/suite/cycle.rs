@@ -9,10 +9,11 @@ use crate::alloc_count::counted;
 use crate::report::{self, fmt_ns, Row};
 use crate::stats::percentile;
 use armd::control::ControlCore;
+use armd::cycle::ControlLoop;
 use armd::model::ArmModel;
 use armd::plant::{Plant, SimPlant};
+use armd::rt::SystemHost;
 use armd::rt::{now_ns, Tick};
-use armd::runloop::Daemon;
 use armd::services::Services;
 use armd::traj::Setpoint as Desired;
 use armd::Joints;
@@ -27,7 +28,7 @@ type SetpointPub = iceoryx2::port::publisher::Publisher<ipc::Service, Setpoint, 
 const WARM_UP: usize = 200;
 
 struct Bench {
-    daemon: Daemon<SimPlant>,
+    daemon: ControlLoop<SimPlant>,
     services: Services,
     node: Node<ipc::Service>,
     prefix: String,
@@ -43,7 +44,7 @@ impl Bench {
         let q0 = Joints::from(cfg.plant.initial_q_rad);
         let plant = SimPlant::new(ArmModel::default(), &cfg.plant, cfg.period_s(), q0);
         Self {
-            daemon: Daemon::new(&cfg, plant, q0, 1),
+            daemon: ControlLoop::new(&cfg, plant, q0, 1),
             services: Services::create(prefix).expect("services"),
             node: NodeBuilder::new()
                 .signal_handling_mode(SignalHandlingMode::Disabled)
@@ -67,7 +68,7 @@ impl Bench {
         };
         let (ns, allocs) = counted(|| {
             let start = now_ns();
-            self.daemon.cycle(&self.services, &tick, now_ns);
+            self.daemon.cycle(&mut self.services, &SystemHost, &tick);
             now_ns() - start
         });
         (ns, allocs)

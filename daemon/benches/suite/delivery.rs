@@ -25,6 +25,7 @@
 use crate::procs::Proc;
 use crate::report::{self, fmt_ns, Row};
 use crate::stats::percentile;
+use armd::cycle::Bus;
 use armd::rt::{hold_cpu_latency, now_ns, sleep_until_ns};
 use armd::services::Services;
 use armd_client::Connection;
@@ -240,7 +241,7 @@ fn ours_round(prefix: &str, mode: Mode, samples: usize) -> Vec<u64> {
         let (stop, prefix) = (stop.clone(), prefix.to_string());
         std::thread::spawn(move || {
             place_thread(PUB_CPU, Some(PUB_PRIORITY));
-            let services = Services::create(&prefix).expect("daemon services");
+            let mut services = Services::create(&prefix).expect("daemon services");
             let node = node();
             let notifier = node
                 .service_builder(&name(&prefix, READY))

@@ -2,12 +2,12 @@
 //! Each check panics with what broke, which libFuzzer reports as a finding.
 
 use armd::plant::Plant;
-use armd::runloop::Daemon;
-use armd::supervisor::{Limits, PendingEvent};
+use armd::cycle::ControlLoop;
+use armd::supervisor::Limits;
 use armd::Joints;
 use armd_config::Config;
 use armd_ipc_types::{
-    fault, flag, Command, CommandCode, ControllerCode, EventKind, Mode, Reply, ReplyStatus,
+    fault, flag, Command, CommandCode, ControllerCode, Event, EventKind, Mode, Reply, ReplyStatus,
     Setpoint, State, PROTOCOL_VERSION,
 };
 
@@ -18,10 +18,10 @@ pub struct EventTally {
 }
 
 impl EventTally {
-    pub fn count(&mut self, e: &PendingEvent) {
-        if e.kind == EventKind::ModeChanged {
+    pub fn count(&mut self, e: &Event) {
+        if e.kind == EventKind::ModeChanged.code() {
             self.mode_changes += 1;
-            assert!(Mode::ALL.contains(&e.mode), "event with a mode: {e:?}");
+            assert!(Mode::from_code(e.mode).is_some(), "event with a mode: {e:?}");
         }
     }
 }
@@ -70,7 +70,7 @@ fn within(q: &[f64; 3], lo: &Joints, hi: &Joints) -> bool {
 }
 
 impl Checker {
-    pub fn new<P: Plant>(cfg: &Config, d: &Daemon<P>) -> Self {
+    pub fn new<P: Plant>(cfg: &Config, d: &ControlLoop<P>) -> Self {
         let sup = d.supervisor();
         Self {
             limits: *sup.limits(),
@@ -85,7 +85,7 @@ impl Checker {
     }
 
     /// Counts a mode change between the last step and now; returns (before, after).
-    fn step_modes<P: Plant>(&mut self, d: &Daemon<P>) -> (Mode, Mode) {
+    fn step_modes<P: Plant>(&mut self, d: &ControlLoop<P>) -> (Mode, Mode) {
         let (before, after) = (self.mode, d.supervisor().mode());
         if before != after {
             self.changes += 1;
@@ -94,20 +94,20 @@ impl Checker {
         (before, after)
     }
 
-    pub fn begin_cycle<P: Plant>(&mut self, d: &Daemon<P>) {
+    pub fn begin_cycle<P: Plant>(&mut self, d: &ControlLoop<P>) {
         self.changes = 0;
         self.dropped = d.supervisor().events.dropped;
         self.mode = d.supervisor().mode();
     }
 
-    pub fn before_step<P: Plant>(&mut self, d: &Daemon<P>) {
+    pub fn before_step<P: Plant>(&mut self, d: &ControlLoop<P>) {
         self.mode = d.supervisor().mode();
         let c = &d.supervisor().counters;
         (self.accepted, self.rejected) = (c.setpoints_accepted, c.setpoints_rejected_total());
     }
 
     /// Sensing may only fault (an e-stop stays an e-stop).
-    pub fn after_sense<P: Plant>(&mut self, d: &Daemon<P>) {
+    pub fn after_sense<P: Plant>(&mut self, d: &ControlLoop<P>) {
         let (from, to) = self.step_modes(d);
         assert!(
             to == from || (to == Mode::Faulted && from != Mode::EStopped),
@@ -117,7 +117,7 @@ impl Checker {
 
     /// A setpoint is counted once, accepted or rejected; only an accepted one changes the
     /// mode (hold -> tracking), and only a valid one from the holder is accepted.
-    pub fn after_setpoint<P: Plant>(&mut self, d: &Daemon<P>, sp: &Setpoint) {
+    pub fn after_setpoint<P: Plant>(&mut self, d: &ControlLoop<P>, sp: &Setpoint) {
         self.offered += 1;
         let sup = d.supervisor();
         let c = &sup.counters;
@@ -160,16 +160,16 @@ impl Checker {
     }
 
     /// The decision state before a command, to compare with after it when refused.
-    pub fn before_command<P: Plant>(&mut self, d: &Daemon<P>) -> String {
+    pub fn before_command<P: Plant>(&mut self, d: &ControlLoop<P>) -> String {
         self.before_step(d);
-        d.offline_decision_state()
+        d.decision_state()
     }
 
     /// Every command gets a well-formed reply; a refusal names its reason and changes
     /// nothing; an accepted command makes only a legal mode transition.
     pub fn after_command<P: Plant>(
         &mut self,
-        d: &Daemon<P>,
+        d: &ControlLoop<P>,
         cmd: &Command,
         r: &Reply,
         before: String,
@@ -222,7 +222,7 @@ impl Checker {
                 "refused ({status}: {message}) yet the mode changed"
             );
             assert_eq!(
-                d.offline_decision_state(),
+                d.decision_state(),
                 before,
                 "refused ({status}: {message}) yet the state changed"
             );
@@ -233,7 +233,7 @@ impl Checker {
     /// After control and write: torque bounded and zero unless enabled, the reference inside
     /// the soft limits, faults latched exactly in the latched modes, every mode change
     /// reported.
-    pub fn after_cycle<P: Plant>(&mut self, d: &Daemon<P>, s: &State, events: &EventTally) {
+    pub fn after_cycle<P: Plant>(&mut self, d: &ControlLoop<P>, s: &State, events: &EventTally) {
         let (from, to) = self.step_modes(d);
         assert!(
             to == from || (to == Mode::Hold && matches!(from, Mode::Tracking | Mode::Moving)),
@@ -293,7 +293,7 @@ impl Checker {
     }
 
     /// Totals: every setpoint offered was counted exactly once.
-    pub fn finish<P: Plant>(&self, d: &Daemon<P>) {
+    pub fn finish<P: Plant>(&self, d: &ControlLoop<P>) {
         let c = &d.supervisor().counters;
         assert_eq!(
             c.setpoints_accepted + c.setpoints_rejected_total(),

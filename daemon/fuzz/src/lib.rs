@@ -1,6 +1,6 @@
-//! The harness of armd's fuzz targets: a real [`Daemon`] on the simulated plant, driven
-//! through `runloop::offline` (the cycle's own steps, without iceoryx2), fed client payloads
-//! built from raw bytes and checked after every step.
+//! The harness of armd's fuzz targets: the daemon's own cycle ([`ControlLoop::cycle_observed`])
+//! on the simulated plant over the in-memory bus (no iceoryx2), fed client payloads built
+//! from raw bytes and checked between its steps.
 //!
 //! `Setpoint` and `Command` are `#[repr(C)]` structs of `u64`, `f64`, `u32` and `u8` fields
 //! with no padding (ipc-types pins the layout): every bit pattern is a valid value, and the
@@ -11,11 +11,10 @@ mod invariants;
 
 use armd::model::ArmModel;
 use armd::plant::SimPlant;
-use armd::rt::Tick;
-use armd::runloop::Daemon;
+use armd::cycle::{ControlLoop, FixedHost, MemoryBus, Observer, Tick};
 use armd::Joints;
 use armd_config::Config;
-use armd_ipc_types::{text, Command, CommandCode, Mode, Setpoint};
+use armd_ipc_types::{text, Command, CommandCode, Mode, Reply, Setpoint};
 use invariants::Checker;
 
 pub const SETPOINT_BYTES: usize = core::mem::size_of::<Setpoint>();
@@ -25,8 +24,6 @@ const _: () = assert!(SETPOINT_BYTES == 88 && COMMAND_BYTES == 128);
 /// Cycles one input may run at most (4 s of the daemon's time at 1 kHz), so one input takes
 /// milliseconds.
 const CYCLE_BUDGET: u64 = 4_000;
-/// The setpoint subscriber's buffer (services.rs): older samples are overwritten.
-const SETPOINT_BUFFER: usize = 16;
 /// The daemon's first control token with the token seed the harness uses.
 pub const TOKEN_SEED: u64 = 1;
 
@@ -62,11 +59,45 @@ fn trace() -> bool {
 
 /// The daemon under test with what it has received but not yet handled.
 pub struct Harness {
-    daemon: Daemon<SimPlant>,
+    daemon: ControlLoop<SimPlant>,
     check: Checker,
     k: u64,
-    setpoints: Vec<Setpoint>,
-    commands: Vec<Command>,
+    /// What arrived for the next cycle (its setpoint queue keeps the newest 16, as the
+    /// daemon's does), and what the cycles published.
+    bus: MemoryBus,
+    pending: usize,
+}
+
+/// The checks, called by the cycle between its steps.
+struct Steps<'a> {
+    check: &'a mut Checker,
+    before_command: String,
+}
+
+impl Observer<SimPlant> for Steps<'_> {
+    fn after_sense(&mut self, d: &ControlLoop<SimPlant>) {
+        self.check.after_sense(d);
+    }
+    fn before_setpoint(&mut self, d: &ControlLoop<SimPlant>) {
+        self.check.before_step(d);
+    }
+    fn after_setpoint(&mut self, d: &ControlLoop<SimPlant>, sp: &Setpoint) {
+        self.check.after_setpoint(d, sp);
+    }
+    fn before_command(&mut self, d: &ControlLoop<SimPlant>) {
+        self.before_command = self.check.before_command(d);
+    }
+    fn after_command(&mut self, d: &ControlLoop<SimPlant>, cmd: &Command, reply: &Reply) {
+        if trace() {
+            let why = armd_ipc_types::text_str(&reply.message);
+            eprintln!("command {} -> status {} {why}", cmd.code, reply.status);
+        }
+        let before = std::mem::take(&mut self.before_command);
+        self.check.after_command(d, cmd, reply, before);
+    }
+    fn before_actuate(&mut self, d: &ControlLoop<SimPlant>) {
+        self.check.before_step(d);
+    }
 }
 
 impl Default for Harness {
@@ -87,13 +118,13 @@ impl Harness {
             cfg.period_s(),
             q0,
         );
-        let daemon = Daemon::new(&cfg, plant, q0, TOKEN_SEED);
+        let daemon = ControlLoop::new(&cfg, plant, q0, TOKEN_SEED);
         Self {
             check: Checker::new(&cfg, &daemon),
             daemon,
             k: 0,
-            setpoints: Vec::new(),
-            commands: Vec::new(),
+            bus: MemoryBus::new(),
+            pending: 0,
         }
     }
 
@@ -118,15 +149,14 @@ impl Harness {
 
     /// A setpoint arrives (handled in the next cycle, newest 16 kept).
     pub fn setpoint(&mut self, sp: Setpoint) {
-        if self.setpoints.len() == SETPOINT_BUFFER {
-            self.setpoints.remove(0);
-        }
-        self.setpoints.push(sp);
+        self.bus.send_setpoint(sp);
+        self.pending += 1;
     }
 
     /// A command arrives (handled in the next cycle).
     pub fn command(&mut self, cmd: Command) {
-        self.commands.push(cmd);
+        self.bus.send_command(cmd);
+        self.pending += 1;
     }
 
     /// Whether the input has used up its cycles.
@@ -155,28 +185,22 @@ impl Harness {
             missed: 0,
         };
         let d = &mut self.daemon;
-        let c = &mut self.check;
-        c.begin_cycle(d);
-        let t = d.offline_begin(&tick);
-        c.after_sense(d);
-        for sp in self.setpoints.drain(..) {
-            c.before_step(d);
-            d.offline_setpoint(t, &sp);
-            c.after_setpoint(d, &sp);
-        }
-        for cmd in self.commands.drain(..) {
-            let before = c.before_command(d);
-            let reply = d.offline_command(t, &cmd);
-            if trace() {
-                let why = armd_ipc_types::text_str(&reply.message);
-                eprintln!("command {} -> status {} {why}", cmd.code, reply.status);
-            }
-            c.after_command(d, &cmd, &reply, before);
-        }
-        c.before_step(d);
+        self.check.begin_cycle(d);
+        let mut steps = Steps {
+            check: &mut self.check,
+            before_command: String::new(),
+        };
+        d.cycle_observed(&mut self.bus, &FixedHost::default(), &tick, &mut steps);
+        self.pending = 0;
         let mut events = invariants::EventTally::default();
-        let state = d.offline_end(&tick, |e| events.count(e));
-        c.after_cycle(d, &state, &events);
+        for e in self.bus.events.drain(..) {
+            events.count(&e);
+        }
+        self.bus.replies.clear();
+        self.bus.diagnostics.clear();
+        let state = self.bus.states.pop().expect("every cycle publishes a state");
+        self.bus.states.clear();
+        self.check.after_cycle(d, &state, &events);
         if trace() {
             eprintln!(
                 "cycle {}: {} faults {:#x} tau {:?} q {:?} q_des {:?} qd_des {:?}",
@@ -193,7 +217,7 @@ impl Harness {
 
     /// Handles what is still pending, then checks the run's totals.
     pub fn finish(mut self) {
-        if !(self.setpoints.is_empty() && self.commands.is_empty()) {
+        if self.pending > 0 {
             self.k = self.k.min(CYCLE_BUDGET - 1);
             self.cycle();
         }

@@ -4,11 +4,11 @@
 use super::Failure;
 use crate::model::ArmModel;
 use crate::plant::{Plant, SerialPlant, SimPlant};
-use crate::rt::{self, ShutdownFlag, Ticker};
-use crate::runloop::Daemon;
+use crate::rt::{self, ShutdownFlag, SystemHost, Ticker};
 use crate::services::{ServiceError, Services};
 use crate::Joints;
 use armd_config::{Config, PlantKind};
+use armd_core::cycle::ControlLoop;
 use std::sync::atomic::AtomicU64;
 use std::sync::{mpsc, Arc};
 use std::thread::JoinHandle;
@@ -60,7 +60,7 @@ pub fn spawn(cfg: Config, shutdown: ShutdownFlag) -> Result<ControlThread, Failu
 type Ready = mpsc::Sender<Result<Arc<AtomicU64>, Failure>>;
 
 fn body(cfg: &Config, shutdown: &ShutdownFlag, ready: Ready) -> Result<(), Failure> {
-    let services = match Services::create(&cfg.daemon.service_prefix) {
+    let mut services = match Services::create(&cfg.daemon.service_prefix) {
         Ok(s) => s,
         Err(e) => {
             let failure = match e {
@@ -104,8 +104,8 @@ fn body(cfg: &Config, shutdown: &ShutdownFlag, ready: Ready) -> Result<(), Failu
         }
     };
     match plant {
-        AnyPlant::Sim(p, q0) => run(cfg, &services, shutdown, ready, *p, q0),
-        AnyPlant::Serial(p, q0) => run(cfg, &services, shutdown, ready, *p, q0),
+        AnyPlant::Sim(p, q0) => run(cfg, &mut services, shutdown, ready, *p, q0),
+        AnyPlant::Serial(p, q0) => run(cfg, &mut services, shutdown, ready, *p, q0),
     }
 }
 
@@ -151,18 +151,18 @@ fn open_plant(cfg: &Config) -> Result<AnyPlant, Failure> {
 /// Runs the loop on `plant` until shutdown is requested.
 fn run<P: Plant>(
     cfg: &Config,
-    services: &Services,
+    services: &mut Services,
     shutdown: &ShutdownFlag,
     ready: Ready,
     plant: P,
     q0: Joints,
 ) -> Result<(), Failure> {
-    let mut daemon = Daemon::new(cfg, plant, q0, rt::now_ns());
+    let mut daemon = ControlLoop::new(cfg, plant, q0, rt::now_ns());
     let _ = ready.send(Ok(daemon.heartbeat()));
     let mut ticker = Ticker::new(cfg.period_ns(), rt::now_ns());
     while !shutdown.requested() {
         let tick = ticker.wait();
-        daemon.cycle(services, &tick, rt::now_ns);
+        daemon.cycle(services, &SystemHost, &tick);
     }
     // On the grid like every cycle: torque drops to zero where the next cycle would have
     // written it.

@@ -9,6 +9,8 @@
 //! Sleeping to `start + k·period` with `TIMER_ABSTIME` keeps the long-run rate exact and
 //! makes each cycle's error a wake-up latency that does not accumulate.
 
+pub use armd_core::cycle::Tick;
+
 /// Nanoseconds per second.
 const NS_PER_S: u64 = 1_000_000_000;
 
@@ -74,22 +76,6 @@ pub fn sleep_until_ns(deadline_ns: u64) {
             return;
         }
     }
-}
-
-/// One wake-up of a [`Ticker`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Tick {
-    /// The deadline this tick was scheduled for: `start_ns + k·period_ns`, `k >= 1`.
-    pub deadline_ns: u64,
-    /// `CLOCK_MONOTONIC` time read right after waking; always `>= deadline_ns`.
-    pub woke_ns: u64,
-    /// `woke_ns - deadline_ns`: the wake-up latency (plus any lateness of `wait()` itself
-    /// within the period).
-    pub latency_ns: u64,
-    /// Grid deadlines skipped before this one because the caller came back to
-    /// [`Ticker::wait`] after they had passed. The grid time since the previous tick's
-    /// deadline is `(missed + 1) · period_ns`.
-    pub missed: u64,
 }
 
 /// A fixed-period ticker on `CLOCK_MONOTONIC` with an explicit overrun policy.

@@ -25,12 +25,14 @@
 //! Linux only (`clock_nanosleep`, `sched_setaffinity`, `/proc`).
 
 pub mod clock;
+mod host;
 pub mod notify;
 mod pm_qos;
 pub mod setup;
 pub mod signals;
 
 pub use clock::{now_ns, sleep_until_ns, thread_cpu_ns, Tick, Ticker};
+pub use host::SystemHost;
 pub use notify::Notifier;
 pub use pm_qos::{hold_cpu_latency, CpuLatencyGuard};
 pub use setup::{prefault_stack, RtError, RtItem, RtReport, RtSettings};

@@ -1,7 +1,7 @@
 //! Command dispatch: each request gets a reply that says ok or names the reason; a refused
 //! command changes nothing.
 
-use super::Daemon;
+use super::{ControlLoop, Host};
 use crate::plant::Plant;
 use crate::supervisor::Refusal;
 use crate::traj::Setpoint;
@@ -19,13 +19,6 @@ const MAX_KI: f64 = 1e4;
 /// ctc's outer loop runs in 1/s² and 1/s.
 const MAX_CTC_KP: f64 = 1e6;
 const MAX_CTC_KD: f64 = 1e4;
-
-/// Whether process `pid` exists (signal 0 probes without delivering anything).
-fn pid_alive(pid: u32) -> bool {
-    // SAFETY: kill with signal 0 performs only the existence and permission check.
-    let r = unsafe { libc::kill(pid as libc::pid_t, 0) };
-    r == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
-}
 
 /// The commands that change the motion, the controller, the gains or the mode: while a
 /// client holds control, only it may send them (libfranka and UR allow one controlling
@@ -53,9 +46,9 @@ fn triple(v: &[f64]) -> Joints {
     Joints::new(v[0], v[1], v[2])
 }
 
-impl<P: Plant> Daemon<P> {
+impl<P: Plant> ControlLoop<P> {
     /// Handles one command at cycle time `t` (ns).
-    pub(super) fn dispatch(&mut self, cmd: &Command, t: u64) -> Reply {
+    pub(super) fn dispatch(&mut self, cmd: &Command, t: u64, host: &impl Host) -> Reply {
         let result = if cmd.protocol_version != PROTOCOL_VERSION {
             Err((
                 ReplyStatus::ProtocolMismatch,
@@ -64,7 +57,7 @@ impl<P: Plant> Daemon<P> {
         } else {
             match CommandCode::from_code(cmd.code) {
                 None => Err((ReplyStatus::UnknownCommand, "unknown command code")),
-                Some(code) => self.execute(code, cmd, t),
+                Some(code) => self.execute(code, cmd, t, host),
             }
         };
         match result {
@@ -74,10 +67,17 @@ impl<P: Plant> Daemon<P> {
         self.reply(cmd, result)
     }
 
-    fn execute(&mut self, code: CommandCode, cmd: &Command, t: u64) -> Result<u64, Refusal> {
+    fn execute(
+        &mut self,
+        code: CommandCode,
+        cmd: &Command,
+        t: u64,
+        host: &impl Host,
+    ) -> Result<u64, Refusal> {
+        let alive = |pid| host.peer_alive(pid);
         let v = &cmd.values;
         if changes_the_arm(code) {
-            self.sup.authorize(t, cmd.token, pid_alive)?;
+            self.sup.authorize(t, cmd.token, alive)?;
         }
         let from = self.motion_start();
         match code {
@@ -109,7 +109,7 @@ impl<P: Plant> Daemon<P> {
                 self.sup.refuse_if_latched()?;
                 self.set_gains(v).map(|_| 0)
             }
-            CommandCode::TakeControl => self.sup.take_control(t, cmd.name, cmd.pid, pid_alive),
+            CommandCode::TakeControl => self.sup.take_control(t, cmd.name, cmd.pid, alive),
             CommandCode::ReleaseControl => self.sup.release_control(t, cmd.token).map(|_| 0),
             CommandCode::Step => self.sup.step(v[0], v[1]).map(|_| 0),
         }

@@ -1,7 +1,7 @@
 use super::commands::changes_the_arm;
 use super::*;
 use crate::plant::SensorReading;
-use armd_ipc_types::{fault, Command, CommandCode, ControllerCode, ReplyStatus};
+use armd_ipc_types::{fault, Command, CommandCode, ControllerCode, ReplyStatus, State};
 
 /// A plant that reads a fixed pose: enough to drive the daemon's fault handling.
 struct Still(Joints);
@@ -18,10 +18,10 @@ impl Plant for Still {
     }
 }
 
-fn daemon() -> Daemon<Still> {
+fn daemon() -> ControlLoop<Still> {
     let cfg = Config::default();
     let q0 = Joints::from(cfg.plant.initial_q_rad);
-    Daemon::new(&cfg, Still(q0), q0, 1)
+    ControlLoop::new(&cfg, Still(q0), q0, 1)
 }
 
 #[test]
@@ -69,8 +69,12 @@ fn command(code: CommandCode, token: u64) -> Command {
 #[test]
 fn while_a_client_holds_control_only_its_token_changes_the_arm_and_e_stop_is_anyones() {
     let mut d = daemon();
-    d.dispatch(&command(CommandCode::Enable, 0), 1);
-    let take = d.dispatch(&command(CommandCode::TakeControl, 0), 2);
+    d.dispatch(&command(CommandCode::Enable, 0), 1, &FixedHost::default());
+    let take = d.dispatch(
+        &command(CommandCode::TakeControl, 0),
+        2,
+        &FixedHost::default(),
+    );
     assert_eq!(take.status, ReplyStatus::Ok.code());
     let mut token = take.token;
     let held = ReplyStatus::ControlHeld.code();
@@ -81,7 +85,7 @@ fn while_a_client_holds_control_only_its_token_changes_the_arm_and_e_stop_is_any
             pid: 1,
             ..command(code, token ^ 2)
         };
-        let reply = d.dispatch(&stranger, 3);
+        let reply = d.dispatch(&stranger, 3, &FixedHost::default());
         let refused = reply.status == held;
         // take-control is refused for its own reason: a live client holds it.
         let expected = changes_the_arm(code) || code == CommandCode::TakeControl;
@@ -100,16 +104,24 @@ fn while_a_client_holds_control_only_its_token_changes_the_arm_and_e_stop_is_any
         if code == CommandCode::EStop {
             assert_eq!(reply.status, ReplyStatus::Ok.code());
             assert_eq!(d.supervisor().mode(), Mode::EStopped);
-            let reset = d.dispatch(&command(CommandCode::Reset, token), 4);
+            let reset = d.dispatch(
+                &command(CommandCode::Reset, token),
+                4,
+                &FixedHost::default(),
+            );
             assert_eq!(reset.status, ReplyStatus::Ok.code());
-            d.dispatch(&command(CommandCode::Enable, token), 5);
+            d.dispatch(
+                &command(CommandCode::Enable, token),
+                5,
+                &FixedHost::default(),
+            );
         }
     }
     for &code in CommandCode::ALL
         .iter()
         .filter(|&&c| c != CommandCode::ReleaseControl)
     {
-        let reply = d.dispatch(&command(code, token), 6);
+        let reply = d.dispatch(&command(code, token), 6, &FixedHost::default());
         assert_ne!(reply.status, held, "{code:?} with the holder's token");
         if code == CommandCode::TakeControl {
             // The holder taking control again gets a new token; the old one is void.
@@ -142,7 +154,7 @@ fn a_measurement_off_the_period_grid_is_flagged_in_the_state() {
     // frame (nothing new), the one after it (three periods of motion), 20 % off.
     let script = [None, Some(1.0), Some(1.05), Some(0.0), Some(3.0), Some(0.8)];
     let want = [false, false, false, true, true, true];
-    let mut d = Daemon::new(&cfg, Clocked(q0, script.into_iter()), q0, 1);
+    let mut d = ControlLoop::new(&cfg, Clocked(q0, script.into_iter()), q0, 1);
     for (k, off) in want.into_iter().enumerate() {
         let tick = Tick {
             deadline_ns: (k as u64 + 1) * 1_000_000,
@@ -168,4 +180,78 @@ fn a_measurement_off_the_period_grid_is_flagged_in_the_state() {
     };
     d.sense(&late);
     assert_ne!(d.state(&late).flags & SAMPLE_OFF_GRID, 0);
+}
+
+/// A client session through the in-memory bus: enable, take control, select ctc, a joint
+/// move, then a streamed 1 − cos wave from the held pose; every state the cycles publish.
+fn scripted_session(cfg: &Config) -> (Vec<State>, Vec<armd_ipc_types::Reply>) {
+    use crate::plant::SimPlant;
+    let q0 = Joints::from(cfg.plant.initial_q_rad);
+    let model = crate::model::ArmModel::from_config(&cfg.model);
+    let plant = SimPlant::new(model, &cfg.plant, cfg.period_s(), q0);
+    let mut d = ControlLoop::new(cfg, plant, q0, 1);
+    let mut bus = MemoryBus::new();
+    let host = FixedHost::default();
+    let period = cfg.period_ns();
+    let (a, w) = (0.05, std::f64::consts::PI);
+    let mut token = 0;
+    let mut hold = [0.0; 3];
+    for k in 1..=3000u64 {
+        match k {
+            10 => bus.send_command(command(CommandCode::Enable, 0)),
+            20 => bus.send_command(command(CommandCode::TakeControl, 0)),
+            30 => {
+                token = bus.replies.last().map_or(0, |r| r.token);
+                let mut c = command(CommandCode::SelectController, token);
+                c.arg = ControllerCode::Ctc.code();
+                bus.send_command(c);
+            }
+            40 => {
+                let mut c = command(CommandCode::MoveJoint, token);
+                c.values[..4].copy_from_slice(&[0.3, 2.6, 1.2, 1.0]);
+                bus.send_command(c);
+            }
+            1400 => hold = bus.states.last().unwrap().q_des,
+            1500..=2999 => {
+                let t = (k - 1500) as f64 * cfg.period_s();
+                let mut sp = armd_ipc_types::Setpoint {
+                    token,
+                    seq: k,
+                    ..Default::default()
+                };
+                sp.q = hold.map(|h| h + a * (1.0 - (w * t).cos()));
+                sp.qd = [a * w * (w * t).sin(); 3];
+                sp.qdd = [a * w * w * (w * t).cos(); 3];
+                bus.send_setpoint(sp);
+            }
+            _ => {}
+        }
+        d.cycle(&mut bus, &host, &Tick::on_time(k, period));
+    }
+    (bus.states, bus.replies)
+}
+
+#[test]
+fn the_same_script_through_the_memory_bus_gives_bit_identical_states_twice() {
+    let mut cfg = Config::default();
+    // Seeded sensor noise and encoder counts: reproducible too.
+    cfg.plant.sensor_noise_rad = 1e-5;
+    cfg.plant.encoder_counts_per_rev = 1 << 20;
+    let (first, replies) = scripted_session(&cfg);
+    let (second, _) = scripted_session(&cfg);
+    assert_eq!(first.len(), 3000);
+    // Every command was accepted, and the session did what it says: moved, then tracked.
+    assert!(
+        replies.iter().all(|r| r.status == ReplyStatus::Ok.code()),
+        "{replies:?}"
+    );
+    let modes: Vec<u32> = first.iter().map(|s| s.mode).collect();
+    assert!(modes.contains(&Mode::Moving.code()));
+    assert_eq!(first[2990].mode, Mode::Tracking.code());
+    assert_eq!(first[2990].controller, ControllerCode::Ctc.code());
+    assert!((first[1400].q[1] - 2.6).abs() < 0.01, "{:?}", first[1400].q);
+    // Bit for bit: Debug prints each f64 so that it reads back to the same bits.
+    for (a, b) in first.iter().zip(&second) {
+        assert_eq!(format!("{a:?}"), format!("{b:?}"));
+    }
 }

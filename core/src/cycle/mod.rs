@@ -1,20 +1,23 @@
 //! The real-time cycle: read plant → estimate velocity → newest valid setpoint and
 //! commands → supervisor → controller → saturate → write plant → publish.
 //!
-//! [`Daemon::cycle`] is the whole per-tick work and allocates nothing in steady state (the
+//! [`ControlLoop::cycle`] is the whole per-tick work and allocates nothing in steady state (the
 //! `runloop_allocates_nothing` test proves it); cycles that handle a command may allocate
 //! inside iceoryx2's request-response port.
 
+pub mod bus;
 mod commands;
-#[cfg(feature = "fuzzing")]
-pub mod offline;
+pub mod memory;
+pub mod observe;
 mod publish;
+
+pub use bus::{Bus, FixedHost, Host, Tick};
+pub use memory::MemoryBus;
+pub use observe::{Observer, Unobserved};
 
 use crate::control::{ControlCore, ControlOutput};
 use crate::model::{ArmModel, Kinematics};
 use crate::plant::{Plant, PlantError};
-use crate::rt::{thread_cpu_ns, Tick};
-use crate::services::{Services, SETPOINT_QUEUE};
 use crate::supervisor::{Limits, SetpointIn, Supervisor};
 use crate::timing::Histogram;
 use crate::traj::Setpoint;
@@ -31,7 +34,9 @@ const OFF_GRID_TOLERANCE: f64 = 0.1;
 /// Counters of the command service.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct CommandCounters {
+    /// Commands executed.
     pub ok: u64,
+    /// Commands refused (any reply status but ok).
     pub refused: u64,
 }
 
@@ -44,8 +49,9 @@ pub struct IpcCounters {
     pub publish_failed: u64,
 }
 
-/// The loop's state between cycles.
-pub struct Daemon<P> {
+/// The control loop: the plant, the control core and the supervisor, and what the cycle
+/// keeps between ticks. [`ControlLoop::cycle`] is one tick.
+pub struct ControlLoop<P> {
     plant: P,
     core: ControlCore,
     sup: Supervisor,
@@ -75,7 +81,7 @@ pub struct Daemon<P> {
     heartbeat: Arc<AtomicU64>,
 }
 
-impl<P: Plant> Daemon<P> {
+impl<P: Plant> ControlLoop<P> {
     /// A daemon in `Disabled` driving `plant`, which starts at `q0`.
     pub fn new(cfg: &Config, plant: P, q0: Joints, token_seed: u64) -> Self {
         let model = ArmModel::from_config(&cfg.model);
@@ -120,30 +126,61 @@ impl<P: Plant> Daemon<P> {
         Arc::clone(&self.heartbeat)
     }
 
+    /// Everything a command may change (mode, targets, holder, events, controller and
+    /// gains), as text: equal before and after a refused command. Allocates: for checks,
+    /// not for the cycle.
+    pub fn decision_state(&self) -> String {
+        format!("{:?} {:?}", self.sup, self.core)
+    }
+
+    /// The supervisor: mode, faults, holder, limits, counters.
     pub fn supervisor(&self) -> &Supervisor {
         &self.sup
     }
 
-    /// Real-time: one control cycle for `tick`; `now_ns` reads the clock (injectable so
-    /// tests run cycles back to back). Returns the commanded torque.
-    pub fn cycle(&mut self, services: &Services, tick: &Tick, now_ns: impl Fn() -> u64) -> Joints {
-        let start = now_ns();
-        let cpu_start = thread_cpu_ns();
+    /// Real-time: one control cycle for `tick` over `bus`, timed on `host`'s clocks.
+    /// Returns the commanded torque.
+    pub fn cycle(&mut self, bus: &mut impl Bus, host: &impl Host, tick: &Tick) -> Joints {
+        self.cycle_observed(bus, host, tick, &mut Unobserved)
+    }
+
+    /// [`ControlLoop::cycle`] with `obs`'s hooks called between the steps.
+    pub fn cycle_observed(
+        &mut self,
+        bus: &mut impl Bus,
+        host: &impl Host,
+        tick: &Tick,
+        obs: &mut impl Observer<P>,
+    ) -> Joints {
+        let start = host.now_ns();
+        let cpu_start = host.thread_cpu_ns();
         let t = self.sense(tick);
-        if services.drain_setpoints(|sp| self.offer(t, sp)) >= SETPOINT_QUEUE {
+        obs.after_sense(self);
+        let full = bus.drain_setpoints(|sp| {
+            obs.before_setpoint(self);
+            self.offer(t, sp);
+            obs.after_setpoint(self, sp);
+        });
+        if full {
             self.ipc.setpoint_queue_full += 1;
         }
         // Rejections are counted by the supervisor and published in diagnostics.
-        services.drain_points(|p| {
+        bus.drain_points(|p| {
             let _ = self.sup.offer_point(t, p);
         });
-        services.handle_commands(|cmd| self.dispatch(cmd, t));
+        bus.handle_commands(|cmd| {
+            obs.before_command(self);
+            let reply = self.dispatch(cmd, t, host);
+            obs.after_command(self, cmd, &reply);
+            reply
+        });
+        obs.before_actuate(self);
         self.actuate(t);
-        self.publish(services, tick);
+        self.publish(bus, tick);
         self.seq += 1;
         self.heartbeat.store(self.seq, Ordering::Release);
-        self.last_cycle_ns = now_ns().saturating_sub(start);
-        self.last_cycle_cpu_ns = thread_cpu_ns().saturating_sub(cpu_start);
+        self.last_cycle_ns = host.now_ns().saturating_sub(start);
+        self.last_cycle_cpu_ns = host.thread_cpu_ns().saturating_sub(cpu_start);
         self.cycle_time.record(self.last_cycle_ns);
         self.cycle_cpu.record(self.last_cycle_cpu_ns);
         self.out.tau
@@ -225,28 +262,12 @@ impl<P: Plant> Daemon<P> {
                 self.des = des;
                 self.out = self.core.control(&self.q, &self.qd, &des);
             }
-            None => {
-                self.was_enabled = false;
-                self.des = Setpoint::rest(self.q);
-                self.out = ControlOutput {
-                    qd_est: self.qd,
-                    tau: Joints::zeros(),
-                    saturated: [false; 3],
-                };
-            }
+            None => self.let_go(),
         }
     }
 
-    /// The last cycle before exit, on the grid deadline `tick`: zero torque, `Disabled`
-    /// (latched modes stay as they are, already at zero torque), and a last state that
-    /// shows it, so a subscriber sees the arm let go before the publisher disappears.
-    /// Setpoints and commands are left unread: nothing may re-enable the arm now.
-    pub fn shut_down(&mut self, services: &Services, tick: &Tick) {
-        let t = tick.deadline_ns;
-        // Zero torque first; a failing link can do no more than that anyway.
-        let _ = self.plant.write(&Joints::zeros(), false);
-        self.overruns += tick.missed;
-        let _ = self.sup.disable(t);
+    /// Zero torque, the desired state at rest where the arm is: not controlling.
+    fn let_go(&mut self) {
         self.was_enabled = false;
         self.des = Setpoint::rest(self.q);
         self.out = ControlOutput {
@@ -254,6 +275,19 @@ impl<P: Plant> Daemon<P> {
             tau: Joints::zeros(),
             saturated: [false; 3],
         };
+    }
+
+    /// The last cycle before exit, on the grid deadline `tick`: zero torque, `Disabled`
+    /// (latched modes stay as they are, already at zero torque), and a last state that
+    /// shows it, so a subscriber sees the arm let go before the publisher disappears.
+    /// Setpoints and commands are left unread: nothing may re-enable the arm now.
+    pub fn shut_down(&mut self, bus: &mut impl Bus, tick: &Tick) {
+        let t = tick.deadline_ns;
+        // Zero torque first; a failing link can do no more than that anyway.
+        let _ = self.plant.write(&Joints::zeros(), false);
+        self.overruns += tick.missed;
+        let _ = self.sup.disable(t);
+        self.let_go();
         self.sup.events.push(
             t,
             armd_ipc_types::EventKind::ShuttingDown,
@@ -261,7 +295,7 @@ impl<P: Plant> Daemon<P> {
             self.sup.faults(),
             0,
         );
-        self.publish(services, tick);
+        self.publish(bus, tick);
         self.seq += 1;
         self.heartbeat.store(self.seq, Ordering::Release);
     }

@@ -1,27 +1,26 @@
 //! What the cycle publishes: state every cycle, events as they happen, diagnostics at a
 //! low rate. All real-time safe: payloads are built on the stack.
 
-use super::Daemon;
+use super::ControlLoop;
+use super::{Bus, Tick};
 use crate::plant::Plant;
-use crate::rt::Tick;
-use crate::services::Services;
 use armd_ipc_types::{flag, ControllerCode, Diagnostics, Event, State, PROTOCOL_VERSION};
 
-impl<P: Plant> Daemon<P> {
-    pub(super) fn publish(&mut self, services: &Services, tick: &Tick) {
+impl<P: Plant> ControlLoop<P> {
+    pub(super) fn publish(&mut self, bus: &mut impl Bus, tick: &Tick) {
         let state = self.state(tick);
-        let mut sent = services.publish_state(&state);
-        self.publish_events(services);
+        let mut sent = bus.publish_state(&state);
+        self.publish_events(bus);
         if self.seq.is_multiple_of(self.diag_every) {
-            sent &= services.publish_diagnostics(&self.diagnostics(tick.deadline_ns));
+            sent &= bus.publish_diagnostics(&self.diagnostics(tick.deadline_ns));
         }
         self.ipc.publish_failed += u64::from(!sent);
     }
 
-    pub(super) fn publish_events(&mut self, services: &Services) {
+    pub(super) fn publish_events(&mut self, bus: &mut impl Bus) {
         while let Some(e) = self.sup.events.pop() {
             self.event_seq += 1;
-            let sent = services.publish_event(&Event {
+            let sent = bus.publish_event(&Event {
                 seq: self.event_seq,
                 t_ns: e.t_ns,
                 kind: e.kind.code(),

@@ -24,11 +24,11 @@ impl Plant for Recording {
     }
 }
 
-fn daemon(kind: ControllerKind) -> Daemon<Recording> {
+fn daemon(kind: ControllerKind) -> ControlLoop<Recording> {
     let mut cfg = Config::default();
     cfg.controller.kind = kind;
     let q0 = Joints::from(cfg.plant.initial_q_rad);
-    Daemon::new(&cfg, Recording { q: q0, last: None }, q0, 1)
+    ControlLoop::new(&cfg, Recording { q: q0, last: None }, q0, 1)
 }
 
 #[test]

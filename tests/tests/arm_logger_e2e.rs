@@ -333,7 +333,7 @@ fn the_mcap_file_reads_back_with_the_csv_rows() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// How far a cycle's CPU time may exceed its wall-clock time, µs. `Daemon::cycle` reads
+/// How far a cycle's CPU time may exceed its wall-clock time, µs. `ControlLoop::cycle` reads
 /// CLOCK_MONOTONIC, then the thread's CPU clock, at its start, and again in that order at
 /// its end: both measure the same code, and the CPU time of an interval cannot exceed the
 /// time that passed. Usually the CPU figure is a fraction of a µs below the wall-clock one

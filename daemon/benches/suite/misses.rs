@@ -270,7 +270,7 @@ fn robustness_why(r: &Row, note: String) -> String {
             "the desired speed changed at {} between two cycles, above the configured stop \
              deceleration ({}): the stop after the underrun was not smooth, or a jump \
              happened elsewhere in the run (the figure covers the whole run).{note} What \
-             would close it: the stop segment (`stop_segment`, daemon/src/supervisor).",
+             would close it: the stop segment (`stop_segment`, core/src/supervisor).",
             r.ours, r.reference
         );
     }

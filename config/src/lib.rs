@@ -17,6 +17,7 @@ mod wire;
 
 pub use error::ConfigError;
 pub use types::*;
+pub use validate::InvalidValue;
 
 use std::path::Path;
 
@@ -30,12 +31,11 @@ impl Config {
             origin: origin.to_string(),
             message: e.to_string(),
         })?;
-        cfg.validate()
-            .map_err(|(key, reason)| ConfigError::Invalid {
-                origin: origin.to_string(),
-                key,
-                reason,
-            })?;
+        cfg.validate().map_err(|e| ConfigError::Invalid {
+            origin: origin.to_string(),
+            key: e.key,
+            reason: e.reason,
+        })?;
         Ok(cfg)
     }
 

@@ -2,13 +2,30 @@
 
 use crate::types::*;
 
-type Invalid = (String, String);
+/// A value out of its range: the dotted key and the reason.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("`{key}`: {reason}")]
+pub struct InvalidValue {
+    /// The dotted key, e.g. `limits.q_min_rad[1]`.
+    pub key: String,
+    /// What is wrong with its value.
+    pub reason: String,
+}
+
+type Invalid = InvalidValue;
+
+fn bad(key: impl Into<String>, reason: impl Into<String>) -> InvalidValue {
+    InvalidValue {
+        key: key.into(),
+        reason: reason.into(),
+    }
+}
 
 fn positive(key: &str, v: f64) -> Result<(), Invalid> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err((key.into(), format!("must be a finite number > 0, got {v}")))
+        Err(bad(key, format!("must be a finite number > 0, got {v}")))
     }
 }
 
@@ -16,7 +33,7 @@ fn non_negative(key: &str, v: f64) -> Result<(), Invalid> {
     if v.is_finite() && v >= 0.0 {
         Ok(())
     } else {
-        Err((key.into(), format!("must be a finite number >= 0, got {v}")))
+        Err(bad(key, format!("must be a finite number >= 0, got {v}")))
     }
 }
 
@@ -24,7 +41,7 @@ fn finite(key: &str, v: f64) -> Result<(), Invalid> {
     if v.is_finite() {
         Ok(())
     } else {
-        Err((key.into(), format!("must be finite, got {v}")))
+        Err(bad(key, format!("must be finite, got {v}")))
     }
 }
 
@@ -44,7 +61,7 @@ fn ordered(key_lo: &str, lo: &PerJoint, key_hi: &str, hi: &PerJoint) -> Result<(
     each(key_hi, hi, finite)?;
     for i in 0..3 {
         if lo[i] >= hi[i] {
-            return Err((
+            return Err(bad(
                 format!("{key_lo}[{i}]"),
                 format!("must be below {key_hi}[{i}] ({} >= {})", lo[i], hi[i]),
             ));
@@ -54,12 +71,12 @@ fn ordered(key_lo: &str, lo: &PerJoint, key_hi: &str, hi: &PerJoint) -> Result<(
 }
 
 impl Config {
-    /// Checks every value's range; the error is `(dotted key, reason)`.
-    pub fn validate(&self) -> Result<(), (String, String)> {
+    /// Checks every value's range; the error names the dotted key and the reason.
+    pub fn validate(&self) -> Result<(), InvalidValue> {
         let rate = self.loop_.rate_hz;
         if !(1..=10_000).contains(&rate) {
-            return Err((
-                "loop.rate_hz".into(),
+            return Err(bad(
+                "loop.rate_hz",
                 format!("must be between 1 and 10000 Hz, got {rate}"),
             ));
         }
@@ -78,15 +95,15 @@ impl Config {
 impl SerialConfig {
     fn validate(&self, kind: PlantKind, tau_max: &PerJoint) -> Result<(), Invalid> {
         if kind == PlantKind::Serial && self.port.is_empty() {
-            return Err(("serial.port".into(), "must name the serial device".into()));
+            return Err(bad("serial.port", "must name the serial device"));
         }
         if self.baud == 0 {
-            return Err(("serial.baud".into(), "must be > 0".into()));
+            return Err(bad("serial.baud", "must be > 0"));
         }
         positive("serial.handshake_timeout_ms", self.handshake_timeout_ms)?;
         if !(1..=10_000).contains(&self.link_timeout_periods) {
-            return Err((
-                "serial.link_timeout_periods".into(),
+            return Err(bad(
+                "serial.link_timeout_periods",
                 format!(
                     "must be between 1 and 10000, got {}",
                     self.link_timeout_periods
@@ -95,8 +112,8 @@ impl SerialConfig {
         }
         positive("serial.reconnect_interval_ms", self.reconnect_interval_ms)?;
         if !(1..=65_535).contains(&self.device_watchdog_max_ms) {
-            return Err((
-                "serial.device_watchdog_max_ms".into(),
+            return Err(bad(
+                "serial.device_watchdog_max_ms",
                 format!(
                     "must be between 1 and 65535 ms (the Info field is a u16), got {}",
                     self.device_watchdog_max_ms
@@ -105,7 +122,7 @@ impl SerialConfig {
         }
         for (i, &c) in self.encoder_counts_per_rev.iter().enumerate() {
             if c == 0 || c > i32::MAX as u32 {
-                return Err((
+                return Err(bad(
                     format!("serial.encoder_counts_per_rev[{i}]"),
                     format!("must be between 1 and {}, got {c}", i32::MAX),
                 ));
@@ -126,7 +143,7 @@ impl SerialConfig {
         for (i, (&tau, &scale)) in tau_max.iter().zip(&self.torque_nm_per_count).enumerate() {
             let full_scale = f64::from(i16::MAX) * scale;
             if kind == PlantKind::Serial && tau > full_scale {
-                return Err((
+                return Err(bad(
                     format!("serial.torque_nm_per_count[{i}]"),
                     format!(
                         "full scale {full_scale} N·m is below controller.tau_max_nm[{i}] = {tau}"
@@ -147,8 +164,8 @@ impl DaemonConfig {
                 .chars()
                 .all(|c| c.is_ascii_alphanumeric() || "/_-.".contains(c))
         {
-            return Err((
-                "daemon.service_prefix".into(),
+            return Err(bad(
+                "daemon.service_prefix",
                 format!("must be 1 to 64 characters of A-Z a-z 0-9 / _ - ., got `{p}`"),
             ));
         }
@@ -165,8 +182,8 @@ impl DaemonConfig {
 impl RtConfig {
     fn validate(&self) -> Result<(), Invalid> {
         if self.priority > 99 {
-            return Err((
-                "rt.priority".into(),
+            return Err(bad(
+                "rt.priority",
                 format!(
                     "must be 0 (normal scheduling) or 1 to 99, got {}",
                     self.priority
@@ -174,8 +191,8 @@ impl RtConfig {
             ));
         }
         if self.cpu_dma_latency_us < -1 {
-            return Err((
-                "rt.cpu_dma_latency_us".into(),
+            return Err(bad(
+                "rt.cpu_dma_latency_us",
                 format!(
                     "must be >= 0 µs or -1 (leave alone), got {}",
                     self.cpu_dma_latency_us
@@ -183,8 +200,8 @@ impl RtConfig {
             ));
         }
         if self.cpu < -1 {
-            return Err((
-                "rt.cpu".into(),
+            return Err(bad(
+                "rt.cpu",
                 format!("must be a CPU number or -1 (unpinned), got {}", self.cpu),
             ));
         }
@@ -204,7 +221,7 @@ impl ModelConfig {
         each(&format!("{section}.p"), &self.p, positive)?;
         let [p1, p2, p3, ..] = self.p;
         if p1 * p2 <= p3 * p3 {
-            return Err((
+            return Err(bad(
                 format!("{section}.p"),
                 format!("p1·p2 must exceed p3² so that the inertia matrix is positive definite ({} <= {})", p1 * p2, p3 * p3),
             ));
@@ -226,8 +243,8 @@ impl ModelConfig {
 impl PlantConfig {
     fn validate(&self, model: &ModelConfig) -> Result<(), Invalid> {
         if !(1..=1000).contains(&self.substeps) {
-            return Err((
-                "plant.substeps".into(),
+            return Err(bad(
+                "plant.substeps",
                 format!("must be between 1 and 1000, got {}", self.substeps),
             ));
         }
@@ -240,8 +257,8 @@ impl PlantConfig {
         )?;
         let max_delay = Self::MAX_ACTUATION_DELAY_PERIODS;
         if self.actuation_delay_periods > max_delay {
-            return Err((
-                "plant.actuation_delay_periods".into(),
+            return Err(bad(
+                "plant.actuation_delay_periods",
                 format!(
                     "must be between 0 and {max_delay} control periods, got {}",
                     self.actuation_delay_periods
@@ -273,8 +290,8 @@ impl TrajectoryConfig {
     fn validate(&self) -> Result<(), Invalid> {
         positive("trajectory.delta_s", self.delta_s)?;
         if self.delta_s > 0.1 {
-            return Err((
-                "trajectory.delta_s".into(),
+            return Err(bad(
+                "trajectory.delta_s",
                 format!("must be at most 0.1 s, got {}", self.delta_s),
             ));
         }

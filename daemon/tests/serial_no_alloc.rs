@@ -10,6 +10,8 @@ use armd::plant::{Plant, PlantError, SerialPlant};
 use armd::Joints;
 use armd_config::SerialConfig;
 use armd_serial_proto::{encode, Decoder, Info, Message, Sensor, MAX_WIRE, PROTOCOL_VERSION};
+use nix::poll::{poll, PollFd, PollFlags};
+use nix::sys::termios::{cfmakeraw, tcgetattr, tcsetattr, SetArg};
 use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
@@ -20,32 +22,22 @@ use support::counted;
 
 /// A pseudo-terminal: (master, slave path). The slave stays open so the path stays valid.
 fn pty() -> (OwnedFd, OwnedFd, String) {
-    let (mut m, mut s) = (-1, -1);
-    // SAFETY: out-pointers to two ints; the rest may be null.
-    let r = unsafe {
-        libc::openpty(
-            &mut m,
-            &mut s,
-            std::ptr::null_mut(),
-            std::ptr::null(),
-            std::ptr::null(),
+    let pty = nix::pty::openpty(None, None).expect("openpty");
+    // SAFETY: fresh descriptors from openpty, owned from here on.
+    let (m, s) = unsafe {
+        (
+            OwnedFd::from_raw_fd(pty.master),
+            OwnedFd::from_raw_fd(pty.slave),
         )
     };
-    assert_eq!(r, 0);
-    // SAFETY: fresh descriptors from openpty.
-    let (m, s) = unsafe { (OwnedFd::from_raw_fd(m), OwnedFd::from_raw_fd(s)) };
-    let mut name = [0 as libc::c_char; 128];
-    // SAFETY: valid buffer; then a NUL-terminated string; raw mode on a valid termios.
-    let path = unsafe {
-        assert_eq!(libc::ttyname_r(s.as_raw_fd(), name.as_mut_ptr(), 128), 0);
-        let mut t: libc::termios = std::mem::zeroed();
-        libc::tcgetattr(s.as_raw_fd(), &mut t);
-        libc::cfmakeraw(&mut t);
-        libc::tcsetattr(s.as_raw_fd(), libc::TCSANOW, &t);
-        std::ffi::CStr::from_ptr(name.as_ptr())
-            .to_string_lossy()
-            .into_owned()
-    };
+    let path = nix::unistd::ttyname(s.as_raw_fd())
+        .expect("ttyname")
+        .to_string_lossy()
+        .into_owned();
+    // Raw mode: no echo, no byte mangling.
+    let mut t = tcgetattr(s.as_raw_fd()).expect("tcgetattr");
+    cfmakeraw(&mut t);
+    tcsetattr(s.as_raw_fd(), SetArg::TCSANOW, &t).expect("tcsetattr");
     (m, s, path)
 }
 
@@ -78,17 +70,9 @@ fn device(master: OwnedFd, script: Arc<Script>, stop: Arc<AtomicBool>) {
     let t0 = Instant::now();
     let mut last = (0i32, CLOCK_START_US);
     while !stop.load(Ordering::Relaxed) {
-        let mut pfd = libc::pollfd {
-            fd,
-            events: libc::POLLIN,
-            revents: 0,
-        };
-        // SAFETY: one valid pollfd; `buf` valid for its length.
-        let n = unsafe {
-            libc::poll(&mut pfd, 1, 10);
-            libc::read(fd, buf.as_mut_ptr().cast(), buf.len())
-        };
-        for &b in &buf[..n.max(0) as usize] {
+        let _ = poll(&mut [PollFd::new(fd, PollFlags::POLLIN)], 10);
+        let n = nix::unistd::read(fd, &mut buf).unwrap_or(0);
+        for &b in &buf[..n] {
             let reply = match dec.push(b) {
                 Some(Ok(Message::Hello(h))) => Message::Info(Info {
                     protocol_version: PROTOCOL_VERSION,
@@ -122,8 +106,7 @@ fn device(master: OwnedFd, script: Arc<Script>, stop: Arc<AtomicBool>) {
             };
             let mut out = [0u8; MAX_WIRE];
             let k = encode(&reply, &mut out).unwrap();
-            // SAFETY: `out` valid for `k` bytes.
-            unsafe { libc::write(fd, out.as_ptr().cast(), k) };
+            let _ = nix::unistd::write(fd, &out[..k]);
         }
     }
 }

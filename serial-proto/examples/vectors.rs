@@ -3,7 +3,7 @@
 //! `serial-proto/tests/vectors.rs` checks the document's table against the codec, and
 //! `serial-proto/tests/vectors.py` computes the same bytes without it.
 
-use armd_serial_proto::{cobs, encode, version, Hello, Info, Message, Sensor, Torque, MAX_WIRE};
+use armd_serial_proto::{encode, version, Hello, Info, Message, Sensor, Torque, MAX_WIRE};
 
 fn hex(b: &[u8]) -> String {
     b.iter()

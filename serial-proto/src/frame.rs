@@ -2,9 +2,9 @@
 //!
 //! The CRC is CRC-32/ISO-HDLC (the zlib/Ethernet CRC: reflected polynomial 0x04C11DB7,
 //! init and final XOR 0xFFFFFFFF; `crc32(b"123456789") = 0xCBF43926`), computed over the
-//! payload before stuffing.
+//! payload before stuffing. COBS is the `cobs` crate's, used without allocating: it stuffs
+//! into the caller's buffer and unstuffs in place.
 
-use crate::cobs;
 use crate::msg::{len, Message};
 
 /// The frame check: available in every language's standard library (zlib, `binascii`).
@@ -14,7 +14,7 @@ const CRC_LEN: usize = 4;
 /// Largest payload + CRC.
 pub const MAX_RAW: usize = len::MAX + CRC_LEN;
 /// Largest stuffed frame, delimiter excluded: longer input before a 0x00 is garbage.
-pub const MAX_ENCODED: usize = cobs::max_encoded_len(MAX_RAW);
+pub const MAX_ENCODED: usize = cobs::max_encoding_length(MAX_RAW);
 /// Largest frame on the wire, delimiter included: a buffer this long holds any frame.
 pub const MAX_WIRE: usize = MAX_ENCODED + 1;
 /// Longest frame, delimiter excluded, that a receiver takes: frames of every version,
@@ -32,10 +32,7 @@ pub fn encode(msg: &Message, out: &mut [u8]) -> Option<usize> {
     let n = msg.write(&mut payload);
     raw[..n].copy_from_slice(&payload[..n]);
     raw[n..n + CRC_LEN].copy_from_slice(&CRC.checksum(&payload[..n]).to_le_bytes());
-    let raw = &raw[..n + CRC_LEN];
-    let stuffed = cobs::encode(raw, out)?;
-    *out.get_mut(stuffed)? = 0;
-    Some(stuffed + 1)
+    stuff(&raw[..n + CRC_LEN], out)
 }
 
 /// Encodes a raw `payload` (type byte first; any length up to [`MAX_RECEIVE`] − 5 bytes)
@@ -50,7 +47,15 @@ pub fn encode_payload(payload: &[u8], out: &mut [u8]) -> Option<usize> {
     }
     raw[..n].copy_from_slice(payload);
     raw[n..n + CRC_LEN].copy_from_slice(&CRC.checksum(payload).to_le_bytes());
-    let stuffed = cobs::encode(&raw[..n + CRC_LEN], out)?;
+    stuff(&raw[..n + CRC_LEN], out)
+}
+
+/// COBS-encodes `raw` into `out` and appends the delimiter. Returns the frame's length, or
+/// `None` if `out` is too short. `try_encode` never panics, and when the last block's code
+/// byte falls outside `out` it skips that byte instead of failing; the length it returns is
+/// then past the end of `out`, so the delimiter's `get_mut` refuses it.
+fn stuff(raw: &[u8], out: &mut [u8]) -> Option<usize> {
+    let stuffed = cobs::try_encode(raw, out).ok()?;
     *out.get_mut(stuffed)? = 0;
     Some(stuffed + 1)
 }
@@ -173,7 +178,9 @@ impl Decoder {
 
     fn check(&mut self, len: usize) -> Result<Message, FrameError> {
         let frame = &mut self.buf[..len];
-        let n = cobs::decode_in_place(frame).ok_or(FrameError::Cobs)?;
+        // `frame` holds no 0x00 (push() keeps none) and is not empty, so the crate's only
+        // refusal is a block that runs past the end: invalid COBS.
+        let n = cobs::decode_in_place(frame).map_err(|_| FrameError::Cobs)?;
         if n < 1 + CRC_LEN {
             return Err(FrameError::Short);
         }

@@ -4,16 +4,16 @@
 //! implementation and the test vectors there are checked against it (`tests/vectors.rs`).
 //!
 //! - [`msg`]: the four messages and their fixed little-endian layouts.
-//! - [`cobs`]: Consistent Overhead Byte Stuffing, so that 0x00 only ever ends a frame.
 //! - [`frame`]: one message → CRC-32 → COBS → 0x00 ([`encode`]), and the streaming
-//!   [`Decoder`] that resynchronises after garbage and counts what it rejects.
+//!   [`Decoder`] that resynchronises after garbage and counts what it rejects. COBS
+//!   (Consistent Overhead Byte Stuffing, so that 0x00 only ever ends a frame) is the `cobs`
+//!   crate's, without its `alloc` and `std` features.
 //!
 //! `no_std` and allocation-free, so that firmware can use it too: every function writes
 //! into a caller's buffer, and no input makes any of them panic (fuzzed and property-tested).
 
 #![no_std]
 
-pub mod cobs;
 pub mod frame;
 pub mod msg;
 

@@ -1,8 +1,10 @@
-//! Property tests of the codec: round trips, agreement with an independent COBS, and
+//! Property tests of the codec: round trips, the frame layout around the `cobs` crate, and
 //! garbage that never yields a frame that was not sent, never panics.
 
-use armd_serial_proto::cobs;
-use armd_serial_proto::{encode, Decoder, Hello, Info, Message, Sensor, Torque, MAX_WIRE};
+use armd_serial_proto::{
+    encode, encode_payload, Decoder, FrameError, Hello, Info, Message, Sensor, Torque, MAX_RECEIVE,
+    MAX_WIRE,
+};
 use proptest::prelude::*;
 
 fn message() -> impl Strategy<Value = Message> {
@@ -57,6 +59,52 @@ fn wire(m: &Message) -> Vec<u8> {
     buf[..n].to_vec()
 }
 
+/// `payload ‖ CRC-32(payload) as u32 LE`: what a frame stuffs.
+fn raw(payload: &[u8]) -> Vec<u8> {
+    let crc = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC).checksum(payload);
+    [payload, &crc.to_le_bytes()[..]].concat()
+}
+
+/// A frame whose raw bytes end in 0x00 (the CRC's top byte) ends in a one-byte COBS block,
+/// whose code byte is the last one written: every buffer too short for it is refused too.
+#[test]
+fn a_frame_ending_in_a_zero_block_needs_its_whole_buffer() {
+    let payload = (0u32..)
+        .map(|i| [&[0x7F][..], &i.to_le_bytes()[..]].concat())
+        .find(|p| raw(p)[p.len() + 3] == 0)
+        .unwrap();
+    let mut w = [0u8; MAX_RECEIVE + 1];
+    let n = encode_payload(&payload, &mut w).unwrap();
+    assert_eq!(&w[n - 2..n], [0x01, 0x00]);
+    let k = cobs::decode_in_place(&mut w[..n - 1]).unwrap();
+    assert_eq!(&w[..k], &raw(&payload)[..]);
+    for short in 0..n {
+        assert_eq!(
+            encode_payload(&payload, &mut vec![0u8; short]),
+            None,
+            "{short}"
+        );
+    }
+}
+
+/// Bytes that are not COBS (a block running past the delimiter) are a framing error, and
+/// the decoder takes the next frame.
+#[test]
+fn invalid_cobs_is_a_framing_error() {
+    let m = Message::Hello(Hello {
+        protocol_version: 0x0101,
+        nonce: 7,
+    });
+    let mut dec = Decoder::new();
+    let mut got: Vec<_> = [0x05, 0x11, 0x22, 0x00]
+        .iter()
+        .filter_map(|&b| dec.push(b))
+        .collect();
+    got.extend(wire(&m).iter().filter_map(|&b| dec.push(b)));
+    assert_eq!(got, vec![Err(FrameError::Cobs), Ok(m)]);
+    assert_eq!(dec.counters().framing_errors, 1);
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(2000))]
 
@@ -71,13 +119,21 @@ proptest! {
         prop_assert_eq!(dec.counters().rejected(), 0);
     }
 
+    /// Any payload a receiver takes frames as COBS(payload ‖ CRC LE) ‖ 0x00, one COBS byte
+    /// of overhead, no other 0x00; and every buffer shorter than the frame is refused.
     #[test]
-    fn cobs_agrees_with_the_cobs_crate(data in proptest::collection::vec(any::<u8>(), 0..800)) {
-        let mut ours = vec![0u8; cobs::max_encoded_len(data.len())];
-        let n = cobs::encode(&data, &mut ours).unwrap();
-        prop_assert_eq!(&ours[..n], &::cobs::encode_vec(&data)[..]);
-        let m = cobs::decode_in_place(&mut ours[..n]).unwrap();
-        prop_assert_eq!(&ours[..m], &data[..]);
+    fn a_payload_frames_as_stuffed_payload_and_crc(
+        payload in proptest::collection::vec(any::<u8>(), 1..=MAX_RECEIVE - 5)
+    ) {
+        let mut w = [0u8; MAX_RECEIVE + 1];
+        let n = encode_payload(&payload, &mut w).unwrap();
+        prop_assert_eq!(n, payload.len() + 4 + 2);
+        prop_assert_eq!(w[..n].iter().position(|&b| b == 0), Some(n - 1));
+        let k = cobs::decode_in_place(&mut w[..n - 1]).unwrap();
+        prop_assert_eq!(&w[..k], &raw(&payload)[..]);
+        for short in 0..n {
+            prop_assert_eq!(encode_payload(&payload, &mut vec![0u8; short]), None);
+        }
     }
 
     /// Valid frames with random garbage between them: every frame that comes out is one

@@ -5,7 +5,7 @@
 //! (Python's `struct`, `zlib.crc32` and a textbook COBS).
 
 use armd_serial_proto::{
-    cobs, encode, version, Decoder, Hello, Info, Message, Sensor, Torque, Version, MAX_WIRE,
+    encode, version, Decoder, Hello, Info, Message, Sensor, Torque, Version, MAX_WIRE,
     PROTOCOL_VERSION,
 };
 

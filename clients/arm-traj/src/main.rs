@@ -26,8 +26,12 @@ pub const CLIENT_NAME: &str = "arm-traj";
 const INTERRUPTED: u8 = 130;
 
 use armd_client::exit::exit_code;
-pub use armd_client::exit::input_error;
 use armd_client::{out, outln};
+
+/// Wraps an error as bad input (exit 2), as this program's error type.
+pub fn input_error(e: impl std::fmt::Display) -> anyhow::Error {
+    armd_client::exit::input_error(e).into()
+}
 
 fn main() -> ExitCode {
     let cli = cli::Cli::parse();

@@ -1,28 +1,55 @@
 //! Exit codes shared by the command-line clients: 2 for the user's input (a bad value, a
 //! refused plan), 1 for everything else (no daemon, a fault, a lost connection).
 
+use std::error::Error;
+
 /// An error caused by the user's input or a refusal; exits with code 2.
-#[derive(Debug)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
 pub struct InputError(pub String);
 
-impl std::fmt::Display for InputError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
+/// Wraps an error as bad input (exit 2). The binaries' `?` turns it into their own error
+/// type (an `anyhow::Error`), which [`exit_code`] still recognises.
+pub fn input_error(e: impl std::fmt::Display) -> InputError {
+    InputError(e.to_string())
 }
 
-impl std::error::Error for InputError {}
-
-/// Wraps an error as bad input (exit 2).
-pub fn input_error(e: impl std::fmt::Display) -> anyhow::Error {
-    InputError(e.to_string()).into()
+/// The error and the errors it wraps, outermost first (what `anyhow::Error::chain` walks).
+pub(crate) fn chain<'a>(
+    e: &'a (dyn Error + 'static),
+) -> impl Iterator<Item = &'a (dyn Error + 'static)> {
+    std::iter::successors(Some(e), |&e| e.source())
 }
 
-/// 2 for bad input, 1 otherwise.
-pub fn exit_code(e: &anyhow::Error) -> u8 {
-    if e.downcast_ref::<InputError>().is_some() {
+/// 2 for bad input (an [`InputError`], or an error that wraps one, such as an
+/// `anyhow::Error` with context added), 1 otherwise.
+pub fn exit_code<E: AsRef<dyn Error + 'static>>(e: &E) -> u8 {
+    if chain(e.as_ref()).any(|c| c.is::<InputError>()) {
         2
     } else {
         1
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An error with context on top, as `anyhow::Context` adds it.
+    #[derive(Debug, thiserror::Error)]
+    #[error("while planning")]
+    struct Context(#[source] Box<dyn Error + Send + Sync>);
+
+    #[test]
+    fn input_errors_exit_2_even_under_context() {
+        let bad: Box<dyn Error> = Box::new(input_error("`x` is not a number"));
+        assert_eq!(bad.to_string(), "`x` is not a number");
+        assert_eq!(exit_code(&bad), 2);
+        let wrapped: Box<dyn Error> = Box::new(Context(Box::new(input_error("bad"))));
+        assert_eq!(exit_code(&wrapped), 2);
+        let other: Box<dyn Error> = Box::new(std::io::Error::other("link lost"));
+        assert_eq!(exit_code(&other), 1);
+        let wrapped: Box<dyn Error> = Box::new(Context(Box::new(std::io::Error::other("x"))));
+        assert_eq!(exit_code(&wrapped), 1);
     }
 }

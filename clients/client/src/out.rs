@@ -13,7 +13,8 @@
 //! any other write; a closed reader comes back as an error of kind `BrokenPipe` marked as
 //! this program's standard output ([`is_closed`]), travels up through the same code that
 //! releases control, restores gains and drops the ports, and `main` turns it into exit
-//! status 0 without a message ([`closed`] for an `anyhow::Error`).
+//! status 0 without a message ([`closed`] for an error that may wrap it, such as an
+//! `anyhow::Error`).
 //!
 //! Only stdout's own broken pipe is quiet: a `BrokenPipe` from a child's pipe or a socket
 //! is not marked and stays an error.
@@ -68,9 +69,10 @@ pub fn is_closed(e: &io::Error) -> bool {
 }
 
 /// True when `e`, or an error it wraps, is a write to standard output whose reader has
-/// gone away: `main` ends with exit status 0 and no message.
-pub fn closed(e: &anyhow::Error) -> bool {
-    e.chain()
+/// gone away: `main` ends with exit status 0 and no message. `e` is anything that shows
+/// itself as a `dyn Error`: an `anyhow::Error`, a `Box<dyn Error>`.
+pub fn closed<E: AsRef<dyn std::error::Error + 'static>>(e: &E) -> bool {
+    crate::exit::chain(e.as_ref())
         .any(|c| c.is::<StdoutClosed>() || c.downcast_ref::<io::Error>().is_some_and(is_closed))
 }
 
@@ -109,11 +111,16 @@ mod tests {
         assert!(!is_closed(&mark(io::Error::from(
             io::ErrorKind::PermissionDenied
         ))));
-        let wrapped = anyhow::Error::from(mark(io::Error::from(io::ErrorKind::BrokenPipe)))
-            .context("cannot write the CSV");
+        let wrapped: Box<dyn std::error::Error> =
+            Box::new(Context(mark(io::Error::from(io::ErrorKind::BrokenPipe))));
         assert!(closed(&wrapped));
-        assert!(!closed(&anyhow::Error::from(io::Error::from(
-            io::ErrorKind::BrokenPipe
-        ))));
+        let other: Box<dyn std::error::Error> =
+            Box::new(Context(io::Error::from(io::ErrorKind::BrokenPipe)));
+        assert!(!closed(&other));
     }
+
+    /// An error with context on top, as `anyhow::Context` adds it.
+    #[derive(Debug, thiserror::Error)]
+    #[error("cannot write the CSV")]
+    struct Context(#[source] io::Error);
 }

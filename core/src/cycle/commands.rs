@@ -50,13 +50,10 @@ impl<P: Plant> ControlLoop<P> {
     /// Handles one command at cycle time `t` (ns).
     pub(super) fn dispatch(&mut self, cmd: &Command, t: u64, host: &impl Host) -> Reply {
         let result = if cmd.protocol_version != PROTOCOL_VERSION {
-            Err((
-                ReplyStatus::ProtocolMismatch,
-                "the client speaks another armd protocol version",
-            ))
+            Err(Refusal::ProtocolMismatch)
         } else {
             match CommandCode::from_code(cmd.code) {
-                None => Err((ReplyStatus::UnknownCommand, "unknown command code")),
+                None => Err(Refusal::UnknownCommand),
                 Some(code) => self.execute(code, cmd, t, host),
             }
         };
@@ -100,8 +97,7 @@ impl<P: Plant> ControlLoop<P> {
             }
             CommandCode::SelectController => {
                 self.sup.refuse_if_latched()?;
-                let kind = ControllerKind::from_code(cmd.arg)
-                    .ok_or((ReplyStatus::BadValue, "unknown controller code"))?;
+                let kind = ControllerKind::from_code(cmd.arg).ok_or(Refusal::UnknownController)?;
                 self.core.select(kind);
                 Ok(0)
             }
@@ -126,7 +122,7 @@ impl<P: Plant> ControlLoop<P> {
 
     fn set_gains(&mut self, v: &[f64; 9]) -> Result<(), Refusal> {
         if !v.iter().all(|g| g.is_finite() && *g >= 0.0) {
-            return Err((ReplyStatus::BadValue, "gains must be finite and >= 0"));
+            return Err(Refusal::GainsNotFinite);
         }
         let (kp, kd, ki) = (triple(&v[0..3]), triple(&v[3..6]), triple(&v[6..9]));
         let ctc = self.core.kind() == ControllerKind::Ctc;
@@ -136,16 +132,10 @@ impl<P: Plant> ControlLoop<P> {
             (MAX_KP, MAX_KD)
         };
         if kp.amax() > max_kp || kd.amax() > max_kd || ki.amax() > MAX_KI {
-            return Err((
-                ReplyStatus::BadValue,
-                "gain out of range (kp, kd, ki at most 1e4, 1e3, 1e4; ctc 1e6, 1e4)",
-            ));
+            return Err(Refusal::GainOutOfRange);
         }
         if ctc && ki.amax() > 0.0 {
-            return Err((
-                ReplyStatus::BadValue,
-                "the ctc controller has no integral term: ki must be 0",
-            ));
+            return Err(Refusal::CtcHasNoIntegral);
         }
         self.core.set_gains(kp, kd, ki);
         Ok(())
@@ -162,7 +152,7 @@ impl<P: Plant> ControlLoop<P> {
         let holder = self.sup.holder();
         let (status, message, token) = match result {
             Ok(token) => (ReplyStatus::Ok, "", token),
-            Err((status, why)) => (status, why, 0),
+            Err(why) => (why.status(), why.reason(), 0),
         };
         Reply {
             token,

@@ -7,12 +7,14 @@
 mod buffer;
 mod events;
 mod motion;
+mod refusal;
 mod setpoints;
 mod trajectory;
 
 pub use buffer::Point as TrajPoint;
 pub use buffer::CAPACITY as TRAJ_CAPACITY;
 pub use events::{EventQueue, PendingEvent};
+pub use refusal::Refusal;
 pub use setpoints::SetpointIn;
 pub use trajectory::{path_within_limits, TrajCounters, TrajStatus};
 
@@ -22,15 +24,7 @@ use crate::model::Kinematics;
 use crate::traj::{Segment, Setpoint};
 use crate::{Cartesian, Joints};
 use armd_config::Config;
-use armd_ipc_types::{fault, EventKind, Mode, PointRejection, ReplyStatus, SetpointRejection};
-
-/// A refusal: the status code and a sentence naming the reason.
-pub type Refusal = (ReplyStatus, &'static str);
-
-const LATCHED: Refusal = (
-    ReplyStatus::WrongMode,
-    "latched fault or e-stop: reset first",
-);
+use armd_ipc_types::{fault, EventKind, Mode, PointRejection, SetpointRejection};
 
 /// Limits and timeouts, taken from the configuration once.
 #[derive(Debug, Clone, Copy)]
@@ -271,7 +265,7 @@ impl Supervisor {
     /// control ownership changes, so the state at the fault stays as it was for inspection.
     pub fn refuse_if_latched(&self) -> Result<(), Refusal> {
         match self.mode {
-            Mode::Faulted | Mode::EStopped => Err(LATCHED),
+            Mode::Faulted | Mode::EStopped => Err(Refusal::Latched),
             _ => Ok(()),
         }
     }
@@ -398,16 +392,10 @@ impl Supervisor {
     /// Disabled → Hold at `q_now`.
     pub fn enable(&mut self, now_ns: u64, q_now: &Joints) -> Result<(), Refusal> {
         match self.mode {
-            Mode::Faulted | Mode::EStopped => Err((
-                ReplyStatus::WrongMode,
-                "latched fault or e-stop: reset first",
-            )),
+            Mode::Faulted | Mode::EStopped => Err(Refusal::Latched),
             Mode::Disabled => {
                 if !self.limits.within_joint_limits(q_now) {
-                    return Err((
-                        ReplyStatus::OutsideLimits,
-                        "the arm is outside its soft joint limits",
-                    ));
+                    return Err(Refusal::ArmOutsideLimits);
                 }
                 self.hold = *q_now;
                 self.set_mode(now_ns, Mode::Hold);
@@ -420,10 +408,7 @@ impl Supervisor {
     /// Any unlatched mode → Disabled (zero torque).
     pub fn disable(&mut self, now_ns: u64) -> Result<(), Refusal> {
         match self.mode {
-            Mode::Faulted | Mode::EStopped => Err((
-                ReplyStatus::WrongMode,
-                "latched fault or e-stop: reset first",
-            )),
+            Mode::Faulted | Mode::EStopped => Err(Refusal::Latched),
             _ => {
                 self.motion = None;
                 self.set_mode(now_ns, Mode::Disabled);
@@ -455,10 +440,7 @@ impl Supervisor {
                 self.set_mode(now_ns, Mode::Disabled);
                 Ok(())
             }
-            _ => Err((
-                ReplyStatus::WrongMode,
-                "nothing to reset: not faulted or e-stopped",
-            )),
+            _ => Err(Refusal::NothingToReset),
         }
     }
 
@@ -466,7 +448,7 @@ impl Supervisor {
     pub fn hold(&mut self, now_ns: u64, q_des_now: &Joints) -> Result<(), Refusal> {
         self.refuse_if_latched()?;
         if !self.enabled() {
-            return Err((ReplyStatus::WrongMode, "not enabled"));
+            return Err(Refusal::NotEnabled);
         }
         self.motion = None;
         self.hold = *q_des_now;

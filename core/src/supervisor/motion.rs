@@ -3,7 +3,7 @@
 use super::{Refusal, Supervisor};
 use crate::traj::{Order, Segment, Setpoint, Waypoint};
 use crate::{Cartesian, Joints};
-use armd_ipc_types::{EventKind, Mode, ReplyStatus};
+use armd_ipc_types::{EventKind, Mode};
 
 /// Samples of a joint move checked against the Cartesian safe volume.
 const SAFE_VOLUME_SAMPLES: usize = 64;
@@ -34,17 +34,14 @@ impl Supervisor {
     ) -> Result<(), Refusal> {
         self.refuse_if_latched()?;
         if !target_in.iter().all(|v| v.is_finite()) {
-            return Err((ReplyStatus::BadValue, "target is not finite"));
+            return Err(Refusal::TargetNotFinite);
         }
         let q = self
             .kinematics
             .ik(target_in)
-            .map_err(|_| (ReplyStatus::Unreachable, "target is out of the arm's reach"))?;
+            .map_err(|_| Refusal::Unreachable)?;
         if !self.limits.within_safe_volume(target_in) {
-            return Err((
-                ReplyStatus::OutsideLimits,
-                "target is outside the Cartesian safe volume",
-            ));
+            return Err(Refusal::TargetOutsideSafeVolume);
         }
         let seg = self.plan(now_ns, from, &q, duration_s)?;
         // A move may start outside the volume (the arm hanging at rest does), but once the
@@ -57,10 +54,7 @@ impl Supervisor {
         });
         let leaves = inside.skip_while(|&inside| !inside).any(|inside| !inside);
         if leaves {
-            return Err((
-                ReplyStatus::OutsideLimits,
-                "the move's path leaves the Cartesian safe volume",
-            ));
+            return Err(Refusal::PathLeavesSafeVolume);
         }
         self.start(now_ns, seg, &q);
         Ok(())
@@ -75,31 +69,22 @@ impl Supervisor {
     ) -> Result<Segment, Refusal> {
         self.refuse_if_latched()?;
         if !self.enabled() {
-            return Err((ReplyStatus::WrongMode, "not enabled"));
+            return Err(Refusal::NotEnabled);
         }
         if !target.iter().all(|v| v.is_finite()) {
-            return Err((ReplyStatus::BadValue, "target is not finite"));
+            return Err(Refusal::TargetNotFinite);
         }
         if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= self.limits.max_move_s) {
-            return Err((
-                ReplyStatus::BadValue,
-                "duration must be > 0 s and at most daemon.max_move_s",
-            ));
+            return Err(Refusal::BadDuration);
         }
         if !self.limits.within_joint_limits(target) {
-            return Err((
-                ReplyStatus::OutsideLimits,
-                "target is outside the soft joint limits",
-            ));
+            return Err(Refusal::TargetOutsideJointLimits);
         }
         // A rest-to-rest quintic peaks at 1.875·Δq/T.
         if (0..3)
             .any(|i| 1.875 * (target[i] - from.q[i]).abs() / duration_s > self.limits.qd_max[i])
         {
-            return Err((
-                ReplyStatus::OutsideLimits,
-                "too fast for the joint speed limits: give a longer duration",
-            ));
+            return Err(Refusal::TooFast);
         }
         self.path_within_limits(from, target, duration_s)?;
         let t0 = now_ns as f64 * 1e-9;
@@ -130,19 +115,13 @@ impl Supervisor {
             let (c1, c2) = (qd * t / 5.0, 2.0 * qd * t / 5.0 + qdd * t * t / 20.0);
             let hull = [q, q + c1, q + c2, target[i]];
             if hull.iter().any(|&p| !(p >= l.q_min[i] && p <= l.q_max[i])) {
-                return Err((
-                    ReplyStatus::OutsideLimits,
-                    "started in motion, the move would overshoot the soft joint limits",
-                ));
+                return Err(Refusal::WouldOvershoot);
             }
             let extra = [qd, qd + qdd * t / 4.0, 2.0 * qd + qdd * t / 4.0];
             let peak =
                 1.875 * (target[i] - q).abs() / t + extra.iter().fold(0.0, |m, v| v.abs().max(m));
             if peak.is_nan() || peak > l.qd_max[i] {
-                return Err((
-                    ReplyStatus::OutsideLimits,
-                    "started in motion, the move would exceed the joint speed limits",
-                ));
+                return Err(Refusal::WouldOverspeed);
             }
         }
         Ok(())
@@ -176,28 +155,22 @@ impl Supervisor {
     pub fn step(&mut self, joint: f64, size_rad: f64) -> Result<(), Refusal> {
         self.refuse_if_latched()?;
         if self.mode != Mode::Hold {
-            return Err((ReplyStatus::WrongMode, "a step needs the daemon in hold"));
+            return Err(Refusal::StepNeedsHold);
         }
         let index = [1.0, 2.0, 3.0]
             .iter()
             .position(|&j| j == joint)
-            .ok_or((ReplyStatus::BadValue, "joint must be 1, 2 or 3"))?;
+            .ok_or(Refusal::BadJoint)?;
         if !size_rad.is_finite() {
-            return Err((ReplyStatus::BadValue, "step size is not finite"));
+            return Err(Refusal::StepNotFinite);
         }
         if size_rad.abs() > self.limits.max_step_rad {
-            return Err((
-                ReplyStatus::OutsideLimits,
-                "step size beyond daemon.max_step_rad",
-            ));
+            return Err(Refusal::StepTooLarge);
         }
         let mut target = self.hold;
         target[index] += size_rad;
         if !self.limits.within_joint_limits(&target) {
-            return Err((
-                ReplyStatus::OutsideLimits,
-                "the step leaves the soft joint limits",
-            ));
+            return Err(Refusal::StepLeavesLimits);
         }
         self.hold = target;
         Ok(())
@@ -210,6 +183,7 @@ mod tests {
     use crate::model::Kinematics;
     use crate::supervisor::Limits;
     use armd_config::Config;
+    use armd_ipc_types::ReplyStatus;
 
     fn enabled_at(q0: Joints) -> Supervisor {
         let cfg = Config::default();
@@ -246,7 +220,7 @@ mod tests {
             .fold(f64::MIN, f64::max);
         assert!(peak > 3.0, "peak {peak}");
         let r = s.move_joint(t_ns, &from, &target, 1.0);
-        assert_eq!(r.unwrap_err().0, ReplyStatus::OutsideLimits);
+        assert_eq!(r.unwrap_err().status(), ReplyStatus::OutsideLimits);
         // Refused, so the first move carries on.
         assert_eq!(s.mode(), Mode::Moving);
         assert_eq!(s.desired(t_ns + 1_000_000).unwrap().q[0], {

@@ -2,7 +2,7 @@
 
 use super::{Holder, Limits, Refusal, Supervisor, Violation};
 use crate::traj::Setpoint;
-use armd_ipc_types::{EventKind, Mode, ReplyStatus, SetpointRejection};
+use armd_ipc_types::{EventKind, Mode, SetpointRejection};
 
 /// Shortest interval between two `SetpointRejected` events of the same reason.
 const REJECTION_REPORT_NS: u64 = 1_000_000_000;
@@ -110,10 +110,7 @@ impl Supervisor {
     ) -> Result<u64, Refusal> {
         if let Some(h) = self.holder {
             if h.pid != pid && alive(h.pid) {
-                return Err((
-                    ReplyStatus::ControlHeld,
-                    "control is held by another client",
-                ));
+                return Err(Refusal::ControlHeld);
             }
         }
         let token = self.next_token;
@@ -146,10 +143,7 @@ impl Supervisor {
             return Ok(());
         }
         if alive(h.pid) {
-            return Err((
-                ReplyStatus::ControlHeld,
-                "only the holder's commands are accepted (e-stop always is)",
-            ));
+            return Err(Refusal::HolderOnly);
         }
         self.release_control(now_ns, h.token)
     }
@@ -170,10 +164,7 @@ impl Supervisor {
                 );
                 Ok(())
             }
-            _ => Err((
-                ReplyStatus::NotInControl,
-                "this token does not hold control",
-            )),
+            _ => Err(Refusal::NotInControl),
         }
     }
 }

@@ -1,5 +1,5 @@
 use super::*;
-use armd_ipc_types::{CommandCode, SetpointRejection};
+use armd_ipc_types::{CommandCode, ReplyStatus, SetpointRejection};
 use std::f64::consts::FRAC_PI_2;
 
 const MS: u64 = 1_000_000;
@@ -130,7 +130,7 @@ fn setpoints_need_an_enabled_daemon() {
 fn a_second_client_is_refused_while_the_holder_lives() {
     let (mut s, _) = enabled_with_control();
     let r = s.take_control(1, [1; 32], 200, |_| true);
-    assert_eq!(r.unwrap_err().0, ReplyStatus::ControlHeld);
+    assert_eq!(r.unwrap_err().status(), ReplyStatus::ControlHeld);
     // The holder (pid 100) died: the next client gets control and the old token is void.
     let new = s.take_control(2, [1; 32], 200, |pid| pid != 100).unwrap();
     assert_eq!(s.holder().unwrap().pid, 200);
@@ -279,7 +279,7 @@ fn a_latched_e_stop_refuses_everything_that_would_change_the_arm() {
     let (mut s, _) = enabled_with_control();
     s.estop(10);
     let from = Setpoint::rest(pose());
-    let latched = Err(LATCHED);
+    let latched = Err(Refusal::Latched);
     assert_eq!(s.hold(11, &pose()), latched);
     assert_eq!(s.step(2.0, 0.1), latched);
     assert_eq!(s.move_joint(11, &from, &pose(), 2.0), latched);
@@ -295,9 +295,9 @@ fn a_latched_e_stop_refuses_everything_that_would_change_the_arm() {
 fn while_control_is_held_only_the_holders_token_authorizes() {
     let (mut s, token) = enabled_with_control();
     let held = s.authorize(1, token + 2, |_| true);
-    assert_eq!(held.unwrap_err().0, ReplyStatus::ControlHeld);
+    assert_eq!(held.unwrap_err().status(), ReplyStatus::ControlHeld);
     assert_eq!(
-        s.authorize(1, 0, |_| true).unwrap_err().0,
+        s.authorize(1, 0, |_| true).unwrap_err().status(),
         ReplyStatus::ControlHeld
     );
     assert_eq!(s.authorize(1, token, |_| true), Ok(()));

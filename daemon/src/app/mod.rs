@@ -103,7 +103,7 @@ fn load_config(args: &Args) -> Result<Config, Failure> {
     }
     let origin = origin(args);
     cfg.validate()
-        .map_err(|(key, reason)| Failure::Config(format!("{origin}: `{key}`: {reason}")))?;
+        .map_err(|e| Failure::Config(format!("{origin}: {e}")))?;
     Ok(cfg)
 }
 

@@ -3,6 +3,9 @@
 
 use super::clock::{now_ns, thread_cpu_ns};
 use armd_core::cycle::Host;
+use nix::errno::Errno;
+use nix::sys::signal::kill;
+use nix::unistd::Pid;
 
 /// The real clocks and processes.
 #[derive(Debug, Clone, Copy, Default)]
@@ -20,8 +23,28 @@ impl Host for SystemHost {
     /// Whether process `pid` exists: signal 0 probes without delivering anything; EPERM
     /// means it exists under another user.
     fn peer_alive(&self, pid: u32) -> bool {
-        // SAFETY: kill with signal 0 performs only the existence and permission check.
-        let r = unsafe { libc::kill(pid as libc::pid_t, 0) };
-        r == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+        matches!(
+            kill(Pid::from_raw(pid as libc::pid_t), None),
+            Ok(()) | Err(Errno::EPERM)
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn peer_alive_sees_live_processes_and_not_reaped_ones() {
+        let host = SystemHost;
+        assert!(host.peer_alive(std::process::id()));
+        // Init exists; as another user the probe gets EPERM, which still means alive.
+        assert!(host.peer_alive(1));
+        let mut child = std::process::Command::new("true")
+            .spawn()
+            .expect("spawn true");
+        let pid = child.id();
+        child.wait().expect("wait");
+        assert!(!host.peer_alive(pid), "reaped pid {pid}");
     }
 }

@@ -35,5 +35,5 @@ pub use clock::{now_ns, sleep_until_ns, thread_cpu_ns, Tick, Ticker};
 pub use host::SystemHost;
 pub use notify::Notifier;
 pub use pm_qos::{hold_cpu_latency, CpuLatencyGuard};
-pub use setup::{prefault_stack, RtError, RtItem, RtReport, RtSettings};
+pub use setup::{prefault_stack, RtError, RtItem, RtItemError, RtReport, RtSettings};
 pub use signals::ShutdownFlag;

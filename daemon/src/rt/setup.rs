@@ -21,7 +21,9 @@
 //! applied; the caller is expected to exit.
 
 use std::fmt;
+use std::ops::RangeInclusive;
 
+use nix::errno::Errno;
 use thread_priority::{
     RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy,
 };
@@ -52,17 +54,17 @@ pub struct RtSettings {
     pub required: bool,
 }
 
-/// What [`apply`] achieved, item by item; `Err` holds a sentence saying why an item was not
-/// applied and how to get it.
+/// What [`apply`] achieved, item by item; `Err` says why an item was not applied, and its
+/// message is a sentence that also says how to get it.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct RtReport {
     /// `Ok(p)`: the thread runs `SCHED_FIFO` at priority `p`; `Ok(0)`: `SCHED_OTHER` was
     /// asked for and the policy was left alone.
-    pub fifo: Result<u8, String>,
+    pub fifo: Result<u8, RtItemError>,
     /// `Ok(Some(cpu))`: pinned to `cpu`; `Ok(None)`: no pinning was asked for.
-    pub pinned: Result<Option<usize>, String>,
+    pub pinned: Result<Option<usize>, RtItemError>,
     /// `Ok(true)`: all memory is locked; `Ok(false)`: no locking was asked for.
-    pub locked: Result<bool, String>,
+    pub locked: Result<bool, RtItemError>,
 }
 
 impl RtReport {
@@ -115,20 +117,94 @@ impl fmt::Display for RtItem {
     }
 }
 
+/// Why one requested item was not applied. Each message is one sentence that names the item,
+/// gives the system's reason (with the errno's symbolic name, which is what people search
+/// for) and, where there is one, the fix.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum RtItemError {
+    /// This thread's CPU affinity could not be read, so `cpu` could not be checked.
+    #[error(
+        "pinning to CPU {cpu} failed: cannot read this thread's CPU affinity: {}",
+        describe(*.errno)
+    )]
+    AffinityUnreadable { cpu: usize, errno: Errno },
+    /// `cpu` is not among the CPUs this process may run on (`allowed`), of the `online`
+    /// ones (`None`: not known).
+    #[error(
+        "CPU {cpu} is not available for pinning: this process may run on {}{} CPU(s) ({})",
+        .allowed.len(),
+        of_online(*.online),
+        cpu_list(.allowed)
+    )]
+    CpuUnavailable {
+        cpu: usize,
+        allowed: Vec<usize>,
+        online: Option<usize>,
+    },
+    /// Setting the affinity to `cpu` failed.
+    #[error("pinning to CPU {cpu} failed: {}", describe(*.errno))]
+    PinFailed { cpu: usize, errno: Errno },
+    /// `mlockall` was not attempted: without `CAP_IPC_LOCK`, `MCL_FUTURE` under a finite
+    /// `RLIMIT_MEMLOCK` of `limit` bytes would make later allocations fail.
+    #[error(
+        "memory locking skipped: CAP_IPC_LOCK is missing and RLIMIT_MEMLOCK is {}, so \
+         locking future allocations (MCL_FUTURE) would make later allocations fail; set \
+         LimitMEMLOCK=infinity or grant CAP_IPC_LOCK",
+        format_limit(Some(*.limit))
+    )]
+    MemlockWouldFail { limit: u64 },
+    /// `mlockall` failed with `errno`, under an `RLIMIT_MEMLOCK` of `limit` bytes (`None`:
+    /// unlimited or unreadable).
+    #[error(
+        "mlockall(MCL_CURRENT|MCL_FUTURE) failed: {}; {}",
+        describe(*.errno),
+        mlock_hint(*.errno, *.limit)
+    )]
+    MlockFailed { errno: Errno, limit: Option<u64> },
+    /// The thread-priority crate does not take `priority` as a priority value.
+    #[error("SCHED_FIFO priority {priority} refused by the thread-priority crate: {reason}")]
+    PriorityRejected { priority: u8, reason: String },
+    /// The kernel refused `SCHED_FIFO` at `priority` with `errno`; `root`: the process ran
+    /// as root (so a missing capability or real-time budget is the cause of an `EPERM`).
+    #[error(
+        "SCHED_FIFO priority {priority} refused: {}{}",
+        describe(*.errno),
+        fifo_hint(*.priority, *.errno, *.root)
+    )]
+    FifoRefused {
+        priority: u8,
+        errno: Errno,
+        root: bool,
+    },
+    /// `priority` is outside the range this system allows for `SCHED_FIFO`.
+    #[error(
+        "SCHED_FIFO priority {priority} refused: this system allows {}..={}",
+        .allowed.start(),
+        .allowed.end()
+    )]
+    FifoOutOfRange {
+        priority: u8,
+        allowed: RangeInclusive<i32>,
+    },
+    /// Any other failure of the thread-priority crate, as it describes it.
+    #[error("SCHED_FIFO priority {priority} refused: {detail}")]
+    FifoOther { priority: u8, detail: String },
+}
+
 /// Why [`apply`] refused to carry on.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum RtError {
     /// The settings themselves are wrong; this never depends on privileges.
     #[error("SCHED_FIFO priority {0} is out of range: use 1..=99, or 0 to stay SCHED_OTHER")]
     InvalidPriority(u8),
-    /// A requested item failed and [`RtSettings::required`] is set. `reason` is the same
-    /// sentence the report would hold (it names the item and how to fix it).
+    /// A requested item failed and [`RtSettings::required`] is set. `reason` is what the
+    /// report would hold (its message names the item and how to fix it).
     #[error("real-time setup is required but {item} failed: {reason}")]
     Required {
         /// Which item failed.
         item: RtItem,
         /// Why, and what to do about it.
-        reason: String,
+        reason: RtItemError,
     },
 }
 
@@ -178,8 +254,8 @@ pub fn apply(settings: &RtSettings) -> Result<RtReport, RtError> {
 fn settle<T>(
     required: bool,
     item: RtItem,
-    result: Result<T, String>,
-) -> Result<Result<T, String>, RtError> {
+    result: Result<T, RtItemError>,
+) -> Result<Result<T, RtItemError>, RtError> {
     match result {
         Err(reason) if required => Err(RtError::Required { item, reason }),
         other => Ok(other),
@@ -188,45 +264,46 @@ fn settle<T>(
 
 /// Pins the calling thread to `cpu`, after checking that this process may run there at all
 /// (`core_affinity` would otherwise index past its CPU set, or fail without a reason).
-fn pin_to(cpu: usize) -> Result<usize, String> {
+fn pin_to(cpu: usize) -> Result<usize, RtItemError> {
     let allowed: Vec<usize> = core_affinity::get_core_ids()
-        .ok_or_else(|| {
-            format!(
-                "pinning to CPU {cpu} failed: cannot read this thread's CPU affinity: {}",
-                std::io::Error::last_os_error()
-            )
+        .ok_or_else(|| RtItemError::AffinityUnreadable {
+            cpu,
+            errno: Errno::last(),
         })?
         .into_iter()
         .map(|c| c.id)
         .collect();
     if !allowed.contains(&cpu) {
-        return Err(cpu_unavailable_reason(cpu, &allowed, online_cpus()));
+        return Err(RtItemError::CpuUnavailable {
+            cpu,
+            allowed,
+            online: online_cpus(),
+        });
     }
     if core_affinity::set_for_current(core_affinity::CoreId { id: cpu }) {
         Ok(cpu)
     } else {
-        let err = std::io::Error::last_os_error();
-        Err(format!(
-            "pinning to CPU {cpu} failed: {}",
-            describe_errno(err.raw_os_error().unwrap_or(0))
-        ))
+        Err(RtItemError::PinFailed {
+            cpu,
+            errno: Errno::last(),
+        })
     }
 }
 
-fn cpu_unavailable_reason(cpu: usize, allowed: &[usize], online: Option<usize>) -> String {
-    let list = allowed
-        .iter()
-        .map(|c| c.to_string())
-        .collect::<Vec<_>>()
-        .join(", ");
-    let machine = match online {
+/// " of the machine's 4 online", or nothing when that count is not known.
+fn of_online(online: Option<usize>) -> String {
+    match online {
         Some(n) => format!(" of the machine's {n} online"),
         None => String::new(),
-    };
-    format!(
-        "CPU {cpu} is not available for pinning: this process may run on {}{machine} CPU(s) ({list})",
-        allowed.len()
-    )
+    }
+}
+
+/// "0, 1, 3".
+fn cpu_list(cpus: &[usize]) -> String {
+    cpus.iter()
+        .map(|c| c.to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 fn online_cpus() -> Option<usize> {
@@ -236,27 +313,30 @@ fn online_cpus() -> Option<usize> {
 }
 
 /// `mlockall(MCL_CURRENT | MCL_FUTURE)`, unless it would make later allocations fail.
-fn lock_memory() -> Result<(), String> {
+fn lock_memory() -> Result<(), RtItemError> {
     memlock_precheck(has_cap_ipc_lock(), memlock_limit())?;
     // SAFETY: mlockall has no memory-safety preconditions.
     let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
     if rc == 0 {
         return Ok(());
     }
-    let errno = std::io::Error::last_os_error().raw_os_error().unwrap_or(0);
-    let hint = match errno {
-        libc::ENOMEM => format!(
+    Err(RtItemError::MlockFailed {
+        errno: Errno::last(),
+        limit: memlock_limit(),
+    })
+}
+
+/// What to do about an `mlockall` that failed with `errno` under `limit`.
+fn mlock_hint(errno: Errno, limit: Option<u64>) -> String {
+    match errno {
+        Errno::ENOMEM => format!(
             "RLIMIT_MEMLOCK ({}) is smaller than the memory already mapped; set \
              LimitMEMLOCK=infinity or grant CAP_IPC_LOCK",
-            format_limit(memlock_limit())
+            format_limit(limit)
         ),
-        libc::EPERM => "grant CAP_IPC_LOCK or run under the systemd unit".to_owned(),
+        Errno::EPERM => "grant CAP_IPC_LOCK or run under the systemd unit".to_owned(),
         _ => "see mlockall(2)".to_owned(),
-    };
-    Err(format!(
-        "mlockall(MCL_CURRENT|MCL_FUTURE) failed: {}; {hint}",
-        describe_errno(errno)
-    ))
+    }
 }
 
 /// Decides whether `mlockall` may be attempted at all.
@@ -267,14 +347,9 @@ fn lock_memory() -> Result<(), String> {
 /// iceoryx2 would fail to map a segment) long after setup "succeeded". So lock only when the
 /// capability is there or the limit is unlimited; `None` means "could not tell", in which
 /// case the kernel is left to decide.
-fn memlock_precheck(cap_ipc_lock: Option<bool>, limit: Option<u64>) -> Result<(), String> {
+fn memlock_precheck(cap_ipc_lock: Option<bool>, limit: Option<u64>) -> Result<(), RtItemError> {
     match (cap_ipc_lock, limit) {
-        (Some(false), Some(bytes)) => Err(format!(
-            "memory locking skipped: CAP_IPC_LOCK is missing and RLIMIT_MEMLOCK is {}, so \
-             locking future allocations (MCL_FUTURE) would make later allocations fail; set \
-             LimitMEMLOCK=infinity or grant CAP_IPC_LOCK",
-            format_limit(Some(bytes))
-        )),
+        (Some(false), Some(limit)) => Err(RtItemError::MemlockWouldFail { limit }),
         _ => Ok(()),
     }
 }
@@ -319,10 +394,12 @@ fn cap_eff_has(status: &str, cap: u32) -> Option<bool> {
 }
 
 /// `SCHED_FIFO` at `priority` (1..=99) for the calling thread.
-fn set_fifo(priority: u8) -> Result<(), String> {
-    let value = ThreadPriorityValue::try_from(priority).map_err(|e| {
-        format!("SCHED_FIFO priority {priority} refused by the thread-priority crate: {e}")
-    })?;
+fn set_fifo(priority: u8) -> Result<(), RtItemError> {
+    let value =
+        ThreadPriorityValue::try_from(priority).map_err(|e| RtItemError::PriorityRejected {
+            priority,
+            reason: e.to_string(),
+        })?;
     thread_priority::set_thread_priority_and_policy(
         thread_priority::thread_native_id(),
         ThreadPriority::Crossplatform(value),
@@ -336,48 +413,48 @@ fn is_root() -> bool {
     unsafe { libc::geteuid() == 0 }
 }
 
-fn fifo_failure_reason(priority: u8, err: &thread_priority::Error, root: bool) -> String {
+fn fifo_failure_reason(priority: u8, err: &thread_priority::Error, root: bool) -> RtItemError {
     match err {
-        thread_priority::Error::OS(errno) if *errno == libc::EPERM && root => format!(
-            "SCHED_FIFO priority {priority} refused: {} even as root; CAP_SYS_NICE is \
-             dropped or this cgroup has no real-time budget (cpu.rt_runtime_us = 0), as in \
-             many containers",
-            describe_errno(*errno)
-        ),
-        thread_priority::Error::OS(errno) if *errno == libc::EPERM => format!(
-            "SCHED_FIFO priority {priority} refused: {}; grant CAP_SYS_NICE (or \
-             LimitRTPRIO={priority}) or run under the systemd unit",
-            describe_errno(*errno)
-        ),
-        thread_priority::Error::OS(errno) => format!(
-            "SCHED_FIFO priority {priority} refused: {}",
-            describe_errno(*errno)
-        ),
-        thread_priority::Error::PriorityNotInRange(range) => format!(
-            "SCHED_FIFO priority {priority} refused: this system allows {}..={}",
-            range.start(),
-            range.end()
-        ),
-        other => format!("SCHED_FIFO priority {priority} refused: {other:?}"),
+        thread_priority::Error::OS(errno) => RtItemError::FifoRefused {
+            priority,
+            errno: Errno::from_i32(*errno),
+            root,
+        },
+        thread_priority::Error::PriorityNotInRange(range) => RtItemError::FifoOutOfRange {
+            priority,
+            allowed: range.clone(),
+        },
+        other => RtItemError::FifoOther {
+            priority,
+            detail: format!("{other:?}"),
+        },
     }
 }
 
-/// "Operation not permitted (EPERM)": the system's message and the symbolic name, which is
-/// what people search for.
-fn describe_errno(errno: i32) -> String {
-    let msg = std::io::Error::from_raw_os_error(errno).to_string();
+/// What to add to a refused `SCHED_FIFO`: for `EPERM`, the likely cause and the fix.
+fn fifo_hint(priority: u8, errno: Errno, root: bool) -> String {
+    match errno {
+        Errno::EPERM if root => " even as root; CAP_SYS_NICE is dropped or this cgroup has no \
+                                 real-time budget (cpu.rt_runtime_us = 0), as in many containers"
+            .to_owned(),
+        Errno::EPERM => format!(
+            "; grant CAP_SYS_NICE (or LimitRTPRIO={priority}) or run under the systemd unit"
+        ),
+        _ => String::new(),
+    }
+}
+
+/// "Operation not permitted (EPERM)": the system's message (the C library's, as `strerror`
+/// words it) and the symbolic name (nix's), which is what people search for.
+fn describe(errno: Errno) -> String {
+    if errno == Errno::UnknownErrno {
+        // nix names every errno Linux defines; this is a number it does not know (or 0).
+        return "an unknown error (no errno name)".to_owned();
+    }
+    let msg = std::io::Error::from(errno).to_string();
     // std formats it as "Operation not permitted (os error 1)"; keep the text only.
     let text = msg.split(" (os error").next().unwrap_or(&msg);
-    let name = match errno {
-        libc::EPERM => "EPERM",
-        libc::EINVAL => "EINVAL",
-        libc::ENOMEM => "ENOMEM",
-        libc::EAGAIN => "EAGAIN",
-        libc::ESRCH => "ESRCH",
-        libc::EFAULT => "EFAULT",
-        _ => return format!("{text} (errno {errno})"),
-    };
-    format!("{text} ({name})")
+    format!("{text} ({errno:?})")
 }
 
 /// Size of the pieces [`prefault_stack`] touches, one stack frame each.
@@ -494,7 +571,7 @@ mod tests {
             })
         })
         .unwrap();
-        let why = report.pinned.clone().unwrap_err();
+        let why = report.pinned.clone().unwrap_err().to_string();
         assert!(why.contains("CPU 100000"), "{why}");
         assert!(why.contains("may run on"), "{why}");
         let warnings = report.warnings();
@@ -516,7 +593,11 @@ mod tests {
         match &err {
             RtError::Required { item, reason } => {
                 assert_eq!(*item, RtItem::CpuPin);
-                assert!(reason.contains("CPU 100000"));
+                assert!(matches!(
+                    reason,
+                    RtItemError::CpuUnavailable { cpu: 100_000, .. }
+                ));
+                assert!(reason.to_string().contains("CPU 100000"));
             }
             other => panic!("unexpected {other:?}"),
         }
@@ -525,7 +606,12 @@ mod tests {
 
     #[test]
     fn cpu_message_names_cpu_and_count() {
-        let msg = cpu_unavailable_reason(5, &[0, 1], Some(2));
+        let msg = RtItemError::CpuUnavailable {
+            cpu: 5,
+            allowed: vec![0, 1],
+            online: Some(2),
+        }
+        .to_string();
         assert_eq!(
             msg,
             "CPU 5 is not available for pinning: this process may run on 2 of the machine's 2 \
@@ -575,6 +661,7 @@ mod tests {
                 assert!(report.warnings().is_empty());
             }
             Err(why) => {
+                let why = why.to_string();
                 assert!(why.starts_with("SCHED_FIFO priority 1 refused"), "{why}");
                 assert!(!matches!(policy, ThreadSchedulePolicy::Realtime(_)));
                 assert_eq!(report.warnings().len(), 1);
@@ -584,35 +671,63 @@ mod tests {
 
     #[test]
     fn eperm_message_says_how_to_fix() {
-        let msg = fifo_failure_reason(80, &thread_priority::Error::OS(libc::EPERM), false);
+        let msg =
+            fifo_failure_reason(80, &thread_priority::Error::OS(libc::EPERM), false).to_string();
         assert_eq!(
             msg,
             "SCHED_FIFO priority 80 refused: Operation not permitted (EPERM); grant \
              CAP_SYS_NICE (or LimitRTPRIO=80) or run under the systemd unit"
         );
-        let root = fifo_failure_reason(80, &thread_priority::Error::OS(libc::EPERM), true);
-        assert!(root.contains("rt_runtime_us"), "{root}");
+        let root =
+            fifo_failure_reason(80, &thread_priority::Error::OS(libc::EPERM), true).to_string();
+        assert_eq!(
+            root,
+            "SCHED_FIFO priority 80 refused: Operation not permitted (EPERM) even as root; \
+             CAP_SYS_NICE is dropped or this cgroup has no real-time budget \
+             (cpu.rt_runtime_us = 0), as in many containers"
+        );
+        let other =
+            fifo_failure_reason(80, &thread_priority::Error::OS(libc::EINVAL), false).to_string();
+        assert_eq!(
+            other,
+            "SCHED_FIFO priority 80 refused: Invalid argument (EINVAL)"
+        );
+        let range = fifo_failure_reason(
+            80,
+            &thread_priority::Error::PriorityNotInRange(1..=50),
+            false,
+        );
+        assert_eq!(
+            range.to_string(),
+            "SCHED_FIFO priority 80 refused: this system allows 1..=50"
+        );
     }
 
     #[test]
     fn required_turns_failures_into_errors() {
-        let fail: Result<u8, String> = Err("SCHED_FIFO priority 80 refused: nope".into());
-        assert_eq!(
-            settle(false, RtItem::Fifo, fail.clone()),
-            Ok(Err("SCHED_FIFO priority 80 refused: nope".into()))
-        );
+        let nope = RtItemError::FifoOther {
+            priority: 80,
+            detail: "nope".into(),
+        };
+        let fail: Result<u8, RtItemError> = Err(nope.clone());
+        assert_eq!(settle(false, RtItem::Fifo, fail.clone()), Ok(Err(nope)));
         let err = settle(true, RtItem::Fifo, fail).unwrap_err();
         assert_eq!(
             err.to_string(),
             "real-time setup is required but SCHED_FIFO failed: SCHED_FIFO priority 80 \
              refused: nope"
         );
-        assert_eq!(settle(true, RtItem::Fifo, Ok::<u8, String>(80)), Ok(Ok(80)));
+        assert_eq!(
+            settle(true, RtItem::Fifo, Ok::<u8, RtItemError>(80)),
+            Ok(Ok(80))
+        );
     }
 
     #[test]
     fn memlock_refused_without_capability_under_a_finite_limit() {
-        let why = memlock_precheck(Some(false), Some(8 << 20)).unwrap_err();
+        let why = memlock_precheck(Some(false), Some(8 << 20))
+            .unwrap_err()
+            .to_string();
         assert!(why.contains("8 MiB"), "{why}");
         assert!(why.contains("CAP_IPC_LOCK"), "{why}");
         assert!(memlock_precheck(Some(true), Some(8 << 20)).is_ok());
@@ -633,14 +748,23 @@ mod tests {
     #[test]
     fn warnings_give_one_sentence_per_failed_item() {
         let report = RtReport {
-            fifo: Err("SCHED_FIFO priority 80 refused: x".into()),
+            fifo: Err(RtItemError::FifoOther {
+                priority: 80,
+                detail: "x".into(),
+            }),
             pinned: Ok(Some(1)),
-            locked: Err("mlockall(MCL_CURRENT|MCL_FUTURE) failed: y".into()),
+            locked: Err(RtItemError::MlockFailed {
+                errno: Errno::ENOMEM,
+                limit: Some(8 << 20),
+            }),
         };
         let w = report.warnings();
         assert_eq!(w.len(), 2);
         assert!(w.iter().any(|s| s.starts_with("SCHED_FIFO priority 80")));
-        assert!(w.iter().any(|s| s.starts_with("mlockall")));
+        assert!(w.iter().any(|s| s.starts_with(
+            "mlockall(MCL_CURRENT|MCL_FUTURE) failed: Cannot allocate memory (ENOMEM); \
+             RLIMIT_MEMLOCK (8 MiB) is smaller than the memory already mapped"
+        )));
     }
 
     #[test]
@@ -662,10 +786,11 @@ mod tests {
 
     #[test]
     fn errno_description_has_the_symbol() {
+        assert_eq!(describe(Errno::EPERM), "Operation not permitted (EPERM)");
         assert_eq!(
-            describe_errno(libc::EPERM),
-            "Operation not permitted (EPERM)"
+            describe(Errno::from_i32(libc::EIO)),
+            "Input/output error (EIO)"
         );
-        assert!(describe_errno(libc::EIO).contains("errno"));
+        assert!(describe(Errno::from_i32(4000)).contains("unknown"));
     }
 }

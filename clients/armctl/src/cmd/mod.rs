@@ -16,7 +16,12 @@ mod watch;
 use crate::cli::{Cli, Command};
 use armd_ipc_types::CommandCode;
 
-pub use armd_client::exit::{exit_code, input_error};
+pub use armd_client::exit::exit_code;
+
+/// Wraps an error as bad input (exit 2), as this program's error type.
+pub fn input_error(e: impl std::fmt::Display) -> anyhow::Error {
+    armd_client::exit::input_error(e).into()
+}
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {

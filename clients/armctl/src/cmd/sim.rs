@@ -64,8 +64,7 @@ fn config(args: &SimArgs) -> anyhow::Result<Config> {
         c.kd = args.gains.kd.unwrap_or(c.kd);
         c.ki = args.gains.ki.unwrap_or(c.ki);
     }
-    cfg.validate()
-        .map_err(|(key, reason)| input_error(format!("`{key}`: {reason}")))?;
+    cfg.validate().map_err(input_error)?;
     Ok(cfg)
 }
 

@@ -83,6 +83,20 @@ pub fn sample_interval_us(prev: u32, next: u32) -> Option<u32> {
     (d != 0 && d < 1 << 31).then_some(d)
 }
 
+/// The fault a sensor frame's status byte reports, if any. ESTOP is looked at first, so that
+/// a pressed e-stop is reported as one (`fault::ESTOP`) whatever other fault bits come with
+/// it; any other fault bit is a device fault carrying the whole byte, for the message.
+fn status_fault(bits: u8) -> Option<PlantError> {
+    if bits & status::FAULTS == 0 {
+        return None;
+    }
+    Some(if bits & status::ESTOP != 0 {
+        PlantError::HardwareEStop
+    } else {
+        PlantError::Device(bits)
+    })
+}
+
 /// Counts ↔ SI units, from the configuration.
 #[derive(Debug, Clone, Copy)]
 struct Scale {
@@ -126,6 +140,19 @@ fn torque_frame(scale: &Scale, seq: u16, tau: &Joints, enable: bool) -> Torque {
     }
 }
 
+/// Encodes `msg` as a wire frame into `tx`; returns its length.
+///
+/// `encode` fails only for a buffer shorter than the frame, and never for one of `MAX_WIRE`
+/// bytes, which the type of `tx` guarantees at compile time: a failure would be a bug in
+/// the codec, not a condition of the link, so it panics and says so. Sending nothing
+/// instead (what `unwrap_or(0)` did) would count an empty write as a torque frame sent and
+/// surface only as a link timeout with no cause; a `PlantError` would report a link fault
+/// that no link caused. The panic, the only path that allocates, cannot be reached while
+/// the codec keeps its contract.
+fn encode_wire(msg: &Message, tx: &mut [u8; MAX_WIRE]) -> usize {
+    encode(msg, tx).expect("armd_serial_proto::encode: a MAX_WIRE buffer holds any frame")
+}
+
 /// From the control thread to the helper thread.
 pub(crate) enum ToHelper {
     /// A port given up: close it (closing a tty may wait).
@@ -147,6 +174,7 @@ pub struct SerialPlant {
     port: Option<Port>,
     dec: Decoder,
     rx: [u8; 1024],
+    /// `MAX_WIRE` long, so that encoding a frame into it cannot fail ([`encode_wire`]).
     tx: [u8; MAX_WIRE],
     scale: Scale,
     /// `seq` of the last torque frame sent.
@@ -333,80 +361,30 @@ impl Plant for SerialPlant {
         }
     }
 
+    /// The order matters: a frame's report and measurement are taken before its status is
+    /// judged, so that the fault's log line names the status and `q` stays the newest pose;
+    /// and a fault status faults even when the frame repeats an old sample, which alone
+    /// would only be a stale cycle.
     fn read(&mut self) -> Result<SensorReading, PlantError> {
-        if self.port.is_none() || self.resync {
-            match self.links.try_recv() {
-                Ok(Offer::Link(link)) => {
-                    self.offered.store(false, Ordering::Release);
-                    self.adopt(link);
-                }
-                Ok(Offer::Back(port)) => {
-                    self.dec.reset();
-                    self.port = Some(port);
-                }
-                Err(_) => {}
-            }
-        }
+        self.take_offer();
         if self.resync {
             return self.idle();
         }
-        if self.port.is_none() {
-            return Err(PlantError::LinkDown);
-        }
-        let mut newest = None;
-        while let Some(port) = self.port.as_mut() {
-            let n = match port.read(&mut self.rx) {
-                Ok(n) => n,
-                Err(gone) => {
-                    self.lose(LinkState::Lost, gone.0);
-                    return Err(PlantError::LinkDown);
-                }
-            };
-            for i in 0..n {
-                if let Some(Ok(Message::Sensor(s))) = self.dec.push(self.rx[i]) {
-                    self.take(s, &mut newest);
-                }
-            }
-            if n < self.rx.len() {
-                break;
-            }
-        }
-        self.publish_decoder_counters();
+        let newest = self.receive()?;
         let awaiting = std::mem::replace(&mut self.awaiting, false);
         let Some(s) = newest else {
             return self.nothing_new(awaiting);
         };
-        let c = &self.shared.counters;
-        if s.ack != self.tx_seq {
-            add(&c.late, 1);
-        }
-        set(&c.device_rx_errors, u64::from(s.rx_errors));
-        self.shared.status.store(s.status, Ordering::Relaxed);
-        // A frame is a new measurement only if the device sampled after the last one taken;
-        // its status bits count either way.
-        let interval = sample_interval_us(self.t_us, s.t_us);
-        if interval.is_some() {
-            self.q = self.scale.q(&s.counts);
-            self.t_us = s.t_us;
-        } else {
-            add(&c.stale_time, 1);
-        }
-        if s.status & status::FAULTS != 0 {
+        self.note_report(&s);
+        let interval = self.measure(&s);
+        if let Some(fault) = status_fault(s.status) {
             self.shared.set_state(LinkState::DeviceFault);
-            if s.status & status::ESTOP != 0 {
-                return Err(PlantError::HardwareEStop);
-            }
-            return Err(PlantError::Device(s.status));
+            return Err(fault);
         }
         let Some(us) = interval else {
             return self.nothing_new(awaiting);
         };
-        self.stale = 0;
-        self.shared.set_state(LinkState::Up);
-        Ok(SensorReading {
-            q: self.q,
-            periods: Some(f64::from(us) / self.period_us),
-        })
+        Ok(self.fresh(us))
     }
 
     fn write(&mut self, tau_nm: &Joints, enable: bool) -> Result<(), PlantError> {
@@ -418,7 +396,7 @@ impl Plant for SerialPlant {
         // After a link timeout nothing is enabled, whatever the caller asks.
         let enable = enable && !self.resync;
         let frame = Message::Torque(torque_frame(&self.scale, seq, tau_nm, enable));
-        let n = encode(&frame, &mut self.tx).unwrap_or(0);
+        let n = encode_wire(&frame, &mut self.tx);
         let c = &self.shared.counters;
         match port.write(&self.tx[..n]) {
             Ok(k) if k == n => add(&c.torque_frames, 1),
@@ -436,6 +414,102 @@ impl Plant for SerialPlant {
 }
 
 impl SerialPlant {
+    /// Takes what the helper thread offers, without waiting: a new link (adopted), or the
+    /// port lent for a handshake attempt that failed (the decoder drops the partial frame it
+    /// held: the attempt read from the port meanwhile). Polled only with no port or while
+    /// resynchronising: the helper thread offers nothing otherwise.
+    fn take_offer(&mut self) {
+        if self.port.is_some() && !self.resync {
+            return;
+        }
+        match self.links.try_recv() {
+            Ok(Offer::Link(link)) => {
+                self.offered.store(false, Ordering::Release);
+                self.adopt(link);
+            }
+            Ok(Offer::Back(port)) => {
+                self.dec.reset();
+                self.port = Some(port);
+            }
+            Err(_) => {}
+        }
+    }
+
+    /// Reads what is waiting into `rx`, without blocking: how many bytes, or `None` with no
+    /// port or when the port failed (then given up, the link `Lost`).
+    fn read_waiting(&mut self) -> Option<usize> {
+        let port = self.port.as_mut()?;
+        match port.read(&mut self.rx) {
+            Ok(n) => Some(n),
+            Err(gone) => {
+                self.lose(LinkState::Lost, gone.0);
+                None
+            }
+        }
+    }
+
+    /// Decodes everything waiting and returns the newest sensor frame taken ([`Self::take`]),
+    /// if any. Reads until the port has less than a full buffer, so that a backlog is
+    /// consumed in one cycle and the reading is the newest frame, not the oldest waiting.
+    /// `LinkDown` with no port or when it fails (the decoder's counters are then left for a
+    /// later read to publish).
+    fn receive(&mut self) -> Result<Option<Sensor>, PlantError> {
+        let mut newest = None;
+        loop {
+            let Some(n) = self.read_waiting() else {
+                return Err(PlantError::LinkDown);
+            };
+            for i in 0..n {
+                if let Some(Ok(Message::Sensor(s))) = self.dec.push(self.rx[i]) {
+                    self.take(s, &mut newest);
+                }
+            }
+            if n < self.rx.len() {
+                break;
+            }
+        }
+        self.publish_decoder_counters();
+        Ok(newest)
+    }
+
+    /// Publishes what the newest frame reports about the link and the device, whether or
+    /// not it is a new measurement: an answer to an older torque frame than the last sent
+    /// is late, and the device's receive errors and status are its current ones.
+    fn note_report(&self, s: &Sensor) {
+        let c = &self.shared.counters;
+        if s.ack != self.tx_seq {
+            add(&c.late, 1);
+        }
+        set(&c.device_rx_errors, u64::from(s.rx_errors));
+        self.shared.status.store(s.status, Ordering::Relaxed);
+    }
+
+    /// Takes the pose of `s` if it is a new measurement, and returns the device time since
+    /// the previous one. A frame is a new measurement only if the device sampled after the
+    /// last one taken (a repeat of an old sample, counted as `stale_time`, is not motion).
+    fn measure(&mut self, s: &Sensor) -> Option<u32> {
+        let interval = sample_interval_us(self.t_us, s.t_us);
+        if interval.is_some() {
+            self.q = self.scale.q(&s.counts);
+            self.t_us = s.t_us;
+        } else {
+            add(&self.shared.counters.stale_time, 1);
+        }
+        interval
+    }
+
+    /// The reading of a new measurement `us` of device time after the previous one: the
+    /// link watchdog starts over, and the link is up (again, after a timeout or a device
+    /// fault whose bits cleared).
+    fn fresh(&mut self, us: u32) -> SensorReading {
+        self.stale = 0;
+        self.shared.set_state(LinkState::Up);
+        SensorReading {
+            q: self.q,
+            periods: Some(f64::from(us) / self.period_us),
+        }
+    }
+
     /// A read after a link timeout (with reconnection on): the port, while held, only
     /// drains and counts its input (`write` sends zero torque, ENABLE clear); it is lent to
     /// the helper thread when that asks, for a handshake attempt.
@@ -451,14 +525,7 @@ impl SerialPlant {
                 }
             }
         }
-        while let Some(port) = self.port.as_mut() {
-            let n = match port.read(&mut self.rx) {
-                Ok(n) => n,
-                Err(gone) => {
-                    self.lose(LinkState::Lost, gone.0);
-                    break;
-                }
-            };
+        while let Some(n) = self.read_waiting() {
             for i in 0..n {
                 let _ = self.dec.push(self.rx[i]);
             }

@@ -241,24 +241,11 @@ fn a_repeating_reconnect_failure_is_logged_again_at_most_once_per_interval() {
 
 #[test]
 fn a_pseudo_terminal_refuses_low_latency_and_the_warning_names_the_fix() {
-    let (mut m, mut s) = (-1, -1);
-    // SAFETY: out-pointers to two ints; the rest may be null.
-    let r = unsafe {
-        libc::openpty(
-            &mut m,
-            &mut s,
-            std::ptr::null_mut(),
-            std::ptr::null(),
-            std::ptr::null(),
-        )
-    };
-    assert_eq!(r, 0);
-    let e = port::set_low_latency(s).expect_err("a pty has no serial_struct");
-    // SAFETY: our own descriptors.
-    unsafe {
-        libc::close(m);
-        libc::close(s);
-    }
+    let pty = nix::pty::openpty(None, None).expect("openpty");
+    let e = port::set_low_latency(pty.slave).expect_err("a pty has no serial_struct");
+    // Our own descriptors.
+    let _ = nix::unistd::close(pty.master);
+    let _ = nix::unistd::close(pty.slave);
     let w = port::low_latency_warning("/dev/ttyUSB0", &e);
     assert!(w.contains("`setserial /dev/ttyUSB0 low_latency`"), "{w}");
     assert!(w.contains("systemd/99-armd-serial.rules"), "{w}");

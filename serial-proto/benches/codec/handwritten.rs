@@ -1,3 +1,6 @@
+//! The hand-written COBS the codec used before it switched to the `cobs` crate, kept in the
+//! bench only, so that the bench can time both on the same frames in the same run.
+//!
 //! COBS (Cheshire & Baker, 1999): removes every 0x00 from a frame at a cost of one byte
 //! per 254, so that 0x00 can delimit frames and a receiver resynchronises at the next 0x00.
 //!
@@ -78,46 +81,4 @@ pub fn decode_in_place(buf: &mut [u8]) -> Option<usize> {
         }
     }
     Some(out)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn known_vectors() {
-        // From the COBS paper / Wikipedia's examples.
-        let cases: [(&[u8], &[u8]); 5] = [
-            (&[0x00], &[0x01, 0x01]),
-            (&[0x00, 0x00], &[0x01, 0x01, 0x01]),
-            (&[0x11, 0x22, 0x00, 0x33], &[0x03, 0x11, 0x22, 0x02, 0x33]),
-            (&[0x11, 0x00, 0x00, 0x00], &[0x02, 0x11, 0x01, 0x01, 0x01]),
-            (&[], &[0x01]),
-        ];
-        for (raw, enc) in cases {
-            let mut buf = [0u8; 16];
-            let n = encode(raw, &mut buf).unwrap();
-            assert_eq!(&buf[..n], enc);
-            let m = decode_in_place(&mut buf[..n]).unwrap();
-            assert_eq!(&buf[..m], raw);
-        }
-    }
-
-    #[test]
-    fn long_runs_use_full_blocks() {
-        let raw = [0x42u8; 600];
-        let mut buf = [0u8; 700];
-        let n = encode(&raw, &mut buf).unwrap();
-        assert_eq!(n, max_encoded_len(600));
-        assert!(buf[..n].iter().all(|&b| b != 0));
-        let m = decode_in_place(&mut buf[..n]).unwrap();
-        assert_eq!(&buf[..m], &raw[..]);
-    }
-
-    #[test]
-    fn invalid_input_is_refused() {
-        assert_eq!(decode_in_place(&mut [0x05, 0x11]), None); // block past the end
-        assert_eq!(decode_in_place(&mut [0x02, 0x00]), None); // zero inside
-        assert_eq!(encode(&[1, 2, 3], &mut [0u8; 3]), None);
-    }
 }

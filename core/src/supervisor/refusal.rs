@@ -1,0 +1,72 @@
+//! Why a command was refused: one variant per reason, each with its reply status and the
+//! sentence the reply carries, written once here.
+
+use armd_ipc_types::ReplyStatus;
+
+macro_rules! refusals {
+    ($($name:ident => $status:ident, $text:literal;)*) => {
+        /// Why the supervisor (or the command dispatch) refused a command.
+        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        pub enum Refusal {
+            $(
+                #[doc = $text]
+                $name,
+            )*
+        }
+
+        impl Refusal {
+            /// The reply status a client sees.
+            pub fn status(self) -> ReplyStatus {
+                match self {
+                    $(Refusal::$name => ReplyStatus::$status,)*
+                }
+            }
+
+            /// The sentence naming the reason, as the reply carries it (static: the cycle
+            /// copies it into the reply without allocating).
+            pub fn reason(self) -> &'static str {
+                match self {
+                    $(Refusal::$name => $text,)*
+                }
+            }
+        }
+    };
+}
+
+refusals! {
+    ProtocolMismatch => ProtocolMismatch, "the client speaks another armd protocol version";
+    UnknownCommand => UnknownCommand, "unknown command code";
+    UnknownController => BadValue, "unknown controller code";
+    GainsNotFinite => BadValue, "gains must be finite and >= 0";
+    GainOutOfRange => BadValue, "gain out of range (kp, kd, ki at most 1e4, 1e3, 1e4; ctc 1e6, 1e4)";
+    CtcHasNoIntegral => BadValue, "the ctc controller has no integral term: ki must be 0";
+    Latched => WrongMode, "latched fault or e-stop: reset first";
+    NotEnabled => WrongMode, "not enabled";
+    NothingToReset => WrongMode, "nothing to reset: not faulted or e-stopped";
+    ArmOutsideLimits => OutsideLimits, "the arm is outside its soft joint limits";
+    ControlHeld => ControlHeld, "control is held by another client";
+    HolderOnly => ControlHeld, "only the holder's commands are accepted (e-stop always is)";
+    NotInControl => NotInControl, "this token does not hold control";
+    TargetNotFinite => BadValue, "target is not finite";
+    Unreachable => Unreachable, "target is out of the arm's reach";
+    TargetOutsideSafeVolume => OutsideLimits, "target is outside the Cartesian safe volume";
+    PathLeavesSafeVolume => OutsideLimits, "the move's path leaves the Cartesian safe volume";
+    BadDuration => BadValue, "duration must be > 0 s and at most daemon.max_move_s";
+    TargetOutsideJointLimits => OutsideLimits, "target is outside the soft joint limits";
+    TooFast => OutsideLimits, "too fast for the joint speed limits: give a longer duration";
+    WouldOvershoot => OutsideLimits, "started in motion, the move would overshoot the soft joint limits";
+    WouldOverspeed => OutsideLimits, "started in motion, the move would exceed the joint speed limits";
+    StepNeedsHold => WrongMode, "a step needs the daemon in hold";
+    BadJoint => BadValue, "joint must be 1, 2 or 3";
+    StepNotFinite => BadValue, "step size is not finite";
+    StepTooLarge => OutsideLimits, "step size beyond daemon.max_step_rad";
+    StepLeavesLimits => OutsideLimits, "the step leaves the soft joint limits";
+}
+
+impl std::fmt::Display for Refusal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.reason())
+    }
+}
+
+impl std::error::Error for Refusal {}

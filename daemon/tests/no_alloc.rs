@@ -8,8 +8,7 @@ use armd::traj::{CartesianPath, Hold, LeadIn, PolySegments, ThreePoint, Trajecto
 use armd::Joints;
 use armd_config::{Config, ControllerKind};
 
-mod support;
-use support::counted;
+use armd_alloc_count::counted;
 
 fn trajectories() -> Vec<(&'static str, Box<dyn Trajectory>)> {
     let k = Kinematics::default();

@@ -17,8 +17,7 @@ use armd_ipc_types::{
 };
 use iceoryx2::prelude::*;
 
-mod support;
-use support::counted;
+use armd_alloc_count::counted;
 
 fn tick(k: u64) -> Tick {
     Tick {

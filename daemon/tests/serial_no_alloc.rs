@@ -17,8 +17,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-mod support;
-use support::counted;
+use armd_alloc_count::counted;
 
 /// A pseudo-terminal: (master, slave path). The slave stays open so the path stays valid.
 fn pty() -> (OwnedFd, OwnedFd, String) {

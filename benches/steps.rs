@@ -1,5 +1,5 @@
 //! Criterion benches of the math the cycle and the simulator run, one function each, so
-//! that a regression shows as a changed estimate: `cargo bench -p armd --bench steps`
+//! that a regression shows as a changed estimate: `cargo bench -p armd-benches --bench steps`
 //! (criterion keeps the previous run under target/criterion and prints the change).
 
 use armd::control::{AnyController, ControlInput, Controller};

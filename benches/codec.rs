@@ -1,15 +1,12 @@
-//! Encode + decode time per frame, median of runs: `cargo bench -p armd-serial-proto`.
-//! The same figures are rows of armd's suite (`cargo bench -p armd --bench suite`).
+//! Encode + decode time per frame, median of runs: `cargo bench -p armd-benches --bench codec`.
+//! The same figures are rows of armd's suite (`cargo bench -p armd-benches --bench suite`).
 //!
 //! Each run encodes and decodes a batch of sensor and torque frames (the two messages of a
 //! control period); the figure is the median over runs, per frame. Then COBS alone on the
 //! sensor frame's bytes: the `cobs` crate that the codec uses against the hand-written COBS
 //! it used before (`codec/handwritten.rs`), in alternated runs of the same run of the bench.
 
-#[path = "codec/frames.rs"]
-mod frames;
-#[path = "codec/handwritten.rs"]
-mod handwritten;
+use armd_benches::codec::{frames, handwritten};
 
 use armd_serial_proto::{encode, MAX_WIRE};
 use std::hint::black_box;

@@ -1,7 +1,7 @@
 //! armd's benchmark suite: every figure of `BENCHMARKS.md` in one run, each beside a
 //! reference measured in the same run, with its ratio and, where there is one, its target.
 //!
-//! Run as root on Linux: `cargo bench -p armd --bench suite` (about 18 minutes; writes
+//! Run as root on Linux: `cargo bench -p armd-benches --bench suite` (about 18 minutes; writes
 //! `BENCHMARKS.md` at the repository root), `-- --quick` (a smoke run of about 5 minutes;
 //! writes `target/BENCHMARKS-quick.md`), `-- --only
 //! sim,cycle,codec,delivery,latency,serial,robustness,logger,identify` for some sections, `-- --out
@@ -26,11 +26,9 @@ mod stats;
 
 // The no-allocation tests' counting allocator, as this bench's global allocator: it counts
 // only inside `counted`, on the calling thread.
-#[path = "../../tests/support/mod.rs"]
-mod alloc_count;
+use armd_alloc_count as alloc_count;
 // The serial codec bench's frames and timing.
-#[path = "../../../serial-proto/benches/codec/frames.rs"]
-mod codec;
+use armd_benches::codec::frames as codec;
 
 use report::Row;
 use std::panic::{self, AssertUnwindSafe};
@@ -176,9 +174,18 @@ impl Opts {
     }
 }
 
+/// A release binary the suite runs (built first, in `main`): in the directory above this
+/// bench's own executable (target/release/deps/suite-… → target/release).
+pub fn release_bin(name: &str) -> PathBuf {
+    std::env::current_exe()
+        .ok()
+        .and_then(|exe| exe.parent()?.parent().map(|d| d.join(name)))
+        .unwrap_or_else(|| PathBuf::from("target/release").join(name))
+}
+
 /// The cargo target directory this bench was built in.
 pub fn target_dir() -> PathBuf {
-    Path::new(env!("CARGO_BIN_EXE_armd"))
+    release_bin("armd")
         .parent()
         .and_then(Path::parent)
         .map_or_else(|| PathBuf::from("target"), Path::to_path_buf)
@@ -197,7 +204,7 @@ fn main() {
     if unsafe { libc::geteuid() } != 0 {
         eprintln!(
             "the suite must run as root (SCHED_FIFO, mlockall, cyclictest): \
-             sudo -E cargo bench -p armd --bench suite"
+             sudo -E cargo bench -p armd-benches --bench suite"
         );
         std::process::exit(1);
     }
@@ -247,7 +254,7 @@ fn command_line(o: &Opts) -> String {
     } else {
         format!(" -- {}", extra.join(" "))
     };
-    format!("cargo bench -p armd --bench suite{tail}")
+    format!("cargo bench -p armd-benches --bench suite{tail}")
 }
 
 fn settings(o: &Opts) -> String {
@@ -294,12 +301,21 @@ fn prepare(o: &Opts, ctx: &mut Vec<String>) {
         .any(|s| o.runs(s))
     {
         eprintln!(
-            "building the clients: cargo build --release -p armctl -p arm-vdev -p arm-traj \
-             -p arm-logger"
+            "building the binaries: cargo build --release -p armd -p armctl -p arm-vdev \
+             -p arm-traj -p arm-logger"
         );
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
         let _ = Command::new(cargo)
-            .args(["build", "--release", "-p", "armctl", "-p", "arm-vdev"])
+            .args([
+                "build",
+                "--release",
+                "-p",
+                "armd",
+                "-p",
+                "armctl",
+                "-p",
+                "arm-vdev",
+            ])
             .args(["-p", "arm-traj", "-p", "arm-logger"])
             .status();
     }

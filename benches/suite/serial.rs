@@ -157,10 +157,10 @@ fn summarise(sim: &Summary, serial: &Summary, vdev: &VdevTotals, ctx: &mut Vec<S
 /// `target/release/arm-vdev`, built if missing, not runnable or older than the daemon
 /// (it shares the daemon's library and the protocol).
 pub fn vdev_binary() -> Option<PathBuf> {
-    let armd = Path::new(env!("CARGO_BIN_EXE_armd"));
+    let armd = crate::release_bin("armd");
     let path = armd.with_file_name("arm-vdev");
     let mtime = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
-    let stale = match (mtime(&path), mtime(armd)) {
+    let stale = match (mtime(&path), mtime(&armd)) {
         (Some(v), Some(a)) => v < a,
         _ => true,
     };

@@ -156,7 +156,7 @@ pub fn rows(prefix: &str, s: Settings, ctx: &mut Vec<String>) -> Vec<Row> {
 
 /// `target/release/arm-logger` (built in `prepare`), if it has the options measured here.
 fn logger_binary() -> Option<PathBuf> {
-    let path = Path::new(env!("CARGO_BIN_EXE_armd")).with_file_name("arm-logger");
+    let path = crate::release_bin("arm-logger");
     let help = Command::new(&path).arg("--help").output().ok()?;
     // An older build (without --encoding) would fail every MCAP case.
     String::from_utf8_lossy(&help.stdout)

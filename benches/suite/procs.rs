@@ -99,7 +99,7 @@ impl Drop for Proc {
 /// The daemon at FIFO 80 on CPU 1 (memory locked: the default), with `extra` arguments
 /// (the plant).
 pub fn spawn_armd(prefix: &str, extra: &[String]) -> Proc {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_armd"));
+    let mut cmd = Command::new(crate::release_bin("armd"));
     cmd.args(["--prefix", prefix, "--priority", "80", "--cpu", "1"])
         .args(extra)
         .env("ARMD_LOG", "warn,iceoryx2=error")
@@ -133,7 +133,7 @@ pub fn spawn_busy_loop() -> Proc {
 /// `armd` as shipped: only the service prefix and `extra` (the plant) on the command line,
 /// so that scheduling, pinning and memory locking are config/armd.toml's defaults.
 pub fn spawn_armd_shipped(prefix: &str, extra: &[String]) -> Proc {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_armd"));
+    let mut cmd = Command::new(crate::release_bin("armd"));
     cmd.args(["--prefix", prefix])
         .args(extra)
         .env("ARMD_LOG", "warn,iceoryx2=error")

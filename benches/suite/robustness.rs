@@ -150,7 +150,7 @@ struct Binaries {
 
 impl Binaries {
     fn find() -> Option<Self> {
-        let armd = Path::new(env!("CARGO_BIN_EXE_armd"));
+        let armd = crate::release_bin("armd");
         let traj = armd.with_file_name("arm-traj");
         let armctl = armd.with_file_name("armctl");
         let ok = |p: &Path| procs::succeeds(p, &["--version"]);

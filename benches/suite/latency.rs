@@ -192,7 +192,7 @@ fn scaling(prefix: &str, secs: u64, armctl: Option<&Path>, ctx: &mut Vec<String>
 
 /// `target/release/armctl`, built if missing or too old to have `watch`.
 fn armctl() -> Option<PathBuf> {
-    let path = Path::new(env!("CARGO_BIN_EXE_armd")).with_file_name("armctl");
+    let path = crate::release_bin("armctl");
     let usable = |p: &Path| procs::succeeds(p, &["watch", "--help"]);
     if !usable(&path) {
         eprintln!("building armctl: cargo build --release -p armctl");

@@ -29,7 +29,7 @@ const TRUE_VISCOUS: [f64; 3] = [0.045, 0.035, 0.042];
 const TRUE_COULOMB: [f64; 3] = [0.03, 0.04, 0.05];
 
 fn client(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_BIN_EXE_armd")).with_file_name(name)
+    crate::release_bin(name)
 }
 
 /// The common part of every configuration: the plant as it really is.

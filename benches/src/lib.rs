@@ -1,0 +1,13 @@
+//! What armd's benchmarks share: the serial codec's timed frames (the `codec` bench and the
+//! suite's codec section) and the hand-written COBS the codec used before the `cobs` crate,
+//! kept only to measure the crate against it.
+//!
+//! The benchmarks are this workspace member's bench targets: `suite` (every figure of
+//! BENCHMARKS.md), `codec` and `steps` (criterion, for regressions). No other crate depends
+//! on this one.
+
+/// The serial codec's frames and their timing.
+pub mod codec {
+    pub mod frames;
+    pub mod handwritten;
+}

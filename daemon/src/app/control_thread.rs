@@ -60,46 +60,12 @@ pub fn spawn(cfg: Config, shutdown: ShutdownFlag) -> Result<ControlThread, Failu
 type Ready = mpsc::Sender<Result<Arc<AtomicU64>, Failure>>;
 
 fn body(cfg: &Config, shutdown: &ShutdownFlag, ready: Ready) -> Result<(), Failure> {
-    let mut services = match Services::create(&cfg.daemon.service_prefix) {
-        Ok(s) => s,
-        Err(e) => {
-            let failure = match e {
-                ServiceError::AlreadyRunning { .. } => Failure::AlreadyRunning(e.to_string()),
-                other => Failure::Runtime(other.to_string()),
-            };
-            let _ = ready.send(Err(failure));
-            return Ok(());
-        }
-    };
-    // The plant before the real-time settings: the serial helper thread must not inherit
-    // SCHED_FIFO and the CPU pinning.
-    let plant = match open_plant(cfg) {
-        Ok(p) => p,
+    // A setup failure goes to the waiting `spawn` (which exits with its code), not out of
+    // this thread.
+    let (mut services, plant, _latency) = match prepare(cfg) {
+        Ok(ready_to_run) => ready_to_run,
         Err(failure) => {
             let _ = ready.send(Err(failure));
-            return Ok(());
-        }
-    };
-    match rt::setup::apply(&rt_settings(cfg)) {
-        Ok(report) => {
-            for w in report.warnings() {
-                tracing::warn!("{w}");
-            }
-        }
-        Err(e) => {
-            // Exit 2 like a bad configuration: a missing capability or CPU is not cured by
-            // a restart, so the unit must not loop on it (docs/faults.md).
-            let _ = ready.send(Err(Failure::Config(format!(
-                "real-time setup failed (rt.required = true): {e}"
-            ))));
-            return Ok(());
-        }
-    }
-    rt::prefault_stack();
-    let _latency = match hold_latency(cfg) {
-        Ok(guard) => guard,
-        Err(e) => {
-            let _ = ready.send(Err(e));
             return Ok(());
         }
     };
@@ -107,6 +73,29 @@ fn body(cfg: &Config, shutdown: &ShutdownFlag, ready: Ready) -> Result<(), Failu
         AnyPlant::Sim(p, q0) => run(cfg, &mut services, shutdown, ready, *p, q0),
         AnyPlant::Serial(p, q0) => run(cfg, &mut services, shutdown, ready, *p, q0),
     }
+}
+
+/// Everything the loop needs, in order: the services, the plant, the real-time settings,
+/// the stack prefaulted, the CPU latency held.
+fn prepare(cfg: &Config) -> Result<(Services, AnyPlant, Option<rt::CpuLatencyGuard>), Failure> {
+    let services = Services::create(&cfg.daemon.service_prefix).map_err(|e| match e {
+        ServiceError::AlreadyRunning { .. } => Failure::AlreadyRunning(e.to_string()),
+        other => Failure::Runtime(other.to_string()),
+    })?;
+    // The plant before the real-time settings: the serial helper thread must not inherit
+    // SCHED_FIFO and the CPU pinning.
+    let plant = open_plant(cfg)?;
+    // Exit 2 like a bad configuration: a missing capability or CPU is not cured by a
+    // restart, so the unit must not loop on it (docs/faults.md).
+    let report = rt::setup::apply(&rt_settings(cfg)).map_err(|e| {
+        Failure::Config(format!("real-time setup failed (rt.required = true): {e}"))
+    })?;
+    for w in report.warnings() {
+        tracing::warn!("{w}");
+    }
+    rt::prefault_stack();
+    let latency = hold_latency(cfg)?;
+    Ok((services, plant, latency))
 }
 
 enum AnyPlant {

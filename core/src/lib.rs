@@ -13,7 +13,7 @@
 //!   ports and a [`cycle::Host`]; the daemon runs it over iceoryx2, tests and tools in memory.
 //! - [`plant`]: what the loop drives; [`plant::SimPlant`] integrates the arm as it really
 //!   is (`[plant.truth]`, else the model).
-//! - [`sim`]: the offline lockstep simulator.
+//! - [`sim`]: the offline simulator: the cycle against the simulated plant, in lockstep.
 //! - [`metrics`], [`timing`]: step-response and tracking metrics, latency histograms.
 //! - [`ident`]: identification of the model's parameters from logged motion.
 //!

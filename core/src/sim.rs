@@ -1,13 +1,26 @@
-//! The offline simulator: the daemon's control step against the simulated plant in
-//! lockstep, as fast as the CPU allows. Deterministic: the same inputs give the same samples.
-//! The controller uses `[model]`; the plant integrates `[plant.truth]` when there is one.
+//! The offline simulator: the daemon's own cycle ([`ControlLoop::cycle`]) against the
+//! simulated plant, over the in-memory bus, in lockstep and as fast as the CPU allows.
+//! Deterministic: the same inputs give the same samples. The controller uses `[model]`;
+//! the plant integrates `[plant.truth]` when there is one.
+//!
+//! A client session as the daemon sees one: a first cycle enables the arm and takes
+//! control (the trajectory's t = 0 is the cycle after it); with the law `off` the daemon
+//! stays disabled instead (the natural response, which the daemon does not supervise). A trajectory that stays put
+//! ([`Trajectory::duration`] 0, e.g. [`crate::traj::Hold`]) is the daemon's hold, reached
+//! from the start pose by its `step` commands (a step response); any other is streamed,
+//! one setpoint per period. What the daemon refuses or faults on ends the simulation with
+//! its reason ([`SimError`]), as it would end the live run.
 
-use crate::control::{ControlCore, ControlOutput};
+use crate::control::ControlOutput;
+use crate::cycle::{ControlLoop, FixedHost, MemoryBus, Tick};
 use crate::model::{ArmModel, Kinematics};
-use crate::plant::{Plant, SimPlant};
+use crate::plant::SimPlant;
 use crate::traj::{Setpoint, TrajError, Trajectory};
 use crate::Joints;
 use armd_config::{Config, ControllerKind};
+use armd_ipc_types::{
+    fault, Command, CommandCode, Mode, ReplyStatus, SetpointRejection, PROTOCOL_VERSION,
+};
 
 /// One control period of a simulation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -24,31 +37,146 @@ pub struct Sample {
     pub des: Setpoint,
 }
 
-/// A plant, a control core and a trajectory stepped together.
+/// Why a simulation stopped early: what would end the live run.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// The trajectory cannot be sampled.
+    #[error(transparent)]
+    Trajectory(#[from] TrajError),
+    /// The daemon refused a command of the session's start (a step too large, …).
+    #[error("armd refuses `{command}`: {reason}")]
+    Refused {
+        /// The command.
+        command: &'static str,
+        /// The daemon's reason.
+        reason: String,
+    },
+    /// The daemon rejected a streamed setpoint (a jump, a limit).
+    #[error("at t = {t_s:.3} s armd rejects the setpoint: {why}")]
+    Rejected {
+        /// Time of the setpoint, s.
+        t_s: f64,
+        /// The daemon's reason.
+        why: SetpointRejection,
+    },
+    /// The daemon faulted (a measured angle or speed beyond its limit).
+    #[error("at t = {t_s:.3} s armd faults ({}): zero torque", names(*.faults))]
+    Faulted {
+        /// Time of the period, s.
+        t_s: f64,
+        /// The fault bits.
+        faults: u32,
+    },
+}
+
+fn names(bits: u32) -> String {
+    let set: Vec<&str> = fault::NAMES
+        .iter()
+        .filter(|(b, _)| bits & b != 0)
+        .map(|(_, n)| *n)
+        .collect();
+    set.join(", ")
+}
+
+/// The control token the in-memory daemon grants first (its token seed).
+const TOKEN_SEED: u64 = 1;
+
+/// The daemon's cycle, the simulated plant and a trajectory stepped together.
 pub struct Simulation<T> {
-    plant: SimPlant,
-    core: ControlCore,
+    cycle: ControlLoop<SimPlant>,
+    bus: MemoryBus,
     traj: T,
+    /// Streamed (a setpoint per period), or the daemon's hold after the start's steps.
+    stream: bool,
+    token: u64,
+    /// The daemon's refusal of the session's start, reported by the first step.
+    refused: Option<SimError>,
     kinematics: Kinematics,
     dt: f64,
+    period_ns: u64,
     k: u64,
 }
 
 impl<T: Trajectory> Simulation<T> {
     /// A simulation of `cfg`'s arm at rest at `q0`, controlled by `kind` along `traj`: the
-    /// control core gets `cfg.model`, the plant `cfg.plant` (its truth, delay and
-    /// quantisation included).
+    /// daemon's cycle gets `cfg` with `kind` as its law, the plant `cfg.plant` (its truth,
+    /// delay and quantisation included). Runs the session's first cycle (enable, take
+    /// control, and for a trajectory that stays put the steps to it); if the daemon
+    /// refuses one of those, the first [`Simulation::step`] says so.
     pub fn new(cfg: &Config, kind: ControllerKind, traj: T, q0: Joints) -> Self {
+        let mut cfg = cfg.clone();
+        // The law from the start, not selected by a command: a selection while enabled is
+        // a bumpless transfer, which a session started in this law never has.
+        cfg.controller.kind = kind;
         let model = ArmModel::from_config(&cfg.model);
         let dt = cfg.period_s();
-        Self {
-            plant: SimPlant::new(model, &cfg.plant, dt, q0),
-            core: ControlCore::new(kind, &cfg.controller, model, dt, q0),
+        let plant = SimPlant::new(model, &cfg.plant, dt, q0);
+        let mut bus = MemoryBus::new();
+        // Room for what one cycle publishes, so that steady cycles allocate nothing.
+        bus.states.reserve(4);
+        bus.events.reserve(64);
+        bus.diagnostics.reserve(4);
+        bus.replies.reserve(8);
+        // `off` is the natural response: the daemon disabled (zero torque, ENABLE clear, and
+        // no limit faults: a disabled arm may be moved by hand), nothing streamed.
+        let off = kind == ControllerKind::Off;
+        let stream = !off && traj.duration() > 0.0;
+        let mut sim = Self {
+            cycle: ControlLoop::new(&cfg, plant, q0, TOKEN_SEED),
+            bus,
             traj,
+            stream,
+            token: 0,
+            refused: None,
             kinematics: Kinematics::new(cfg.model.link_length_in),
             dt,
+            period_ns: cfg.period_ns(),
             k: 0,
+        };
+        if !off {
+            sim.refused = sim.open_session(q0).err();
         }
+        sim
+    }
+
+    /// The session's first cycle: enable, take control, and the steps to a target that
+    /// stays put.
+    fn open_session(&mut self, q0: Joints) -> Result<(), SimError> {
+        let mut script = vec![
+            ("enable", command(CommandCode::Enable, 0)),
+            ("take-control", command(CommandCode::TakeControl, 0)),
+        ];
+        if !self.stream {
+            let target = self.traj.sample(0.0)?.q;
+            for j in 0..3 {
+                let size = target[j] - q0[j];
+                if size != 0.0 {
+                    let mut c = command(CommandCode::Step, TOKEN_SEED);
+                    c.values[0] = (j + 1) as f64;
+                    c.values[1] = size;
+                    script.push(("step", c));
+                }
+            }
+        }
+        for (_, c) in &script {
+            self.bus.send_command(*c);
+        }
+        self.cycle.cycle(
+            &mut self.bus,
+            &FixedHost::default(),
+            &Tick::on_time(1, self.period_ns),
+        );
+        for ((name, _), reply) in script.iter().zip(&self.bus.replies) {
+            if reply.status != ReplyStatus::Ok.code() {
+                return Err(SimError::Refused {
+                    command: name,
+                    reason: armd_ipc_types::text_str(&reply.message).into_owned(),
+                });
+            }
+        }
+        self.token = self.bus.replies[1].token;
+        self.drain();
+        Ok(())
     }
 
     /// Kinematics of the configured arm (`model.link_length_in`).
@@ -58,35 +186,79 @@ impl<T: Trajectory> Simulation<T> {
 
     /// The simulated plant, for its true state ([`SimPlant::q`], [`SimPlant::qd`]).
     pub fn plant(&self) -> &SimPlant {
-        &self.plant
+        self.cycle.plant()
     }
 
-    /// One control period: read → sample the trajectory → control → write (the plant
-    /// advances). Real-time safe: allocates nothing.
-    pub fn step(&mut self) -> Result<Sample, TrajError> {
+    /// One control period: the trajectory's setpoint (when streamed) through the daemon's
+    /// cycle (read → estimate → supervise → control → write; the plant advances). Real-time
+    /// safe: allocates nothing once the first period has run.
+    pub fn step(&mut self) -> Result<Sample, SimError> {
+        if let Some(e) = self.refused.take() {
+            return Err(e);
+        }
         let t_s = self.k as f64 * self.dt;
-        let q = self.plant.q();
-        let q_meas = self.plant.read().map_or(q, |r| r.q);
-        let des = self.traj.sample(t_s)?;
-        let out = self.core.step(&q_meas, &des);
-        // The simulated plant cannot fail; a serial plant would fault the loop here.
-        let _ = self.plant.write(&out.tau, true);
+        let q = self.plant().q();
+        let rejected_before = self.cycle.supervisor().counters.setpoints_rejected;
+        if self.stream {
+            let des = self.traj.sample(t_s)?;
+            self.bus.send_setpoint(armd_ipc_types::Setpoint {
+                token: self.token,
+                seq: self.k + 1,
+                q: des.q.into(),
+                qd: des.qd.into(),
+                qdd: des.qdd.into(),
+            });
+        }
+        let tick = Tick::on_time(self.k + 2, self.period_ns);
+        self.cycle
+            .cycle(&mut self.bus, &FixedHost::default(), &tick);
+        let q_meas = self.bus.states.last().map_or(q, |s| Joints::from(s.q));
+        self.drain();
+        // A fault first: it also rejects the setpoints that follow it (wrong mode).
+        let sup = self.cycle.supervisor();
+        if matches!(sup.mode(), Mode::Faulted | Mode::EStopped) {
+            let faults = sup.faults();
+            return Err(SimError::Faulted { t_s, faults });
+        }
+        let counts = sup.counters.setpoints_rejected;
+        if let Some(i) = (0..counts.len()).find(|&i| counts[i] > rejected_before[i]) {
+            let why = SetpointRejection::ALL[i];
+            return Err(SimError::Rejected { t_s, why });
+        }
         self.k += 1;
         Ok(Sample {
             t_s,
             q,
             q_meas,
-            out,
-            des,
+            out: *self.cycle.output(),
+            des: *self.cycle.desired(),
         })
     }
 
     /// Runs `periods` periods, handing each sample to `sink`.
-    pub fn run(&mut self, periods: u64, mut sink: impl FnMut(&Sample)) -> Result<(), TrajError> {
+    pub fn run(&mut self, periods: u64, mut sink: impl FnMut(&Sample)) -> Result<(), SimError> {
         for _ in 0..periods {
             sink(&self.step()?);
         }
         Ok(())
+    }
+
+    /// Forgets what the cycle published (keeping the buffers' room).
+    fn drain(&mut self) {
+        self.bus.states.clear();
+        self.bus.events.clear();
+        self.bus.diagnostics.clear();
+        self.bus.replies.clear();
+    }
+}
+
+/// A command of the simulator's session.
+fn command(code: CommandCode, token: u64) -> Command {
+    Command {
+        protocol_version: PROTOCOL_VERSION,
+        code: code.code(),
+        token,
+        ..Command::default()
     }
 }
 

@@ -3,7 +3,7 @@
 //! only on the thread under test, so the test harness's own threads cannot interfere.
 
 use armd::model::Kinematics;
-use armd::sim::Simulation;
+use armd::sim::{SimError, Simulation};
 use armd::traj::{CartesianPath, Hold, LeadIn, PolySegments, ThreePoint, Trajectory};
 use armd::Joints;
 use armd_config::{Config, ControllerKind};
@@ -30,8 +30,9 @@ fn trajectories() -> Vec<(&'static str, Box<dyn Trajectory>)> {
     ]
 }
 
-/// Runs every trajectory under each of `kinds` for 5000 steps after a warm-up step,
-/// asserting that the steps allocate nothing, then hands each simulation to `after`.
+/// Runs every trajectory under each of `kinds` for 5000 steps (or until the daemon's cycle
+/// faults) after a warm-up step, asserting that the steps allocate nothing, then hands each
+/// simulation to `after`.
 fn assert_steps_allocate_nothing(
     cfg: &Config,
     kinds: &[ControllerKind],
@@ -42,14 +43,27 @@ fn assert_steps_allocate_nothing(
             let q0 = traj.sample(0.0).unwrap().q;
             let mut sim = Simulation::new(cfg, kind, traj, q0);
             sim.step().unwrap(); // warm-up outside the measured window
-            let (last, n) = counted(|| {
-                let mut last = 0.0;
-                for _ in 0..5_000 {
-                    last = sim.step().unwrap().out.tau[1];
+                                 // Until the daemon's cycle faults, as the live daemon would (zero torque with
+                                 // `off` lets the arm fall onto a soft limit; a long actuation delay makes a law
+                                 // overshoot its speed limit): the fault's cycle is counted too.
+            let ((last, steps), n) = counted(|| {
+                let (mut last, mut steps) = (0.0, 0);
+                while steps < 5_000 {
+                    match sim.step() {
+                        Ok(s) => last = s.out.tau[1],
+                        Err(SimError::Faulted { .. }) => break,
+                        Err(e) => panic!("{kind} on {name}: {e}"),
+                    }
+                    steps += 1;
                 }
-                last
+                (last, steps)
             });
-            assert_eq!(n, 0, "{kind} on {name}: {n} allocations in 5000 steps");
+            // At least one and a half turns of the longest delay line (100 periods).
+            assert!(
+                steps >= 150,
+                "{kind} on {name}: only {steps} steps before a fault"
+            );
+            assert_eq!(n, 0, "{kind} on {name}: {n} allocations in {steps} steps");
             assert!(last.is_finite());
             after(&sim);
         }
@@ -72,7 +86,7 @@ fn simulation_steps_with_every_plant_effect_allocate_nothing() {
     let cfg = Config::from_toml_str(text, "effects.toml").unwrap();
     let kinds = [ControllerKind::PidFf, ControllerKind::Ctc];
     assert_steps_allocate_nothing(&cfg, &kinds, |sim| {
-        // The delay line was full and turned over many times.
+        // The delay line was full and turned over (the fault, if any, came later).
         assert!(sim.plant().applied_torque()[1].is_finite());
     });
 }

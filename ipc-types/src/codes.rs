@@ -204,6 +204,16 @@ pub mod fault {
     pub const DEVICE: u32 = 1 << 4;
     /// Non-finite sensor reading.
     pub const SENSOR: u32 = 1 << 5;
+
+    /// Each bit with its name, in bit order (logs, the command line, error messages).
+    pub const NAMES: [(u32, &str); 6] = [
+        (LINK, "link"),
+        (JOINT_LIMIT, "joint-limit"),
+        (OVER_SPEED, "over-speed"),
+        (ESTOP, "estop"),
+        (DEVICE, "device"),
+        (SENSOR, "sensor"),
+    ];
 }
 
 /// Bits of `State::flags`.

@@ -618,8 +618,13 @@ mod tests {
             step: None,
             excitation: None,
         };
+        // The simulator runs the daemon's cycle: the steep step is a setpoint jump that
+        // armd rejects before the arm could overshoot its speed limit.
         let e = predict(&steep, &cfg, ControllerKind::PidFf, &gains, from).unwrap_err();
-        assert!(e.contains("over-speed"), "{e}");
+        assert!(
+            e.contains("armd rejects the setpoint: position jump"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -158,15 +158,8 @@ pub fn event_text(code: u32) -> String {
     )
 }
 
-/// Names of the fault bits, in the order of [`fault_names`].
-pub const FAULT_NAMES: [(u32, &str); 6] = [
-    (fault::LINK, "link"),
-    (fault::JOINT_LIMIT, "joint-limit"),
-    (fault::OVER_SPEED, "over-speed"),
-    (fault::ESTOP, "estop"),
-    (fault::DEVICE, "device"),
-    (fault::SENSOR, "sensor"),
-];
+/// Names of the fault bits, in the order of [`fault_names`] (ipc-types' table).
+pub const FAULT_NAMES: [(u32, &str); 6] = fault::NAMES;
 
 /// The names of the set fault bits (`bit N` for bits this client does not know).
 pub fn fault_names(bits: u32) -> Vec<String> {

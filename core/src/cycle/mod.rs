@@ -138,6 +138,21 @@ impl<P: Plant> ControlLoop<P> {
         &self.sup
     }
 
+    /// The plant the loop drives.
+    pub fn plant(&self) -> &P {
+        &self.plant
+    }
+
+    /// The last cycle's control output: velocity estimate, torque, saturation.
+    pub fn output(&self) -> &ControlOutput {
+        &self.out
+    }
+
+    /// What the controller followed in the last cycle.
+    pub fn desired(&self) -> &Setpoint {
+        &self.des
+    }
+
     /// Real-time: one control cycle for `tick` over `bus`, timed on `host`'s clocks.
     /// Returns the commanded torque.
     pub fn cycle(&mut self, bus: &mut impl Bus, host: &impl Host, tick: &Tick) -> Joints {

@@ -151,6 +151,7 @@ impl<T: Trajectory> Simulation<T> {
             for j in 0..3 {
                 let size = target[j] - q0[j];
                 if size != 0.0 {
+                    // Take-control runs first in this cycle and grants the seed's token.
                     let mut c = command(CommandCode::Step, TOKEN_SEED);
                     c.values[0] = (j + 1) as f64;
                     c.values[1] = size;

@@ -1,7 +1,7 @@
 //! Move-to: the daemon interpolates from the current desired state to a target at rest.
 
 use super::{Refusal, Supervisor};
-use crate::traj::{Order, Segment, Setpoint, Waypoint};
+use crate::traj::{Segment, Setpoint};
 use crate::{Cartesian, Joints};
 use armd_ipc_types::{EventKind, Mode};
 
@@ -87,16 +87,12 @@ impl Supervisor {
             return Err(Refusal::TooFast);
         }
         self.path_within_limits(from, target, duration_s)?;
-        let t0 = now_ns as f64 * 1e-9;
-        let a = Waypoint {
-            t_s: t0,
-            state: *from,
-        };
-        let b = Waypoint {
-            t_s: t0 + duration_s,
-            state: Setpoint::rest(*target),
-        };
-        Ok(Segment::new(Order::Quintic, &a, &b))
+        Ok(Segment::to_rest(
+            now_ns as f64 * 1e-9,
+            from,
+            *target,
+            duration_s,
+        ))
     }
 
     /// A move that starts in motion (from a stream or another move) can overshoot its
@@ -182,6 +178,7 @@ mod tests {
     use super::*;
     use crate::model::Kinematics;
     use crate::supervisor::Limits;
+    use crate::traj::{Order, Waypoint};
     use armd_config::Config;
     use armd_ipc_types::ReplyStatus;
 

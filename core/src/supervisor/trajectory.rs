@@ -5,7 +5,7 @@
 
 use super::buffer::{Point, Sample, CAPACITY};
 use super::{Limits, Supervisor, Violation};
-use crate::traj::{Order, Segment, Setpoint, Waypoint};
+use crate::traj::{Segment, Setpoint};
 use crate::Joints;
 use armd_ipc_types::{point_flag, EventKind, Mode, PointRejection, TrajectoryPoint};
 
@@ -276,16 +276,7 @@ pub(super) fn stop_segment(l: &Limits, t_ns: u64, from: &Setpoint) -> Segment {
         let h = from.qd[i] * t / 2.0 + from.qdd[i] * t * t / 12.0;
         target[i] = (from.q[i] + h).clamp(l.q_min[i], l.q_max[i]);
     }
-    let t0 = t_ns as f64 * 1e-9;
-    let a = Waypoint {
-        t_s: t0,
-        state: *from,
-    };
-    let b = Waypoint {
-        t_s: t0 + t,
-        state: Setpoint::rest(target),
-    };
-    Segment::new(Order::Quintic, &a, &b)
+    Segment::to_rest(t_ns as f64 * 1e-9, from, target, t)
 }
 
 #[cfg(test)]

@@ -38,6 +38,20 @@ impl Segment {
         self.t1
     }
 
+    /// The quintic from `from` at `t0_s` to rest at `target` `duration_s` later: a move,
+    /// or a stop.
+    pub fn to_rest(t0_s: f64, from: &Setpoint, target: Joints, duration_s: f64) -> Self {
+        let a = Waypoint {
+            t_s: t0_s,
+            state: *from,
+        };
+        let b = Waypoint {
+            t_s: t0_s + duration_s,
+            state: Setpoint::rest(target),
+        };
+        Self::new(Order::Quintic, &a, &b)
+    }
+
     /// The segment from `a` to `b`; `b.t_s` must exceed `a.t_s`.
     pub fn new(order: Order, a: &Waypoint, b: &Waypoint) -> Self {
         let t = b.t_s - a.t_s;

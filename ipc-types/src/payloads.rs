@@ -30,6 +30,7 @@ pub fn text_str(t: &[u8]) -> std::borrow::Cow<'_, str> {
 /// Daemon → clients, every cycle, on `<prefix>state`.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 #[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("armd::State"))]
+#[cfg_attr(feature = "bytes", derive(bytemuck::Pod, bytemuck::Zeroable))]
 #[repr(C)]
 pub struct State {
     /// Cycle counter, +1 per cycle; a gap means the subscriber lost samples.
@@ -87,6 +88,7 @@ pub struct State {
     derive(ZeroCopySend),
     type_name("armd::Setpoint")
 )]
+#[cfg_attr(feature = "bytes", derive(bytemuck::Pod, bytemuck::Zeroable))]
 #[repr(C)]
 pub struct Setpoint {
     /// The control token from `take-control`.
@@ -108,6 +110,7 @@ pub struct Setpoint {
     derive(ZeroCopySend),
     type_name("armd::TrajectoryPoint")
 )]
+#[cfg_attr(feature = "bytes", derive(bytemuck::Pod, bytemuck::Zeroable))]
 #[repr(C)]
 pub struct TrajectoryPoint {
     /// The control token from `take-control`.
@@ -128,6 +131,7 @@ pub struct TrajectoryPoint {
 /// Client → daemon request on `<prefix>command`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("armd::Command"))]
+#[cfg_attr(feature = "bytes", derive(bytemuck::Pod, bytemuck::Zeroable))]
 #[repr(C)]
 pub struct Command {
     /// Control token, where the command needs one.
@@ -162,6 +166,7 @@ impl Default for Command {
 /// Daemon → client response to a [`Command`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("armd::Reply"))]
+#[cfg_attr(feature = "bytes", derive(bytemuck::Pod, bytemuck::Zeroable))]
 #[repr(C)]
 pub struct Reply {
     /// The control token (take-control), else 0.
@@ -211,6 +216,7 @@ impl Default for Reply {
 /// service of the same name, so clients can sleep on a WaitSet.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 #[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("armd::Event"))]
+#[cfg_attr(feature = "bytes", derive(bytemuck::Pod, bytemuck::Zeroable))]
 #[repr(C)]
 pub struct Event {
     pub seq: u64,
@@ -273,6 +279,7 @@ pub const HIST_EDGES_US: [u32; HIST_BINS] = [
     derive(ZeroCopySend),
     type_name("armd::Diagnostics")
 )]
+#[cfg_attr(feature = "bytes", derive(bytemuck::Pod, bytemuck::Zeroable))]
 #[repr(C)]
 pub struct Diagnostics {
     pub t_ns: u64,
@@ -322,6 +329,7 @@ pub struct Diagnostics {
     derive(ZeroCopySend),
     type_name("armd::LinkCounters")
 )]
+#[cfg_attr(feature = "bytes", derive(bytemuck::Pod, bytemuck::Zeroable))]
 #[repr(C)]
 pub struct LinkCounters {
     /// Valid sensor frames received.

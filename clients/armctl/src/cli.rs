@@ -348,6 +348,10 @@ pub struct DaemonArgs {
         value_parser = clap::value_parser!(u64).range(1..)
     )]
     pub timeout_ms: u64,
+    /// The same daemon over the network, through arm-zenoh (docs/remote.md).
+    #[cfg(feature = "remote")]
+    #[command(flatten)]
+    pub remote: armd_remote::RemoteArgs,
 }
 
 #[derive(Debug, clap::Args)]

@@ -14,6 +14,7 @@ mod access;
 pub mod args;
 mod commands;
 pub mod exit;
+mod link;
 pub mod out;
 mod ports;
 
@@ -21,6 +22,7 @@ mod ports;
 mod tests;
 
 pub use commands::*;
+pub use link::{DiagnosticsFeed, EventFeed, Link, PointSink, StateFeed};
 pub use ports::{
     DiagnosticsSubscriber, EventSubscriber, PublishError, SamplePublisher, SetpointPublisher,
     StateSubscriber, TrajectoryPublisher,
@@ -82,6 +84,9 @@ pub enum ConnectError {
     Full { service: String, what: &'static str },
     #[error("cannot open service `{service}`: {detail}")]
     Open { service: String, detail: String },
+    /// The network path (`armd-remote`): no session, no bridge, a refused declaration.
+    #[error("{0}")]
+    Remote(String),
     #[error("cannot create a {what} on `{service}`: {detail}")]
     Port {
         service: String,
@@ -107,6 +112,9 @@ pub enum RequestError {
     Send { command: String, detail: String },
     #[error("cannot receive the reply to `{command}`: {detail}")]
     Receive { command: String, detail: String },
+    /// The network path (`armd-remote`): no bridge answered, the reply was not armd's.
+    #[error("{0}")]
+    Remote(String),
 }
 
 type CommandService = RequestResponseService<ipc::Service, Command, (), Reply, ()>;

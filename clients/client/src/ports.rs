@@ -169,7 +169,7 @@ impl DiagnosticsSubscriber {
 /// Failure to publish a setpoint or trajectory point.
 #[derive(Debug, thiserror::Error)]
 #[error("cannot publish: {0}")]
-pub struct PublishError(String);
+pub struct PublishError(pub String);
 
 /// Publisher on `<prefix>setpoint`.
 pub type SetpointPublisher = SamplePublisher<Setpoint>;

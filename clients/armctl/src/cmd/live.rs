@@ -8,7 +8,7 @@ use crate::cli::{DaemonArgs, GainsArgs, MoveArgs};
 use anyhow::{anyhow, bail};
 use armd_client::{
     check, command, controller_text, event_text, fault_names, mode_text, move_cartesian,
-    move_joint, outln, select_controller, set_gains, Connection, Gains,
+    move_joint, outln, select_controller, set_gains, Connection, Gains, Link,
 };
 use armd_config::ControllerKind;
 use armd_ipc_types::{
@@ -20,8 +20,16 @@ use std::time::{Duration, Instant};
 /// The iceoryx2 node name, and the name the daemon logs commands under.
 const CLIENT_NAME: &str = "armctl";
 
-pub(super) fn connect(d: &DaemonArgs) -> anyhow::Result<Connection> {
-    Ok(Connection::connect(&d.prefix, CLIENT_NAME)?)
+/// The daemon on this machine, or (`--remote`) through arm-zenoh.
+pub(super) fn connect(d: &DaemonArgs) -> anyhow::Result<Box<dyn Link>> {
+    #[cfg(feature = "remote")]
+    if d.remote.remote.is_some() {
+        return Ok(Box::new(armd_remote::Remote::connect(
+            &d.remote,
+            CLIENT_NAME,
+        )?));
+    }
+    Ok(Box::new(Connection::connect(&d.prefix, CLIENT_NAME)?))
 }
 
 pub(super) fn timeout(d: &DaemonArgs) -> Duration {
@@ -29,7 +37,7 @@ pub(super) fn timeout(d: &DaemonArgs) -> Duration {
 }
 
 /// Sends `cmd`; a refusal becomes "`what` refused: <status>: <message>".
-fn request(conn: &Connection, d: &DaemonArgs, what: &str, cmd: Command) -> anyhow::Result<Reply> {
+fn request(conn: &dyn Link, d: &DaemonArgs, what: &str, cmd: Command) -> anyhow::Result<Reply> {
     let reply = conn.request(cmd, timeout(d))?;
     check(&reply).map_err(|r| input_error(format!("{what} refused: {r}")))?;
     Ok(reply)
@@ -38,7 +46,7 @@ fn request(conn: &Connection, d: &DaemonArgs, what: &str, cmd: Command) -> anyho
 /// enable, disable, estop, reset and hold.
 pub fn simple(d: &DaemonArgs, code: CommandCode) -> anyhow::Result<()> {
     let conn = connect(d)?;
-    request(&conn, d, code.text(), command(code))?;
+    request(&*conn, d, code.text(), command(code))?;
     outln!("ok")?;
     Ok(())
 }
@@ -47,9 +55,9 @@ pub fn status(d: &DaemonArgs, as_json: bool) -> anyhow::Result<()> {
     let conn = connect(d)?;
     // Subscribed first, so the daemon's last samples are on their way while the command
     // is (diagnostics have history 1: the latest arrives on connection).
-    let states = conn.state_subscriber_with_buffer(1)?;
-    let diagnostics = conn.diagnostics_subscriber()?;
-    let reply = request(&conn, d, "status", command(CommandCode::GetStatus))?;
+    let states = conn.states(1)?;
+    let diagnostics = conn.diagnostics()?;
+    let reply = request(&*conn, d, "status", command(CommandCode::GetStatus))?;
     let s = states.fresh(timeout(d)).ok_or_else(|| {
         anyhow!(
             "armd answered but published no state within {} ms",
@@ -181,21 +189,21 @@ pub fn move_to(args: &MoveArgs) -> anyhow::Result<()> {
     };
     let conn = connect(d)?;
     if !args.wait {
-        request(&conn, d, "move", cmd)?;
+        request(&*conn, d, "move", cmd)?;
         outln!("ok")?;
         return Ok(());
     }
-    let events = conn.event_subscriber()?;
+    let events = conn.events()?;
     // Events carry the daemon's cycle time: those not newer than the state published before
     // the command are history from earlier moves, not the end of this one.
-    let states = conn.state_subscriber_with_buffer(1)?;
+    let states = conn.states(1)?;
     let before = states
         .fresh(timeout(d))
         .ok_or_else(|| anyhow!("armd published no state within {} ms", d.timeout_ms))?
         .t_ns;
     drop(states);
     let t0 = Instant::now();
-    request(&conn, d, "move", cmd)?;
+    request(&*conn, d, "move", cmd)?;
     outln!("ok")?;
     let limit = Duration::from_secs_f64(args.duration + 2.0);
     let deadline = t0 + limit;
@@ -238,7 +246,7 @@ pub fn move_to(args: &MoveArgs) -> anyhow::Result<()> {
 pub fn controller(d: &DaemonArgs, kind: ControllerKind) -> anyhow::Result<()> {
     let code = ControllerCode::from(kind);
     let conn = connect(d)?;
-    request(&conn, d, "controller", select_controller(code))?;
+    request(&*conn, d, "controller", select_controller(code))?;
     outln!("ok")?;
     Ok(())
 }
@@ -246,9 +254,9 @@ pub fn controller(d: &DaemonArgs, kind: ControllerKind) -> anyhow::Result<()> {
 pub fn gains(args: &GainsArgs) -> anyhow::Result<()> {
     let d = &args.daemon;
     let conn = connect(d)?;
-    let current = request(&conn, d, "status", command(CommandCode::GetStatus))?;
+    let current = request(&*conn, d, "status", command(CommandCode::GetStatus))?;
     let g = args.gains.over(Gains::from_values(&current.gains));
-    request(&conn, d, "gains", set_gains(&g))?;
+    request(&*conn, d, "gains", set_gains(&g))?;
     outln!("ok")?;
     Ok(())
 }

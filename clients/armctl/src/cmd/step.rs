@@ -5,14 +5,14 @@ use super::input_error;
 use super::live::{connect, timeout};
 use crate::cli::StepArgs;
 use anyhow::{anyhow, bail};
-use armd_client::{check, command, move_joint, outln, set_gains, Connection, Gains};
+use armd_client::{check, command, move_joint, outln, set_gains, Gains, Link, StateFeed};
 use armd_core::metrics::step_metrics;
 use armd_ipc_types::{CommandCode, Mode, Reply, State};
 use serde_json::json;
 use std::time::{Duration, Instant};
 
 fn request(
-    conn: &Connection,
+    conn: &dyn Link,
     args: &StepArgs,
     what: &str,
     cmd: armd_ipc_types::Command,
@@ -23,8 +23,8 @@ fn request(
 }
 
 /// Waits until the daemon is back in hold (a move finished), or fails after `limit`.
-fn wait_for_hold(conn: &Connection, limit: Duration) -> anyhow::Result<()> {
-    let states = conn.state_subscriber_with_buffer(1)?;
+fn wait_for_hold(conn: &dyn Link, limit: Duration) -> anyhow::Result<()> {
+    let states = conn.states(1)?;
     let deadline = Instant::now() + limit;
     while Instant::now() < deadline {
         if let Some(s) = states.next(Duration::from_millis(20)) {
@@ -46,12 +46,11 @@ fn wait_for_hold(conn: &Connection, limit: Duration) -> anyhow::Result<()> {
 }
 
 /// Collects every state from sequence number `from` on for `duration`.
-fn record(conn: &Connection, from: u64, duration: Duration) -> anyhow::Result<Vec<State>> {
-    let sub = conn.state_subscriber()?;
+fn record(sub: &dyn StateFeed, from: u64, duration: Duration) -> anyhow::Result<Vec<State>> {
     let mut out = Vec::with_capacity((duration.as_secs_f64() * 1100.0) as usize);
     let deadline = Instant::now() + duration + Duration::from_millis(100);
     while Instant::now() < deadline {
-        sub.drain(|s| {
+        sub.drain(&mut |s| {
             if s.seq >= from {
                 out.push(*s);
             }
@@ -66,40 +65,43 @@ fn record(conn: &Connection, from: u64, duration: Duration) -> anyhow::Result<Ve
 
 pub fn run(args: &StepArgs) -> anyhow::Result<()> {
     let conn = connect(&args.daemon)?;
-    let status = request(&conn, args, "status", command(CommandCode::GetStatus))?;
+    let status = request(&*conn, args, "status", command(CommandCode::GetStatus))?;
     if status.mode == Mode::Disabled.code() {
-        request(&conn, args, "enable", command(CommandCode::Enable))?;
+        request(&*conn, args, "enable", command(CommandCode::Enable))?;
     }
     if let Some(from) = args.from {
-        request(&conn, args, "move", move_joint(from, args.move_s))?;
-        wait_for_hold(&conn, Duration::from_secs_f64(args.move_s + 2.0))?;
+        request(&*conn, args, "move", move_joint(from, args.move_s))?;
+        wait_for_hold(&*conn, Duration::from_secs_f64(args.move_s + 2.0))?;
     }
     let old = Gains::from_values(&status.gains);
     let new = args.gains.over(old);
     let changed = new != old;
     if changed {
-        request(&conn, args, "gains", set_gains(&new))?;
+        request(&*conn, args, "gains", set_gains(&new))?;
     }
     // Let the arm settle (and a bumpless gain change fade) before the step.
     std::thread::sleep(Duration::from_millis(500));
-    let result = measure(&conn, args, &new);
+    let result = measure(&*conn, args, &new);
     if changed {
-        request(&conn, args, "gains", set_gains(&old))?;
+        request(&*conn, args, "gains", set_gains(&old))?;
     }
     result
 }
 
-fn measure(conn: &Connection, args: &StepArgs, gains: &Gains) -> anyhow::Result<()> {
+fn measure(conn: &dyn Link, args: &StepArgs, gains: &Gains) -> anyhow::Result<()> {
     let j = usize::from(args.joint) - 1;
     let before = conn
-        .state_subscriber_with_buffer(1)?
+        .states(1)?
         .fresh(timeout(&args.daemon))
         .ok_or_else(|| anyhow!("armd published no state"))?;
     let mut step = command(CommandCode::Step);
     step.values[0] = f64::from(args.joint);
     step.values[1] = args.size;
+    // Subscribed before the step is sent: over the network a subscription declared after
+    // the reply would miss the response's first samples.
+    let sub = conn.states(1024)?;
     let reply = request(conn, args, "step", step)?;
-    let states = record(conn, reply.seq, Duration::from_secs_f64(args.duration))?;
+    let states = record(&*sub, reply.seq, Duration::from_secs_f64(args.duration))?;
     if let Some(bad) = states.iter().find(|s| s.mode != Mode::Hold.code()) {
         bail!(
             "the arm left hold during the step: armd is {} ({}); try other gains",

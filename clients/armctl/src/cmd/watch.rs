@@ -33,10 +33,10 @@ pub fn run(args: &WatchArgs) -> anyhow::Result<()> {
     }
     let conn = connect(&args.daemon)?;
     // Only the newest sample matters to a watcher: a buffer of one costs the daemon least.
-    let states = conn.state_subscriber_with_buffer(1)?;
+    let states = conn.states(1)?;
     // The link's counters are extra: without a diagnostics port (the service allows fewer
     // subscribers than the state's) the lines go without them.
-    let diagnostics = conn.diagnostics_subscriber().ok();
+    let diagnostics = conn.diagnostics().ok();
     let mut link: Option<LinkCounters> = None;
     let silence_limit = timeout(&args.daemon);
     let period = Duration::from_secs_f64(1.0 / args.rate);
@@ -72,8 +72,8 @@ pub fn run(args: &WatchArgs) -> anyhow::Result<()> {
                 if silent_since.elapsed() >= silence_limit {
                     if !states.has_publisher() {
                         bail!(
-                            "armd on prefix `{}` stopped publishing state (it has exited?)",
-                            conn.prefix()
+                            "armd on {} stopped publishing state (it has exited?)",
+                            conn.place()
                         );
                     }
                     if !warned {

@@ -4,6 +4,7 @@
 //! has an integration test of its own), so the binaries sit beside this crate's test
 //! executables in the target directory.
 
+pub mod bridge;
 pub mod daemon;
 pub mod logger;
 pub mod vdev;

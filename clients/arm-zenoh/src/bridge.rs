@@ -3,6 +3,7 @@
 //! queries and forwards the trajectory points that Zenoh queued meanwhile.
 
 use crate::control::Control;
+use crate::ros2::Ros2;
 use crate::Args;
 use armd_client::{
     release_control, Connection, DiagnosticsSubscriber, EventSubscriber, StateSubscriber,
@@ -42,6 +43,7 @@ pub struct Bridge<'a> {
     clients: Subscriber<FifoChannelHandler<Sample>>,
     _alive: LivelinessToken,
     control: Control,
+    ros2: Option<Ros2>,
     /// Minimum daemon-clock spacing of published states (0: all).
     state_every_ns: u64,
     last_state_ns: Option<u64>,
@@ -91,6 +93,11 @@ impl<'a> Bridge<'a> {
                 .wait()
                 .map_err(z(format!("cannot declare `{}`", keys.alive())))?,
             control: Control::default(),
+            ros2: if args.no_ros2 {
+                None
+            } else {
+                Some(Ros2::new(session, args.ros_domain)?)
+            },
             state_every_ns: if args.state_hz > 0.0 {
                 (1e9 / args.state_hz) as u64
             } else {
@@ -137,11 +144,15 @@ impl<'a> Bridge<'a> {
             self.state_every_ns,
             &mut self.last_state_ns,
         );
+        let ros2 = &mut self.ros2;
         self.states.drain(|s| {
             if every == 0 || last.is_none_or(|t| s.t_ns >= t + every) {
                 *last = Some(s.t_ns);
                 // A put fails only when the session is closing; the next turn sees the stop.
                 let _ = out.put(wire::encode(s)).wait();
+                if let Some(r) = ros2.as_mut() {
+                    r.publish(s);
+                }
             }
         })
     }

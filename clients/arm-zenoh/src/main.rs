@@ -4,6 +4,7 @@
 
 mod bridge;
 mod control;
+mod ros2;
 
 use anyhow::{bail, Context};
 use armd_remote::session::{self, Role};
@@ -42,6 +43,12 @@ pub struct Args {
     /// Publish at most this many states per second (0: every sample the daemon publishes).
     #[arg(long, default_value_t = 0.0, value_parser = rate)]
     pub state_hz: f64,
+    /// The ROS 2 domain of `/joint_states` (ROS_DOMAIN_ID; 0 to 232).
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=232))]
+    pub ros_domain: u32,
+    /// Do not appear on ROS 2 (no `/joint_states`, no `@ros2_lv` tokens).
+    #[arg(long)]
+    pub no_ros2: bool,
 }
 
 fn rate(s: &str) -> Result<f64, String> {

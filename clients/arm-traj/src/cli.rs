@@ -32,6 +32,10 @@ pub struct Cli {
     /// Service prefix of the daemon ($ARMD_PREFIX sets the default).
     #[arg(long, value_name = "P", global = true, default_value_t = armd_client::default_prefix())]
     pub prefix: String,
+    /// The same daemon over the network, through arm-zenoh (docs/remote.md).
+    #[cfg(feature = "remote")]
+    #[command(flatten)]
+    pub remote: armd_remote::RemoteArgs,
     /// Print the final metrics as one JSON object.
     #[arg(long, global = true)]
     pub json: bool,

@@ -64,9 +64,10 @@ fn run(cli: &cli::Cli) -> anyhow::Result<ExitCode> {
     let source = build::source(&cli.kind, &cfg).map_err(input_error)?;
     let timeout = Duration::from_millis(cli.timeout_ms);
     let pacing = pacing(cli, &cfg).map_err(input_error)?;
-    let conn = stream::connect(&cli.prefix)?;
-    let states = conn.state_subscriber()?;
-    let (status, now) = stream::ready(&conn, &states, &cfg, cli.enable, timeout)?;
+    let conn = stream::connect(cli)?;
+    // The largest buffer the daemon offers (clamped): the stream reads every sample.
+    let states = conn.states(1024)?;
+    let (status, now) = stream::ready(&*conn, &*states, &cfg, cli.enable, timeout)?;
 
     // Everything is checked before control is taken.
     let plan = build::plan(&source, &cfg, Joints::from(now.q_des)).map_err(refused)?;
@@ -84,14 +85,14 @@ fn run(cli: &cli::Cli) -> anyhow::Result<ExitCode> {
     if stop.load(Ordering::Relaxed) {
         return Ok(ExitCode::from(INTERRUPTED));
     }
-    let publisher = conn.trajectory_publisher()?;
-    let events = conn.event_subscriber()?;
-    let (token, granted_seq) = stream::take(&conn, timeout)?;
+    let publisher = conn.trajectory()?;
+    let events = conn.events()?;
+    let (token, granted_seq) = stream::take(&*conn, timeout)?;
     let mut run = stream::Stream {
-        conn: &conn,
-        states: &states,
-        events: &events,
-        publisher: &publisher,
+        conn: &*conn,
+        states: &*states,
+        events: &*events,
+        publisher: &*publisher,
         token,
         granted_seq,
         plan: &plan,
@@ -101,7 +102,7 @@ fn run(cli: &cli::Cli) -> anyhow::Result<ExitCode> {
         progress: !cli.no_progress && std::io::stdout().is_terminal(),
     }
     .run();
-    let released = stream::release(&conn, token, timeout);
+    let released = stream::release(&*conn, token, timeout);
 
     // Control is released by now. A closed stdout (`arm-traj … | head -0`) loses the report
     // and nothing else: the exit status stays the run's (see `armd_client::out`).

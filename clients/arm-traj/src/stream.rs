@@ -6,8 +6,8 @@ use crate::report::Run;
 use crate::{input_error, CLIENT_NAME};
 use anyhow::{anyhow, bail, Context};
 use armd_client::{
-    check, command, fault_names, mode_text, release_control, take_control, Connection,
-    EventSubscriber, StateSubscriber, TrajectoryPublisher,
+    check, command, fault_names, mode_text, release_control, take_control, Connection, EventFeed,
+    Link, PointSink, StateFeed,
 };
 use armd_config::Config;
 use armd_core::model::Kinematics;
@@ -43,8 +43,8 @@ const REDRAW: Duration = Duration::from_millis(100);
 /// `enable`, a disabled daemon is enabled first. Returns the `get-status` reply and the
 /// current state.
 pub fn ready(
-    conn: &Connection,
-    states: &StateSubscriber,
+    conn: &dyn Link,
+    states: &dyn StateFeed,
     cfg: &Config,
     enable: bool,
     timeout: Duration,
@@ -89,7 +89,7 @@ pub fn ready(
 /// streamed at the configuration's rate): two consecutive cycles, with no deadline skipped
 /// between them, are one period apart.
 fn check_rate(
-    states: &StateSubscriber,
+    states: &dyn StateFeed,
     cfg: &Config,
     mut prev: State,
     timeout: Duration,
@@ -120,7 +120,7 @@ fn check_rate(
 }
 
 /// The newest state from cycle `seq` on (so it reflects the reply's cycle).
-pub fn fresh_state(states: &StateSubscriber, seq: u64, timeout: Duration) -> anyhow::Result<State> {
+pub fn fresh_state(states: &dyn StateFeed, seq: u64, timeout: Duration) -> anyhow::Result<State> {
     let deadline = Instant::now() + timeout;
     loop {
         let left = deadline.saturating_duration_since(Instant::now());
@@ -135,7 +135,7 @@ pub fn fresh_state(states: &StateSubscriber, seq: u64, timeout: Duration) -> any
     }
 }
 
-fn request(conn: &Connection, code: CommandCode, timeout: Duration) -> anyhow::Result<Reply> {
+fn request(conn: &dyn Link, code: CommandCode, timeout: Duration) -> anyhow::Result<Reply> {
     let reply = conn.request(command(code), timeout)?;
     check(&reply).map_err(|r| input_error(format!("{} refused: {r}", code.text())))?;
     Ok(reply)
@@ -143,7 +143,7 @@ fn request(conn: &Connection, code: CommandCode, timeout: Duration) -> anyhow::R
 
 /// Takes control; a refusal names the holder (exit 2). Returns the token and the cycle that
 /// granted it.
-pub fn take(conn: &Connection, timeout: Duration) -> anyhow::Result<(u64, u64)> {
+pub fn take(conn: &dyn Link, timeout: Duration) -> anyhow::Result<(u64, u64)> {
     let reply = conn.request(take_control(), timeout)?;
     if reply.status == ReplyStatus::ControlHeld.code() {
         return Err(input_error(format!(
@@ -157,7 +157,7 @@ pub fn take(conn: &Connection, timeout: Duration) -> anyhow::Result<(u64, u64)> 
 }
 
 /// Gives control up; the daemon then holds the last setpoint's pose.
-pub fn release(conn: &Connection, token: u64, timeout: Duration) -> anyhow::Result<()> {
+pub fn release(conn: &dyn Link, token: u64, timeout: Duration) -> anyhow::Result<()> {
     let reply = conn.request(release_control(token), timeout)?;
     check(&reply).map_err(|r| anyhow!("release-control refused: {r}"))?;
     Ok(())
@@ -165,10 +165,10 @@ pub fn release(conn: &Connection, token: u64, timeout: Duration) -> anyhow::Resu
 
 /// Everything the sending loop needs.
 pub struct Stream<'a> {
-    pub conn: &'a Connection,
-    pub states: &'a StateSubscriber,
-    pub events: &'a EventSubscriber,
-    pub publisher: &'a TrajectoryPublisher,
+    pub conn: &'a dyn Link,
+    pub states: &'a dyn StateFeed,
+    pub events: &'a dyn EventFeed,
+    pub publisher: &'a dyn PointSink,
     pub token: u64,
     /// The cycle that granted control: the trajectory starts from a state at least this new.
     pub granted_seq: u64,
@@ -260,7 +260,7 @@ impl Stream<'_> {
             self.top_up(&newest, t0_ns, &mut sent, run)?;
             self.read_events(run)?;
             let mut bad: Option<anyhow::Error> = None;
-            let received = self.states.drain(|s| {
+            let received = self.states.drain(&mut |s| {
                 if bad.is_some() {
                     return;
                 }
@@ -304,8 +304,8 @@ impl Stream<'_> {
                 if last_rx.elapsed() >= SILENCE {
                     if !self.states.has_publisher() {
                         bail!(
-                            "armd on prefix `{}` stopped publishing state (it has exited?)",
-                            self.conn.prefix()
+                            "armd on {} stopped publishing state (it has exited?)",
+                            self.conn.place()
                         );
                     }
                     bail!(
@@ -473,7 +473,15 @@ fn watch_mode(s: &State, t0_ns: u64, end_ns: u64, tracking: &mut bool) -> anyhow
     Ok(())
 }
 
-/// The name this client registers under (the holder name others see).
-pub fn connect(prefix: &str) -> anyhow::Result<Connection> {
-    Ok(Connection::connect(prefix, CLIENT_NAME)?)
+/// The daemon on this machine, or (`--remote`) through arm-zenoh; [`CLIENT_NAME`] is the
+/// name it registers under (the holder name others see).
+pub fn connect(cli: &crate::cli::Cli) -> anyhow::Result<Box<dyn Link>> {
+    #[cfg(feature = "remote")]
+    if cli.remote.remote.is_some() {
+        return Ok(Box::new(armd_remote::Remote::connect(
+            &cli.remote,
+            CLIENT_NAME,
+        )?));
+    }
+    Ok(Box::new(Connection::connect(&cli.prefix, CLIENT_NAME)?))
 }

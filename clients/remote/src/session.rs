@@ -9,14 +9,14 @@ use zenoh::{Config, Session, Wait};
 pub struct RemoteArgs {
     /// Reach armd through `arm-zenoh` at this Zenoh endpoint (e.g. tcp/127.0.0.1:7447)
     /// instead of shared memory on this machine.
-    #[arg(long, value_name = "ENDPOINT")]
+    #[arg(long, value_name = "ENDPOINT", global = true)]
     pub remote: Option<String>,
     /// The robot's name under `armd/` (arm-zenoh's `--robot`; default this host's name).
-    #[arg(long, value_name = "NAME", requires = "remote")]
+    #[arg(long, value_name = "NAME", requires = "remote", global = true)]
     pub robot: Option<String>,
     /// A Zenoh JSON5 configuration (TLS, credentials) for the remote session; `--remote`
     /// is added to its connect endpoints.
-    #[arg(long, value_name = "FILE", requires = "remote")]
+    #[arg(long, value_name = "FILE", requires = "remote", global = true)]
     pub zenoh_config: Option<PathBuf>,
 }
 

@@ -24,6 +24,12 @@ impl Bridge {
     /// and waits until it says it serves.
     pub fn start(prefix: &str, test: &str, extra: &[&str]) -> Bridge {
         let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+        Self::start_at(prefix, test, &endpoint, extra)
+    }
+
+    /// As [`Bridge::start`], listening on `endpoint`.
+    pub fn start_at(prefix: &str, test: &str, endpoint: &str, extra: &[&str]) -> Bridge {
+        let endpoint = endpoint.to_string();
         let robot = format!("t{}", std::process::id());
         let log = std::env::temp_dir().join(format!("arm-zenoh-{test}-{}.log", std::process::id()));
         let child = Command::new(bin("arm-zenoh"))
@@ -77,4 +83,21 @@ impl Drop for Bridge {
         unsafe { libc::kill(self.child.id() as libc::pid_t, libc::SIGTERM) };
         let _ = self.child.wait();
     }
+}
+
+/// Whether python3 has the remote tests' packages (tests/python/requirements.txt). Without
+/// them a test is skipped, except under CI (`ARMD_REQUIRE_PYTHON`), where it fails.
+pub fn python_has_zenoh() -> bool {
+    let ok = Command::new("python3")
+        .args(["-c", "import zenoh, rosbags, xxhash"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !ok {
+        assert!(
+            std::env::var_os("ARMD_REQUIRE_PYTHON").is_none(),
+            "python3 cannot import zenoh, rosbags, xxhash: pip install -r tests/python/requirements.txt"
+        );
+        eprintln!("skipped: pip install -r tests/python/requirements.txt");
+    }
+    ok
 }

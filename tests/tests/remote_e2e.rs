@@ -3,7 +3,7 @@
 //! which decodes what the bridge publishes without the project's code (the State by the
 //! README's offsets, the ROS 2 JointState by rosbags, the GID by xxhash).
 
-use armd_tests::bridge::Bridge;
+use armd_tests::bridge::{python_has_zenoh, Bridge};
 use armd_tests::daemon::Armd;
 use armd_tests::{bin, stderr, stdout};
 use serde_json::Value;
@@ -123,21 +123,6 @@ fn a_missing_bridge_or_robot_is_named_and_exits_1() {
         "no source locations: {}",
         stderr(&o)
     );
-}
-
-fn python_has_zenoh() -> bool {
-    let ok = Command::new("python3")
-        .args(["-c", "import zenoh, rosbags, xxhash"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !ok {
-        assert!(
-            std::env::var_os("ARMD_REQUIRE_PYTHON").is_none(),
-            "python3 cannot import zenoh, rosbags, xxhash: pip install -r tests/python/requirements.txt"
-        );
-        eprintln!("skipped: pip install -r tests/python/requirements.txt");
-    }
-    ok
 }
 
 #[test]

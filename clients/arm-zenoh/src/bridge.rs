@@ -6,10 +6,10 @@ use crate::control::Control;
 use crate::ros2::Ros2;
 use crate::Args;
 use armd_client::{
-    release_control, Connection, DiagnosticsSubscriber, EventSubscriber, StateSubscriber,
+    command, release_control, Connection, DiagnosticsSubscriber, EventSubscriber, StateSubscriber,
     TrajectoryPublisher,
 };
-use armd_ipc_types::{Command, Diagnostics, Event, State, TrajectoryPoint};
+use armd_ipc_types::{Command, CommandCode, Diagnostics, Event, State, TrajectoryPoint};
 use armd_remote::wire::{self, Payload};
 use armd_remote::Keys;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -39,6 +39,8 @@ pub struct Bridge<'a> {
     events_out: Publisher<'static>,
     diagnostics_out: Publisher<'static>,
     commands: Queryable<FifoChannelHandler<Query>>,
+    estops: Queryable<FifoChannelHandler<Query>>,
+    statuses: Queryable<FifoChannelHandler<Query>>,
     points_in: Subscriber<FifoChannelHandler<Sample>>,
     clients: Subscriber<FifoChannelHandler<Sample>>,
     _alive: LivelinessToken,
@@ -78,6 +80,14 @@ impl<'a> Bridge<'a> {
                 .declare_queryable(keys.command())
                 .wait()
                 .map_err(z(format!("cannot serve `{}`", keys.command())))?,
+            estops: session
+                .declare_queryable(keys.estop())
+                .wait()
+                .map_err(z(format!("cannot serve `{}`", keys.estop())))?,
+            statuses: session
+                .declare_queryable(keys.status())
+                .wait()
+                .map_err(z(format!("cannot serve `{}`", keys.status())))?,
             points_in: session
                 .declare_subscriber(keys.trajectory())
                 .wait()
@@ -116,6 +126,8 @@ impl<'a> Bridge<'a> {
             let n = self.forward_states();
             self.forward_events();
             self.forward_diagnostics();
+            self.answer_fixed(CommandCode::EStop);
+            self.answer_fixed(CommandCode::GetStatus);
             self.answer_commands();
             self.forward_points();
             self.follow_clients();
@@ -186,6 +198,34 @@ impl<'a> Bridge<'a> {
             };
             if let Err(e) = answer {
                 eprintln!("arm-zenoh: cannot answer a command from {client}: {e}");
+            }
+        }
+    }
+
+    /// The queryables of one command each (`estop`, `status`): whatever a query carries,
+    /// the command is that one, so access control on the key is access to the command.
+    fn answer_fixed(&self, code: CommandCode) {
+        let queries = match code {
+            CommandCode::EStop => &self.estops,
+            _ => &self.statuses,
+        };
+        while let Ok(Some(q)) = queries.try_recv() {
+            let client = attachment_text(q.attachment());
+            let answer = match self.conn.request(command(code), COMMAND_TIMEOUT) {
+                Ok(reply) => q
+                    .reply(q.key_expr().clone(), wire::encode(&reply))
+                    .encoding(wire::encoding::<armd_ipc_types::Reply>())
+                    .wait(),
+                Err(e) => q.reply_err(format!("armd: {e}")).wait(),
+            };
+            if code == CommandCode::EStop {
+                eprintln!("arm-zenoh: e-stop from {client}");
+            }
+            if let Err(e) = answer {
+                eprintln!(
+                    "arm-zenoh: cannot answer `{}` from {client}: {e}",
+                    code.text()
+                );
             }
         }
     }

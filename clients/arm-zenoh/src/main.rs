@@ -36,8 +36,9 @@ pub struct Args {
     /// Connect to a Zenoh router or peer here; repeatable.
     #[arg(long, value_name = "ENDPOINT")]
     pub connect: Vec<String>,
-    /// A Zenoh JSON5 configuration (TLS, authentication, access control); --listen and
-    /// --connect are added to it. Multicast scouting is turned off whatever it says.
+    /// A Zenoh JSON5 configuration (TLS, authentication, access control: see
+    /// config/arm-zenoh.json5); --listen and --connect, when given, replace its endpoint
+    /// lists. Multicast scouting is turned off whatever it says.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
     /// Publish at most this many states per second (0: every sample the daemon publishes).
@@ -91,6 +92,9 @@ fn run(args: &Args) -> anyhow::Result<()> {
         args.config.as_deref(),
     )
     .map_err(armd_client::exit::input_error)?;
+    // Before anything is opened: a secret others can read is refused, not served with.
+    session::check_secrets(&config, args.config.as_deref())
+        .map_err(armd_client::exit::input_error)?;
     let conn = armd_client::Connection::connect(&args.prefix, "arm-zenoh")?;
     let session = session::open(config, "for the bridge")?;
     bridge::Bridge::new(&conn, &session, &keys, args)?.run(&stop)

@@ -139,6 +139,11 @@ pub fn parse() -> Cli {
 )]
 #[command(propagate_version = true)]
 pub struct Cli {
+    /// The daemon over the network, through arm-zenoh (docs/remote.md): before or after
+    /// the subcommand, for those that talk to a daemon.
+    #[cfg(feature = "remote")]
+    #[command(flatten)]
+    pub remote: armd_remote::RemoteArgs,
     #[command(subcommand)]
     pub command: Command,
 }
@@ -348,10 +353,6 @@ pub struct DaemonArgs {
         value_parser = clap::value_parser!(u64).range(1..)
     )]
     pub timeout_ms: u64,
-    /// The same daemon over the network, through arm-zenoh (docs/remote.md).
-    #[cfg(feature = "remote")]
-    #[command(flatten)]
-    pub remote: armd_remote::RemoteArgs,
 }
 
 #[derive(Debug, clap::Args)]

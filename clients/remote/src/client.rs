@@ -8,7 +8,7 @@ use armd_client::{
     RequestError, StateFeed,
 };
 use armd_ipc_types::{
-    text, Command, Diagnostics, Event, Reply, State, TrajectoryPoint, PROTOCOL_VERSION,
+    text, Command, CommandCode, Diagnostics, Event, Reply, State, TrajectoryPoint, PROTOCOL_VERSION,
 };
 use std::time::Duration;
 use zenoh::handlers::{FifoChannelHandler, RingChannel, RingChannelHandler};
@@ -48,6 +48,7 @@ impl Remote {
             args.zenoh_config.as_deref(),
         )
         .map_err(remote_err)?;
+        session::check_secrets(&config, args.zenoh_config.as_deref()).map_err(remote_err)?;
         let session = session::open(config, &format!("to {endpoint}")).map_err(remote_err)?;
         let id = session.zid().to_string();
         let token = session
@@ -106,9 +107,16 @@ impl Link for Remote {
         cmd.pid = std::process::id();
         cmd.name = text(&self.client_name);
         let command = command_text(cmd.code);
+        // E-stop and get-status have keys of their own, open to every user; the rest is
+        // for operators (docs/remote.md, access control).
+        let key = match CommandCode::from_code(cmd.code) {
+            Some(CommandCode::EStop) => self.keys.estop(),
+            Some(CommandCode::GetStatus) => self.keys.status(),
+            _ => self.keys.command(),
+        };
         let replies: FifoChannelHandler<zenoh::query::Reply> = self
             .session
-            .get(self.keys.command())
+            .get(key)
             .payload(wire::encode(&cmd))
             .encoding(wire::encoding::<Command>())
             .attachment(self.id())
@@ -273,8 +281,8 @@ impl EventFeed for Feed<Event> {
     }
 }
 
-/// Trajectory points to the bridge; each carries this client's id, so the bridge takes
-/// points only from the client it took control for.
+/// Trajectory points to the bridge; each carries this client's id (for the bridge's log).
+/// Whose points the daemon takes is decided by the token they carry, as locally.
 struct Points {
     publisher: Publisher<'static>,
     session: Session,

@@ -59,6 +59,15 @@ impl Keys {
     pub fn command(&self) -> String {
         self.key("command")
     }
+    /// Queryable: `get-status` only, whatever the query carries; open to every user.
+    pub fn status(&self) -> String {
+        self.key("status")
+    }
+    /// Queryable: an e-stop, whatever the query carries. A key of its own, so access
+    /// control can give it to every user while `command` is for operators only.
+    pub fn estop(&self) -> String {
+        self.key("estop")
+    }
     /// Subscribed by the bridge: `TrajectoryPoint`s for the daemon's buffer.
     pub fn trajectory(&self) -> String {
         self.key("trajectory")

@@ -15,7 +15,7 @@ pub struct RemoteArgs {
     #[arg(long, value_name = "NAME", requires = "remote", global = true)]
     pub robot: Option<String>,
     /// A Zenoh JSON5 configuration (TLS, credentials) for the remote session; `--remote`
-    /// is added to its connect endpoints.
+    /// replaces its connect endpoints.
     #[arg(long, value_name = "FILE", requires = "remote", global = true)]
     pub zenoh_config: Option<PathBuf>,
 }
@@ -33,6 +33,73 @@ pub enum SessionError {
     },
     #[error("cannot open a Zenoh session {how}: {detail}")]
     Open { how: String, detail: String },
+    #[error(
+        "{path} ({what}) is readable by other users (mode {mode:04o}): a secret must be \
+         mode 0600 or 0400 (chmod 600 {path})"
+    )]
+    Exposed {
+        path: String,
+        what: &'static str,
+        mode: u32,
+    },
+    #[error("cannot read {path} ({what}): {detail}")]
+    Missing {
+        path: String,
+        what: &'static str,
+        detail: String,
+    },
+}
+
+/// The configuration settings that name a file holding a secret.
+const SECRET_FILES: [(&str, &str); 4] = [
+    (
+        "transport/auth/usrpwd/dictionary_file",
+        "the users' passwords",
+    ),
+    ("transport/link/tls/listen_private_key", "a TLS private key"),
+    (
+        "transport/link/tls/connect_private_key",
+        "a TLS private key",
+    ),
+    ("transport/auth/pubkey/private_key_file", "a private key"),
+];
+
+/// Refuses a configuration whose secrets others can read: the files it names for keys and
+/// passwords, and `file` itself when it holds a password.
+pub fn check_secrets(config: &Config, file: Option<&Path>) -> Result<(), SessionError> {
+    use std::os::unix::fs::PermissionsExt;
+    let named = |key: &str| {
+        config
+            .get_json(key)
+            .ok()
+            .and_then(|v| serde_json::from_str::<Option<String>>(&v).ok().flatten())
+            .map(PathBuf::from)
+    };
+    let mut secrets: Vec<(PathBuf, &'static str)> = SECRET_FILES
+        .iter()
+        .filter_map(|(key, what)| named(key).map(|p| (p, *what)))
+        .collect();
+    if let Some(f) = file {
+        if named("transport/auth/usrpwd/password").is_some() {
+            secrets.push((f.to_path_buf(), "a configuration with a password"));
+        }
+    }
+    for (path, what) in secrets {
+        let meta = std::fs::metadata(&path).map_err(|e| SessionError::Missing {
+            path: path.display().to_string(),
+            what,
+            detail: e.to_string(),
+        })?;
+        let mode = meta.permissions().mode() & 0o7777;
+        if mode & 0o077 != 0 {
+            return Err(SessionError::Exposed {
+                path: path.display().to_string(),
+                what,
+                mode,
+            });
+        }
+    }
+    Ok(())
 }
 
 /// How a session is made: `peer` for the bridge (others connect to it), `client` for a
@@ -123,5 +190,38 @@ pub fn message(e: &impl std::fmt::Display) -> String {
     match text.rfind("  at ") {
         Some(i) => text[..i].trim_end().to_string(),
         None => text,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::os::unix::fs::PermissionsExt;
+
+    #[test]
+    fn a_secret_file_readable_by_others_is_named_with_its_mode() {
+        let dir = std::env::temp_dir().join(format!("armd-remote-secrets-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let users = dir.join("users.txt");
+        std::fs::write(&users, "operator:x\n").unwrap();
+        let conf = dir.join("z.json5");
+        std::fs::write(
+            &conf,
+            format!(
+                r#"{{ transport: {{ auth: {{ usrpwd: {{ dictionary_file: "{}" }} }} }} }}"#,
+                users.display()
+            ),
+        )
+        .unwrap();
+        let c = config(Role::Peer, &[], &[], Some(&conf)).unwrap();
+        std::fs::set_permissions(&users, std::fs::Permissions::from_mode(0o640)).unwrap();
+        let e = check_secrets(&c, Some(&conf)).unwrap_err().to_string();
+        assert!(
+            e.contains("users.txt (the users' passwords) is readable by other users (mode 0640)"),
+            "{e}"
+        );
+        std::fs::set_permissions(&users, std::fs::Permissions::from_mode(0o600)).unwrap();
+        check_secrets(&c, Some(&conf)).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -20,14 +20,16 @@ use std::time::{Duration, Instant};
 /// The iceoryx2 node name, and the name the daemon logs commands under.
 const CLIENT_NAME: &str = "armctl";
 
+/// `--remote` and its options, set once from the command line before a subcommand runs
+/// (they are global flags, not in every subcommand's [`DaemonArgs`]).
+#[cfg(feature = "remote")]
+pub(super) static REMOTE: std::sync::OnceLock<armd_remote::RemoteArgs> = std::sync::OnceLock::new();
+
 /// The daemon on this machine, or (`--remote`) through arm-zenoh.
 pub(super) fn connect(d: &DaemonArgs) -> anyhow::Result<Box<dyn Link>> {
     #[cfg(feature = "remote")]
-    if d.remote.remote.is_some() {
-        return Ok(Box::new(armd_remote::Remote::connect(
-            &d.remote,
-            CLIENT_NAME,
-        )?));
+    if let Some(r) = REMOTE.get().filter(|r| r.remote.is_some()) {
+        return Ok(Box::new(armd_remote::Remote::connect(r, CLIENT_NAME)?));
     }
     Ok(Box::new(Connection::connect(&d.prefix, CLIENT_NAME)?))
 }

@@ -24,6 +24,8 @@ pub fn input_error(e: impl std::fmt::Display) -> anyhow::Error {
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
+    #[cfg(feature = "remote")]
+    remote_options(&cli)?;
     match cli.command {
         Command::Ik { x, y, z, json } => kin::ik([x, y, z], json),
         Command::Fk { q1, q2, q3, json } => kin::fk([q1, q2, q3], json),
@@ -46,4 +48,32 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Demo(args) => demo::run(&args),
         Command::Identify(args) => identify::run(&args),
     }
+}
+
+/// Keeps `--remote` for the subcommands that talk to a running daemon, and refuses it,
+/// by name, where it would be silently ignored.
+#[cfg(feature = "remote")]
+fn remote_options(cli: &Cli) -> anyhow::Result<()> {
+    if cli.remote.remote.is_some() {
+        let offline = match &cli.command {
+            Command::Ik { .. } => Some("ik"),
+            Command::Fk { .. } => Some("fk"),
+            Command::Sim(_) => Some("sim"),
+            Command::Plot(_) => Some("plot"),
+            Command::Record { .. } => Some("record"),
+            Command::Completions { .. } => Some("completions"),
+            Command::Man => Some("man"),
+            Command::Demo(_) => Some("demo"),
+            Command::Identify(_) => Some("identify"),
+            _ => None,
+        };
+        if let Some(name) = offline {
+            return Err(input_error(format!(
+                "--remote does not apply to `armctl {name}`, which does not talk to a running \
+                 daemon"
+            )));
+        }
+    }
+    let _ = live::REMOTE.set(cli.remote.clone());
+    Ok(())
 }

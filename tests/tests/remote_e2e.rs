@@ -225,6 +225,12 @@ fn zenohs_python_binding_decodes_the_state_and_ros2s_joint_states_independently(
             && t.contains(hash)),
         "{tokens:?}"
     );
+    assert!(
+        tokens.iter().any(|t| t.contains(
+            "/0/2/MS/%/%/arm_zenoh/%arm%joint_trajectory/trajectory_msgs::msg::dds_::JointTrajectory_/RIHS01_"
+        )),
+        "the trajectory subscription's token: {tokens:?}"
+    );
     assert_eq!(
         r["alive"],
         serde_json::json!([format!("armd/{}/alive", bridge.robot)])

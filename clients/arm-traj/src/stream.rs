@@ -478,10 +478,7 @@ fn watch_mode(s: &State, t0_ns: u64, end_ns: u64, tracking: &mut bool) -> anyhow
 pub fn connect(cli: &crate::cli::Cli) -> anyhow::Result<Box<dyn Link>> {
     #[cfg(feature = "remote")]
     if cli.remote.remote.is_some() {
-        return Ok(Box::new(armd_remote::Remote::connect(
-            &cli.remote,
-            CLIENT_NAME,
-        )?));
+        return armd_remote::connect_link(&cli.remote, CLIENT_NAME);
     }
     Ok(Box::new(Connection::connect(&cli.prefix, CLIENT_NAME)?))
 }

@@ -4,6 +4,7 @@
 
 use crate::control::Control;
 use crate::ros2::Ros2;
+use crate::ros2_traj::Trajectories;
 use crate::Args;
 use armd_client::{
     command, release_control, Connection, DiagnosticsSubscriber, EventSubscriber, StateSubscriber,
@@ -46,9 +47,12 @@ pub struct Bridge<'a> {
     _alive: LivelinessToken,
     control: Control,
     ros2: Option<Ros2>,
+    ros2_trajectories: Option<Trajectories>,
     /// Minimum daemon-clock spacing of published states (0: all).
     state_every_ns: u64,
     last_state_ns: Option<u64>,
+    /// The desired pose of the newest state: where a ROS 2 trajectory starts from.
+    held: Option<[f64; 3]>,
 }
 
 fn publisher<T: Payload>(session: &Session, key: String) -> anyhow::Result<Publisher<'static>> {
@@ -108,12 +112,24 @@ impl<'a> Bridge<'a> {
             } else {
                 Some(Ros2::new(session, args.ros_domain)?)
             },
+            ros2_trajectories: if args.no_ros2 {
+                None
+            } else {
+                Some(Trajectories::new(
+                    session,
+                    args.ros_domain,
+                    keys.notices(),
+                    conn.prefix(),
+                    args.armd_config.clone(),
+                )?)
+            },
             state_every_ns: if args.state_hz > 0.0 {
                 (1e9 / args.state_hz) as u64
             } else {
                 0
             },
             last_state_ns: None,
+            held: None,
         })
     }
 
@@ -131,6 +147,9 @@ impl<'a> Bridge<'a> {
             self.answer_commands();
             self.forward_points();
             self.follow_clients();
+            if let Some(t) = self.ros2_trajectories.as_mut() {
+                t.turn(self.held);
+            }
             if n > 0 {
                 heard = Instant::now();
             } else if heard.elapsed() >= SILENCE {
@@ -157,7 +176,9 @@ impl<'a> Bridge<'a> {
             &mut self.last_state_ns,
         );
         let ros2 = &mut self.ros2;
+        let held = &mut self.held;
         self.states.drain(|s| {
+            *held = Some(s.q_des);
             if every == 0 || last.is_none_or(|t| s.t_ns >= t + every) {
                 *last = Some(s.t_ns);
                 // A put fails only when the session is closing; the next turn sees the stop.
@@ -259,6 +280,9 @@ impl<'a> Bridge<'a> {
     }
 
     fn release_all(&mut self) {
+        if let Some(t) = self.ros2_trajectories.as_mut() {
+            t.stop();
+        }
         if let Some(h) = self.control.take() {
             self.release(h.token, "the bridge is stopping");
         }

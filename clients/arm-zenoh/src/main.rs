@@ -5,6 +5,7 @@
 mod bridge;
 mod control;
 mod ros2;
+mod ros2_traj;
 
 use anyhow::{bail, Context};
 use armd_remote::session::{self, Role};
@@ -47,9 +48,14 @@ pub struct Args {
     /// The ROS 2 domain of `/joint_states` (ROS_DOMAIN_ID; 0 to 232).
     #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=232))]
     pub ros_domain: u32,
-    /// Do not appear on ROS 2 (no `/joint_states`, no `@ros2_lv` tokens).
+    /// Do not appear on ROS 2 (no `/joint_states`, no `/arm/joint_trajectory`, no
+    /// `@ros2_lv` tokens).
     #[arg(long)]
     pub no_ros2: bool,
+    /// The daemon's configuration file, for arm-traj's checks of ROS 2 trajectories (the
+    /// shipped defaults when absent: give the file armd runs with).
+    #[arg(long, value_name = "FILE")]
+    pub armd_config: Option<PathBuf>,
 }
 
 fn rate(s: &str) -> Result<f64, String> {

@@ -87,6 +87,10 @@ pub enum ConnectError {
     /// The network path (`armd-remote`): no session, no bridge, a refused declaration.
     #[error("{0}")]
     Remote(String),
+    /// The network path's configuration (`armd-remote`): a file that cannot be read, a value
+    /// Zenoh refuses, a secret others can read. Bad input: the clients exit 2.
+    #[error("{0}")]
+    RemoteConfig(String),
     #[error("cannot create a {what} on `{service}`: {detail}")]
     Port {
         service: String,

@@ -20,6 +20,17 @@ use zenoh::{Session, Wait};
 /// How long [`StateFeed::has_publisher`] waits for the bridge's liveliness token.
 const ALIVE_QUERY: Duration = Duration::from_millis(500);
 
+/// [`Remote::connect`] as a boxed [`Link`], for a client's `--remote`: a bad configuration
+/// (unreadable, refused by Zenoh, a secret others can read) comes back as bad input, which
+/// the clients exit 2 for; the rest (nothing answers) as is, exit 1.
+pub fn connect_link(args: &RemoteArgs, client_name: &str) -> anyhow::Result<Box<dyn Link>> {
+    match Remote::connect(args, client_name) {
+        Ok(remote) => Ok(Box::new(remote)),
+        Err(ConnectError::RemoteConfig(m)) => Err(armd_client::exit::input_error(m).into()),
+        Err(e) => Err(e.into()),
+    }
+}
+
 /// One daemon behind `arm-zenoh`, reached over Zenoh.
 pub struct Remote {
     // Dropped before the session: undeclared while the session still runs.
@@ -41,14 +52,15 @@ impl Remote {
         let robot = args.robot.clone().unwrap_or_else(default_robot);
         let keys = Keys::new(&robot).map_err(|e| ConnectError::Remote(e.to_string()))?;
         let remote_err = |e: session::SessionError| ConnectError::Remote(e.to_string());
+        let config_err = |e: session::SessionError| ConnectError::RemoteConfig(e.to_string());
         let config = session::config(
             Role::Client,
             &[],
             std::slice::from_ref(&endpoint),
             args.zenoh_config.as_deref(),
         )
-        .map_err(remote_err)?;
-        session::check_secrets(&config, args.zenoh_config.as_deref()).map_err(remote_err)?;
+        .map_err(config_err)?;
+        session::check_secrets(&config, args.zenoh_config.as_deref()).map_err(config_err)?;
         let session = session::open(config, &format!("to {endpoint}")).map_err(remote_err)?;
         let id = session.zid().to_string();
         let token = session
@@ -128,7 +140,13 @@ impl Link for Remote {
             })?;
         let Ok(reply) = replies.recv() else {
             return Err(if self.bridge_alive() {
-                RequestError::Timeout { command, timeout }
+                // The bridge is there and said nothing: its access control dropped the
+                // query (a monitor's command), or the daemon is slow.
+                RequestError::Remote(format!(
+                    "no reply to `{command}` within {} ms: this user may not send it (the \
+                     bridge's access control gives it to operators), or armd is stalled",
+                    timeout.as_millis()
+                ))
             } else {
                 RequestError::Remote(format!(
                     "no arm-zenoh serves robot `{}` at {} (is it running, with this --robot?)",

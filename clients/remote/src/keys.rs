@@ -72,6 +72,11 @@ impl Keys {
     pub fn trajectory(&self) -> String {
         self.key("trajectory")
     }
+    /// Publications (text): what the bridge did with a ROS 2 trajectory (accepted, refused
+    /// and why, done, failed).
+    pub fn notices(&self) -> String {
+        self.key("notices")
+    }
     /// The bridge's liveliness token: present while it serves the robot.
     pub fn alive(&self) -> String {
         self.key("alive")

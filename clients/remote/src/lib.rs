@@ -13,6 +13,6 @@ pub mod keys;
 pub mod session;
 pub mod wire;
 
-pub use client::Remote;
+pub use client::{connect_link, Remote};
 pub use keys::Keys;
 pub use session::{RemoteArgs, SessionError};

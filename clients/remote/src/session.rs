@@ -187,9 +187,9 @@ pub fn open(config: Config, how: &str) -> Result<Session, SessionError> {
 /// which names the build machine, not the problem.
 pub fn message(e: &impl std::fmt::Display) -> String {
     let text = e.to_string();
-    match text.rfind("  at ") {
-        Some(i) => text[..i].trim_end().to_string(),
-        None => text,
+    match text.rfind(" at ") {
+        Some(i) if text[i..].contains(".rs:") => text[..i].trim_end().to_string(),
+        _ => text,
     }
 }
 

@@ -61,6 +61,35 @@ fn report(out: &Output) -> Value {
     serde_json::from_str(stdout(out).trim()).unwrap_or_else(|e| panic!("{e}: {}", stdout(out)))
 }
 
+/// Waits until the daemon tracks `child`'s trajectory for a second; panics with the
+/// child's stderr if it exits first.
+fn tracking_a_second(conn: &Connection, child: &mut Child) {
+    let t0 = Instant::now();
+    let sub = conn.state_subscriber_with_buffer(1).unwrap();
+    let mut since = None;
+    loop {
+        if let Some(code) = child.try_wait().unwrap() {
+            let mut err = String::new();
+            if let Some(mut e) = child.stderr.take() {
+                let _ = std::io::Read::read_to_string(&mut e, &mut err);
+            }
+            panic!("arm-traj exited ({code}) before tracking a second: {err}");
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(40),
+            "no tracking within 40 s"
+        );
+        if let Some(s) = sub.next(Duration::from_millis(50)) {
+            if s.mode == Mode::Tracking.code() {
+                let start = *since.get_or_insert(s.t_ns);
+                if s.t_ns > start + 1_000_000_000 {
+                    return;
+                }
+            }
+        }
+    }
+}
+
 fn status(armd: &Armd) -> Value {
     let out = armd.armctl("status", &["--json"]);
     assert!(out.status.success(), "{}", stderr(&out));
@@ -106,12 +135,7 @@ fn a_remote_client_killed_mid_run_leaves_the_arm_holding_and_control_free() {
     assert!(armd.armctl("enable", &[]).status.success());
     let conn = Connection::connect(&armd.prefix, "remote-vanish-test").unwrap();
     let mut child = arm_traj(&armd, &config, Some(&bridge), &["circle"]);
-    let s = wait_state(&conn, Duration::from_secs(30), "tracking", |s| {
-        s.mode == Mode::Tracking.code()
-    });
-    wait_state(&conn, Duration::from_secs(20), "a second of it", |x| {
-        x.t_ns > s.t_ns + 1_000_000_000
-    });
+    tracking_a_second(&conn, &mut child);
     assert_eq!(
         status(&armd)["control"]["name"],
         "arm-zenoh",
@@ -144,6 +168,50 @@ fn a_remote_client_killed_mid_run_leaves_the_arm_holding_and_control_free() {
         Duration::from_secs(60),
     );
     assert_eq!(report(&out)["completed"], Value::Bool(true));
+}
+
+#[test]
+fn a_stopped_remote_client_is_released_when_its_lease_runs_out_and_the_arm_holds() {
+    let (armd, config, bridge) = start("remote_sigstop");
+    assert!(armd.armctl("enable", &[]).status.success());
+    let conn = Connection::connect(&armd.prefix, "remote-sigstop-test").unwrap();
+    // A 1 s lease (Zenoh's default is 10 s): the bridge gives up on a silent client after
+    // that long, as it would on a cut network.
+    let lease = config.with_file_name("lease.json5");
+    std::fs::write(&lease, "{ transport: { link: { tx: { lease: 1000 } } } }").unwrap();
+    let mut c = Command::new(bin("arm-traj"));
+    let mut child = c
+        .args(bridge.remote_args())
+        .arg("--zenoh-config")
+        .arg(&lease)
+        .args(["--no-progress", "--config"])
+        .arg(&config)
+        .arg("circle")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    tracking_a_second(&conn, &mut child);
+    // SAFETY: a signal to our own child.
+    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGSTOP) };
+    let stopped = Instant::now();
+    // The buffer (2 s of look-ahead) runs out: the arm comes to rest along the path, holds.
+    wait_state(&conn, Duration::from_secs(10), "hold", |s| {
+        s.mode == Mode::Hold.code()
+    });
+    while !bridge.log().contains("released control (client") {
+        assert!(
+            stopped.elapsed() < Duration::from_secs(15),
+            "{}",
+            bridge.log()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let st = status(&armd);
+    assert!(st["control"].is_null(), "{st}");
+    assert_eq!(st["faults"], serde_json::json!([]), "{st}");
+    child.kill().unwrap();
+    child.wait().unwrap();
 }
 
 #[test]

@@ -22,9 +22,14 @@ use zenoh::query::{Query, Queryable};
 use zenoh::sample::{Sample, SampleKind};
 use zenoh::{Session, Wait};
 
-/// Sleep between turns when the daemon published nothing: a fifth of armd's 1 ms period,
-/// so a state waits at most that long in shared memory before it goes out.
-const IDLE: Duration = Duration::from_micros(200);
+/// Sleep between polls once a state is due: a state waits at most this long in shared
+/// memory before it goes out.
+const POLL: Duration = Duration::from_micros(50);
+/// How long after its deadline the daemon publishes a state, at the earliest (its wake-up
+/// latency and compute: tens of µs); the bridge sleeps until then.
+const PUBLISH_AFTER_NS: u64 = 20_000;
+/// The longest sleep between turns, so commands and points wait at most this long.
+const MAX_SLEEP: Duration = Duration::from_millis(1);
 /// Silence after which the bridge checks whether armd is still there.
 const SILENCE: Duration = Duration::from_secs(1);
 /// How long a forwarded command may take: the daemon answers within a cycle or two.
@@ -53,6 +58,10 @@ pub struct Bridge<'a> {
     last_state_ns: Option<u64>,
     /// The desired pose of the newest state: where a ROS 2 trajectory starts from.
     held: Option<[f64; 3]>,
+    /// The newest state's deadline and the daemon's period (the least spacing seen), ns:
+    /// when the next state is due.
+    newest_ns: Option<u64>,
+    period_ns: Option<u64>,
 }
 
 fn publisher<T: Payload>(session: &Session, key: String) -> anyhow::Result<Publisher<'static>> {
@@ -130,6 +139,8 @@ impl<'a> Bridge<'a> {
             },
             last_state_ns: None,
             held: None,
+            newest_ns: None,
+            period_ns: None,
         })
     }
 
@@ -162,11 +173,27 @@ impl<'a> Bridge<'a> {
                 }
                 heard = Instant::now();
             } else {
-                std::thread::sleep(IDLE);
+                std::thread::sleep(self.until_due());
             }
         }
         self.release_all();
         Ok(())
+    }
+
+    /// How long to sleep: until the next state is due (its deadline plus the daemon's
+    /// least publishing delay), then in short polls; never more than [`MAX_SLEEP`]. Polling
+    /// every 50 µs all along would cost a core a tenth of its time for nothing.
+    fn until_due(&self) -> Duration {
+        let (Some(newest), Some(period)) = (self.newest_ns, self.period_ns) else {
+            return POLL;
+        };
+        let due = newest + period + PUBLISH_AFTER_NS;
+        let now = monotonic_ns();
+        if now >= due {
+            POLL
+        } else {
+            Duration::from_nanos(due - now).min(MAX_SLEEP)
+        }
     }
 
     fn forward_states(&mut self) -> usize {
@@ -177,8 +204,14 @@ impl<'a> Bridge<'a> {
         );
         let ros2 = &mut self.ros2;
         let held = &mut self.held;
+        let (newest, period) = (&mut self.newest_ns, &mut self.period_ns);
         self.states.drain(|s| {
             *held = Some(s.q_des);
+            if let Some(prev) = newest.filter(|&p| s.t_ns > p) {
+                let d = s.t_ns - prev;
+                *period = Some(period.map_or(d, |p| p.min(d)));
+            }
+            *newest = Some(s.t_ns);
             if every == 0 || last.is_none_or(|t| s.t_ns >= t + every) {
                 *last = Some(s.t_ns);
                 // A put fails only when the session is closing; the next turn sees the stop.
@@ -306,4 +339,15 @@ fn decode_query(q: &Query) -> Result<Command, String> {
         return Err("a command query carries one armd Command as its payload".to_string());
     };
     wire::decode_sample::<Command>(encoding, &payload.to_bytes()).map_err(|e| e.to_string())
+}
+
+/// CLOCK_MONOTONIC in ns: the daemon's clock (`State.t_ns`), on this machine.
+fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes the timespec it is given; CLOCK_MONOTONIC always exists.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }

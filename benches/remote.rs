@@ -306,7 +306,21 @@ fn circle(prefix: &str, config: &PathBuf, remote: Option<&str>) -> (f64, u64) {
     )
 }
 
+/// Keeps this process, its threads and its children on CPU 0, off the control loop's CPU
+/// (armd pins its loop to CPU 1, `rt.cpu`): as arm-zenoh.service does with
+/// `CPUAffinity=0`. Loopback traffic is processed on the CPU that sends it, so the bridge
+/// and its subscribers on CPU 1 would lengthen the loop's measured CPU time.
+fn stay_on_cpu0() {
+    // SAFETY: a zeroed cpu_set_t is valid; CPU_SET and sched_setaffinity get valid pointers.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(0, &mut set);
+        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set);
+    }
+}
+
 fn main() {
+    stay_on_cpu0();
     let dir = std::env::temp_dir().join(format!("armd-bench-remote-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let config = dir.join("armd.toml");
@@ -321,6 +335,24 @@ fn main() {
     let (mut local_lat, mut cpu_alone) = {
         let _armd = start_armd(&prefix, &config);
         local_states(&prefix, 20)
+    };
+
+    // The same daemon beside a busy loop on the other CPU: on this VM any load on the
+    // second vCPU lengthens the daemon's measured CPU time (the host's stalls count as the
+    // thread's time), so the bridge's own cost is its ratio to this, not to the idle run.
+    eprintln!("daemon beside a busy loop on CPU 0, 20 s");
+    let mut cpu_busy = {
+        let _armd = start_armd(&prefix, &config);
+        let busy = Proc(
+            Command::new("taskset")
+                .args(["-c", "0", "sh", "-c", "while :; do :; done"])
+                .spawn()
+                .unwrap(),
+        );
+        let cpu = local_states(&prefix, 20).1;
+        // SAFETY: a signal to our own child.
+        unsafe { libc::kill(busy.0.id() as libc::pid_t, libc::SIGKILL) };
+        cpu
     };
 
     eprintln!("daemon + arm-zenoh + 8 remote subscribers, 60 s");
@@ -351,6 +383,9 @@ fn main() {
         .unwrap();
     armd_client::check(&reply).expect("enable");
     drop(conn);
+    // A first run brings the arm from its hanging pose to the circle's top, so that the
+    // measured runs all start there, with the same integrator state.
+    let _ = circle(&prefix, &config, None);
     let local_c = circle(&prefix, &config, None);
     let remote_c = circle(&prefix, &config, Some(&endpoint));
     let port: u16 = endpoint.rsplit(':').next().unwrap().parse().unwrap();
@@ -392,9 +427,14 @@ fn main() {
         format!("{received}, {lost}"),
     ));
     let (a99, b99) = (pct(&mut cpu_alone, 0.99), pct(&mut cpu_bridge, 0.99));
+    let busy99 = pct(&mut cpu_busy, 0.99);
     rows.push((
-        "daemon cycle CPU p99, alone / with bridge (goal ≤ 1.1×)".into(),
-        format!("{a99:.1} µs / {b99:.1} µs = {:.2}×", b99 / a99),
+        "daemon cycle CPU p99: alone / beside a busy loop / with bridge + 8 subscribers".into(),
+        format!("{a99:.1} / {busy99:.1} / {b99:.1} µs"),
+    ));
+    rows.push((
+        "with bridge ÷ alone; with bridge ÷ beside a busy loop (goal ≤ 1.1×)".into(),
+        format!("{:.2}×; {:.2}×", b99 / a99, b99 / busy99),
     ));
     rows.push((
         "arm-zenoh at 1 kHz with 8 subscribers: CPU, RSS".into(),

@@ -82,6 +82,10 @@ pub struct RecordArgs {
     /// Service prefix of the daemon ($ARMD_PREFIX sets the default).
     #[arg(long, value_name = "P", default_value_t = armd_client::default_prefix())]
     pub prefix: String,
+    /// The same daemon over the network, through arm-zenoh (docs/remote.md).
+    #[cfg(feature = "remote")]
+    #[command(flatten)]
+    pub remote: armd_remote::RemoteArgs,
     /// Directory for the files (created if missing).
     #[arg(long, value_name = "DIR", required = true)]
     pub out: Option<PathBuf>,
@@ -185,6 +189,31 @@ mod tests {
         assert_eq!(cli.record.buffer, 256);
         let cli = Cli::try_parse_from(["arm-logger", "inspect", "f.mcap"]).unwrap();
         assert!(matches!(cli.command, Some(Command::Inspect(_))));
+    }
+
+    #[cfg(feature = "remote")]
+    #[test]
+    fn remote_options_parse_and_need_remote() {
+        let cli = Cli::try_parse_from([
+            "arm-logger",
+            "--out",
+            "d",
+            "--remote",
+            "tcp/127.0.0.1:7447",
+            "--robot",
+            "arm1",
+        ])
+        .unwrap();
+        assert_eq!(
+            cli.record.remote.remote.as_deref(),
+            Some("tcp/127.0.0.1:7447")
+        );
+        assert_eq!(cli.record.remote.robot.as_deref(), Some("arm1"));
+        assert!(Cli::try_parse_from(["arm-logger", "--out", "d", "--robot", "arm1"]).is_err());
+        // Global: after `inspect` too, so that `run` can refuse it by name.
+        let cli =
+            Cli::try_parse_from(["arm-logger", "inspect", "f", "--remote", "tcp/x:1"]).unwrap();
+        assert!(cli.record.remote.remote.is_some());
     }
 
     #[test]

@@ -6,6 +6,9 @@
 //!
 //! Exit codes: 0 after a recording ended by SIGINT/SIGTERM or `--duration`; 1 when no
 //! daemon runs (without `--wait`) or on any failure; 2 for bad arguments.
+//!
+//! With `--remote ENDPOINT [--robot NAME] [--zenoh-config FILE]` (feature `remote`, on by
+//! default) the daemon is the one arm-zenoh serves there, recorded the same way.
 
 mod cli;
 mod csv;
@@ -22,10 +25,26 @@ mod summary;
 use clap::Parser;
 use std::process::ExitCode;
 
+/// Whether `--remote` was given (refused where it would be silently ignored).
+fn remote_given(cli: &cli::Cli) -> bool {
+    #[cfg(feature = "remote")]
+    if cli.record.remote.remote.is_some() {
+        return true;
+    }
+    let _ = cli;
+    false
+}
+
 /// The `arm-logger` program.
 pub fn run() -> ExitCode {
     let cli = cli::Cli::parse();
     let result = match &cli.command {
+        Some(cli::Command::Inspect(_)) if remote_given(&cli) => Err(record::BadArguments(
+            "--remote does not apply to `arm-logger inspect`, which reads a file and does not \
+             talk to a running daemon"
+                .to_string(),
+        )
+        .into()),
         Some(cli::Command::Inspect(args)) => inspect::run(args),
         None => record::run(&cli.record),
     };

@@ -46,6 +46,9 @@ pub struct Config {
     pub chunk_every: Duration,
     pub limits: Limits,
     pub prefix: String,
+    /// The daemon through arm-zenoh (`--remote`): where, as `Link::place` says it; written
+    /// to the metadata instead of `prefix`.
+    pub remote: Option<String>,
 }
 
 #[derive(Debug, Default)]
@@ -419,7 +422,10 @@ impl Output {
             "logger",
             concat!("arm-logger ", env!("CARGO_PKG_VERSION")).to_string(),
         );
-        put("prefix", self.cfg.prefix.clone());
+        match &self.cfg.remote {
+            Some(place) => put("remote", place.clone()),
+            None => put("prefix", self.cfg.prefix.clone()),
+        }
         put("segment", self.segment.to_string());
         put("part", self.part_no.to_string());
         put("first_seq", first.seq.to_string());
@@ -514,6 +520,7 @@ mod tests {
             chunk_every: Duration::ZERO,
             limits: Limits::default(),
             prefix: "arm/".into(),
+            remote: None,
         }
     }
 

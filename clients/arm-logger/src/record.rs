@@ -7,6 +7,10 @@
 //! and counted, so that per segment `samples + missing == last_seq − first_seq + 1` holds
 //! exactly. (Samples lost before a segment's first or after its last received sample are
 //! not part of the segment.)
+//!
+//! The daemon is reached through [`Link`]: on this machine over iceoryx2, or with
+//! `--remote` through arm-zenoh over Zenoh (a ring of `--buffer` samples on this side, the
+//! oldest dropped when it overflows, so that losses show as gaps the same way).
 
 use crate::cli::{CompressionArg, EncodingArg, RecordArgs};
 use crate::format::Encoding;
@@ -15,7 +19,7 @@ use crate::output::{self, ToWriter};
 use crate::retention::Limits;
 use crate::summary::{SegmentStats, Summary};
 use anyhow::{anyhow, bail, Context};
-use armd_client::{ConnectError, Connection, StateSubscriber};
+use armd_client::{ConnectError, Connection, Link, StateFeed};
 use armd_ipc_types::{State, PROTOCOL_VERSION};
 use mcap::Compression;
 use signal_hook::consts::{SIGINT, SIGTERM};
@@ -142,7 +146,69 @@ pub fn output_config(
             keep: args.keep_s.map(Duration::from_secs_f64),
         },
         prefix: args.prefix.clone(),
+        remote: remote(args).then(|| place(args)),
     })
+}
+
+/// Whether `--remote` was given.
+fn remote(args: &RecordArgs) -> bool {
+    #[cfg(feature = "remote")]
+    if args.remote.remote.is_some() {
+        return true;
+    }
+    let _ = args;
+    false
+}
+
+/// Where the daemon is, for messages, as [`Link::place`] says it (known before connecting).
+fn place(args: &RecordArgs) -> String {
+    #[cfg(feature = "remote")]
+    if let Some(endpoint) = &args.remote.remote {
+        let robot = args
+            .remote
+            .robot
+            .clone()
+            .unwrap_or_else(armd_remote::keys::default_robot);
+        return format!("robot `{robot}` via {endpoint}");
+    }
+    format!("prefix `{}`", args.prefix)
+}
+
+/// Refuses, before recording, a `--remote` setup that no retry can mend: a robot name that
+/// is not one, an unreadable Zenoh configuration, exposed secrets. (Afterwards a failed
+/// session only means that no arm-zenoh answers yet, which `--wait` waits out.)
+#[cfg(feature = "remote")]
+fn check_remote(args: &RecordArgs) -> anyhow::Result<()> {
+    use armd_remote::session::{self, Role};
+    let Some(endpoint) = &args.remote.remote else {
+        return Ok(());
+    };
+    if let Some(robot) = &args.remote.robot {
+        armd_remote::Keys::new(robot).map_err(|e| BadArguments(e.to_string()))?;
+    }
+    let file = args.remote.zenoh_config.as_deref();
+    // Bad input, exit 2, as for armctl and arm-traj.
+    let bad = |e: session::SessionError| BadArguments(e.to_string());
+    let config =
+        session::config(Role::Client, &[], std::slice::from_ref(endpoint), file).map_err(bad)?;
+    session::check_secrets(&config, file).map_err(bad)?;
+    Ok(())
+}
+
+/// Why a connection attempt failed; `absent` when no daemon (or no arm-zenoh) is there to
+/// answer, which `--wait` and a daemon restart wait out.
+struct Refused {
+    error: anyhow::Error,
+    absent: bool,
+}
+
+impl From<ConnectError> for Refused {
+    fn from(e: ConnectError) -> Self {
+        Refused {
+            absent: matches!(e, ConnectError::NoDaemon { .. }),
+            error: e.into(),
+        }
+    }
 }
 
 /// Keeps at most one sample per period of the daemon's clock (`--rate-hz`).
@@ -196,10 +262,13 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
         .clone()
         .unwrap_or_else(|| format!("arm-{}", output::utc_stamp(SystemTime::now(), false)));
     let cfg = output_config(args, dir.clone(), base).map_err(BadArguments)?;
+    #[cfg(feature = "remote")]
+    check_remote(args)?;
     let (tx, rx) = sync_channel(output::QUEUE);
     let writer = output::spawn(cfg, rx).context("cannot start the writer thread")?;
     let mut rec = Recorder {
         args,
+        place: place(args),
         stop,
         tx: Some(tx),
         tracker: Tracker::default(),
@@ -252,6 +321,8 @@ enum Followed {
 
 struct Recorder<'a> {
     args: &'a RecordArgs,
+    /// Where the daemon is, for messages ("prefix `arm/`", "robot `arm1` via tcp/…").
+    place: String,
     stop: Arc<AtomicBool>,
     tx: Option<SyncSender<ToWriter>>,
     tracker: Tracker,
@@ -282,7 +353,6 @@ impl Recorder<'_> {
     }
 
     fn record(&mut self) -> anyhow::Result<()> {
-        let prefix = self.args.prefix.clone();
         while !self.stopping() {
             let Some((conn, sub)) = self.connect()? else {
                 return Ok(());
@@ -292,25 +362,24 @@ impl Recorder<'_> {
                 self.started = Some(now);
                 self.deadline = self.args.duration.map(|s| now + Duration::from_secs_f64(s));
             }
-            match self.follow(&sub)? {
+            match self.follow(sub.as_ref())? {
                 Followed::Stopped => return Ok(()),
                 Followed::Gone => {
                     drop(sub);
+                    let place = conn.place();
                     drop(conn);
                     match self.segments.last() {
                         Some(seg) if self.in_segment => {
                             eprintln!(
-                                "arm-logger: armd on prefix `{prefix}` is gone: segment {} \
-                                 closed after seq {}; waiting for it to return",
+                                "arm-logger: armd on {place} is gone: segment {} closed after \
+                                 seq {}; waiting for it to return",
                                 seg.segment, seg.last_seq
                             );
                             self.send_batch()?;
                             self.send(ToWriter::EndSegment)?;
                         }
                         // Connected to a dead daemon's leftovers, and never got a sample.
-                        None if !self.args.wait => {
-                            return Err(ConnectError::NoDaemon { prefix }.into());
-                        }
+                        None if !self.args.wait => return Err(self.gone_unheard()),
                         _ => {}
                     }
                     self.in_segment = false;
@@ -322,7 +391,8 @@ impl Recorder<'_> {
 
     /// Connects, retrying every [`RETRY`] while no daemon runs (at the start only with
     /// `--wait`). `None` when stopped while waiting.
-    fn connect(&mut self) -> anyhow::Result<Option<(Connection, StateSubscriber)>> {
+    #[allow(clippy::type_complexity)]
+    fn connect(&mut self) -> anyhow::Result<Option<(Box<dyn Link>, Box<dyn StateFeed>)>> {
         let first = self.segments.is_empty();
         let mut waiting_said = false;
         let mut last_error = String::new();
@@ -330,31 +400,26 @@ impl Recorder<'_> {
             if self.stopping() {
                 return Ok(None);
             }
-            let attempt = Connection::connect(&self.args.prefix, CLIENT_NAME).and_then(|c| {
-                let sub = c.state_subscriber_with_buffer(self.args.buffer as usize)?;
-                Ok((c, sub))
-            });
-            match attempt {
+            match self.open() {
                 Ok(ports) => return Ok(Some(ports)),
-                Err(e @ ConnectError::NoDaemon { .. }) if first && !self.args.wait => {
-                    return Err(e.into())
-                }
-                Err(e) if first && !matches!(e, ConnectError::NoDaemon { .. }) => {
-                    return Err(e.into())
-                }
-                Err(ConnectError::NoDaemon { .. }) => {
+                Err(Refused {
+                    error,
+                    absent: true,
+                }) if first && !self.args.wait => return Err(error),
+                Err(Refused {
+                    error,
+                    absent: false,
+                }) if first => return Err(error),
+                Err(Refused { absent: true, .. }) => {
                     if first && !waiting_said {
-                        eprintln!(
-                            "arm-logger: waiting for armd on prefix `{}`",
-                            self.args.prefix
-                        );
+                        eprintln!("arm-logger: waiting for armd on {}", self.place);
                         waiting_said = true;
                     }
                 }
                 // While a daemon restarts its services may be half there: retry, and say
                 // why once.
-                Err(e) => {
-                    let e = e.to_string();
+                Err(Refused { error, .. }) => {
+                    let e = error.to_string();
                     if e != last_error {
                         eprintln!("arm-logger: {e} (retrying)");
                         last_error = e;
@@ -365,10 +430,68 @@ impl Recorder<'_> {
         }
     }
 
+    /// One attempt: the link and its state subscriber.
+    #[allow(clippy::type_complexity)]
+    fn open(&self) -> Result<(Box<dyn Link>, Box<dyn StateFeed>), Refused> {
+        let buffer = self.args.buffer as usize;
+        #[cfg(feature = "remote")]
+        if self.args.remote.remote.is_some() {
+            // A session that does not open: nothing answers at the endpoint (yet).
+            let conn = armd_remote::Remote::connect(&self.args.remote, CLIENT_NAME).map_err(
+                |e| match e {
+                    // A bad configuration is bad input, not a bridge that is not there yet.
+                    armd_client::ConnectError::RemoteConfig(m) => Refused {
+                        error: armd_client::exit::input_error(m).into(),
+                        absent: false,
+                    },
+                    e => Refused {
+                        error: e.into(),
+                        absent: true,
+                    },
+                },
+            )?;
+            let sub = conn.states(buffer).map_err(|e| Refused {
+                error: e.into(),
+                absent: false,
+            })?;
+            // The session opened, but no arm-zenoh serves this robot there (the bridge
+            // exits with its daemon and is restarted with the next one).
+            if !sub.has_publisher() {
+                return Err(Refused {
+                    error: anyhow!(
+                        "no arm-zenoh serves {} (is it running, with this --robot?)",
+                        self.place
+                    ),
+                    absent: true,
+                });
+            }
+            return Ok((Box::new(conn), sub));
+        }
+        let conn = Connection::connect(&self.args.prefix, CLIENT_NAME)?;
+        let sub = conn.states(buffer)?;
+        Ok((Box::new(conn), sub))
+    }
+
+    /// The daemon went away before its first sample (without `--wait`).
+    fn gone_unheard(&self) -> anyhow::Error {
+        if remote(self.args) {
+            anyhow!(
+                "arm-zenoh serving {} went away before the first state",
+                self.place
+            )
+        } else {
+            ConnectError::NoDaemon {
+                prefix: self.args.prefix.clone(),
+            }
+            .into()
+        }
+    }
+
     /// Drains the subscriber every poll until stopped or the daemon is gone.
-    fn follow(&mut self, sub: &StateSubscriber) -> anyhow::Result<Followed> {
+    fn follow(&mut self, sub: &dyn StateFeed) -> anyhow::Result<Followed> {
         let poll = Duration::from_millis(self.args.poll_ms);
-        let mut received: Vec<State> = Vec::with_capacity(sub.buffer_size());
+        // The most the daemon offers (armd: 256); a remote ring may hold more.
+        let mut received: Vec<State> = Vec::with_capacity((self.args.buffer as usize).min(1024));
         let mut next_poll = Instant::now();
         let mut last_sample = Instant::now();
         let mut last_check = Instant::now();
@@ -386,7 +509,7 @@ impl Recorder<'_> {
             // Decided before the drain, so that the last drain takes everything up to now.
             let stopping = self.stopping();
             received.clear();
-            sub.drain(|s| received.push(*s));
+            sub.drain(&mut |s| received.push(*s));
             for s in &received {
                 self.take(s)?;
             }

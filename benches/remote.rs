@@ -38,16 +38,6 @@ fn bin(name: &str) -> PathBuf {
     p
 }
 
-fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime writes the timespec it is given.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
-}
-
 fn pct(v: &mut [f64], p: f64) -> f64 {
     v.sort_by(f64::total_cmp);
     if v.is_empty() {
@@ -154,7 +144,7 @@ fn local_states(prefix: &str, secs: u64) -> (Vec<f64>, Vec<f64>) {
     let end = Instant::now() + Duration::from_secs(secs);
     while Instant::now() < end {
         sub.drain(|s: &State| {
-            lat.push((monotonic_ns().saturating_sub(s.t_ns)) as f64 / 1e3);
+            lat.push((armd::rt::clock::now_ns().saturating_sub(s.t_ns)) as f64 / 1e3);
             cpu.push(f64::from(s.cycle_cpu_ns) / 1e3);
         });
         std::thread::sleep(Duration::from_micros(20));
@@ -205,7 +195,7 @@ fn remote_subscribers(endpoint: &str, secs: u64) -> Vec<Remote> {
         let sub = s
             .declare_subscriber("armd/bench/state")
             .callback(move |sample| {
-                let now = monotonic_ns();
+                let now = armd::rt::clock::now_ns();
                 let b = sample.payload().to_bytes();
                 let seq = u64::from_le_bytes(b[0..8].try_into().unwrap());
                 let t_ns = u64::from_le_bytes(b[8..16].try_into().unwrap());

@@ -7,8 +7,8 @@ use crate::ros2::Ros2;
 use crate::ros2_traj::Trajectories;
 use crate::Args;
 use armd_client::{
-    command, release_control, Connection, DiagnosticsSubscriber, EventSubscriber, StateSubscriber,
-    TrajectoryPublisher,
+    command, release_control, Connection, DiagnosticsSubscriber, EventSubscriber, RequestError,
+    StateSubscriber, TrajectoryPublisher,
 };
 use armd_ipc_types::{Command, CommandCode, Diagnostics, Event, State, TrajectoryPoint};
 use armd_remote::wire::{self, Payload};
@@ -239,15 +239,13 @@ impl<'a> Bridge<'a> {
         while let Ok(Some(q)) = self.commands.try_recv() {
             let client = attachment_text(q.attachment());
             let answer = match decode_query(&q) {
-                Ok(cmd) => match self.conn.request(cmd, COMMAND_TIMEOUT) {
-                    Ok(reply) => {
-                        self.control.observe(&client, cmd.code, &reply);
-                        q.reply(q.key_expr().clone(), wire::encode(&reply))
-                            .encoding(wire::encoding::<armd_ipc_types::Reply>())
-                            .wait()
+                Ok(cmd) => {
+                    let result = self.conn.request(cmd, COMMAND_TIMEOUT);
+                    if let Ok(reply) = &result {
+                        self.control.observe(&client, cmd.code, reply);
                     }
-                    Err(e) => q.reply_err(format!("armd: {e}")).wait(),
-                },
+                    answer(&q, result)
+                }
                 Err(e) => q.reply_err(e).wait(),
             };
             if let Err(e) = answer {
@@ -265,13 +263,7 @@ impl<'a> Bridge<'a> {
         };
         while let Ok(Some(q)) = queries.try_recv() {
             let client = attachment_text(q.attachment());
-            let answer = match self.conn.request(command(code), COMMAND_TIMEOUT) {
-                Ok(reply) => q
-                    .reply(q.key_expr().clone(), wire::encode(&reply))
-                    .encoding(wire::encoding::<armd_ipc_types::Reply>())
-                    .wait(),
-                Err(e) => q.reply_err(format!("armd: {e}")).wait(),
-            };
+            let answer = answer(&q, self.conn.request(command(code), COMMAND_TIMEOUT));
             if code == CommandCode::EStop {
                 eprintln!("arm-zenoh: e-stop from {client}");
             }
@@ -326,6 +318,17 @@ impl<'a> Bridge<'a> {
             Ok(_) => eprintln!("arm-zenoh: released control ({why})"),
             Err(e) => eprintln!("arm-zenoh: could not release control ({why}): {e}"),
         }
+    }
+}
+
+/// The daemon's reply as one `Reply`, or its failure as a reply error.
+fn answer(q: &Query, result: Result<armd_ipc_types::Reply, RequestError>) -> zenoh::Result<()> {
+    match result {
+        Ok(reply) => q
+            .reply(q.key_expr().clone(), wire::encode(&reply))
+            .encoding(wire::encoding::<armd_ipc_types::Reply>())
+            .wait(),
+        Err(e) => q.reply_err(format!("armd: {e}")).wait(),
     }
 }
 

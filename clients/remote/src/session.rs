@@ -126,16 +126,7 @@ pub fn config(
             path: path.display().to_string(),
             detail: message(&e),
         })?,
-        None => {
-            let mut c = Config::default();
-            set(
-                &mut c,
-                "listen/endpoints",
-                &json_list(listen),
-                "listen endpoint",
-            )?;
-            c
-        }
+        None => Config::default(),
     };
     let mode = match role {
         Role::Peer => "\"peer\"",
@@ -148,7 +139,9 @@ pub fn config(
         "false",
         "scouting setting",
     )?;
-    if file.is_some() && !listen.is_empty() {
+    // Without a file, exactly `listen` (none for a client): Zenoh's default peer would
+    // listen on every interface. With one, `listen` replaces the file's list if given.
+    if file.is_none() || !listen.is_empty() {
         set(
             &mut c,
             "listen/endpoints",

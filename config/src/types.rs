@@ -316,6 +316,10 @@ impl Default for TrajectoryConfig {
 pub struct LimitsConfig {
     pub q_min_rad: PerJoint,
     pub q_max_rad: PerJoint,
+    /// Joint speed limits, rad/s. The defaults are the peak speed of the fastest motion the
+    /// torque limit allows over the largest accepted step (`daemon.max_step_rad`): a
+    /// bang-bang move at the model's worst-case acceleration, rounded up (docs/daemon.md,
+    /// "Speed limits"). A controller working as designed stays below them; a runaway does not.
     pub qd_max_rad_s: PerJoint,
     /// Deceleration that brings the arm to rest when a trajectory's buffer runs dry (or its
     /// holder lets go mid-trajectory), rad/s².
@@ -329,7 +333,7 @@ impl Default for LimitsConfig {
         Self {
             q_min_rad: [-3.0, -1.0, -2.5],
             q_max_rad: [3.0, 4.0, 2.5],
-            qd_max_rad_s: [10.0; 3],
+            qd_max_rad_s: [14.0, 15.0, 19.0],
             qdd_stop_rad_s2: [20.0; 3],
             safe_min_in: [0.0, -20.0, -5.0],
             safe_max_in: [20.0, 20.0, 20.0],

@@ -3,13 +3,17 @@
 //! Deterministic: the same inputs give the same samples. The controller uses `[model]`;
 //! the plant integrates `[plant.truth]` when there is one.
 //!
-//! A client session as the daemon sees one: a first cycle enables the arm and takes
-//! control (the trajectory's t = 0 is the cycle after it); with the law `off` the daemon
-//! stays disabled instead (the natural response, which the daemon does not supervise). A trajectory that stays put
+//! A client session as the daemon sees one: the first cycle (t = 0) enables the arm and
+//! takes control; with the law `off` the daemon stays disabled instead (the natural response, which the daemon does not supervise). A trajectory that stays put
 //! ([`Trajectory::duration`] 0, e.g. [`crate::traj::Hold`]) is the daemon's hold, reached
 //! from the start pose by its `step` commands (a step response); any other is streamed,
 //! one setpoint per period. What the daemon refuses or faults on ends the simulation with
 //! its reason ([`SimError`]), as it would end the live run.
+//!
+//! Sample k holds the state at t = k·period (the plant before cycle k) and what cycle k
+//! commanded for [t, t + period): sample 0 is the start pose. A step's steps are commands
+//! of the first cycle, so its torque acts from t = 0; a streamed trajectory starts at rest
+//! at `q0`, held in the first cycle, and is streamed from the second.
 
 use crate::control::ControlOutput;
 use crate::cycle::{ControlLoop, FixedHost, MemoryBus, Tick};
@@ -88,9 +92,11 @@ pub struct Simulation<T> {
     traj: T,
     /// Streamed (a setpoint per period), or the daemon's hold after the start's steps.
     stream: bool,
+    /// The law `off`: no session, the daemon stays disabled.
+    off: bool,
+    /// Where the arm starts, at rest.
+    q0: Joints,
     token: u64,
-    /// The daemon's refusal of the session's start, reported by the first step.
-    refused: Option<SimError>,
     kinematics: Kinematics,
     dt: f64,
     period_ns: u64,
@@ -100,9 +106,9 @@ pub struct Simulation<T> {
 impl<T: Trajectory> Simulation<T> {
     /// A simulation of `cfg`'s arm at rest at `q0`, controlled by `kind` along `traj`: the
     /// daemon's cycle gets `cfg` with `kind` as its law, the plant `cfg.plant` (its truth,
-    /// delay and quantisation included). Runs the session's first cycle (enable, take
-    /// control, and for a trajectory that stays put the steps to it); if the daemon
-    /// refuses one of those, the first [`Simulation::step`] says so.
+    /// delay and quantisation included). The session's commands (enable, take control, and
+    /// for a trajectory that stays put the steps to it) go with the first period; if the
+    /// daemon refuses one of them, the first [`Simulation::step`] says so.
     pub fn new(cfg: &Config, kind: ControllerKind, traj: T, q0: Joints) -> Self {
         let mut cfg = cfg.clone();
         // The law from the start, not selected by a command: a selection while enabled is
@@ -121,35 +127,32 @@ impl<T: Trajectory> Simulation<T> {
         // no limit faults: a disabled arm may be moved by hand), nothing streamed.
         let off = kind == ControllerKind::Off;
         let stream = !off && traj.duration() > 0.0;
-        let mut sim = Self {
+        Self {
             cycle: ControlLoop::new(&cfg, plant, q0, TOKEN_SEED),
             bus,
             traj,
             stream,
+            off,
+            q0,
             token: 0,
-            refused: None,
             kinematics: Kinematics::new(cfg.model.link_length_in),
             dt,
             period_ns: cfg.period_ns(),
             k: 0,
-        };
-        if !off {
-            sim.refused = sim.open_session(q0).err();
         }
-        sim
     }
 
-    /// The session's first cycle: enable, take control, and the steps to a target that
-    /// stays put.
-    fn open_session(&mut self, q0: Joints) -> Result<(), SimError> {
+    /// The session's commands, sent in the first period: enable, take control, and the
+    /// steps to a target that stays put. Allocates (once, before the steady periods).
+    fn session_script(&self) -> Result<Vec<(&'static str, Command)>, SimError> {
         let mut script = vec![
             ("enable", command(CommandCode::Enable, 0)),
-            ("take-control", command(CommandCode::TakeControl, 0)),
+            ("take-control", take_control()),
         ];
         if !self.stream {
             let target = self.traj.sample(0.0)?.q;
             for j in 0..3 {
-                let size = target[j] - q0[j];
+                let size = target[j] - self.q0[j];
                 if size != 0.0 {
                     // Take-control runs first in this cycle and grants the seed's token.
                     let mut c = command(CommandCode::Step, TOKEN_SEED);
@@ -159,14 +162,11 @@ impl<T: Trajectory> Simulation<T> {
                 }
             }
         }
-        for (_, c) in &script {
-            self.bus.send_command(*c);
-        }
-        self.cycle.cycle(
-            &mut self.bus,
-            &FixedHost::default(),
-            &Tick::on_time(1, self.period_ns),
-        );
+        Ok(script)
+    }
+
+    /// The daemon's replies to the session's commands: the first refusal, else the token.
+    fn check_session(&mut self, script: &[(&'static str, Command)]) -> Result<(), SimError> {
         for ((name, _), reply) in script.iter().zip(&self.bus.replies) {
             if reply.status != ReplyStatus::Ok.code() {
                 return Err(SimError::Refused {
@@ -176,7 +176,6 @@ impl<T: Trajectory> Simulation<T> {
             }
         }
         self.token = self.bus.replies[1].token;
-        self.drain();
         Ok(())
     }
 
@@ -190,29 +189,46 @@ impl<T: Trajectory> Simulation<T> {
         self.cycle.plant()
     }
 
-    /// One control period: the trajectory's setpoint (when streamed) through the daemon's
-    /// cycle (read → estimate → supervise → control → write; the plant advances). Real-time
-    /// safe: allocates nothing once the first period has run.
+    /// One control period: the cycle's input for it (the session's commands in the first,
+    /// else the trajectory's setpoint when streamed) through the daemon's cycle (read →
+    /// estimate → supervise → control → write; the plant advances). The sample holds the
+    /// state at the period's start and the torque applied over it. Real-time safe:
+    /// allocates nothing once the first period has run.
     pub fn step(&mut self) -> Result<Sample, SimError> {
-        if let Some(e) = self.refused.take() {
-            return Err(e);
-        }
         let t_s = self.k as f64 * self.dt;
         let q = self.plant().q();
         let rejected_before = self.cycle.supervisor().counters.setpoints_rejected;
-        if self.stream {
+        let script = if self.k == 0 && !self.off {
+            let script = self.session_script()?;
+            for (_, c) in &script {
+                self.bus.send_command(*c);
+            }
+            Some(script)
+        } else {
+            None
+        };
+        // The first period holds the start pose (the daemon takes setpoints only from the
+        // holder, which the session becomes in that period); a trajectory starts at rest
+        // there, so the stream begins with the second.
+        if self.stream && self.k > 0 {
             let des = self.traj.sample(t_s)?;
             self.bus.send_setpoint(armd_ipc_types::Setpoint {
                 token: self.token,
-                seq: self.k + 1,
+                seq: self.k,
                 q: des.q.into(),
                 qd: des.qd.into(),
                 qdd: des.qdd.into(),
             });
         }
-        let tick = Tick::on_time(self.k + 2, self.period_ns);
+        let tick = Tick::on_time(self.k + 1, self.period_ns);
         self.cycle
             .cycle(&mut self.bus, &FixedHost::default(), &tick);
+        if let Some(script) = script {
+            if let Err(e) = self.check_session(&script) {
+                self.drain();
+                return Err(e);
+            }
+        }
         let q_meas = self.bus.states.last().map_or(q, |s| Joints::from(s.q));
         self.drain();
         // A fault first: it also rejects the setpoints that follow it (wrong mode).
@@ -250,6 +266,14 @@ impl<T: Trajectory> Simulation<T> {
         self.bus.events.clear();
         self.bus.diagnostics.clear();
         self.bus.replies.clear();
+    }
+}
+
+/// The session's take-control, as a client in this process sends it.
+fn take_control() -> Command {
+    Command {
+        pid: std::process::id(),
+        ..command(CommandCode::TakeControl, 0)
     }
 }
 

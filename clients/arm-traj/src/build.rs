@@ -218,8 +218,9 @@ fn with_derivatives<T: Trajectory + 'static>(traj: T, cfg: &Config) -> Box<dyn T
 /// A step from `from` to `to` starting at t = 0, as steep as the daemon accepts: every
 /// point of a buffered trajectory, and the path between points, must keep within the speed
 /// limits, so the step is the rest-to-rest quintic 10u³ − 15u⁴ + 6u⁵ whose peak speed
-/// (1.875·Δq/T) is 80 % of the lowest joint speed limit (about 0.12 s for 0.5 rad at the
-/// defaults, beside the controller's ~70 ms rise time). `armctl step` is a true step.
+/// (1.875·Δq/T) is 80 % of the joint's speed limit, for the joint that needs the longest
+/// (about 0.08 s for 0.5 rad on joint 2 at the defaults, beside the controller's ~70 ms
+/// rise time). `armctl step` is a true step.
 #[derive(Debug, Clone, Copy)]
 pub struct Step {
     from: Joints,
@@ -230,13 +231,10 @@ pub struct Step {
 
 impl Step {
     pub fn new(from: Joints, to: Joints, duration_s: f64, cfg: &Config) -> Self {
-        let speed = 0.8
-            * cfg
-                .limits
-                .qd_max_rad_s
-                .iter()
-                .fold(f64::MAX, |m, &v| m.min(v));
-        let ramp_s = (1.875 * (to - from).amax() / speed).max(cfg.period_s());
+        // Each joint's own limit: the slowest joint to reach 80 % of it sets the ramp.
+        let ramp_s = (0..3)
+            .map(|j| 1.875 * (to[j] - from[j]).abs() / (0.8 * cfg.limits.qd_max_rad_s[j]))
+            .fold(cfg.period_s(), f64::max);
         Self {
             from,
             to,

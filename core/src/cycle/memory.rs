@@ -31,9 +31,13 @@ pub struct MemoryBus {
 }
 
 impl MemoryBus {
-    /// An empty bus.
+    /// An empty bus, with room for a full setpoint queue (bounded, so a stream never
+    /// allocates, from its first setpoint on).
     pub fn new() -> Self {
-        Self::default()
+        Self {
+            setpoints: VecDeque::with_capacity(SETPOINT_QUEUE),
+            ..Self::default()
+        }
     }
 
     /// A setpoint for the next cycle; the oldest is dropped when [`SETPOINT_QUEUE`] are

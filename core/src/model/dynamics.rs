@@ -241,4 +241,47 @@ mod tests {
         );
         assert!(a.norm() < 1e-14);
     }
+
+    #[test]
+    fn the_shipped_speed_limits_are_the_torque_limits_bang_bang_peak_over_the_largest_step() {
+        // docs/daemon.md, "Speed limits": from rest, at the torque limit, the fastest motion
+        // over a step of size s peaks at √(a·s) (accelerate half way, brake half way), with
+        // a the largest |θ̈| any pose and torque within the limits give (gravity included).
+        // The defaults are that, rounded up to the next whole rad/s.
+        let cfg = armd_config::Config::default();
+        let m = ArmModel::from_config(&cfg.model);
+        let tau_max = cfg.controller.tau_max_nm;
+        let mut a_max = [0.0f64; 3];
+        let n = 120;
+        for i in 0..=n {
+            for k in 0..=n {
+                let q2 = cfg.limits.q_min_rad[1]
+                    + (cfg.limits.q_max_rad[1] - cfg.limits.q_min_rad[1]) * i as f64 / n as f64;
+                let q3 = cfg.limits.q_min_rad[2]
+                    + (cfg.limits.q_max_rad[2] - cfg.limits.q_min_rad[2]) * k as f64 / n as f64;
+                let q = Joints::new(0.0, q2, q3);
+                for signs in 0..8 {
+                    let sign = |b: u32| if signs & (1 << b) != 0 { 1.0 } else { -1.0 };
+                    let tau = Joints::new(
+                        sign(0) * tau_max[0],
+                        sign(1) * tau_max[1],
+                        sign(2) * tau_max[2],
+                    );
+                    let a = m.forward(&q, &Joints::zeros(), &tau);
+                    for (best, a) in a_max.iter_mut().zip(a.iter()) {
+                        *best = best.max(a.abs());
+                    }
+                }
+            }
+        }
+        for (j, (a, limit)) in a_max.iter().zip(cfg.limits.qd_max_rad_s).enumerate() {
+            let peak = (a * cfg.daemon.max_step_rad).sqrt();
+            assert_eq!(
+                limit,
+                peak.ceil(),
+                "joint {}: a_max {a} rad/s², peak {peak} rad/s",
+                j + 1
+            );
+        }
+    }
 }

@@ -102,7 +102,7 @@ fn bad_setpoints_are_rejected_counted_and_ignored() {
         assert_eq!(s.offer_setpoint(1, &bad), Err(why));
     }
     let mut fast = sp(token, 6, ok);
-    fast.setpoint.qd[1] = 11.0;
+    fast.setpoint.qd[1] = Config::default().limits.qd_max_rad_s[1] + 1.0;
     assert_eq!(
         s.offer_setpoint(1, &fast),
         Err(SetpointRejection::OverSpeed)
@@ -124,6 +124,40 @@ fn setpoints_need_an_enabled_daemon() {
         s.offer_setpoint(0, &sp(token, 1, pose())),
         Err(SetpointRejection::WrongMode)
     );
+}
+
+#[test]
+fn take_control_needs_a_live_pid_and_leaves_control_free_otherwise() {
+    // pid 0 used to be granted: every view then showed nobody in control while everyone
+    // else was refused.
+    let mut s = sup();
+    assert_eq!(
+        s.take_control(0, [0; 32], 0, |_| true),
+        Err(Refusal::PidMissing)
+    );
+    assert_eq!(
+        s.take_control(0, [0; 32], 4242, |pid| pid != 4242),
+        Err(Refusal::PidNotRunning)
+    );
+    assert!(s.holder().is_none());
+    assert_eq!(s.take_control(0, [0; 32], 7, |_| true).map(|_| ()), Ok(()));
+    assert!(Refusal::PidMissing.reason().contains("pid"));
+}
+
+#[test]
+fn the_holders_tokenless_command_is_told_its_token_is_missing() {
+    // The holder is pid 100.
+    let (mut s, token) = enabled_with_control();
+    let err = s.authorize(1, 0, 100, |_| true).unwrap_err();
+    assert_eq!(err, Refusal::TokenMissing);
+    assert!(err.reason().contains("no token"), "{}", err.reason());
+    // Another process, or a wrong token: control is held by another client.
+    assert_eq!(s.authorize(1, 0, 200, |_| true), Err(Refusal::HolderOnly));
+    assert_eq!(
+        s.authorize(1, token + 2, 100, |_| true),
+        Err(Refusal::HolderOnly)
+    );
+    assert_eq!(s.authorize(1, token, 100, |_| true), Ok(()));
 }
 
 #[test]
@@ -246,7 +280,9 @@ fn an_old_sequence_number_stays_rejected_after_the_stream_timed_out_into_hold() 
     s.offer_setpoint(62 * MS, &sp(token, 11, q1)).unwrap();
     assert_eq!(s.mode(), Mode::Tracking);
     // A new holder starts its own numbering.
-    let token = s.take_control(63 * MS, [0; 32], 101, |_| false).unwrap();
+    let token = s
+        .take_control(63 * MS, [0; 32], 101, |pid| pid == 101)
+        .unwrap();
     s.offer_setpoint(64 * MS, &sp(token, 1, q1)).unwrap();
 }
 
@@ -294,27 +330,31 @@ fn a_latched_e_stop_refuses_everything_that_would_change_the_arm() {
 #[test]
 fn while_control_is_held_only_the_holders_token_authorizes() {
     let (mut s, token) = enabled_with_control();
-    let held = s.authorize(1, token + 2, |_| true);
+    let held = s.authorize(1, token + 2, 200, |_| true);
     assert_eq!(held.unwrap_err().status(), ReplyStatus::ControlHeld);
     assert_eq!(
-        s.authorize(1, 0, |_| true).unwrap_err().status(),
+        s.authorize(1, 0, 200, |_| true).unwrap_err().status(),
         ReplyStatus::ControlHeld
     );
-    assert_eq!(s.authorize(1, token, |_| true), Ok(()));
+    assert_eq!(s.authorize(1, token, 100, |_| true), Ok(()));
     assert_eq!(
         s.holder().unwrap().token,
         token,
         "refusals leave the holder"
     );
     s.release_control(2, token).unwrap();
-    assert_eq!(s.authorize(3, 0, |_| true), Ok(()), "nobody holds control");
+    assert_eq!(
+        s.authorize(3, 0, 200, |_| true),
+        Ok(()),
+        "nobody holds control"
+    );
 }
 
 #[test]
 fn a_dead_holder_is_released_by_the_next_command() {
     let (mut s, _) = enabled_with_control();
     while s.events.pop().is_some() {}
-    assert_eq!(s.authorize(5, 0, |pid| pid != 100), Ok(()));
+    assert_eq!(s.authorize(5, 0, 200, |pid| pid != 100), Ok(()));
     assert!(s.holder().is_none());
     let e = s.events.pop().unwrap();
     assert_eq!((e.kind, e.detail), (EventKind::ControlReleased, 100));

@@ -192,7 +192,13 @@ fn every_bad_point_is_refused_with_its_reason_and_the_motion_never_changes() {
         (6, at(6, &|p| p.t_ns = MS / 2), Why::Late),
         (7, at(7, &|p| p.t_ns -= 10 * MS), Why::TimeOrder),
         (8, at(8, &|p| p.q[2] = 2.6), Why::OutsideJointLimits),
-        (9, at(9, &|p| p.qd[0] = 11.0), Why::OverSpeed),
+        (
+            9,
+            at(9, &|p| {
+                p.qd[0] = Config::default().limits.qd_max_rad_s[0] + 1.0
+            }),
+            Why::OverSpeed,
+        ),
         (
             10,
             at(10, &|p| p.flags = point_flag::LAST),
@@ -261,7 +267,8 @@ fn taking_control_mid_trajectory_brings_the_arm_to_rest_without_a_jump() {
         s.offer_point(MS, p).unwrap();
     }
     let before = s.desired(300 * MS).unwrap();
-    s.take_control(300 * MS, [0; 32], 200, |_| false).unwrap();
+    s.take_control(300 * MS, [0; 32], 200, |pid| pid == 200)
+        .unwrap();
     let after = s.desired(301 * MS).unwrap();
     assert!((after.q - before.q).amax() < 0.003 && (after.qd - before.qd).amax() < 0.05);
     let mut ms = 301;

@@ -338,3 +338,40 @@ fn check_config_validates_and_names_the_key() {
         "{err}"
     );
 }
+
+#[test]
+fn the_daemon_selecting_flags_go_before_or_after_the_subcommand() {
+    let armd = Armd::start("e2e_global", &[]);
+    let before = Command::new(bin("armctl"))
+        .args([
+            "--prefix",
+            &armd.prefix,
+            "--timeout-ms",
+            "2000",
+            "status",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    ok(&before);
+    let after = armd.armctl("status", &["--json"]);
+    ok(&after);
+    let mode = |o: &std::process::Output| -> serde_json::Value {
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()["mode"].clone()
+    };
+    assert_eq!(mode(&before), mode(&after));
+    // A prefix that names no daemon is said so, wherever the flag stands.
+    let none = Command::new(bin("armctl"))
+        .args(["--prefix", "t_nobody/", "enable"])
+        .output()
+        .unwrap();
+    assert_eq!(none.status.code(), Some(1));
+    assert!(stderr(&none).contains("t_nobody/"), "{}", stderr(&none));
+    // Offline subcommands refuse them by name instead of ignoring them.
+    let ik = Command::new(bin("armctl"))
+        .args(["--prefix", &armd.prefix, "ik", "13.5", "0", "8"])
+        .output()
+        .unwrap();
+    assert_eq!(ik.status.code(), Some(2));
+    assert!(stderr(&ik).contains("--prefix does not apply to `armctl ik`"));
+}

@@ -144,6 +144,9 @@ pub struct Cli {
     #[cfg(feature = "remote")]
     #[command(flatten)]
     pub remote: armd_remote::RemoteArgs,
+    /// Which local daemon: before or after the subcommand.
+    #[command(flatten)]
+    pub daemon: DaemonFlags,
     #[command(subcommand)]
     pub command: Command,
 }
@@ -182,7 +185,7 @@ pub enum Command {
     /// The daemon's mode, controller, faults, control holder and gains, and one state
     /// sample.
     Status {
-        #[command(flatten)]
+        #[arg(skip)]
         daemon: DaemonArgs,
         /// Print one JSON object.
         #[arg(long)]
@@ -190,34 +193,34 @@ pub enum Command {
     },
     /// Disabled → hold at the current pose.
     Enable {
-        #[command(flatten)]
+        #[arg(skip)]
         daemon: DaemonArgs,
     },
     /// Zero torque (from any mode but faulted and e-stopped).
     Disable {
-        #[command(flatten)]
+        #[arg(skip)]
         daemon: DaemonArgs,
     },
     /// Emergency stop: zero torque, latched until `reset`.
     Estop {
-        #[command(flatten)]
+        #[arg(skip)]
         daemon: DaemonArgs,
     },
     /// Faulted or e-stopped → disabled.
     Reset {
-        #[command(flatten)]
+        #[arg(skip)]
         daemon: DaemonArgs,
     },
     /// Hold the current desired pose.
     Hold {
-        #[command(flatten)]
+        #[arg(skip)]
         daemon: DaemonArgs,
     },
     /// Move to a joint or Cartesian target along the daemon's interpolation.
     Move(MoveArgs),
     /// Select the control law.
     Controller {
-        #[command(flatten)]
+        #[arg(skip)]
         daemon: DaemonArgs,
         /// off, pd, pid, pid-ff, model-ff or ctc.
         #[arg(value_name = "NAME", value_parser = parse_controller)]
@@ -283,7 +286,7 @@ pub struct IdentifyArgs {
 
 #[derive(Debug, clap::Args)]
 pub struct DemoArgs {
-    #[command(flatten)]
+    #[arg(skip)]
     pub daemon: DaemonArgs,
     /// Directory for the recordings and plots (default: the current directory).
     #[arg(long, value_name = "DIR")]
@@ -292,7 +295,7 @@ pub struct DemoArgs {
 
 #[derive(Debug, clap::Args)]
 pub struct StepArgs {
-    #[command(flatten)]
+    #[arg(skip)]
     pub daemon: DaemonArgs,
     /// Joint to step, 1 to 3.
     #[arg(long, value_parser = clap::value_parser!(u8).range(1..=3), value_name = "N")]
@@ -339,26 +342,124 @@ pub struct PlotArgs {
     pub out: PathBuf,
 }
 
-/// Where to find the daemon, shared by every subcommand that talks to it.
+/// The flags that select the daemon, global like `--remote`: `armctl --prefix P status`
+/// and `armctl status --prefix P` are the same. Offline subcommands refuse them by name.
 #[derive(Debug, Clone, clap::Args)]
-pub struct DaemonArgs {
+pub struct DaemonFlags {
     /// Service prefix of the daemon ($ARMD_PREFIX sets the default).
-    #[arg(long, value_name = "P", default_value_t = armd_client::default_prefix())]
-    pub prefix: String,
-    /// How long to wait for the daemon's reply (and for a state sample), ms.
+    #[arg(long, value_name = "P", global = true)]
+    pub prefix: Option<String>,
+    /// How long to wait for the daemon's reply (and for a state sample), ms [default: 1000].
     #[arg(
         long,
         value_name = "MS",
-        default_value_t = 1000,
+        global = true,
         value_parser = clap::value_parser!(u64).range(1..)
     )]
+    pub timeout_ms: Option<u64>,
+}
+
+impl DaemonFlags {
+    /// Whether either flag was given.
+    pub fn given(&self) -> bool {
+        self.prefix.is_some() || self.timeout_ms.is_some()
+    }
+}
+
+/// Where to find the daemon, shared by every subcommand that talks to it: the global
+/// [`DaemonFlags`] with their defaults filled in ([`Command::daemon_mut`]).
+#[derive(Debug, Clone)]
+pub struct DaemonArgs {
+    pub prefix: String,
     pub timeout_ms: u64,
+}
+
+impl Default for DaemonArgs {
+    fn default() -> Self {
+        Self {
+            prefix: armd_client::default_prefix(),
+            timeout_ms: 1000,
+        }
+    }
+}
+
+impl DaemonArgs {
+    pub fn from_flags(f: &DaemonFlags) -> Self {
+        let d = Self::default();
+        Self {
+            prefix: f.prefix.clone().unwrap_or(d.prefix),
+            timeout_ms: f.timeout_ms.unwrap_or(d.timeout_ms),
+        }
+    }
+}
+
+impl Command {
+    /// The subcommand's name, as typed.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Command::Ik { .. } => "ik",
+            Command::Fk { .. } => "fk",
+            Command::Sim(_) => "sim",
+            Command::Status { .. } => "status",
+            Command::Enable { .. } => "enable",
+            Command::Disable { .. } => "disable",
+            Command::Estop { .. } => "estop",
+            Command::Reset { .. } => "reset",
+            Command::Hold { .. } => "hold",
+            Command::Move(_) => "move",
+            Command::Controller { .. } => "controller",
+            Command::Gains(_) => "gains",
+            Command::Watch(_) => "watch",
+            Command::Step(_) => "step",
+            Command::Plot(_) => "plot",
+            Command::Record { .. } => "record",
+            Command::Completions { .. } => "completions",
+            Command::Man => "man",
+            Command::Demo(_) => "demo",
+            Command::Identify(_) => "identify",
+        }
+    }
+
+    /// Whether the subcommand needs no running daemon (`record` runs arm-logger, which
+    /// does).
+    pub fn is_offline(&self) -> bool {
+        matches!(
+            self,
+            Command::Ik { .. }
+                | Command::Fk { .. }
+                | Command::Sim(_)
+                | Command::Plot(_)
+                | Command::Record { .. }
+                | Command::Completions { .. }
+                | Command::Man
+                | Command::Identify(_)
+        )
+    }
+
+    /// The daemon this subcommand talks to; `None` for the offline ones.
+    pub fn daemon_mut(&mut self) -> Option<&mut DaemonArgs> {
+        match self {
+            Command::Status { daemon, .. }
+            | Command::Enable { daemon }
+            | Command::Disable { daemon }
+            | Command::Estop { daemon }
+            | Command::Reset { daemon }
+            | Command::Hold { daemon }
+            | Command::Controller { daemon, .. } => Some(daemon),
+            Command::Move(a) => Some(&mut a.daemon),
+            Command::Gains(a) => Some(&mut a.daemon),
+            Command::Watch(a) => Some(&mut a.daemon),
+            Command::Step(a) => Some(&mut a.daemon),
+            Command::Demo(a) => Some(&mut a.daemon),
+            _ => None,
+        }
+    }
 }
 
 #[derive(Debug, clap::Args)]
 #[command(group(clap::ArgGroup::new("target").required(true).args(["joint", "xyz"])))]
 pub struct MoveArgs {
-    #[command(flatten)]
+    #[arg(skip)]
     pub daemon: DaemonArgs,
     /// Target joint angles, rad.
     #[arg(long, value_name = "A,B,C", value_parser = args::triple, allow_hyphen_values = true)]
@@ -378,7 +479,7 @@ pub struct MoveArgs {
 #[derive(Debug, clap::Args)]
 #[command(group(clap::ArgGroup::new("gain").required(true).multiple(true).args(["kp", "kd", "ki"])))]
 pub struct GainsArgs {
-    #[command(flatten)]
+    #[arg(skip)]
     pub daemon: DaemonArgs,
     #[command(flatten)]
     pub gains: GainFlags,
@@ -412,7 +513,7 @@ impl GainFlags {
 
 #[derive(Debug, clap::Args)]
 pub struct WatchArgs {
-    #[command(flatten)]
+    #[arg(skip)]
     pub daemon: DaemonArgs,
     /// Lines per second.
     #[arg(long, value_name = "HZ", value_parser = args::positive, default_value_t = 10.0)]

@@ -62,8 +62,8 @@ pub trait Host {
     fn now_ns(&self) -> u64;
     /// The calling thread's CPU time, ns (the cycle's CPU time).
     fn thread_cpu_ns(&self) -> u64;
-    /// Whether the client process `pid` that holds control still exists: a dead holder is
-    /// released by the next command refused for it.
+    /// Whether the client process `pid` still exists: a dead holder is released by the
+    /// next command without its token (which then runs), and take-control needs a live pid.
     fn peer_alive(&self, pid: u32) -> bool;
 }
 

@@ -74,7 +74,7 @@ impl<P: Plant> ControlLoop<P> {
         let alive = |pid| host.peer_alive(pid);
         let v = &cmd.values;
         if changes_the_arm(code) {
-            self.sup.authorize(t, cmd.token, alive)?;
+            self.sup.authorize(t, cmd.token, cmd.pid, alive)?;
         }
         let from = self.motion_start();
         match code {

@@ -255,3 +255,30 @@ fn the_same_script_through_the_memory_bus_gives_bit_identical_states_twice() {
         assert_eq!(format!("{a:?}"), format!("{b:?}"));
     }
 }
+
+#[test]
+fn take_control_under_pid_0_or_a_dead_pid_is_refused_and_leaves_control_free() {
+    // The README's raw-client example without `pid` used to lock everyone out while every
+    // reply said `holder_pid = 0`.
+    let mut d = daemon();
+    let host = FixedHost { dead: vec![4242] };
+    for pid in [0, 4242] {
+        let take = Command {
+            pid,
+            ..command(CommandCode::TakeControl, 0)
+        };
+        let reply = d.dispatch(&take, 1, &host);
+        assert_eq!(reply.status, ReplyStatus::BadValue.code(), "pid {pid}");
+        let why = armd_ipc_types::text_str(&reply.message);
+        assert!(why.contains("pid"), "pid {pid}: {why}");
+        assert!(d.supervisor().holder().is_none(), "pid {pid}");
+    }
+    // Anyone may still take control.
+    let reply = d.dispatch(&command(CommandCode::TakeControl, 0), 2, &host);
+    assert_eq!(reply.status, ReplyStatus::Ok.code());
+    // The holder's own command without its token is told that the token is missing.
+    let reply = d.dispatch(&command(CommandCode::Enable, 0), 3, &host);
+    assert_eq!(reply.status, ReplyStatus::NotInControl.code());
+    let why = armd_ipc_types::text_str(&reply.message);
+    assert!(why.contains("no token"), "{why}");
+}

@@ -47,6 +47,9 @@ refusals! {
     ControlHeld => ControlHeld, "control is held by another client";
     HolderOnly => ControlHeld, "only the holder's commands are accepted (e-stop always is)";
     NotInControl => NotInControl, "this token does not hold control";
+    TokenMissing => NotInControl, "control is held and this command carries no token: send the token take-control returned (e-stop needs none)";
+    PidMissing => BadValue, "take-control needs the caller's process id in `pid` (0 is no process)";
+    PidNotRunning => BadValue, "take-control's `pid` is not a running process: give the caller's own";
     TargetNotFinite => BadValue, "target is not finite";
     Unreachable => Unreachable, "target is out of the arm's reach";
     TargetOutsideSafeVolume => OutsideLimits, "target is outside the Cartesian safe volume";

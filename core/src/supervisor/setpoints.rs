@@ -100,7 +100,9 @@ impl Supervisor {
     }
 
     /// Grants control to a client unless a live one holds it. `alive(pid)` tells whether
-    /// the holder's process still exists, so a killed client never blocks the next.
+    /// a process still exists, so a killed client never blocks the next. The caller's
+    /// `pid` must be a live process: control held under pid 0 or a dead pid would be
+    /// shown as held by nobody, yet refuse everyone until the next command noticed.
     pub fn take_control(
         &mut self,
         now_ns: u64,
@@ -108,6 +110,12 @@ impl Supervisor {
         pid: u32,
         alive: impl Fn(u32) -> bool,
     ) -> Result<u64, Refusal> {
+        if pid == 0 {
+            return Err(Refusal::PidMissing);
+        }
+        if !alive(pid) {
+            return Err(Refusal::PidNotRunning);
+        }
         if let Some(h) = self.holder {
             if h.pid != pid && alive(h.pid) {
                 return Err(Refusal::ControlHeld);
@@ -129,11 +137,14 @@ impl Supervisor {
     /// Whether a command that changes the motion, the controller, the gains or the mode may
     /// run: always when nobody holds control or when it carries the holder's token. A
     /// holder whose process is gone is released first (as `take_control` does), so a killed
-    /// client never locks the arm. E-stop and status do not come through here.
+    /// client never locks the arm. E-stop and status do not come through here. The
+    /// holder's own process (`pid`) sending no token is told that the token is missing:
+    /// control is not "held by another client" for it.
     pub fn authorize(
         &mut self,
         now_ns: u64,
         token: u64,
+        pid: u32,
         alive: impl Fn(u32) -> bool,
     ) -> Result<(), Refusal> {
         let Some(h) = self.holder else {
@@ -143,7 +154,11 @@ impl Supervisor {
             return Ok(());
         }
         if alive(h.pid) {
-            return Err(Refusal::HolderOnly);
+            return Err(if token == 0 && pid == h.pid {
+                Refusal::TokenMissing
+            } else {
+                Refusal::HolderOnly
+            });
         }
         self.release_control(now_ns, h.token)
     }

@@ -13,7 +13,7 @@ mod timing;
 mod tools;
 mod watch;
 
-use crate::cli::{Cli, Command};
+use crate::cli::{Cli, Command, DaemonArgs};
 use armd_ipc_types::CommandCode;
 
 pub use armd_client::exit::exit_code;
@@ -23,9 +23,10 @@ pub fn input_error(e: impl std::fmt::Display) -> anyhow::Error {
     armd_client::exit::input_error(e).into()
 }
 
-pub fn run(cli: Cli) -> anyhow::Result<()> {
+pub fn run(mut cli: Cli) -> anyhow::Result<()> {
     #[cfg(feature = "remote")]
     remote_options(&cli)?;
+    daemon_options(&mut cli)?;
     match cli.command {
         Command::Ik { x, y, z, json } => kin::ik([x, y, z], json),
         Command::Fk { q1, q2, q3, json } => kin::fk([q1, q2, q3], json),
@@ -50,22 +51,44 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     }
 }
 
+/// Hands `--prefix` and `--timeout-ms`, wherever they were given, to the subcommand that
+/// talks to a daemon, and refuses them by name where they would be silently ignored.
+fn daemon_options(cli: &mut Cli) -> anyhow::Result<()> {
+    let flags = cli.daemon.clone();
+    // `armctl --prefix P record …` records that daemon: arm-logger takes the same flag.
+    if let (Command::Record { args }, Some(prefix), None) =
+        (&mut cli.command, &flags.prefix, flags.timeout_ms)
+    {
+        args.splice(0..0, ["--prefix".to_string(), prefix.clone()]);
+        return Ok(());
+    }
+    match cli.command.daemon_mut() {
+        Some(d) => *d = DaemonArgs::from_flags(&flags),
+        None if flags.given() => {
+            let flag = if flags.prefix.is_some() {
+                "--prefix"
+            } else {
+                "--timeout-ms"
+            };
+            return Err(input_error(format!(
+                "{flag} does not apply to `armctl {}`, which does not talk to a running daemon",
+                cli.command.name()
+            )));
+        }
+        None => {}
+    }
+    Ok(())
+}
+
 /// Keeps `--remote` for the subcommands that talk to a running daemon, and refuses it,
 /// by name, where it would be silently ignored.
 #[cfg(feature = "remote")]
 fn remote_options(cli: &Cli) -> anyhow::Result<()> {
     if cli.remote.remote.is_some() {
+        // Demo starts a local daemon when none runs: not one over the network.
         let offline = match &cli.command {
-            Command::Ik { .. } => Some("ik"),
-            Command::Fk { .. } => Some("fk"),
-            Command::Sim(_) => Some("sim"),
-            Command::Plot(_) => Some("plot"),
-            Command::Record { .. } => Some("record"),
-            Command::Completions { .. } => Some("completions"),
-            Command::Man => Some("man"),
-            Command::Demo(_) => Some("demo"),
-            Command::Identify(_) => Some("identify"),
-            _ => None,
+            c @ Command::Demo(_) => Some(c.name()),
+            c => c.is_offline().then(|| c.name()),
         };
         if let Some(name) = offline {
             return Err(input_error(format!(

@@ -48,6 +48,29 @@ fn python_reads_mcap() -> bool {
         .is_ok_and(|o| o.status.success())
 }
 
+/// Messages of an MCAP file as the MCAP project's Python reader yields them through its
+/// indexed path (`make_reader(f).iter_messages()`), which needs a footer; `None` without
+/// the package (outside CI, where it fails instead).
+fn indexed_reader_messages(path: &Path) -> Option<usize> {
+    if !python_reads_mcap() {
+        assert!(
+            std::env::var_os("ARMD_REQUIRE_PYTHON").is_none(),
+            "the Python `mcap` package is missing (clients/python/requirements.txt)"
+        );
+        return None;
+    }
+    let script = "import sys\nfrom mcap.reader import make_reader\n\
+                  with open(sys.argv[1], 'rb') as f:\n    \
+                  print(sum(1 for _ in make_reader(f).iter_messages()))";
+    let out = Command::new("python3")
+        .args(["-c", script])
+        .arg(path)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}: {}", path.display(), stderr(&out));
+    Some(stdout(&out).trim().parse().unwrap())
+}
+
 /// Every sample the logger received is written, left out by `--rate-hz`, or counted as
 /// unwritten, and every segment's gaps are exact.
 fn assert_accounts_add_up(summary: &Value) {
@@ -429,6 +452,39 @@ exit "$rc""#;
         rows_total += rows.len() as u64;
     }
     assert_eq!(rows_total, summary["samples"].as_u64().unwrap());
+    // Every file the logger left, listed or not, is a readable part: no empty files (parts
+    // that never got a sample are removed, their reserve pages too), every CSV inspects,
+    // and every MCAP file, the one cut at the full disk included, has its footer: the MCAP
+    // project's indexed reader reads all its messages, as many as its CSV has rows.
+    let listed = files(&summary);
+    for entry in std::fs::read_dir(&kept).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        // The test's own file, and retention's manifest (docs: arm-logger's README).
+        if name == "pid" || name == ".arm-logger-parts" {
+            continue;
+        }
+        assert!(
+            listed.iter().any(|f| f.file_name() == path.file_name()),
+            "{name} was left but is not in the summary"
+        );
+        assert!(
+            std::fs::metadata(&path).unwrap().len() > 0,
+            "{name} is empty"
+        );
+        if name.ends_with(".mcap") {
+            let text = std::fs::read_to_string(path.with_extension("csv")).unwrap();
+            let rows = read_csv(&text).1.len();
+            if let Some(n) = indexed_reader_messages(&path) {
+                assert_eq!(
+                    n, rows,
+                    "{name}: the MCAP reader's messages vs its CSV rows"
+                );
+            }
+        } else {
+            inspect(&path, false);
+        }
+    }
     // The daemon never noticed: still running, no fault.
     let status = armd.armctl("status", &["--json"]);
     assert!(status.status.success(), "{}", stderr(&status));

@@ -79,7 +79,12 @@ impl CsvWriter {
         };
         w.buf.push_str(&COLUMNS.join(","));
         w.buf.push('\n');
-        w.flush()?;
+        // A file whose header cannot be written (a full disk) is removed, not left empty:
+        // an empty file is no arm-logger CSV.
+        if let Err(e) = w.flush() {
+            let _ = std::fs::remove_file(path);
+            return Err(e);
+        }
         w.mark();
         Ok(w)
     }

@@ -8,6 +8,12 @@
 //! ends after its last complete chunk (or inside the one being written): it has no summary
 //! section, but a linear reader (`mcap::MessageStream`, `mcap::io::MessageReader`,
 //! `arm-logger inspect`, Foxglove) reads every message of the complete chunks.
+//!
+//! A part given up at a full disk is cut back to its last complete chunk and ended with a
+//! DataEnd record and a footer without a summary (50 bytes), so that indexed readers (the
+//! MCAP project's `make_reader(f).iter_messages()`) read it too. Their room is kept by a
+//! reserve file of one page beside the part, written when the part is opened and deleted
+//! when it is closed: at a full disk, deleting it frees the page the end needs.
 
 use crate::format::{Encoding, TOPIC};
 use armd_ipc_types::State;
@@ -73,8 +79,66 @@ fn io_error(e: McapError) -> io::Error {
     }
 }
 
+/// MCAP's magic, which opens and closes a file.
+const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+/// The room kept for a given-up part's end: one page, the allocation unit of tmpfs and
+/// the block size of most file systems.
+const RESERVE_BYTES: usize = 4096;
+
+/// A file's end without a summary (MCAP specification, "Data End" and "Footer"): DataEnd
+/// (opcode 0x0F, data section CRC 0 = not computed), Footer (opcode 0x02, summary start
+/// 0 = no summary, summary offset start 0, summary CRC 0), and the closing magic.
+fn end_without_summary() -> [u8; 50] {
+    let mut end = [0u8; 50];
+    end[0] = 0x0F;
+    end[1..9].copy_from_slice(&4u64.to_le_bytes());
+    end[13] = 0x02;
+    end[14..22].copy_from_slice(&20u64.to_le_bytes());
+    end[42..].copy_from_slice(MAGIC);
+    end
+}
+
+/// One page of a part's room on the disk, held in a file of its own until the part is
+/// closed ([`McapWriter`]).
+struct Reserve(std::path::PathBuf);
+
+impl Reserve {
+    fn create(part: &Path) -> io::Result<Self> {
+        let name = part.file_name().map_or_else(
+            || ".reserve".into(),
+            |n| format!(".{}.reserve", n.to_string_lossy()),
+        );
+        let path = part.with_file_name(name);
+        let mut file = File::options()
+            .write(true)
+            .create(true)
+            .truncate(true)
+            .open(&path)?;
+        let written = file
+            .write_all(&[0u8; RESERVE_BYTES])
+            .and_then(|_| file.sync_data());
+        if let Err(e) = written {
+            let _ = std::fs::remove_file(&path);
+            return Err(e);
+        }
+        Ok(Self(path))
+    }
+
+    /// Gives the page back.
+    fn release(&self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
+
+impl Drop for Reserve {
+    fn drop(&mut self) {
+        self.release();
+    }
+}
+
 pub struct McapWriter {
     writer: Writer<Sink>,
+    reserve: Reserve,
     channel: u16,
     encoding: Encoding,
     bytes: Rc<Cell<u64>>,
@@ -92,8 +156,16 @@ pub struct McapWriter {
 impl McapWriter {
     /// Creates `path` (never overwriting a file) with the schema, the channel and a
     /// metadata record holding `info`, and writes them out.
+    /// A file that could not be started (a full disk) is removed: no empty part is left.
     pub fn create(path: &Path, info: &Info, options: Options) -> io::Result<Self> {
         let file = File::options().write(true).create_new(true).open(path)?;
+        Self::start(file, path, info, options).inspect_err(|_| {
+            let _ = std::fs::remove_file(path);
+        })
+    }
+
+    fn start(file: File, path: &Path, info: &Info, options: Options) -> io::Result<Self> {
+        let reserve = Reserve::create(path)?;
         let bytes = Rc::new(Cell::new(0));
         let sink = NoSeek::new(BufWriter::with_capacity(
             1 << 20,
@@ -129,6 +201,7 @@ impl McapWriter {
         let complete = bytes.get();
         Ok(Self {
             writer,
+            reserve,
             channel,
             encoding: enc,
             bytes,
@@ -193,15 +266,37 @@ impl McapWriter {
     }
 
     /// Gives the file up after a failed write (a full disk): forgets what is not on disk
-    /// yet and cuts the file back to its last complete chunk, so that it reads like a
-    /// killed logger's file, every message of it (the open chunk's are lost). Writes
-    /// nothing: truncating needs no space.
+    /// yet, cuts the file back to its last complete chunk and ends it there with a DataEnd
+    /// record and a footer (into the reserve's page if the disk has no other), so that it
+    /// reads in every reader, every message of it (the open chunk's are lost).
     pub fn abandon(self) -> io::Result<()> {
+        use std::os::unix::fs::FileExt;
         let complete = self.complete;
+        let reserve = self.reserve;
         let (counted, _unwritten) = self.writer.into_inner().into_inner().into_parts();
-        counted.file.set_len(complete)?;
-        counted.file.sync_data()
+        let file = counted.file;
+        file.set_len(complete)?;
+        let end = end_without_summary();
+        let ended = file.write_all_at(&end, complete).or_else(|e| {
+            if !is_full(&e) {
+                return Err(e);
+            }
+            reserve.release();
+            // What a failed attempt wrote in part is overwritten.
+            file.set_len(complete)?;
+            file.write_all_at(&end, complete)
+        });
+        if ended.is_err() {
+            // Still a file a linear reader reads to its last complete chunk.
+            let _ = file.set_len(complete);
+        }
+        file.sync_data()?;
+        ended
     }
+}
+
+fn is_full(e: &io::Error) -> bool {
+    matches!(e.raw_os_error(), Some(libc::ENOSPC | libc::EDQUOT))
 }
 
 #[cfg(test)]
@@ -476,12 +571,14 @@ mod tests {
     /// What a full disk leaves: the file cut back to its last complete chunk, every
     /// message of it readable.
     #[test]
-    fn an_abandoned_file_ends_with_its_last_complete_chunk() {
+    fn an_abandoned_file_ends_after_its_last_complete_chunk_with_a_footer() {
         let dir = scratch("mcap-abandon");
         for options in all_options() {
             let path = dir.join("a.mcap");
             let _ = std::fs::remove_file(&path);
             let mut w = McapWriter::create(&path, &Info::new(), options).unwrap();
+            let reserve = dir.join(".a.mcap.reserve");
+            assert_eq!(std::fs::metadata(&reserve).unwrap().len(), 4096);
             for seq in 0..25u64 {
                 w.write(0.0, &sample(seq)).unwrap();
                 if seq % 10 == 9 {
@@ -490,15 +587,20 @@ mod tests {
             }
             let complete = std::fs::metadata(&path).unwrap().len();
             w.abandon().unwrap();
+            assert!(!reserve.exists(), "the reserve goes with the part");
             let bytes = std::fs::read(&path).unwrap();
-            assert_eq!(bytes.len() as u64, complete);
+            // The complete chunks, then DataEnd, the footer and the magic: 50 bytes.
+            assert_eq!(bytes.len() as u64, complete + 50);
+            assert_eq!(&bytes[bytes.len() - 8..], MAGIC);
             let (messages, err) = read_back(&bytes);
-            assert!(err.is_some(), "no footer");
+            assert_eq!(err, None, "{options:?}: a whole file");
             let seqs: Vec<u64> = messages
                 .iter()
                 .map(|m| options.encoding.decode(&m.data).unwrap().1.seq)
                 .collect();
             assert_eq!(seqs, (0..20).collect::<Vec<_>>(), "{options:?}");
+            // The footer says there is no summary, which an indexed reader accepts.
+            assert!(mcap::Summary::read(&bytes).unwrap().is_none());
         }
         std::fs::remove_dir_all(&dir).unwrap();
     }

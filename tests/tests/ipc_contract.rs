@@ -69,6 +69,13 @@ fn every_code_table_lists_exactly_the_codes_and_names_of_the_code() {
                 .map(|c| (c.code(), c.text().to_string()))
                 .collect();
             assert_eq!(code_table(&text, $heading), code, "README {}", $heading);
+            // Beside the printed name, the Rust name the prose uses.
+            let rust: Vec<String> = <$ty>::ALL.iter().map(|c| format!("{c:?}")).collect();
+            let listed: Vec<String> = rows(section(&text, $heading))
+                .iter()
+                .map(|r| unquote(&r[2]).to_string())
+                .collect();
+            assert_eq!(listed, rust, "README {}: Rust names", $heading);
         };
     }
     same!("### Mode", Mode);

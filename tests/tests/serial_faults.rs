@@ -16,8 +16,8 @@ use armd_client::Connection;
 use armd_ipc_types::{fault, flag, Diagnostics, Mode, State};
 use armd_tests::stdout;
 use armd_tests::vdev::{
-    diagnostics_until, dist_to, log_of, ok, one_at_a_time, states_until, states_until_on,
-    SerialArmd, Spikes, Vdev, SPIKE_RAD,
+    diagnostics_until, dist_to, log_of, ok, one_at_a_time, serial_armd, states_until,
+    states_until_on, SerialArmd, Spikes, Vdev, SPIKE_RAD,
 };
 use serde_json::Value;
 use std::time::{Duration, Instant};
@@ -674,6 +674,14 @@ fn after_a_device_fault_the_device_gets_zero_torque_with_enable_clear_every_cycl
     let off = vdev.events("enable_off");
     eprintln!("device: {stats}\noff: {off:?}");
     assert_eq!(get(&stats, "watchdog_trips"), 1, "{stats}");
+    // The fault has its line, though the status cleared at the next frame (the fault's
+    // ENABLE clear resets the device's latch) before the helper thread looked.
+    assert!(
+        log.contains(
+            "reports a fault (status 0x04: device watchdog tripped): device fault latched"
+        ),
+        "{log}"
+    );
     assert_eq!(off.len(), 1, "{off:?}");
     assert_eq!(vdev.events("enable_on").len(), 1);
     // The fault's cycle and every one after sent a disabled frame, and the device got them.
@@ -684,4 +692,48 @@ fn after_a_device_fault_the_device_gets_zero_torque_with_enable_clear_every_cycl
         last - faulted.seq + 1
     );
     assert_eq!(get(&stats, "torque_disabled_nonzero"), 0, "{stats}");
+}
+
+/// Amplifiers that do not follow ENABLE (the board reports ENABLED clear while the host
+/// sends ENABLE) are a device fault after 10 frames of grace: zero torque, `device` latched,
+/// a log line that says what happened, and the arm works again after reset once the
+/// amplifiers follow.
+#[test]
+fn amplifiers_that_do_not_follow_enable_are_a_device_fault() {
+    let _one = one_at_a_time();
+    let mut vdev = Vdev::start(&[
+        "--amps-off-ms",
+        "500",
+        "--amps-off-after-s",
+        "0",
+        "--after-usr1",
+    ]);
+    let armd = serial_armd("ser_amps_off", &vdev);
+    hold(&armd);
+    let conn = Connection::connect(&armd.prefix, "ser-amps-off").unwrap();
+    let sub = conn.state_subscriber().unwrap();
+    vdev.signal(libc::SIGUSR1);
+    let begun = vdev.event_t_ns("amps_off_begin", Duration::from_secs(5));
+    let got = states_until_on(&sub, Duration::from_secs(10), "device fault", |s| {
+        s.faults & fault::DEVICE != 0
+    });
+    let faulted = *got.last().unwrap();
+    assert_eq!(faulted.mode, Mode::Faulted.code(), "{faulted:?}");
+    assert_eq!(faulted.tau, [0.0; 3]);
+    // Within the grace and a few periods of the pipeline, not hundreds of milliseconds.
+    let after_ms = faulted.t_ns.saturating_sub(begun) as f64 / 1e6;
+    assert!(
+        after_ms < 100.0,
+        "faulted {after_ms} ms after the amplifiers went off"
+    );
+    armd.wait_log("does not enable its amplifiers", Duration::from_secs(5));
+    // Once the amplifiers follow again, reset and enable work.
+    vdev.event("amps_off_end", Duration::from_secs(5));
+    must(&armd, "reset", &[]);
+    must(&armd, "enable", &[]);
+    let ok = states_until_on(&sub, Duration::from_secs(5), "hold again", |s| {
+        s.mode == Mode::Hold.code()
+    });
+    assert_eq!(ok.last().unwrap().faults, 0);
+    vdev.stop();
 }

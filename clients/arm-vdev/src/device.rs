@@ -86,6 +86,8 @@ pub struct Device {
     tau: [i16; 3],
     enabled: bool,
     tripped: bool,
+    /// Injected (`--amps-off-ms`): the amplifiers ignore ENABLE (no torque, ENABLED clear).
+    pub amps_off: bool,
     last_torque_ns: u64,
     /// The ENABLE flag of the last torque frame handled, and its changes not yet taken.
     last_flag: bool,
@@ -111,6 +113,7 @@ impl Device {
             tau: [0; 3],
             enabled: false,
             tripped: false,
+            amps_off: false,
             last_torque_ns: now_ns,
             last_flag: false,
             changes: Vec::new(),
@@ -266,7 +269,7 @@ impl Device {
             // The host acknowledged: it no longer asks for torque.
             self.tripped = false;
         }
-        self.enabled = enable;
+        self.enabled = enable && !self.amps_off;
         // −32768 has no positive counterpart: applied as −32767, so full scale is symmetric
         // (the host never sends it).
         self.tau = t.tau.map(|v| v.max(-i16::MAX));

@@ -109,6 +109,13 @@ struct Args {
     /// ...with no 0x00 among them (one endless frame instead of many short ones).
     #[arg(long)]
     flood_nonzero: bool,
+    /// Amplifiers that do not follow ENABLE for this long, once, ms: no torque applied and
+    /// the ENABLED status bit clear while the host sends ENABLE...
+    #[arg(long, value_name = "MS")]
+    amps_off_ms: Option<u64>,
+    /// ...this many seconds after the start (default 1).
+    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    amps_off_after_s: f64,
     /// Close the port (as if unplugged) and exit after this many seconds.
     #[arg(long, value_name = "S")]
     close_after_s: Option<f64>,
@@ -259,6 +266,7 @@ fn run(args: &Args) -> Result<(), String> {
             after_usr1: args.after_usr1,
             stall: args.stall_ms.map(|ms| (args.stall_after_s, ms)),
             flood: args.flood_ms.map(|ms| (args.flood_after_s, ms)),
+            amps_off: args.amps_off_ms.map(|ms| (args.amps_off_after_s, ms)),
             close_after_s: args.close_after_s,
             faults_after_s: args.faults_after_s,
             faults_for_s: args.faults_for_s,
@@ -276,6 +284,7 @@ fn run(args: &Args) -> Result<(), String> {
         if usr1.load(Ordering::Relaxed) {
             timeline.usr1(now);
         }
+        dev.amps_off = timeline.amps_off(now);
         if timeline.close_due(now) {
             // Unplugged: the link goes first, as udev removes it.
             drop(link);

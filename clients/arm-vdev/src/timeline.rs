@@ -11,6 +11,8 @@ pub struct Plan {
     pub after_usr1: bool,
     pub stall: Option<(f64, u64)>,
     pub flood: Option<(f64, u64)>,
+    /// The amplifiers ignore ENABLE for this many ms, once.
+    pub amps_off: Option<(f64, u64)>,
     pub close_after_s: Option<f64>,
     pub faults_after_s: f64,
     pub faults_for_s: Option<f64>,
@@ -27,6 +29,9 @@ pub struct Timeline {
     origin: Option<u64>,
     stall: Option<(f64, u64)>,
     flood: Option<(f64, u64)>,
+    amps_off: Option<(f64, u64)>,
+    /// 0: not begun, 1: the amplifiers ignore ENABLE, 2: ended.
+    amps_off_phase: u8,
     close_after_s: Option<f64>,
     faults_after_s: f64,
     faults_for_s: Option<f64>,
@@ -47,6 +52,8 @@ impl Timeline {
             origin: (!plan.after_usr1).then_some(start),
             stall: plan.stall,
             flood: plan.flood,
+            amps_off: plan.amps_off,
+            amps_off_phase: 0,
             close_after_s: plan.close_after_s,
             faults_after_s: plan.faults_after_s,
             faults_for_s: plan.faults_for_s,
@@ -84,6 +91,29 @@ impl Timeline {
             self.stall = None;
             ms
         })
+    }
+
+    /// Whether the amplifiers ignore ENABLE now (`--amps-off-ms`), with an event at each
+    /// edge of the window.
+    pub fn amps_off(&mut self, now: u64) -> bool {
+        let Some((after, ms)) = self.amps_off else {
+            return false;
+        };
+        let begun = self.due(now, after);
+        let ended = self.due(now, after + ms as f64 / 1e3);
+        let phase = u8::from(begun) + u8::from(begun && ended);
+        if phase != self.amps_off_phase {
+            event(
+                if phase == 1 {
+                    "amps_off_begin"
+                } else {
+                    "amps_off_end"
+                },
+                now,
+            );
+            self.amps_off_phase = phase;
+        }
+        phase == 1
     }
 
     pub fn flood_due(&mut self, now: u64) -> Option<u64> {
@@ -191,6 +221,7 @@ mod tests {
             after_usr1: false,
             stall: None,
             flood: None,
+            amps_off: None,
             close_after_s: None,
             faults_after_s: 1.0,
             faults_for_s: Some(0.76),

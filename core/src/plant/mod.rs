@@ -39,6 +39,9 @@ pub enum PlantError {
     /// The device reports a fault (its status bits).
     #[error("the device reports a fault (status {0:#04x})")]
     Device(u8),
+    /// The device's amplifiers do not follow ENABLE (its status bits, `ENABLED` clear).
+    #[error("the device's amplifiers do not follow ENABLE (status {0:#04x})")]
+    NotEnabled(u8),
     /// The device's hardware e-stop input is active.
     #[error("the hardware e-stop is pressed")]
     HardwareEStop,
@@ -50,7 +53,7 @@ impl PlantError {
         use armd_ipc_types::fault;
         match self {
             PlantError::LinkDown | PlantError::Timeout => fault::LINK,
-            PlantError::Device(_) => fault::DEVICE,
+            PlantError::Device(_) | PlantError::NotEnabled(_) => fault::DEVICE,
             PlantError::HardwareEStop => fault::ESTOP,
         }
     }

@@ -86,6 +86,7 @@ pub struct Helper {
 impl Helper {
     pub fn run(self) {
         let mut last = LinkState::Up;
+        let mut device_faults = 0;
         let mut next_try = Instant::now();
         let mut failures = FailureLog::new(REPEAT_EVERY);
         while !self.stop.load(Ordering::Acquire) {
@@ -112,6 +113,14 @@ impl Helper {
                 }
             }
             let state = self.shared.state();
+            // A device fault that cleared before this poll (the fault's zero torque with
+            // ENABLE clear ends an amplifier or watchdog fault at once) still gets its line.
+            let faults = self.shared.counters.device_faults.load(Ordering::Relaxed);
+            if faults != device_faults && state != LinkState::DeviceFault {
+                self.log_change(last, LinkState::DeviceFault);
+                last = LinkState::DeviceFault;
+            }
+            device_faults = faults;
             if state != last {
                 self.log_change(last, state);
                 last = state;
@@ -185,11 +194,15 @@ impl Helper {
                     " (ENABLE clear)"
                 }
             ),
-            LinkState::DeviceFault => tracing::error!(
-                "serial device on {port} reports a fault (status {}): link fault, zero torque; \
-                 counters: {c}",
-                super::describe_status(self.shared.status.load(Ordering::Relaxed))
-            ),
+            LinkState::DeviceFault => {
+                let bits = self.shared.fault_status.load(Ordering::Relaxed);
+                tracing::error!(
+                    "serial device on {port} {} (status {}): {}; counters: {c}",
+                    device_fault_cause(bits),
+                    super::describe_status(bits),
+                    device_fault_reaction(bits)
+                )
+            }
             LinkState::Lost => tracing::error!(
                 "serial port {port} failed ({}): link fault, zero torque{}; counters: {c}",
                 PortGone(self.shared.errno.load(Ordering::Relaxed)),
@@ -200,5 +213,29 @@ impl Helper {
                 }
             ),
         }
+    }
+}
+
+/// What a device-fault status says happened, for the log line.
+fn device_fault_cause(bits: u8) -> String {
+    use armd_serial_proto::status;
+    if bits & status::ESTOP != 0 {
+        "reports its hardware e-stop pressed".into()
+    } else if bits & status::FAULTS != 0 {
+        "reports a fault".into()
+    } else {
+        format!(
+            "does not enable its amplifiers though ENABLE was sent for more than {} frames",
+            super::amps::GRACE_FRAMES
+        )
+    }
+}
+
+/// What armd does about it: the fault the loop latches (docs/faults.md).
+fn device_fault_reaction(bits: u8) -> &'static str {
+    if bits & armd_serial_proto::status::ESTOP != 0 {
+        "e-stop latched, zero torque; release it, then `armctl reset`"
+    } else {
+        "device fault latched, zero torque; `armctl reset` once the device reports no fault"
     }
 }

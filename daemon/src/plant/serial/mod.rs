@@ -27,6 +27,7 @@
 //!
 //! Steady state allocates nothing: the buffers live in the struct, the counters are atomics.
 
+mod amps;
 mod handshake;
 mod helper;
 mod port;
@@ -36,6 +37,7 @@ pub use handshake::LinkError;
 
 use super::{Plant, PlantError, SensorReading};
 use crate::Joints;
+use amps::EnableWatch;
 use armd_config::SerialConfig;
 use armd_serial_proto::{
     encode, status, torque_flags, Decoder, Info, Message, Sensor, Torque, MAX_WIRE,
@@ -199,6 +201,8 @@ pub struct SerialPlant {
     /// ENABLE clear every cycle and its input is only counted, until a new handshake.
     resync: bool,
     info: Info,
+    /// Whether the amplifiers follow the ENABLE sent.
+    amps: EnableWatch,
     shared: Arc<Shared>,
     offered: Arc<AtomicBool>,
     links: Receiver<Offer>,
@@ -256,6 +260,7 @@ impl SerialPlant {
             reconnect: cfg.reconnect,
             resync: false,
             info,
+            amps: EnableWatch::default(),
             shared,
             offered,
             links,
@@ -291,6 +296,7 @@ impl SerialPlant {
         self.dec.reset();
         // The handshake sent torque frame 0 and took its answer.
         self.tx_seq = 0;
+        self.amps.reset();
         self.rx_seq = link.first.seq;
         self.q = self.scale.q(&link.first.counts);
         self.t_us = link.first.t_us;
@@ -378,8 +384,10 @@ impl Plant for SerialPlant {
         self.note_report(&s);
         let interval = self.measure(&s);
         if let Some(fault) = status_fault(s.status) {
-            self.shared.set_state(LinkState::DeviceFault);
-            return Err(fault);
+            return Err(self.device_fault(s.status, fault));
+        }
+        if self.amps.answered(s.ack, s.status) {
+            return Err(self.device_fault(s.status, PlantError::NotEnabled(s.status)));
         }
         let Some(us) = interval else {
             return self.nothing_new(awaiting);
@@ -408,6 +416,7 @@ impl Plant for SerialPlant {
             }
         }
         self.tx_seq = seq;
+        self.amps.sent(seq, enable);
         self.awaiting = true;
         Ok(())
     }
@@ -482,6 +491,14 @@ impl SerialPlant {
         }
         set(&c.device_rx_errors, u64::from(s.rx_errors));
         self.shared.status.store(s.status, Ordering::Relaxed);
+    }
+
+    /// Records a device fault for the helper thread's log line (real-time: stores only).
+    fn device_fault(&self, bits: u8, e: PlantError) -> PlantError {
+        self.shared.fault_status.store(bits, Ordering::Relaxed);
+        add(&self.shared.counters.device_faults, 1);
+        self.shared.set_state(LinkState::DeviceFault);
+        e
     }
 
     /// Takes the pose of `s` if it is a new measurement, and returns the device time since

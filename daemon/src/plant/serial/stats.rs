@@ -67,6 +67,7 @@ counters! {
     tx_dropped: "Torque frames not written (or partly): the output buffer was full.",
     device_rx_errors: "Torque frames the device rejected, as it last reported (wrapping u16).",
     timeouts: "Link watchdog expiries.",
+    device_faults: "Device faults raised: a fault status bit, or amplifiers that did not follow ENABLE.",
     reconnects: "Links re-established after a loss.",
 }
 
@@ -79,6 +80,9 @@ pub struct Shared {
     pub errno: AtomicI32,
     /// The device status byte of the last sensor frame.
     pub status: AtomicU8,
+    /// The status byte of the last device fault raised (`Counters::device_faults` counts
+    /// them), so that the helper thread logs a fault that cleared before it looked.
+    pub fault_status: AtomicU8,
     /// The control thread holds an open port (false after a loss, until a new link).
     pub has_port: AtomicBool,
     /// The port is held after a link timeout and needs a new handshake (set by the control

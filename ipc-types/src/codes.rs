@@ -230,4 +230,7 @@ pub mod flag {
     /// none came (`q` is the previous reading again), or the plant's clock puts it more
     /// than 0.1 period off (a late serial frame and the one after it, a skipped deadline).
     pub const SAMPLE_OFF_GRID: u32 = 1 << 10;
+    /// The plant's link is down: timed out or lost, reconnecting (serial plant; never on
+    /// the simulated plant). A device that reports a fault over a working link is up.
+    pub const LINK_DOWN: u32 = 1 << 11;
 }

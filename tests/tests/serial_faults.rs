@@ -392,6 +392,17 @@ fn an_unplugged_device_plugged_back_at_the_same_path_reconnects_and_works_after_
     });
     assert_eq!(got.last().unwrap().tau, [0.0; 3]);
     armd.wait_log("serial reconnect failed", Duration::from_secs(5));
+    // Status tells a link that is down from one that is back but still faulted.
+    let down: serde_json::Value =
+        serde_json::from_str(&stdout(&armd.armctl("status", &["--json"]))).unwrap();
+    assert_eq!(down["link_up"], false, "{down}");
+    assert!(
+        states_until(&conn, Duration::from_secs(2), "link down", |s| {
+            s.flags & flag::LINK_DOWN != 0
+        })
+        .last()
+        .is_some()
+    );
     // Plugged back in: a new device (a fresh arm at the hanging pose) at the same path.
     let mut second = Vdev::start(&["--link", link_s, DEVICE_WATCHDOG[0], DEVICE_WATCHDOG[1]]);
     let d = diagnostics_until(&conn, Duration::from_secs(10), "reconnected", |d| {
@@ -408,6 +419,14 @@ fn an_unplugged_device_plugged_back_at_the_same_path_reconnects_and_works_after_
             .all(|s| s.tau == [0.0; 3] && s.mode == Mode::Faulted.code()),
         "moved before reset"
     );
+    assert!(
+        after.iter().all(|s| s.flags & flag::LINK_DOWN == 0),
+        "the link is back"
+    );
+    let back: serde_json::Value =
+        serde_json::from_str(&stdout(&armd.armctl("status", &["--json"]))).unwrap();
+    assert_eq!(back["link_up"], true, "{back}");
+    assert_eq!(back["faults"], serde_json::json!(["link"]), "{back}");
     must(&armd, "reset", &[]);
     move_reaches_the_target(&armd, &conn);
     let log = log_of(armd);

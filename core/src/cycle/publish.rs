@@ -48,6 +48,9 @@ impl<P: Plant> ControlLoop<P> {
         if self.off_grid {
             flags |= flag::SAMPLE_OFF_GRID;
         }
+        if !self.plant.link_up() {
+            flags |= flag::LINK_DOWN;
+        }
         let traj = self.sup.traj_status();
         State {
             seq: self.seq,

@@ -74,6 +74,11 @@ pub trait Plant {
     fn elapse(&mut self, periods: u64) {
         let _ = periods;
     }
+    /// Real-time: whether the link to the arm works (`flag::LINK_DOWN` when not); an
+    /// in-process plant has no link to lose.
+    fn link_up(&self) -> bool {
+        true
+    }
     /// Real-time: the link's counters for diagnostics (none for an in-process plant).
     fn link_counters(&self) -> armd_ipc_types::LinkCounters {
         armd_ipc_types::LinkCounters::default()

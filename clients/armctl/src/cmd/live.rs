@@ -12,7 +12,7 @@ use armd_client::{
 };
 use armd_config::ControllerKind;
 use armd_ipc_types::{
-    text_str, Command, CommandCode, ControllerCode, Diagnostics, EventKind, Mode, Reply,
+    flag, text_str, Command, CommandCode, ControllerCode, Diagnostics, EventKind, Mode, Reply,
 };
 use serde_json::json;
 use std::time::{Duration, Instant};
@@ -101,6 +101,7 @@ pub fn status(d: &DaemonArgs, as_json: bool) -> anyhow::Result<()> {
                 "timing": timing.as_ref().map(LoopTiming::json),
                 "cycles": diag.map(|d| d.cycles),
                 "trajectory": diag.as_ref().map(trajectory_json),
+                "link_up": s.flags & flag::LINK_DOWN == 0,
                 "link": diag.as_ref().map(|d| link_json(&d.link)),
                 "ipc": diag.as_ref().map(ipc_json),
             })
@@ -157,7 +158,12 @@ pub fn status(d: &DaemonArgs, as_json: bool) -> anyhow::Result<()> {
     if let Some(dg) = &diag {
         outln!("points      {}", trajectory_text(dg))?;
         // Always shown: all 0 on the simulated plant, which has no serial link.
-        outln!("link        {}", link_text(&dg.link))?;
+        let up = if s.flags & flag::LINK_DOWN == 0 {
+            "up"
+        } else {
+            "DOWN (reconnecting)"
+        };
+        outln!("link        {up}; {}", link_text(&dg.link))?;
         outln!(
             "ipc         commands {} ok, {} refused; setpoint queue full in {} cycles; \
              {} samples unpublished, {} events dropped",

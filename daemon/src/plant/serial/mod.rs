@@ -352,6 +352,11 @@ impl SerialPlant {
 }
 
 impl Plant for SerialPlant {
+    /// Up, or up with the device reporting a fault; not timed out or lost.
+    fn link_up(&self) -> bool {
+        matches!(self.shared.state(), LinkState::Up | LinkState::DeviceFault)
+    }
+
     /// Relaxed loads of the shared atomics: no allocation, no lock.
     fn link_counters(&self) -> armd_ipc_types::LinkCounters {
         let c = self.shared.counters.snapshot();

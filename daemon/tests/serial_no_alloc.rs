@@ -9,7 +9,9 @@
 use armd::plant::{Plant, PlantError, SerialPlant};
 use armd::Joints;
 use armd_config::SerialConfig;
-use armd_serial_proto::{encode, Decoder, Info, Message, Sensor, MAX_WIRE, PROTOCOL_VERSION};
+use armd_serial_proto::{
+    encode, status, torque_flags, Decoder, Info, Message, Sensor, MAX_WIRE, PROTOCOL_VERSION,
+};
 use nix::poll::{poll, PollFd, PollFlags};
 use nix::sys::termios::{cfmakeraw, tcgetattr, tcsetattr, SetArg};
 use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
@@ -57,11 +59,24 @@ struct Script {
     repeat: AtomicBool,
     /// Hold each answer this long after sampling it (a late frame), ms.
     late_ms: AtomicU64,
+    /// Send one unsolicited Info before the next answer.
+    stray_info: AtomicBool,
 }
 
 /// Answers Hello with Info and each torque frame with a sensor frame, as `script` says:
 /// the sample is joint 1 at [`SPEED_RAD_S`] on the device's clock, stamped with that clock.
 fn device(master: OwnedFd, script: Arc<Script>, stop: Arc<AtomicBool>) {
+    let info = |nonce| {
+        Message::Info(Info {
+            protocol_version: PROTOCOL_VERSION,
+            nonce,
+            device_id: 9,
+            firmware_version: 1,
+            counts_per_rev: SerialConfig::default().encoder_counts_per_rev,
+            rate_hz: 1000,
+            watchdog_ms: 50,
+        })
+    };
     let fd = master.as_raw_fd();
     let mut dec = Decoder::new();
     let mut buf = [0u8; 256];
@@ -73,16 +88,13 @@ fn device(master: OwnedFd, script: Arc<Script>, stop: Arc<AtomicBool>) {
         let n = nix::unistd::read(fd, &mut buf).unwrap_or(0);
         for &b in &buf[..n] {
             let reply = match dec.push(b) {
-                Some(Ok(Message::Hello(h))) => Message::Info(Info {
-                    protocol_version: PROTOCOL_VERSION,
-                    nonce: h.nonce,
-                    device_id: 9,
-                    firmware_version: 1,
-                    counts_per_rev: SerialConfig::default().encoder_counts_per_rev,
-                    rate_hz: 1000,
-                    watchdog_ms: 50,
-                }),
+                Some(Ok(Message::Hello(h))) => info(h.nonce),
                 Some(Ok(Message::Torque(t))) if script.answer.load(Ordering::Relaxed) => {
+                    if script.stray_info.swap(false, Ordering::Relaxed) {
+                        let mut out = [0u8; MAX_WIRE];
+                        let k = encode(&info(7), &mut out).unwrap();
+                        let _ = nix::unistd::write(fd, &out[..k]);
+                    }
                     seq = seq.wrapping_add(1);
                     if !script.repeat.load(Ordering::Relaxed) {
                         let us = t0.elapsed().as_micros() as u32;
@@ -96,7 +108,12 @@ fn device(master: OwnedFd, script: Arc<Script>, stop: Arc<AtomicBool>) {
                         seq,
                         ack: t.seq,
                         counts: [last.0, 2, 3],
-                        status: 0,
+                        // Amplifiers that follow ENABLE, as a working board's do.
+                        status: if t.flags & torque_flags::ENABLE != 0 {
+                            status::ENABLED
+                        } else {
+                            0
+                        },
                         rx_errors: 0,
                         t_us: last.1,
                     })
@@ -377,6 +394,39 @@ fn answers_that_repeat_an_old_sample_are_no_new_measurement_and_time_the_link_ou
     );
     assert!(c.stale_time >= u64::from(TIMEOUT_PERIODS) / 2, "{c}");
     assert_eq!(c.timeouts, 1);
+    stop.store(true, Ordering::Relaxed);
+    drop(plant);
+    drop(slave);
+    dev.join().unwrap();
+}
+
+#[test]
+fn an_unsolicited_info_mid_session_is_ignored_and_counted() {
+    let Rig {
+        mut plant,
+        script,
+        stop,
+        dev,
+        slave,
+    } = rig();
+    let tau = Joints::new(0.1, -0.2, 0.3);
+    let cycle = |plant: &mut SerialPlant| {
+        plant.read().expect("read: the stray Info faults nothing");
+        plant.write(&tau, true).unwrap();
+        std::thread::sleep(Duration::from_millis(1));
+    };
+    for _ in 0..20 {
+        cycle(&mut plant);
+    }
+    assert_eq!(plant.counters().unexpected, 0);
+    script.stray_info.store(true, Ordering::Relaxed);
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while plant.counters().unexpected == 0 && Instant::now() < deadline {
+        cycle(&mut plant);
+    }
+    let c = plant.counters();
+    assert_eq!(c.unexpected, 1, "{c}");
+    assert_eq!(c.malformed + c.crc_errors + c.framing_errors, 0, "{c}");
     stop.store(true, Ordering::Relaxed);
     drop(plant);
     drop(slave);

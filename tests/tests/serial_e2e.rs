@@ -381,6 +381,18 @@ fn a_newer_device_with_a_longer_info_is_refused_naming_its_version() {
 }
 
 #[test]
+fn an_info_of_the_own_version_but_the_wrong_length_is_reported_as_malformed() {
+    // The Info arrived, of version 1.1 but 33 bytes long: not "no answer", not "is the
+    // device on", but what it is.
+    let err = refused("ser_bad_info", &["--info-len", "33"]);
+    assert!(
+        err.contains("malformed frame(s) but no valid Info in answer to Hello"),
+        "{err}"
+    );
+    assert!(!err.contains("is the device on"), "{err}");
+}
+
+#[test]
 fn a_device_of_another_rate_or_with_a_watchdog_out_of_bounds_is_refused() {
     let err = refused("ser_rate", &["--rate", "500"]);
     assert!(

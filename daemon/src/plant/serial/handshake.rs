@@ -64,6 +64,21 @@ pub enum LinkError {
          it would keep applying the last torque that long after armd stopped"
     )]
     WatchdogLong { port: String, device: u16, max: u32 },
+    #[error(
+        "serial device on {port} answered with {frames} malformed frame(s) but no valid {what} \
+         within {ms} ms: frames with a good CRC whose type or length protocol {} does not \
+         have (an Info payload is {} bytes, a sensor frame's {}); the firmware does not \
+         implement this protocol version as docs/serial-protocol.md describes it",
+        Version(PROTOCOL_VERSION),
+        armd_serial_proto::msg::len::INFO,
+        armd_serial_proto::msg::len::SENSOR
+    )]
+    Malformed {
+        port: String,
+        what: &'static str,
+        frames: u32,
+        ms: f64,
+    },
     #[error("serial device on {port}: {reason}")]
     Io { port: String, reason: String },
 }
@@ -79,6 +94,7 @@ impl LinkError {
                 | LinkError::Rate { .. }
                 | LinkError::WatchdogShort { .. }
                 | LinkError::WatchdogLong { .. }
+                | LinkError::Malformed { .. }
         )
     }
 }
@@ -200,12 +216,27 @@ fn hello(
             return r;
         }
     }
-    Err(LinkError::NoAnswer {
+    Err(no_answer(cfg, &dec, "Info in answer to Hello"))
+}
+
+/// The handshake timed out waiting for `what`: malformed frames of the device's arrived
+/// (it answered, wrongly), or nothing did.
+fn no_answer(cfg: &SerialConfig, dec: &Decoder, what: &'static str) -> LinkError {
+    let frames = dec.counters().malformed;
+    if frames > 0 {
+        return LinkError::Malformed {
+            port: cfg.port.clone(),
+            what,
+            frames,
+            ms: cfg.handshake_timeout_ms,
+        };
+    }
+    LinkError::NoAnswer {
         port: cfg.port.clone(),
-        what: "Info in answer to Hello",
+        what,
         ms: cfg.handshake_timeout_ms,
         baud: cfg.baud,
-    })
+    }
 }
 
 /// Why an older minor version of the same major is refused too: there is no fallback.
@@ -298,10 +329,5 @@ fn first_sensor(
             return r;
         }
     }
-    Err(LinkError::NoAnswer {
-        port: cfg.port.clone(),
-        what: "sensor frame after the handshake",
-        ms: cfg.handshake_timeout_ms,
-        baud: cfg.baud,
-    })
+    Err(no_answer(cfg, &dec, "sensor frame after the handshake"))
 }

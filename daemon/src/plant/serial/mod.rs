@@ -347,7 +347,10 @@ impl SerialPlant {
         add(&c.seq_gaps, u64::from(d - 1));
         add(&c.sensor_frames, 1);
         self.rx_seq = s.seq;
-        *newest = Some(s);
+        // Several answers in one read (a burst): only the newest is the cycle's reading.
+        if newest.replace(s).is_some() {
+            add(&c.superseded, 1);
+        }
     }
 }
 
@@ -474,8 +477,12 @@ impl SerialPlant {
                 return Err(PlantError::LinkDown);
             };
             for i in 0..n {
-                if let Some(Ok(Message::Sensor(s))) = self.dec.push(self.rx[i]) {
-                    self.take(s, &mut newest);
+                match self.dec.push(self.rx[i]) {
+                    Some(Ok(Message::Sensor(s))) => self.take(s, &mut newest),
+                    // An Info (a device that restarted its handshake by itself) or any
+                    // other valid frame a device does not send mid-session: ignored, counted.
+                    Some(Ok(_)) => add(&self.shared.counters.unexpected, 1),
+                    _ => {}
                 }
             }
             if n < self.rx.len() {

@@ -4,7 +4,7 @@
 
 use armd_core::cycle::Bus;
 use armd_ipc_types::{
-    service, Command, Diagnostics, Event, Reply, Setpoint, State, TrajectoryPoint,
+    service, Command, Diagnostics, Event, Limits, Reply, Setpoint, State, TrajectoryPoint,
 };
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -55,6 +55,11 @@ pub struct Services {
     events: Pub<Event>,
     event_notifier: Notifier<ipc::Service>,
     diagnostics: Pub<Diagnostics>,
+    limits: Pub<Limits>,
+    /// What `limits` publishes, again with every diagnostics sample: iceoryx2 hands its
+    /// history to a new subscriber only inside a later send, so a value sent once would
+    /// never reach a client that connects afterwards.
+    limits_value: Limits,
     _instance: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
     _node: Node<ipc::Service>,
 }
@@ -171,6 +176,17 @@ impl Services {
             .enable_safe_overflow(true)
             .open_or_create()
             .map_err(|e| iox("diagnostics")(&e))?;
+        let limits = node
+            .service_builder(&name(prefix, service::LIMITS)?)
+            .publish_subscribe::<Limits>()
+            .max_publishers(1)
+            .max_subscribers(32)
+            .max_nodes(MAX_NODES)
+            .history_size(1)
+            .subscriber_max_buffer_size(1)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| iox("limits")(&e))?;
         Ok(Self {
             state: state
                 .publisher_builder()
@@ -201,9 +217,30 @@ impl Services {
                 .publisher_builder()
                 .create()
                 .map_err(|e| iox("diagnostics publisher")(&e))?,
+            limits: limits
+                .publisher_builder()
+                .create()
+                .map_err(|e| iox("limits publisher")(&e))?,
+            limits_value: Limits::default(),
             _instance: instance,
             _node: node,
         })
+    }
+}
+
+impl Services {
+    /// Publishes the limits the daemon runs with, once before the loop starts; the history
+    /// of 1 hands them to every subscriber that connects later.
+    pub fn publish_limits(&mut self, l: &Limits) -> Result<(), ServiceError> {
+        self.limits_value = *l;
+        if publish(&self.limits, l) {
+            Ok(())
+        } else {
+            Err(ServiceError::Iceoryx {
+                what: "limits".into(),
+                detail: "could not publish".into(),
+            })
+        }
     }
 }
 
@@ -228,6 +265,8 @@ impl Bus for Services {
 
     /// Publishes diagnostics; false when it could not (the caller counts it).
     fn publish_diagnostics(&mut self, d: &Diagnostics) -> bool {
+        // Real-time safe as every publish here; a failure is the diagnostics' own to count.
+        let _ = publish(&self.limits, &self.limits_value);
         publish(&self.diagnostics, d)
     }
 

@@ -27,6 +27,8 @@ pub mod service {
     pub const EVENTS: &str = "events";
     /// Pub/sub of [`crate::Diagnostics`].
     pub const DIAGNOSTICS: &str = "diagnostics";
+    /// Pub/sub of [`crate::Limits`], published once at start with history 1.
+    pub const LIMITS: &str = "limits";
     /// Event service created (never opened) by the daemon, so a second daemon on the same
     /// prefix is refused.
     pub const INSTANCE: &str = "daemon-instance";

@@ -322,6 +322,42 @@ pub struct Diagnostics {
     pub publish_failed: u64,
 }
 
+/// Daemon → clients once at start, on `<prefix>limits` (history 1, so every subscriber
+/// gets it on connecting): the limits the daemon runs with, from its configuration, so
+/// that a client can check a motion before sending it.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("armd::Limits"))]
+#[cfg_attr(feature = "bytes", derive(bytemuck::Pod, bytemuck::Zeroable))]
+#[repr(C)]
+pub struct Limits {
+    /// Soft joint limits, rad (`limits.q_min_rad`, `limits.q_max_rad`).
+    pub q_min_rad: [f64; 3],
+    pub q_max_rad: [f64; 3],
+    /// Joint speed limits, rad/s (`limits.qd_max_rad_s`).
+    pub qd_max_rad_s: [f64; 3],
+    /// Deceleration of a buffer's stop, rad/s² (`limits.qdd_stop_rad_s2`).
+    pub qdd_stop_rad_s2: [f64; 3],
+    /// Torque saturation, N·m (`controller.tau_max_nm`).
+    pub tau_max_nm: [f64; 3],
+    /// The Cartesian safe volume, inches (`limits.safe_min_in`, `limits.safe_max_in`).
+    pub safe_min_in: [f64; 3],
+    pub safe_max_in: [f64; 3],
+    /// Slack beyond the soft limits before a measured angle faults, rad.
+    pub joint_limit_margin_rad: f64,
+    /// Largest step between consecutive setpoints, rad.
+    pub max_setpoint_jump_rad: f64,
+    /// Largest `step` command, rad.
+    pub max_step_rad: f64,
+    /// Longest move-to, s.
+    pub max_move_s: f64,
+    /// Silence after which a setpoint stream falls back to hold, ms.
+    pub setpoint_timeout_ms: f64,
+    /// The control rate, Hz.
+    pub rate_hz: u32,
+    /// [`crate::PROTOCOL_VERSION`].
+    pub protocol_version: u32,
+}
+
 /// Counters of the serial link, totals since start (part of [`Diagnostics`]).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 #[cfg_attr(
@@ -410,6 +446,10 @@ mod tests {
         assert_eq!(offset_of!(Diagnostics, traj_completed), 1096);
         assert_eq!(offset_of!(Diagnostics, setpoint_queue_full), 1104);
         assert_eq!(offset_of!(Diagnostics, publish_failed), 1112);
+        assert_eq!((size_of::<Limits>(), align_of::<Limits>()), (216, 8));
+        assert_eq!(offset_of!(Limits, joint_limit_margin_rad), 168);
+        assert_eq!(offset_of!(Limits, rate_hz), 208);
+        assert_eq!(offset_of!(Limits, protocol_version), 212);
         assert_eq!(crate::PointRejection::COUNT, 12);
         assert_eq!(crate::SetpointRejection::COUNT, 7);
     }

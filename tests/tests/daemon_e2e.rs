@@ -375,3 +375,40 @@ fn the_daemon_selecting_flags_go_before_or_after_the_subcommand() {
     assert_eq!(ik.status.code(), Some(2));
     assert!(stderr(&ik).contains("--prefix does not apply to `armctl ik`"));
 }
+
+#[test]
+fn the_limits_the_daemon_runs_with_reach_every_client() {
+    let dir = armd_tests::scratch_dir("e2e_limits");
+    let cfg = dir.join("armd.toml");
+    std::fs::write(
+        &cfg,
+        "[limits]\nq_min_rad = [-2.0, -0.5, -2.0]\nqd_max_rad_s = [9.0, 8.0, 7.0]\n\
+         [controller]\ntau_max_nm = [4.0, 4.5, 3.0]\n[daemon]\nmax_step_rad = 0.4\n\
+         setpoint_timeout_ms = 20.4\n",
+    )
+    .unwrap();
+    let armd = Armd::start("e2e_limits", &["--config", cfg.to_str().unwrap()]);
+    // A client that connects long after the daemon published them still gets them.
+    std::thread::sleep(Duration::from_millis(300));
+    let out = armd.armctl("status", &["--json"]);
+    ok(&out);
+    let status: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let l = &status["limits"];
+    assert_eq!(l["q_min_rad"], serde_json::json!([-2.0, -0.5, -2.0]), "{l}");
+    assert_eq!(
+        l["q_max_rad"],
+        serde_json::json!([3.0, 4.0, 2.5]),
+        "the default: {l}"
+    );
+    assert_eq!(l["qd_max_rad_s"], serde_json::json!([9.0, 8.0, 7.0]), "{l}");
+    assert_eq!(l["tau_max_nm"], serde_json::json!([4.0, 4.5, 3.0]), "{l}");
+    assert_eq!(l["max_step_rad"], 0.4, "{l}");
+    // 20.4 ms is 21 whole cycles at 1 kHz, as the daemon counts it.
+    assert_eq!(l["setpoint_timeout_ms"], 21.0, "{l}");
+    assert_eq!(l["rate_hz"], 1000, "{l}");
+    // The same bytes for a raw client of the service.
+    let conn = Connection::connect(&armd.prefix, "t-limits").unwrap();
+    let raw = conn.limits(T).unwrap().expect("limits within the timeout");
+    assert_eq!(raw.qd_max_rad_s, [9.0, 8.0, 7.0]);
+    assert_eq!(raw.protocol_version, armd_ipc_types::PROTOCOL_VERSION);
+}

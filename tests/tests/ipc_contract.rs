@@ -6,8 +6,8 @@
 
 use armd_client::{check, command, Connection};
 use armd_ipc_types::{
-    fault, service, Command, CommandCode, ControllerCode, Diagnostics, Event, EventKind, Mode,
-    PointRejection, Reply, ReplyStatus, Setpoint, SetpointRejection, State, TrajectoryPoint,
+    fault, service, Command, CommandCode, ControllerCode, Diagnostics, Event, EventKind, Limits,
+    Mode, PointRejection, Reply, ReplyStatus, Setpoint, SetpointRejection, State, TrajectoryPoint,
 };
 use armd_tests::daemon::Armd;
 use armd_tests::{bin, scratch_dir, stderr};
@@ -122,6 +122,7 @@ fn every_payload_table_covers_its_type_byte_for_byte() {
         ("### `armd::Reply`", size_of::<Reply>()),
         ("### `armd::Event`", size_of::<Event>()),
         ("### `armd::Diagnostics`", size_of::<Diagnostics>()),
+        ("### `armd::Limits`", size_of::<Limits>()),
     ];
     for (heading, size) in payloads {
         let body = section(&text, heading);
@@ -224,6 +225,7 @@ fn the_service_settings_table_is_what_the_daemon_creates() {
             "diagnostics",
             pubsub::<Diagnostics>(&node, p, service::DIAGNOSTICS),
         ),
+        ("limits", pubsub::<Limits>(&node, p, service::LIMITS)),
     ];
     for (svc, got) in live {
         let row = settings_row(settings, svc);

@@ -324,6 +324,18 @@ impl Connection {
         DiagnosticsSubscriber::new(&name, &svc)
     }
 
+    /// The limits the daemon runs with, waiting up to `timeout` for them.
+    pub fn limits(&self, timeout: Duration) -> Result<Option<ipc_types::Limits>, ConnectError> {
+        let name = self.service_name(service::LIMITS)?;
+        let svc = self
+            .node
+            .service_builder(&name)
+            .publish_subscribe::<ipc_types::Limits>()
+            .open()
+            .map_err(|e| open_error(&self.prefix, &name, classify_pubsub(e)))?;
+        ports::receive_limits(&name, &svc, timeout)
+    }
+
     fn service_name(&self, suffix: &str) -> Result<ServiceName, ConnectError> {
         service_name(&self.prefix, suffix)
     }

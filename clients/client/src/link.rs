@@ -65,6 +65,11 @@ pub trait Link {
     fn events(&self) -> Result<Box<dyn EventFeed>, ConnectError>;
     /// A trajectory point publisher.
     fn trajectory(&self) -> Result<Box<dyn PointSink>, ConnectError>;
+    /// The limits the daemon runs with; `None` where this link does not carry them (the
+    /// network bridge does not, yet).
+    fn limits(&self, _timeout: Duration) -> Result<Option<armd_ipc_types::Limits>, ConnectError> {
+        Ok(None)
+    }
 }
 
 impl StateFeed for StateSubscriber {
@@ -124,5 +129,8 @@ impl Link for Connection {
     }
     fn trajectory(&self) -> Result<Box<dyn PointSink>, ConnectError> {
         Ok(Box::new(self.trajectory_publisher()?))
+    }
+    fn limits(&self, timeout: Duration) -> Result<Option<armd_ipc_types::Limits>, ConnectError> {
+        Connection::limits(self, timeout)
     }
 }

@@ -2,7 +2,7 @@
 //! once, so a client never holds more than one of the daemon's borrowed-sample slots.
 
 use crate::ConnectError;
-use armd_ipc_types::{Diagnostics, Event, Setpoint, State, TrajectoryPoint};
+use armd_ipc_types::{Diagnostics, Event, Limits, Setpoint, State, TrajectoryPoint};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::{Subscriber, SubscriberCreateError};
@@ -131,6 +131,26 @@ impl StateSubscriber {
 }
 
 /// Subscriber to `<prefix>diagnostics` (published at `daemon.diagnostics_hz`).
+/// The limits the daemon runs with (its `limits` service): published with history 1 and
+/// again with every diagnostics sample, so one arrives within a diagnostics period of
+/// connecting. `None` after `timeout` without one.
+pub(crate) fn receive_limits(
+    name: &ServiceName,
+    service: &PubSubService<ipc::Service, Limits, ()>,
+    timeout: Duration,
+) -> Result<Option<Limits>, ConnectError> {
+    let sub = subscriber(name.as_str(), service, 1)?;
+    let deadline = Instant::now() + timeout;
+    loop {
+        let mut last = None;
+        drain(&sub, |l| last = Some(*l));
+        if last.is_some() || Instant::now() >= deadline {
+            return Ok(last);
+        }
+        std::thread::sleep(DIAGNOSTICS_POLL);
+    }
+}
+
 pub struct DiagnosticsSubscriber {
     sub: Subscriber<ipc::Service, Diagnostics, ()>,
 }

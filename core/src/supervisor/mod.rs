@@ -79,6 +79,30 @@ impl Limits {
         }
     }
 
+    /// What the daemon publishes on its `limits` service: these limits as the supervisor
+    /// applies them (the setpoint timeout as the whole cycles it counts), with the torque
+    /// saturation and the rate of `cfg`.
+    pub fn published(cfg: &Config) -> armd_ipc_types::Limits {
+        let l = Self::from_config(cfg);
+        let rate = cfg.loop_.rate_hz;
+        armd_ipc_types::Limits {
+            q_min_rad: l.q_min.into(),
+            q_max_rad: l.q_max.into(),
+            qd_max_rad_s: l.qd_max.into(),
+            qdd_stop_rad_s2: l.qdd_stop.into(),
+            tau_max_nm: cfg.controller.tau_max_nm,
+            safe_min_in: l.safe_min_in.into(),
+            safe_max_in: l.safe_max_in.into(),
+            joint_limit_margin_rad: l.margin_rad,
+            max_setpoint_jump_rad: l.max_jump_rad,
+            max_step_rad: l.max_step_rad,
+            max_move_s: l.max_move_s,
+            setpoint_timeout_ms: l.setpoint_timeout_cycles as f64 * 1e3 / f64::from(rate),
+            rate_hz: rate,
+            protocol_version: armd_ipc_types::PROTOCOL_VERSION,
+        }
+    }
+
     /// The first limit a desired state breaks, in the order the daemon checks them
     /// (finite, soft joint limits, speed limits; joint by joint within each): the one home
     /// of these checks, for streamed setpoints, buffered points and clients that check a

@@ -78,10 +78,13 @@ fn body(cfg: &Config, shutdown: &ShutdownFlag, ready: Ready) -> Result<(), Failu
 /// Everything the loop needs, in order: the services, the plant, the real-time settings,
 /// the stack prefaulted, the CPU latency held.
 fn prepare(cfg: &Config) -> Result<(Services, AnyPlant, Option<rt::CpuLatencyGuard>), Failure> {
-    let services = Services::create(&cfg.daemon.service_prefix).map_err(|e| match e {
+    let mut services = Services::create(&cfg.daemon.service_prefix).map_err(|e| match e {
         ServiceError::AlreadyRunning { .. } => Failure::AlreadyRunning(e.to_string()),
         other => Failure::Runtime(other.to_string()),
     })?;
+    services
+        .publish_limits(&crate::supervisor::Limits::published(cfg))
+        .map_err(|e| Failure::Runtime(e.to_string()))?;
     // The plant before the real-time settings: the serial helper thread must not inherit
     // SCHED_FIFO and the CPU pinning.
     let plant = open_plant(cfg)?;

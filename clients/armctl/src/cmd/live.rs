@@ -12,7 +12,8 @@ use armd_client::{
 };
 use armd_config::ControllerKind;
 use armd_ipc_types::{
-    flag, text_str, Command, CommandCode, ControllerCode, Diagnostics, EventKind, Mode, Reply,
+    flag, text_str, Command, CommandCode, ControllerCode, Diagnostics, EventKind, Limits, Mode,
+    Reply,
 };
 use serde_json::json;
 use std::time::{Duration, Instant};
@@ -70,6 +71,7 @@ pub fn status(d: &DaemonArgs, as_json: bool) -> anyhow::Result<()> {
         .latest()
         .or_else(|| diagnostics.next(timeout(d)));
     let timing = diag.as_ref().map(LoopTiming::of);
+    let limits = conn.limits(timeout(d))?;
     let gains = Gains::from_values(&reply.gains);
     let holder = (reply.holder_pid != 0)
         .then(|| (text_str(&reply.holder_name).into_owned(), reply.holder_pid));
@@ -104,6 +106,7 @@ pub fn status(d: &DaemonArgs, as_json: bool) -> anyhow::Result<()> {
                 "link_up": s.flags & flag::LINK_DOWN == 0,
                 "link": diag.as_ref().map(|d| link_json(&d.link)),
                 "ipc": diag.as_ref().map(ipc_json),
+                "limits": limits.as_ref().map(limits_json),
             })
         )?;
         return Ok(());
@@ -174,7 +177,37 @@ pub fn status(d: &DaemonArgs, as_json: bool) -> anyhow::Result<()> {
             dg.events_dropped
         )?;
     }
+    if let Some(l) = &limits {
+        outln!(
+            "limits      q {} .. {} rad; qd {} rad/s; tau {} N·m; tip box {} .. {} in",
+            g(l.q_min_rad),
+            g(l.q_max_rad),
+            g(l.qd_max_rad_s),
+            g(l.tau_max_nm),
+            g(l.safe_min_in),
+            g(l.safe_max_in)
+        )?;
+    }
     Ok(())
+}
+
+/// The limits the daemon runs with, named as in the configuration.
+fn limits_json(l: &Limits) -> serde_json::Value {
+    json!({
+        "q_min_rad": l.q_min_rad,
+        "q_max_rad": l.q_max_rad,
+        "qd_max_rad_s": l.qd_max_rad_s,
+        "qdd_stop_rad_s2": l.qdd_stop_rad_s2,
+        "tau_max_nm": l.tau_max_nm,
+        "safe_min_in": l.safe_min_in,
+        "safe_max_in": l.safe_max_in,
+        "joint_limit_margin_rad": l.joint_limit_margin_rad,
+        "max_setpoint_jump_rad": l.max_setpoint_jump_rad,
+        "max_step_rad": l.max_step_rad,
+        "max_move_s": l.max_move_s,
+        "setpoint_timeout_ms": l.setpoint_timeout_ms,
+        "rate_hz": l.rate_hz,
+    })
 }
 
 /// What the daemon could not pass on over shared memory, and its command counts.

@@ -61,14 +61,18 @@ impl Harness {
             .cycle(&mut self.services, &SystemHost, &tick(self.k))
     }
 
-    /// Sends a command and runs (uncounted) cycles until its reply arrives.
+    /// Sends a command and runs (uncounted) cycles until its reply arrives: the command
+    /// relay's thread takes it up within its poll interval, so cycles run until then, a
+    /// period apart as in the daemon.
     fn command(&mut self, client: &Client, cmd: Command) -> Reply {
         let pending = client.send_copy(cmd).unwrap();
-        for _ in 0..100 {
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(5);
+        while std::time::Instant::now() < deadline {
             self.cycle();
             if let Some(r) = pending.receive().unwrap() {
                 return *r.payload();
             }
+            std::thread::sleep(std::time::Duration::from_millis(1));
         }
         panic!("no reply to {:?}", cmd.code);
     }
@@ -233,4 +237,39 @@ fn a_buffered_trajectory_allocates_nothing() {
     );
     assert_eq!(t.accepted, 2 * 151);
     assert_eq!(worst, 0, "a steady-state cycle allocated");
+}
+
+/// A cycle that handles a command allocates nothing either: the command relay's thread
+/// receives the request (iceoryx2 allocates there) and the cycle takes it from a queue.
+#[test]
+fn command_cycles_allocate_nothing() {
+    let (mut h, _q0, prefix) = Harness::start("t_noalloc_cmd");
+    let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+    let name = ServiceName::new(&service::name(&prefix, service::COMMAND)).unwrap();
+    let client = command_client(&node, &name);
+    // The first command connects everything; the counted ones come after.
+    h.command(&client, command(CommandCode::GetStatus));
+    for code in [
+        CommandCode::Enable,
+        CommandCode::GetStatus,
+        CommandCode::Hold,
+    ] {
+        let pending = client.send_copy(command(code)).unwrap();
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(5);
+        let mut allocations = 0;
+        let reply = loop {
+            assert!(std::time::Instant::now() < deadline, "no reply to {code:?}");
+            let (_, n) = counted(|| h.cycle());
+            allocations += n;
+            if let Some(r) = pending.receive().unwrap() {
+                break *r.payload();
+            }
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        };
+        assert_eq!(reply.status, ReplyStatus::Ok.code(), "{code:?}");
+        assert_eq!(
+            allocations, 0,
+            "{code:?}: the cycles until its reply allocated"
+        );
+    }
 }

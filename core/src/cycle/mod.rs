@@ -2,8 +2,8 @@
 //! commands → supervisor → controller → saturate → write plant → publish.
 //!
 //! [`ControlLoop::cycle`] is the whole per-tick work and allocates nothing in steady state (the
-//! `runloop_allocates_nothing` test proves it); cycles that handle a command may allocate
-//! inside iceoryx2's request-response port.
+//! `runloop_allocates_nothing` test proves it), command cycles included: the daemon's
+//! bus takes commands from a queue filled by its command relay thread.
 
 pub mod bus;
 mod commands;

@@ -8,7 +8,6 @@ use armd_ipc_types::{
 };
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::server::Server;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use thiserror::Error;
@@ -48,10 +47,11 @@ type Pub<T> = Publisher<ipc::Service, T, ()>;
 /// Fields drop in declaration order: ports first, then the instance service, the node last,
 /// or iceoryx2 cannot remove the node's resources.
 pub struct Services {
+    /// First: its thread's server goes before the daemon's node.
+    commands: CommandRelay,
     state: Pub<State>,
     setpoints: Subscriber<ipc::Service, Setpoint, ()>,
     points: Subscriber<ipc::Service, TrajectoryPoint, ()>,
-    commands: Server<ipc::Service, Command, (), Reply, ()>,
     events: Pub<Event>,
     event_notifier: Notifier<ipc::Service>,
     diagnostics: Pub<Diagnostics>,
@@ -63,6 +63,9 @@ pub struct Services {
     _instance: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
     _node: Node<ipc::Service>,
 }
+
+mod relay;
+use relay::CommandRelay;
 
 fn iox(what: &str) -> impl Fn(&dyn std::fmt::Debug) -> ServiceError + '_ {
     move |e| ServiceError::Iceoryx {
@@ -136,8 +139,9 @@ impl Services {
             .enable_safe_overflow(true)
             .open_or_create()
             .map_err(|e| iox("trajectory")(&e))?;
+        let command_name = name(prefix, service::COMMAND)?;
         let command = node
-            .service_builder(&name(prefix, service::COMMAND)?)
+            .service_builder(&command_name)
             .request_response::<Command, Reply>()
             .max_servers(1)
             .max_clients(64)
@@ -187,7 +191,11 @@ impl Services {
             .enable_safe_overflow(true)
             .open_or_create()
             .map_err(|e| iox("limits")(&e))?;
+        // The service stays until the relay's server has opened it.
+        let commands = CommandRelay::start(command_name)?;
+        drop(command);
         Ok(Self {
+            commands,
             state: state
                 .publisher_builder()
                 .create()
@@ -201,10 +209,6 @@ impl Services {
                 .buffer_size(TRAJECTORY_QUEUE)
                 .create()
                 .map_err(|e| iox("trajectory subscriber")(&e))?,
-            commands: command
-                .server_builder()
-                .create()
-                .map_err(|e| iox("command server")(&e))?,
             events: events
                 .publisher_builder()
                 .create()
@@ -293,14 +297,10 @@ impl Bus for Services {
         }
     }
 
-    /// Handles every pending command with `f` and sends its reply. Allocates inside
-    /// iceoryx2 (one small block per request), so only cycles with a command do.
-    fn handle_commands(&mut self, mut f: impl FnMut(&Command) -> Reply) {
-        while let Ok(Some(request)) = self.commands.receive() {
-            let reply = f(request.payload());
-            // A client that vanished before its reply is not the daemon's problem.
-            let _ = request.send_copy(reply);
-        }
+    /// Handles every command the relay thread has queued with `f` and queues its reply
+    /// (`relay.rs`: the server and its client connections live on that thread).
+    fn handle_commands(&mut self, f: impl FnMut(&Command) -> Reply) {
+        self.commands.handle(f);
     }
 }
 

@@ -41,6 +41,13 @@ fn rt_settings(cfg: &Config) -> rt::RtSettings {
     }
 }
 
+/// The command relay's SCHED_FIFO priority: below the loop's (which preempts it), above the
+/// machine's other programs, so that a command (an e-stop) reaches the loop within the
+/// relay's poll however busy the machine; none when the loop itself runs unprivileged.
+fn relay_priority(cfg: &Config) -> Option<u8> {
+    (cfg.rt.priority > 0).then(|| cfg.rt.priority.saturating_sub(10).max(1))
+}
+
 /// Starts the thread and waits until its loop runs (or setup fails).
 pub fn spawn(cfg: Config, shutdown: ShutdownFlag) -> Result<ControlThread, Failure> {
     let (ready_tx, ready_rx) = mpsc::channel::<Result<Arc<AtomicU64>, Failure>>();
@@ -78,10 +85,11 @@ fn body(cfg: &Config, shutdown: &ShutdownFlag, ready: Ready) -> Result<(), Failu
 /// Everything the loop needs, in order: the services, the plant, the real-time settings,
 /// the stack prefaulted, the CPU latency held.
 fn prepare(cfg: &Config) -> Result<(Services, AnyPlant, Option<rt::CpuLatencyGuard>), Failure> {
-    let mut services = Services::create(&cfg.daemon.service_prefix).map_err(|e| match e {
-        ServiceError::AlreadyRunning { .. } => Failure::AlreadyRunning(e.to_string()),
-        other => Failure::Runtime(other.to_string()),
-    })?;
+    let mut services = Services::create_with(&cfg.daemon.service_prefix, relay_priority(cfg))
+        .map_err(|e| match e {
+            ServiceError::AlreadyRunning { .. } => Failure::AlreadyRunning(e.to_string()),
+            other => Failure::Runtime(other.to_string()),
+        })?;
     services
         .publish_limits(&crate::supervisor::Limits::published(cfg))
         .map_err(|e| Failure::Runtime(e.to_string()))?;

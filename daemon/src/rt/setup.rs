@@ -393,6 +393,12 @@ fn cap_eff_has(status: &str, cap: u32) -> Option<bool> {
     Some(bits & (1u64 << cap) != 0)
 }
 
+/// `SCHED_FIFO` at `priority` (1..=99) for the calling thread, for a helper thread of the
+/// loop's (the command relay); the reason, with its fix, when not permitted.
+pub fn set_thread_fifo(priority: u8) -> Result<(), String> {
+    set_fifo(priority).map_err(|e| e.to_string())
+}
+
 /// `SCHED_FIFO` at `priority` (1..=99) for the calling thread.
 fn set_fifo(priority: u8) -> Result<(), RtItemError> {
     let value =

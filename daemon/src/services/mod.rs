@@ -80,8 +80,14 @@ fn name(prefix: &str, suffix: &str) -> Result<ServiceName, ServiceError> {
 }
 
 impl Services {
-    /// Creates the services under `prefix`; refuses when a daemon already runs there.
+    /// Creates the services under `prefix`; refuses when a daemon already runs there. The
+    /// command relay thread runs at normal priority ([`Services::create_with`]).
     pub fn create(prefix: &str) -> Result<Self, ServiceError> {
+        Self::create_with(prefix, None)
+    }
+
+    /// [`Services::create`] with the command relay thread at SCHED_FIFO `relay_priority`.
+    pub fn create_with(prefix: &str, relay_priority: Option<u8>) -> Result<Self, ServiceError> {
         // Creating a node cleans up dead ones, which hangs on a torn file left by a client
         // SIGKILLed mid-connection (iceoryx2 0.9.3; see `remove_torn_shared_memory`).
         armd_ipc_types::remove_torn_shared_memory();
@@ -192,7 +198,7 @@ impl Services {
             .open_or_create()
             .map_err(|e| iox("limits")(&e))?;
         // The service stays until the relay's server has opened it.
-        let commands = CommandRelay::start(command_name)?;
+        let commands = CommandRelay::start(command_name, relay_priority)?;
         drop(command);
         Ok(Self {
             commands,

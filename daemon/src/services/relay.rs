@@ -39,8 +39,10 @@ pub struct CommandRelay {
 
 impl CommandRelay {
     /// Starts the relay's thread, which opens `name` (created by the daemon's node) as
-    /// its server; returns once the server exists, or with the reason it could not.
-    pub fn start(name: ServiceName) -> Result<Self, ServiceError> {
+    /// its server; returns once the server exists, or with the reason it could not. With a
+    /// `priority` (1..=99) the thread runs SCHED_FIFO at it where permitted (a warning
+    /// where not): an e-stop must not wait behind the machine's other programs.
+    pub fn start(name: ServiceName, priority: Option<u8>) -> Result<Self, ServiceError> {
         let (req_tx, requests) = mpsc::sync_channel(4);
         let (replies, rep_rx) = mpsc::sync_channel(4);
         let (ready_tx, ready) = mpsc::sync_channel(1);
@@ -48,7 +50,14 @@ impl CommandRelay {
         let flag = Arc::clone(&stop);
         let thread = std::thread::Builder::new()
             .name("armd-commands".into())
-            .spawn(move || relay(&name, &req_tx, &rep_rx, &flag, &ready_tx))
+            .spawn(move || {
+                if let Some(p) = priority {
+                    if let Err(why) = crate::rt::setup::set_thread_fifo(p) {
+                        tracing::warn!("command relay thread stays at normal priority: {why}");
+                    }
+                }
+                relay(&name, &req_tx, &rep_rx, &flag, &ready_tx)
+            })
             .map_err(|e| iox("command relay thread")(&e))?;
         match ready.recv() {
             Ok(Ok(())) => Ok(Self {

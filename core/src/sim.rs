@@ -4,7 +4,8 @@
 //! the plant integrates `[plant.truth]` when there is one.
 //!
 //! A client session as the daemon sees one: the first cycle (t = 0) enables the arm and
-//! takes control; with the law `off` the daemon stays disabled instead (the natural response, which the daemon does not supervise). A trajectory that stays put
+//! takes control; with the law `off` the daemon stays disabled instead (the natural
+//! response, which the daemon does not supervise). A trajectory that stays put
 //! ([`Trajectory::duration`] 0, e.g. [`crate::traj::Hold`]) is the daemon's hold, reached
 //! from the start pose by its `step` commands (a step response); any other is streamed,
 //! one setpoint per period. What the daemon refuses or faults on ends the simulation with

@@ -227,8 +227,14 @@ fn status_and_watch_show_the_serial_links_counters() {
         .lines()
         .find(|l| l.starts_with("link "))
         .unwrap_or_else(|| panic!("no link line:\n{text}"));
-    assert!(!line.starts_with("link        up; 0 sensor frames"), "{line}");
-    assert!(line.starts_with("link        up; "), "a working link: {line}");
+    assert!(
+        !line.starts_with("link        up; 0 sensor frames"),
+        "{line}"
+    );
+    assert!(
+        line.starts_with("link        up; "),
+        "a working link: {line}"
+    );
     // Diagnostics come at 10 Hz: by the last of 10 lines at 10 Hz watch has had some.
     let out = armd.armctl("watch", &["--count", "10", "--rate", "10"]);
     assert!(out.status.success(), "{}", stderr(&out));

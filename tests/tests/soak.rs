@@ -453,40 +453,51 @@ fn a_long_run_keeps_memory_flat_and_counters_consistent_and_no_overrun_is_the_da
 
     // Overruns. The host's are reported. The daemon's own: a cycle whose CPU time alone
     // exceeds the period. Its work is judged by its CPU time (`cycle_cpu_ns`), which leaves
-    // out the time the thread was preempted or its vCPU taken away by the host: the
-    // wall-clock time (`cycle_ns`) includes those, and the guest cannot tell them from its
-    // own work (seen: one 5.9 ms wall-clock cycle in two minutes, at SCHED_FIFO, while the
-    // same cycle computes in 1-2 µs in-process); it is printed beside. p99.9 of the CPU
-    // time must stay under a quarter of the period: measured here p50 15 µs, p99.9 64 µs,
-    // max 0.7 ms (two CPU-bound processes beside, load 19), the tail being the cycles that
-    // connect a client's ports (an arm-traj run every few seconds) or see the kernel's
-    // CPU-time clock (kvm-clock on this VM) jump against CLOCK_MONOTONIC, so about four
-    // times the measured tail: a regression that made every cycle slow would cross it, the
-    // machine's load does not. The cycles whose CPU time alone exceeds the period must be
-    // rare (at most one in 10 000), each printed above.
+    // out the time the thread was preempted: the wall-clock time (`cycle_ns`) includes
+    // that, and is printed beside.
+    //
+    // On a VM the CPU time is not the daemon's alone either: in bursts every part of a
+    // cycle runs 10–30× slower at once, the pure arithmetic (building the State sample,
+    // normally ~1 µs) as much as the iceoryx2 calls. Measured 2026-12-22 by timing each
+    // step of the cycle: 1.4 % of the cycles took over 80 µs of CPU with two minutes of
+    // trajectories, p99.9 of the CPU time 209–404 µs from run to run, and the untouched
+    // 9ba72de measured the same on that machine (p99.9 313 µs), where an earlier machine
+    // gave 64 µs. So the tail is the machine's, and the bounds sit where its bursts do not
+    // reach but a regression of the daemon's would: p50 under a tenth of the period (a
+    // cycle that did more work every time; measured 23–33 µs), p99 under a quarter (work
+    // added to one cycle in a hundred, as the diagnostics cycle is; measured ~100 µs), and
+    // cycles whose CPU time alone exceeds the period at most one in 2 000 (seen: 0–9 in
+    // 130 000, all inside the machine's stalls; a cycle that blocked every few hundred
+    // cycles would cross it). p99.9 is printed, for the record.
     let p = |v: &[u64], q: f64| v[((v.len() - 1) as f64 * q) as usize];
     let mut cpu: Vec<u64> = seen.cycle_cpu_ns.iter().map(|&c| u64::from(c)).collect();
     cpu.sort_unstable();
     let mut wall = std::mem::take(&mut seen.cycle_ns);
     wall.sort_unstable();
-    let p999 = p(&cpu, 0.999);
+    let (p50, p99) = (p(&cpu, 0.5), p(&cpu, 0.99));
     eprintln!(
-        "cycle CPU p50 {} µs, p99.9 {} µs, max {} µs; wall-clock p50 {} µs, p99.9 {} µs, \
-         max {} µs",
-        p(&cpu, 0.5) / 1000,
-        p999 / 1000,
+        "cycle CPU p50 {} µs, p99 {} µs, p99.9 {} µs, max {} µs; wall-clock p50 {} µs, \
+         p99.9 {} µs, max {} µs",
+        p50 / 1000,
+        p99 / 1000,
+        p(&cpu, 0.999) / 1000,
         p(&cpu, 1.0) / 1000,
         p(&wall, 0.5) / 1000,
         p(&wall, 0.999) / 1000,
         p(&wall, 1.0) / 1000,
     );
     assert!(
-        p999 < PERIOD_NS / 4,
-        "the daemon's cycle CPU time p99.9 is {p999} ns, a quarter of the period is {} ns",
+        p50 < PERIOD_NS / 10,
+        "the daemon's cycle CPU time p50 is {p50} ns, a tenth of the period is {} ns",
+        PERIOD_NS / 10
+    );
+    assert!(
+        p99 < PERIOD_NS / 4,
+        "the daemon's cycle CPU time p99 is {p99} ns, a quarter of the period is {} ns",
         PERIOD_NS / 4
     );
     assert!(
-        seen.daemon_overruns.len() as u64 <= seen.states / 10_000,
+        seen.daemon_overruns.len() as u64 <= seen.states / 2_000,
         "{} deadlines missed by cycles whose CPU time exceeded the period in {} cycles: {:#?}",
         seen.daemon_overruns.len(),
         seen.states,

@@ -320,6 +320,8 @@ pub struct Diagnostics {
     pub setpoint_queue_full: u64,
     /// State, event and diagnostics samples the daemon could not publish.
     pub publish_failed: u64,
+    /// The rest of the serial link's counters (all 0 on the simulated plant).
+    pub link_detail: LinkDetail,
 }
 
 /// Daemon → clients once at start, on `<prefix>limits` (history 1, so every subscriber
@@ -386,6 +388,38 @@ pub struct LinkCounters {
     pub tx_dropped: u64,
 }
 
+/// The serial link's counters beyond [`LinkCounters`], totals since start (part of
+/// [`Diagnostics`], after everything else so that the older fields keep their offsets).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "iceoryx2",
+    derive(ZeroCopySend),
+    type_name("armd::LinkDetail")
+)]
+#[cfg_attr(feature = "bytes", derive(bytemuck::Pod, bytemuck::Zeroable))]
+#[repr(C)]
+pub struct LinkDetail {
+    /// Frames with a good CRC but an unknown type or wrong length (also counted in
+    /// [`LinkCounters::framing_errors`]).
+    pub malformed: u64,
+    /// Sensor frames whose seq was not newer than the newest taken: ignored.
+    pub stale_seq: u64,
+    /// Valid sensor frames that came in one read with a newer one: only the newest is used.
+    pub superseded: u64,
+    /// Valid frames of another type than Sensor mid-session: ignored.
+    pub unexpected: u64,
+    /// Sensor frames whose sample time did not advance: taken for their status only.
+    pub stale_time: u64,
+    /// Cycles after a torque frame that brought no new measurement.
+    pub stale_cycles: u64,
+    /// Torque frames written whole.
+    pub torque_frames: u64,
+    /// Torque frames the device rejected, as it last reported (its counter wraps at 2^16).
+    pub device_rx_errors: u64,
+    /// Device faults raised: a fault status bit, or amplifiers that did not follow ENABLE.
+    pub device_faults: u64,
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -429,7 +463,7 @@ mod tests {
         assert_eq!(size_of::<Event>(), 32);
         assert_eq!(
             (size_of::<Diagnostics>(), align_of::<Diagnostics>()),
-            (1120, 8)
+            (1192, 8)
         );
         assert_eq!(offset_of!(Diagnostics, setpoints_rejected), 32);
         assert_eq!(offset_of!(Diagnostics, latency_hist), 120);
@@ -446,6 +480,8 @@ mod tests {
         assert_eq!(offset_of!(Diagnostics, traj_completed), 1096);
         assert_eq!(offset_of!(Diagnostics, setpoint_queue_full), 1104);
         assert_eq!(offset_of!(Diagnostics, publish_failed), 1112);
+        assert_eq!(offset_of!(Diagnostics, link_detail), 1120);
+        assert_eq!(size_of::<LinkDetail>(), 72);
         assert_eq!((size_of::<Limits>(), align_of::<Limits>()), (216, 8));
         assert_eq!(offset_of!(Limits, joint_limit_margin_rad), 168);
         assert_eq!(offset_of!(Limits, rate_hz), 208);

@@ -167,7 +167,7 @@ fn help_and_man_page_give_every_subcommand_an_example() {
 }
 
 /// The link counters' keys in `armctl status --json` (`Diagnostics.link`).
-const LINK_KEYS: [&str; 8] = [
+const LINK_KEYS: [&str; 17] = [
     "sensor_frames",
     "crc_errors",
     "framing_errors",
@@ -176,6 +176,15 @@ const LINK_KEYS: [&str; 8] = [
     "timeouts",
     "reconnects",
     "tx_dropped",
+    "torque_frames",
+    "malformed",
+    "stale_seq",
+    "superseded",
+    "unexpected",
+    "stale_time",
+    "stale_cycles",
+    "device_rx_errors",
+    "device_faults",
 ];
 
 fn link_of(status_json: &str) -> serde_json::Map<String, Value> {
@@ -221,8 +230,17 @@ fn status_and_watch_show_the_serial_links_counters() {
     assert!(out.status.success(), "{}", stderr(&out));
     let link = link_of(&stdout(&out));
     assert!(link["sensor_frames"].as_u64().unwrap() > 0, "{link:?}");
+    // Every torque frame written is counted; on a working link one goes per sensor frame.
+    assert!(link["torque_frames"].as_u64().unwrap() > 0, "{link:?}");
     let out = armd.armctl("status", &[]);
     let text = stdout(&out);
+    assert!(
+        text.lines()
+            .any(|l| l.trim_start().starts_with(|c: char| c.is_ascii_digit())
+                && l.contains(" torque frames sent, ")
+                && !l.trim_start().starts_with("0 torque")),
+        "no link detail line with torque frames:\n{text}"
+    );
     let line = text
         .lines()
         .find(|l| l.starts_with("link "))

@@ -123,7 +123,7 @@ impl Secure {
                 key,
                 &hex,
                 wait_s,
-                "application/octet-stream;armd.TrajectoryPoint.v3",
+                "application/octet-stream;armd.TrajectoryPoint.v4",
             ])
             .output()
             .unwrap();

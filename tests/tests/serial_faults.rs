@@ -746,6 +746,17 @@ fn amplifiers_that_do_not_follow_enable_are_a_device_fault() {
         "faulted {after_ms} ms after the amplifiers went off"
     );
     armd.wait_log("does not enable its amplifiers", Duration::from_secs(5));
+    // Counted where a user looks: `armctl status` (Diagnostics.link_detail, 10 Hz).
+    let counted = (0..50).find_map(|_| {
+        let out = armd.armctl("status", &["--json"]);
+        let s: serde_json::Value = serde_json::from_str(&stdout(&out)).ok()?;
+        let n = s["link"]["device_faults"].as_u64()?;
+        if n == 0 {
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        (n > 0).then_some(n)
+    });
+    assert_eq!(counted, Some(1), "device_faults in armctl status --json");
     // Once the amplifiers follow again, reset and enable work.
     vdev.event("amps_off_end", Duration::from_secs(5));
     must(&armd, "reset", &[]);

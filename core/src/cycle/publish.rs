@@ -107,6 +107,7 @@ impl<P: Plant> ControlLoop<P> {
             traj_completed: t.completed,
             setpoint_queue_full: self.ipc.setpoint_queue_full,
             publish_failed: self.ipc.publish_failed,
+            link_detail: self.plant.link_detail(),
         }
     }
 }

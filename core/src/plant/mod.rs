@@ -83,6 +83,10 @@ pub trait Plant {
     fn link_counters(&self) -> armd_ipc_types::LinkCounters {
         armd_ipc_types::LinkCounters::default()
     }
+    /// Real-time: the link's other counters for diagnostics (none for an in-process plant).
+    fn link_detail(&self) -> armd_ipc_types::LinkDetail {
+        armd_ipc_types::LinkDetail::default()
+    }
 }
 
 #[cfg(test)]

@@ -3,7 +3,9 @@
 //! reached or does not answer is exit 1.
 
 use super::input_error;
-use super::timing::{link_json, link_text, trajectory_json, trajectory_text, LoopTiming};
+use super::timing::{
+    link_detail_text, link_json, link_text, trajectory_json, trajectory_text, LoopTiming,
+};
 use crate::cli::{DaemonArgs, GainsArgs, MoveArgs};
 use anyhow::{anyhow, bail};
 use armd_client::{
@@ -104,7 +106,7 @@ pub fn status(d: &DaemonArgs, as_json: bool) -> anyhow::Result<()> {
                 "cycles": diag.map(|d| d.cycles),
                 "trajectory": diag.as_ref().map(trajectory_json),
                 "link_up": s.flags & flag::LINK_DOWN == 0,
-                "link": diag.as_ref().map(|d| link_json(&d.link)),
+                "link": diag.as_ref().map(|d| link_json(&d.link, &d.link_detail)),
                 "ipc": diag.as_ref().map(ipc_json),
                 "limits": limits.as_ref().map(limits_json),
             })
@@ -167,6 +169,7 @@ pub fn status(d: &DaemonArgs, as_json: bool) -> anyhow::Result<()> {
             "DOWN (reconnecting)"
         };
         outln!("link        {up}; {}", link_text(&dg.link))?;
+        outln!("            {}", link_detail_text(&dg.link_detail))?;
         outln!(
             "ipc         commands {} ok, {} refused; setpoint queue full in {} cycles; \
              {} samples unpublished, {} events dropped",

@@ -3,7 +3,9 @@
 //! trajectory buffer's counters by reason, and the serial link's counters (`armctl watch`
 //! shows those too, compactly).
 
-use armd_ipc_types::{Diagnostics, LinkCounters, PointRejection, HIST_BINS, HIST_EDGES_US};
+use armd_ipc_types::{
+    Diagnostics, LinkCounters, LinkDetail, PointRejection, HIST_BINS, HIST_EDGES_US,
+};
 use serde_json::{json, Value};
 
 /// Quantiles of one histogram, µs. A percentile is known only to its bin: `p50` and `p99`
@@ -160,13 +162,46 @@ const LINK: [LinkField; 8] = [
     }),
 ];
 
-/// One key per counter.
-pub fn link_json(l: &LinkCounters) -> Value {
+/// The rest of the link's counters (`Diagnostics.link_detail`): the JSON key (the
+/// field's name) and the words of `armctl status`.
+type DetailField = (&'static str, &'static str, fn(&LinkDetail) -> u64);
+const DETAIL: [DetailField; 9] = [
+    ("torque_frames", "torque frames sent", |d| d.torque_frames),
+    ("malformed", "malformed", |d| d.malformed),
+    ("stale_seq", "repeated seq", |d| d.stale_seq),
+    ("superseded", "superseded", |d| d.superseded),
+    ("unexpected", "unexpected", |d| d.unexpected),
+    ("stale_time", "stale samples", |d| d.stale_time),
+    ("stale_cycles", "cycles without a measurement", |d| {
+        d.stale_cycles
+    }),
+    ("device_rx_errors", "rejected by the device", |d| {
+        d.device_rx_errors
+    }),
+    ("device_faults", "device faults", |d| d.device_faults),
+];
+
+/// One key per counter, those of `Diagnostics.link` and of `Diagnostics.link_detail`.
+pub fn link_json(l: &LinkCounters, d: &LinkDetail) -> Value {
     let counters: serde_json::Map<String, Value> = LINK
         .iter()
         .map(|(key, _, _, get)| (key.to_string(), json!(get(l))))
+        .chain(
+            DETAIL
+                .iter()
+                .map(|(key, _, get)| (key.to_string(), json!(get(d)))),
+        )
         .collect();
     Value::Object(counters)
+}
+
+/// Every counter of `Diagnostics.link_detail`, in words.
+pub fn link_detail_text(d: &LinkDetail) -> String {
+    let words: Vec<String> = DETAIL
+        .iter()
+        .map(|(_, words, get)| format!("{} {words}", get(d)))
+        .collect();
+    words.join(", ")
 }
 
 /// Every counter, in words.
@@ -230,8 +265,23 @@ mod tests {
             reconnects: 1,
             ..LinkCounters::default()
         };
-        let j = link_json(&l);
-        assert_eq!(j.as_object().unwrap().len(), 8);
+        let d = LinkDetail {
+            superseded: 3,
+            device_faults: 1,
+            ..LinkDetail::default()
+        };
+        let j = link_json(&l, &d);
+        assert_eq!(j.as_object().unwrap().len(), 17);
+        assert_eq!(
+            (j["superseded"].as_u64(), j["device_faults"].as_u64()),
+            (Some(3), Some(1))
+        );
+        assert_eq!(
+            link_detail_text(&d),
+            "0 torque frames sent, 0 malformed, 0 repeated seq, 3 superseded, 0 unexpected, \
+             0 stale samples, 0 cycles without a measurement, 0 rejected by the device, \
+             1 device faults"
+        );
         assert_eq!(
             (j["sensor_frames"].as_u64(), j["crc_errors"].as_u64()),
             (Some(5000), Some(2))

@@ -11,7 +11,7 @@ use super::timing::{link_compact, link_json};
 use crate::cli::WatchArgs;
 use anyhow::{bail, Context};
 use armd_client::{mode_text, out};
-use armd_ipc_types::{LinkCounters, State};
+use armd_ipc_types::{LinkCounters, LinkDetail, State};
 use serde_json::json;
 use signal_hook::consts::{SIGINT, SIGTERM};
 use std::io::Write;
@@ -37,7 +37,7 @@ pub fn run(args: &WatchArgs) -> anyhow::Result<()> {
     // The link's counters are extra: without a diagnostics port (the service allows fewer
     // subscribers than the state's) the lines go without them.
     let diagnostics = conn.diagnostics().ok();
-    let mut link: Option<LinkCounters> = None;
+    let mut link: Option<(LinkCounters, LinkDetail)> = None;
     let silence_limit = timeout(&args.daemon);
     let period = Duration::from_secs_f64(1.0 / args.rate);
     let mut out = out::stdout();
@@ -53,12 +53,12 @@ pub fn run(args: &WatchArgs) -> anyhow::Result<()> {
                 silent_since = Instant::now();
                 warned = false;
                 if let Some(d) = diagnostics.as_ref().and_then(|d| d.latest()) {
-                    link = Some(d.link);
+                    link = Some((d.link, d.link_detail));
                 }
                 let written = if args.json {
                     writeln!(out, "{}", json_line(&s, link.as_ref()))
                 } else {
-                    writeln!(out, "{}", text_line(&s, link.as_ref()))
+                    writeln!(out, "{}", text_line(&s, link.as_ref().map(|(l, _)| l)))
                 };
                 // `armctl watch | head` is a normal way to stop: main ends quietly, after
                 // the ports are dropped.
@@ -127,7 +127,7 @@ fn text_line(s: &State, link: Option<&LinkCounters>) -> String {
 }
 
 /// `link` is null until the first diagnostics sample (or without a diagnostics port).
-fn json_line(s: &State, link: Option<&LinkCounters>) -> serde_json::Value {
+fn json_line(s: &State, link: Option<&(LinkCounters, LinkDetail)>) -> serde_json::Value {
     json!({
         "seq": s.seq,
         "t_ns": s.t_ns,
@@ -140,7 +140,7 @@ fn json_line(s: &State, link: Option<&LinkCounters>) -> serde_json::Value {
         "cycle_cpu_ns": s.cycle_cpu_ns,
         "traj_buffered": s.traj_buffered,
         "traj_capacity": s.traj_capacity,
-        "link": link.map(link_json),
+        "link": link.map(|(l, d)| link_json(l, d)),
     })
 }
 
@@ -181,6 +181,7 @@ mod tests {
             line.ends_with("buffer   42/4096  link rx 1234 gaps 3"),
             "{line}"
         );
-        assert_eq!(json_line(&s, Some(&serial))["link"]["seq_gaps"], 3);
+        let both = (serial, LinkDetail::default());
+        assert_eq!(json_line(&s, Some(&both))["link"]["seq_gaps"], 3);
     }
 }

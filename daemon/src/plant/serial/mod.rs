@@ -375,6 +375,22 @@ impl Plant for SerialPlant {
         }
     }
 
+    /// Relaxed loads of the shared atomics, as [`Plant::link_counters`].
+    fn link_detail(&self) -> armd_ipc_types::LinkDetail {
+        let c = self.shared.counters.snapshot();
+        armd_ipc_types::LinkDetail {
+            malformed: c.malformed,
+            stale_seq: c.stale_seq,
+            superseded: c.superseded,
+            unexpected: c.unexpected,
+            stale_time: c.stale_time,
+            stale_cycles: c.stale_cycles,
+            torque_frames: c.torque_frames,
+            device_rx_errors: c.device_rx_errors,
+            device_faults: c.device_faults,
+        }
+    }
+
     /// The order matters: a frame's report and measurement are taken before its status is
     /// judged, so that the fault's log line names the status and `q` stays the newest pose;
     /// and a fault status faults even when the frame repeats an old sample, which alone

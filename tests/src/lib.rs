@@ -7,6 +7,7 @@
 pub mod bridge;
 pub mod daemon;
 pub mod logger;
+pub mod ros2;
 pub mod vdev;
 
 use std::path::{Path, PathBuf};

@@ -1,0 +1,72 @@
+//! ROS time for the daemon's samples: the daemon stamps with CLOCK_MONOTONIC, ROS 2 (tf2,
+//! message_filters, RViz) expects the system clock. The offset between the two is measured
+//! here and kept current, so a stamp is the system-clock instant of the sample.
+
+use std::time::{Duration, Instant};
+
+fn read(clock: libc::clockid_t) -> i128 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec; both clocks exist on every Linux.
+    unsafe { libc::clock_gettime(clock, &mut ts) };
+    i128::from(ts.tv_sec) * 1_000_000_000 + i128::from(ts.tv_nsec)
+}
+
+/// CLOCK_REALTIME − CLOCK_MONOTONIC, ns: the reading of the system clock between the two
+/// monotonic readings that lie closest together (a preemption between them would skew it).
+pub fn measure_offset_ns() -> i128 {
+    let mut best = (i128::MAX, 0i128);
+    for _ in 0..5 {
+        let a = read(libc::CLOCK_MONOTONIC);
+        let r = read(libc::CLOCK_REALTIME);
+        let b = read(libc::CLOCK_MONOTONIC);
+        if b - a < best.0 {
+            best = (b - a, r - (a + b) / 2);
+        }
+    }
+    best.1
+}
+
+/// The offset, measured again every [`Self::EVERY`]: a step of the system clock (NTP, an
+/// operator) shows in the stamps within that time.
+pub struct RosClock {
+    offset_ns: i128,
+    measured: Instant,
+}
+
+impl RosClock {
+    pub const EVERY: Duration = Duration::from_secs(1);
+
+    pub fn new() -> Self {
+        Self {
+            offset_ns: measure_offset_ns(),
+            measured: Instant::now(),
+        }
+    }
+
+    /// The system-clock time of monotonic instant `t_ns`, as nanoseconds since the epoch.
+    pub fn stamp_ns(&mut self, t_ns: u64) -> i64 {
+        if self.measured.elapsed() >= Self::EVERY {
+            self.offset_ns = measure_offset_ns();
+            self.measured = Instant::now();
+        }
+        (i128::from(t_ns) + self.offset_ns) as i64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_monotonic_instant_maps_to_the_system_clock_now() {
+        let mut c = RosClock::new();
+        let mono = read(libc::CLOCK_MONOTONIC) as u64;
+        let real = read(libc::CLOCK_REALTIME) as i64;
+        let stamp = c.stamp_ns(mono);
+        // Both readings were taken within a few µs; allow a descheduled test 50 ms.
+        assert!((stamp - real).abs() < 50_000_000, "{stamp} vs {real}");
+    }
+}

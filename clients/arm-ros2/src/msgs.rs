@@ -1,0 +1,40 @@
+//! The ROS 2 messages the node speaks, as serde structs in their .msg field order: DDS
+//! matches on the type name and the CDR layout, both fixed by the ROS 2 interface
+//! definitions (sensor_msgs, std_msgs, std_srvs of Jazzy).
+
+use ros2_client::builtin_interfaces::Time;
+use ros2_client::Message;
+use serde::{Deserialize, Serialize};
+
+/// std_msgs/Header.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Header {
+    pub stamp: Time,
+    pub frame_id: String,
+}
+
+/// sensor_msgs/JointState.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct JointState {
+    pub header: Header,
+    pub name: Vec<String>,
+    pub position: Vec<f64>,
+    pub velocity: Vec<f64>,
+    pub effort: Vec<f64>,
+}
+impl Message for JointState {}
+
+/// std_srvs/Trigger's request: empty in the .srv, which rosidl gives one placeholder byte.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct TriggerRequest {
+    pub structure_needs_at_least_one_member: u8,
+}
+impl Message for TriggerRequest {}
+
+/// std_srvs/Trigger's response.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct TriggerResponse {
+    pub success: bool,
+    pub message: String,
+}
+impl Message for TriggerResponse {}

@@ -1,0 +1,232 @@
+//! The node: one loop at `--rate-hz` that publishes the newest state as /joint_states and
+//! answers the Trigger services; ros2-client's spinner (discovery, the ROS graph) runs on a
+//! thread of its own. The daemon's loop neither knows nor waits for any of it.
+
+use crate::clock::RosClock;
+use crate::dds::Env;
+use crate::msgs::{Header, JointState, TriggerRequest, TriggerResponse};
+use crate::urdf::{self, BASE_FRAME, JOINTS};
+use crate::Cli;
+use anyhow::{anyhow, Context as _};
+use armd_client::{check, command, command_text, mode_text, Connection};
+use armd_config::Config;
+use armd_ipc_types::{CommandCode, State};
+use ros2_client::builtin_interfaces::Time;
+use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::{
+    MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Server,
+    ServiceMapping, ServiceTypeName,
+};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+const CLIENT_NAME: &str = "arm-ros2";
+
+/// The Trigger services: their name under the node, the command, and whether they are
+/// served without `--allow-commands` (only the e-stop: stopping is always allowed).
+const TRIGGERS: [(&str, CommandCode, bool); 4] = [
+    ("enable", CommandCode::Enable, false),
+    ("disable", CommandCode::Disable, false),
+    ("estop", CommandCode::EStop, true),
+    ("reset", CommandCode::Reset, false),
+];
+
+type Trigger = Server<TriggerRequest, TriggerResponse>;
+
+fn ros<E: std::fmt::Debug>(what: &str) -> impl Fn(E) -> anyhow::Error + '_ {
+    move |e| anyhow!("ROS 2: cannot create {what}: {e:?}")
+}
+
+pub fn run(cli: &Cli, cfg: &Config, env: &Env, stop: &AtomicBool) -> anyhow::Result<()> {
+    let conn = Connection::connect(&cli.prefix, CLIENT_NAME)?;
+    let timeout = Duration::from_millis(cli.timeout_ms);
+    let limits = conn.limits(timeout)?.ok_or_else(|| {
+        anyhow!(
+            "the daemon on prefix {:?} published no limits within {timeout:?}",
+            cli.prefix
+        )
+    })?;
+    let states = conn.state_subscriber()?;
+
+    let context = env.context()?;
+    let name = NodeName::new(&cli.namespace, &cli.node_name).map_err(|e| {
+        anyhow!(
+            "bad node name {:?} in {:?}: {e:?}",
+            cli.node_name,
+            cli.namespace
+        )
+    })?;
+    let mut node = context
+        .new_node(name, NodeOptions::new().enable_rosout(false))
+        .map_err(ros("the node"))?;
+    let spinner = node.spinner().map_err(ros("the node's spinner"))?;
+    std::thread::Builder::new()
+        .name("ros2-spinner".into())
+        .spawn(move || futures::executor::block_on(spinner.spin()))
+        .context("cannot start the spinner thread")?;
+
+    let description = latched(&mut node, "robot_description", "std_msgs", "String")?;
+    description
+        .publish(urdf::urdf(cfg.model.link_length_in, &limits))
+        .map_err(|e| anyhow!("cannot publish /robot_description: {e:?}"))?;
+    let joint_states = joint_states(&mut node)?;
+    let private = private_namespace(&cli.namespace, &cli.node_name);
+    let servers = TRIGGERS
+        .iter()
+        .map(|(base, _, _)| trigger(&mut node, &private, base))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    eprintln!(
+        "arm-ros2: node {private} on ROS_DOMAIN_ID {}{}, /joint_states at {} Hz; commands {}",
+        env.domain_id,
+        if env.localhost_only {
+            " (localhost only)"
+        } else {
+            ""
+        },
+        cli.rate_hz,
+        if cli.allow_commands {
+            "allowed"
+        } else {
+            "refused but e-stop (--allow-commands)"
+        }
+    );
+
+    let mut clock = RosClock::new();
+    let period = Duration::from_secs_f64(1.0 / cli.rate_hz);
+    let mut next = Instant::now();
+    let mut last_seq = None;
+    while !stop.load(Ordering::Relaxed) {
+        if let Some(s) = states.latest().filter(|s| Some(s.seq) != last_seq) {
+            last_seq = Some(s.seq);
+            let msg = joint_state(&s, clock.stamp_ns(s.t_ns));
+            // A full writer queue is DDS's to resolve; the next state follows a period later.
+            let _ = joint_states.publish(msg);
+        }
+        for (server, (_, code, always)) in servers.iter().zip(TRIGGERS) {
+            serve(server, || {
+                if !(always || cli.allow_commands) {
+                    return refusal("arm-ros2 runs read-only: start it with --allow-commands");
+                }
+                match conn.request(command(code), timeout) {
+                    Ok(reply) => match check(&reply) {
+                        Ok(r) => TriggerResponse {
+                            success: true,
+                            message: done_text(code, r),
+                        },
+                        Err(refused) => refusal(&refused.to_string()),
+                    },
+                    Err(e) => refusal(&e.to_string()),
+                }
+            });
+        }
+        next += period;
+        let now = Instant::now();
+        if next > now {
+            std::thread::sleep(next - now);
+        } else {
+            // Late (descheduled): publish the newest state now, not a burst of old ones.
+            next = now;
+        }
+    }
+    Ok(())
+}
+
+/// What an accepted command did: the daemon's words, else the command and the new mode.
+fn done_text(code: CommandCode, r: &armd_ipc_types::Reply) -> String {
+    let said = armd_ipc_types::text_str(&r.message);
+    if said.is_empty() {
+        format!(
+            "{}: done, mode {}",
+            command_text(code as u32),
+            mode_text(r.mode)
+        )
+    } else {
+        said.into_owned()
+    }
+}
+
+fn refusal(message: &str) -> TriggerResponse {
+    TriggerResponse {
+        success: false,
+        message: message.to_string(),
+    }
+}
+
+/// Answers every request waiting on `server` with `answer()`.
+fn serve(server: &Trigger, mut answer: impl FnMut() -> TriggerResponse) {
+    while let Ok(Some((id, _))) = server.receive_request() {
+        // A client that left before its answer is not the node's problem.
+        let _ = server.send_response(id, answer());
+    }
+}
+
+/// The node's private namespace (`~` in rclpy): `/<namespace>/<node>`.
+fn private_namespace(namespace: &str, node: &str) -> String {
+    let ns = namespace.trim_end_matches('/');
+    format!("{ns}/{node}")
+}
+
+/// sensor_msgs/JointState of `s`: armd's joint angles, the filtered velocity and the
+/// commanded torque as effort, stamped with the sample's system-clock time.
+pub fn joint_state(s: &State, stamp_ns: i64) -> JointState {
+    JointState {
+        header: Header {
+            stamp: Time::from_nanos(stamp_ns),
+            frame_id: BASE_FRAME.to_string(),
+        },
+        name: JOINTS.iter().map(|j| j.to_string()).collect(),
+        position: s.q.to_vec(),
+        velocity: s.qd.to_vec(),
+        effort: s.tau.to_vec(),
+    }
+}
+
+/// Reliable, keeping the last `depth` samples.
+fn reliable(durability: Durability, depth: usize) -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(durability)
+        .history(History::KeepLast { depth })
+}
+
+/// /joint_states with joint_state_broadcaster's QoS: reliable, volatile, keep last 10.
+fn joint_states(node: &mut Node) -> anyhow::Result<Publisher<JointState>> {
+    let qos = reliable(Durability::Volatile, 10);
+    let topic = node
+        .create_topic(
+            &Name::new("/", "joint_states").map_err(ros("/joint_states"))?,
+            MessageTypeName::new("sensor_msgs", "JointState"),
+            &qos,
+        )
+        .map_err(ros("/joint_states"))?;
+    node.create_publisher(&topic, None)
+        .map_err(ros("/joint_states"))
+}
+
+/// A topic that keeps its last message for late joiners (robot_state_publisher's QoS for
+/// /robot_description: reliable, transient local, keep last 1).
+fn latched(node: &mut Node, base: &str, pkg: &str, ty: &str) -> anyhow::Result<Publisher<String>> {
+    let qos = reliable(Durability::TransientLocal, 1);
+    let topic = node
+        .create_topic(
+            &Name::new("/", base).map_err(ros(base))?,
+            MessageTypeName::new(pkg, ty),
+            &qos,
+        )
+        .map_err(ros(base))?;
+    node.create_publisher(&topic, None).map_err(ros(base))
+}
+
+/// A std_srvs/Trigger server `<private>/<base>`, with rclpy's default service QoS.
+fn trigger(node: &mut Node, private: &str, base: &str) -> anyhow::Result<Trigger> {
+    let qos = reliable(Durability::Volatile, 10);
+    let name = Name::new(private, base).map_err(ros(base))?;
+    node.create_server(
+        ServiceMapping::Enhanced,
+        &name,
+        &ServiceTypeName::new("std_srvs", "Trigger"),
+        qos.clone(),
+        qos,
+    )
+    .map_err(ros(base))
+}

@@ -1,0 +1,100 @@
+//! A real ROS 2 Jazzy (rclpy on rmw_fastrtps_cpp, from the wheels that
+//! `tests/python/ros2-venv.sh` installs into `.venv-ros2/`) against `arm-ros2`, each test on
+//! its own ROS_DOMAIN_ID with discovery on this machine only.
+
+use crate::bin;
+use std::path::PathBuf;
+use std::process::{Child, Command, Output, Stdio};
+
+/// The venv's python, or `$ARMD_ROS2_PYTHON`; `None` (the test is skipped) when neither
+/// has rclpy, except under CI (`ARMD_REQUIRE_PYTHON`), where that fails.
+pub fn ros2_python() -> Option<PathBuf> {
+    let venv = concat!(env!("CARGO_MANIFEST_DIR"), "/../.venv-ros2/bin/python");
+    let python =
+        std::env::var_os("ARMD_ROS2_PYTHON").map_or_else(|| PathBuf::from(venv), PathBuf::from);
+    let ok = Command::new(&python)
+        .args(["-c", "import rclpy, sensor_msgs.msg, std_srvs.srv"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !ok {
+        assert!(
+            std::env::var_os("ARMD_REQUIRE_PYTHON").is_none(),
+            "{} cannot import rclpy: run tests/python/ros2-venv.sh",
+            python.display()
+        );
+        eprintln!("skipped: no ROS 2 Jazzy (run tests/python/ros2-venv.sh)");
+        return None;
+    }
+    Some(python)
+}
+
+/// Keeps DDS on loopback: the machine's other interfaces see no multicast from a test.
+pub const LOCALHOST: (&str, &str) = ("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST");
+
+/// A domain for test number `n` of this process, apart from other test processes.
+pub fn domain(n: u32) -> String {
+    (100 + (std::process::id() * 4 + n) % 120).to_string()
+}
+
+/// A running `arm-ros2`, killed when dropped.
+pub struct Node {
+    child: Child,
+}
+
+impl Node {
+    pub fn start(prefix: &str, domain: &str, extra: &[&str]) -> Node {
+        let child = Command::new(bin("arm-ros2"))
+            .args(["--prefix", prefix])
+            .args(extra)
+            .env("ROS_DOMAIN_ID", domain)
+            .env(LOCALHOST.0, LOCALHOST.1)
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .expect("spawn arm-ros2");
+        Node { child }
+    }
+
+    pub fn alive(&mut self) -> bool {
+        self.child.try_wait().ok().flatten().is_none()
+    }
+}
+
+impl Drop for Node {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// Runs `tests/python/<script>` with `args` on `domain`.
+pub fn rclpy(python: &PathBuf, script: &str, domain: &str, args: &[&str]) -> Output {
+    let path = format!("{}/python/{script}", env!("CARGO_MANIFEST_DIR"));
+    Command::new(python)
+        .arg(path)
+        .args(args)
+        .env("ROS_DOMAIN_ID", domain)
+        .env(LOCALHOST.0, LOCALHOST.1)
+        .output()
+        .expect("spawn python")
+}
+
+/// Whether any interface but loopback has joined the DDS discovery group 239.255.0.1
+/// (/proc/net/igmp lists groups as little-endian hex under each device).
+pub fn dds_multicast_off_loopback() -> Vec<String> {
+    let igmp = std::fs::read_to_string("/proc/net/igmp").unwrap_or_default();
+    let mut device = String::new();
+    let mut joined = Vec::new();
+    for line in igmp.lines().skip(1) {
+        if !line.starts_with(char::is_whitespace) {
+            device = line
+                .split_whitespace()
+                .nth(1)
+                .unwrap_or_default()
+                .to_string();
+        } else if line.split_whitespace().next() == Some("0100FFEF") && device != "lo" {
+            joined.push(device.clone());
+        }
+    }
+    joined
+}

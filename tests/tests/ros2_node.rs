@@ -1,0 +1,173 @@
+//! `arm-ros2` in a real ROS 2 graph: a real rclpy (ROS 2 Jazzy on rmw_fastrtps_cpp, the DDS
+//! a stock Jazzy uses) finds the node, reads /joint_states and (as a late joiner)
+//! /robot_description, and calls the Trigger services, against armd on the simulated plant.
+//! The URDF's geometry is checked by walking it in Python, joint by joint, against
+//! `armctl fk`; DDS stays on loopback (checked in /proc/net/igmp).
+
+use armd_tests::daemon::Armd;
+use armd_tests::ros2::{dds_multicast_off_loopback, domain, rclpy, ros2_python, Node};
+use armd_tests::{run, stderr, stdout};
+use serde_json::Value;
+
+const IN_TO_M: f64 = 0.0254;
+const POSES: [[f64; 3]; 3] = [[0.3, 0.5, -0.2], [-1.0, 2.0, 1.0], [2.5, -0.4, 0.7]];
+
+fn status(armd: &Armd) -> Value {
+    let out = armd.armctl("status", &["--json"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    serde_json::from_str(&stdout(&out)).unwrap()
+}
+
+fn fk_m(q: [f64; 3]) -> [f64; 3] {
+    let [a, b, c] = q.map(|v| v.to_string());
+    let out = run("armctl", &["fk", "--json", "--", &a, &b, &c]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let p: Value = serde_json::from_str(&stdout(&out)).unwrap();
+    ["x", "y", "z"].map(|k| p[k].as_f64().unwrap() * IN_TO_M)
+}
+
+fn floats(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+fn check(python: &std::path::PathBuf, domain: &str, args: &[&str]) -> Value {
+    let out = rclpy(python, "ros2_node_check.py", domain, args);
+    assert!(
+        out.status.success(),
+        "rclpy: {}\n{}",
+        stderr(&out),
+        stdout(&out)
+    );
+    serde_json::from_str(&stdout(&out)).unwrap_or_else(|e| panic!("{e}: {}", stdout(&out)))
+}
+
+#[test]
+fn a_stock_ros2_sees_the_arm_its_description_and_only_the_estop_without_allow_commands() {
+    let Some(python) = ros2_python() else { return };
+    let armd = Armd::start("ros2_node_ro", &[]);
+    let domain = domain(0);
+    let mut node = Node::start(&armd.prefix, &domain, &[]);
+    let poses: Vec<String> = POSES
+        .iter()
+        .map(|q| format!("{},{},{}", q[0], q[1], q[2]))
+        .collect();
+    let mut args = vec!["armd", "enable", "disable", "reset", "estop"];
+    args.extend(poses.iter().map(String::as_str));
+    let got = check(&python, &domain, &args);
+    assert!(node.alive(), "arm-ros2 exited");
+    assert_eq!(
+        dds_multicast_off_loopback(),
+        Vec::<String>::new(),
+        "DDS multicast beyond lo"
+    );
+
+    // The graph.
+    assert!(
+        got["nodes"]
+            .as_array()
+            .unwrap()
+            .contains(&serde_json::json!(["armd", "/"])),
+        "{}",
+        got["nodes"]
+    );
+    assert_eq!(
+        got["topics"]["/joint_states"],
+        serde_json::json!(["sensor_msgs/msg/JointState"])
+    );
+    assert_eq!(
+        got["topics"]["/robot_description"],
+        serde_json::json!(["std_msgs/msg/String"])
+    );
+
+    // /joint_states: armd's joints and angles, stamped on the system clock.
+    let s = status(&armd);
+    let q = floats(&s["q"]);
+    let states = got["joint_states"].as_array().unwrap();
+    let mut lag_ns: Vec<i64> = Vec::new();
+    for m in states {
+        assert_eq!(m["name"], serde_json::json!(["joint1", "joint2", "joint3"]));
+        assert_eq!(m["frame_id"], "base_link");
+        let p = floats(&m["position"]);
+        assert!(
+            p.iter().zip(&q).all(|(a, b)| (a - b).abs() < 1e-9),
+            "{p:?} vs armctl {q:?}"
+        );
+        lag_ns.push(m["received_ns"].as_i64().unwrap() - m["stamp_ns"].as_i64().unwrap());
+    }
+    lag_ns.sort_unstable();
+    let median = lag_ns[lag_ns.len() / 2];
+    assert!(
+        (0..50_000_000).contains(&median),
+        "stamp to receipt, median {median} ns: {lag_ns:?}"
+    );
+
+    // /robot_description: three revolute joints with the daemon's limits, and a geometry
+    // whose tool frame is where `armctl fk` puts the tip.
+    let joints = &got["urdf_joints"];
+    let lim = &s["limits"];
+    for (i, j) in ["joint1", "joint2", "joint3"].iter().enumerate() {
+        assert_eq!(joints[j]["type"], "revolute", "{j}");
+        let l = &joints[j]["limit"];
+        let want = [
+            floats(&lim["q_min_rad"])[i],
+            floats(&lim["q_max_rad"])[i],
+            floats(&lim["qd_max_rad_s"])[i],
+            floats(&lim["tau_max_nm"])[i],
+        ];
+        let have = ["lower", "upper", "velocity", "effort"].map(|k| l[k].as_f64().unwrap());
+        assert_eq!(have, want, "{j}");
+    }
+    let pose = [q[0], q[1], q[2]];
+    let at_rest = floats(&got["tool0_m"]);
+    let want = fk_m(pose);
+    assert!(
+        at_rest.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-9),
+        "{at_rest:?} vs {want:?}"
+    );
+    for (p, q) in got["tool0_at_m"].as_array().unwrap().iter().zip(POSES) {
+        let (have, want) = (floats(p), fk_m(q));
+        assert!(
+            have.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-9),
+            "at {q:?}: URDF {have:?}, armctl fk {want:?}"
+        );
+    }
+
+    // Read-only: every command refused with the reason, but the e-stop, which takes effect.
+    let answers = got["services"].as_array().unwrap();
+    for a in &answers[..3] {
+        assert_eq!(a["success"], false, "{a}");
+        assert!(
+            a["message"].as_str().unwrap().contains("--allow-commands"),
+            "{a}"
+        );
+    }
+    assert_eq!(answers[3]["success"], true, "{}", answers[3]);
+    let s = status(&armd);
+    assert_eq!(s["mode"], "e-stopped", "{s}");
+    assert!(
+        floats(&s["q"])
+            .iter()
+            .zip(&q)
+            .all(|(a, b)| (a - b).abs() < 1e-9),
+        "the arm moved"
+    );
+}
+
+#[test]
+fn with_allow_commands_the_trigger_services_enable_and_disable_the_arm() {
+    let Some(python) = ros2_python() else { return };
+    let armd = Armd::start("ros2_node_rw", &[]);
+    let domain = domain(1);
+    let _node = Node::start(&armd.prefix, &domain, &["--allow-commands"]);
+    let got = check(&python, &domain, &["armd", "enable"]);
+    let a = &got["services"][0];
+    assert_eq!(a["success"], true, "{a}");
+    assert_eq!(status(&armd)["mode"], "hold");
+    let got = check(&python, &domain, &["armd", "disable"]);
+    assert_eq!(got["services"][0]["success"], true, "{}", got["services"]);
+    assert_eq!(status(&armd)["mode"], "disabled");
+}

@@ -214,6 +214,18 @@ fn a_monitor_watches_and_may_e_stop_but_its_commands_and_points_never_reach_the_
             1,
             "the monitor's point reached the daemon"
         );
+        // ROS 2's /arm/joint_trajectory on rmw_zenoh's wire (domain 0): the bridge's
+        // subscription is declared to operators only.
+        let ros = "0/arm/joint_trajectory/trajectory_msgs::msg::dds_::JointTrajectory_/\
+                   RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e";
+        assert!(
+            !s.put("monitor", ros, &[], "2"),
+            "a monitor saw the ROS 2 trajectory subscriber"
+        );
+        assert!(
+            s.put("operator", ros, &[], "10"),
+            "the operator never saw the bridge's ROS 2 trajectory subscriber"
+        );
     }
     // E-stop is everyone's.
     let o = s.armctl("monitor", "estop", &[]);

@@ -4,7 +4,7 @@ Prints one JSON object: what the graph shows, the /joint_states received (names,
 stamps beside this process's clock on receipt), /robot_description as a late joiner gets it,
 and the answers of the Trigger services named on the command line, in order.
 
-usage: ros2_node_check.py NODE_NAME [SERVICE | Q1,Q2,Q3 ...]   (e.g. estop enable 0.1,0.2,0.3)
+usage: ros2_node_check.py NODE_NAME [--no-tf] [SERVICE | Q1,Q2,Q3 ...]   (e.g. estop enable 0.1,0.2,0.3)
 The poses given are where the URDF's tool0 is computed (joint by joint, mimic joints as
 URDF defines them), for comparison with `armctl fk`.
 Discovery stays on this machine: the caller sets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
@@ -18,12 +18,14 @@ import time
 import xml.etree.ElementTree as ET
 
 POSES = []
+WANT_TF = True
 
 import rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
+from tf2_msgs.msg import TFMessage
 
 
 def rot(axis, a):
@@ -98,6 +100,27 @@ def frame_position(joints, frame, positions):
     return p
 
 
+def quat_matrix(x, y, z, w):
+    return [[1 - 2*(y*y + z*z), 2*(x*y - z*w), 2*(x*z + y*w)],
+            [2*(x*y + z*w), 1 - 2*(x*x + z*z), 2*(y*z - x*w)],
+            [2*(x*z - y*w), 2*(y*z + x*w), 1 - 2*(x*x + y*y)]]
+
+
+def tf_chain(transforms, frame):
+    """`frame`'s origin in the root frame of one /tf message, m."""
+    by_child = {t["child"]: t for t in transforms}
+    chain = []
+    while frame in by_child:
+        chain.append(by_child[frame])
+        frame = by_child[frame]["parent"]
+    r = [[1, 0, 0], [0, 1, 0], [0, 0, 1]]
+    p = [0.0, 0.0, 0.0]
+    for t in reversed(chain):
+        p = [a + b for a, b in zip(p, apply(r, t["xyz"]))]
+        r = mul(r, quat_matrix(*t["xyzw"]))
+    return {"root": frame, "p": p}
+
+
 def until(node, what, done, timeout_s=20.0):
     deadline = time.monotonic() + timeout_s
     while not done():
@@ -110,6 +133,9 @@ def main():
     global POSES
     name = sys.argv[1]
     args = sys.argv[2:]
+    global WANT_TF
+    WANT_TF = "--no-tf" not in args
+    args = [a for a in args if a != "--no-tf"]
     POSES = [[float(v) for v in a.split(",")] for a in args if "," in a]
     services = [a for a in args if "," not in a]
     rclpy.init()
@@ -139,9 +165,28 @@ def main():
                        "frame_id": msg.header.frame_id,
                        "stamp_ns": stamp, "received_ns": now})
 
+    tf = []
+
+    def on_tf(msg):
+        stamps = {t.header.stamp.sec * 1_000_000_000 + t.header.stamp.nanosec
+                  for t in msg.transforms}
+        tf.append({"stamps": sorted(stamps), "transforms": [
+            {"parent": t.header.frame_id, "child": t.child_frame_id,
+             "xyz": [t.transform.translation.x, t.transform.translation.y,
+                     t.transform.translation.z],
+             "xyzw": [t.transform.rotation.x, t.transform.rotation.y,
+                      t.transform.rotation.z, t.transform.rotation.w]}
+            for t in msg.transforms]})
+
     node.create_subscription(JointState, "/joint_states", on_state, 10)
-    until(node, "20 /joint_states", lambda: len(states) >= 20)
+    if WANT_TF:
+        node.create_subscription(TFMessage, "/tf", on_tf, 100)
+    until(node, "20 /joint_states (and /tf)",
+          lambda: len(states) >= 20 and (len(tf) >= 20 or not WANT_TF))
     out["joint_states"] = states
+    # Each /tf message's tool0, composed parent by parent up to its root, with the stamp.
+    out["tf_tool0"] = [{"stamps": m["stamps"], **tf_chain(m["transforms"], "tool0")}
+                       for m in tf]
 
     # A late joiner: subscribed long after the description was published.
     latched = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,

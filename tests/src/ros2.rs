@@ -3,7 +3,7 @@
 //! its own ROS_DOMAIN_ID with discovery on this machine only.
 
 use crate::bin;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 
 /// The venv's python, or `$ARMD_ROS2_PYTHON`; `None` (the test is skipped) when neither
@@ -12,8 +12,8 @@ pub fn ros2_python() -> Option<PathBuf> {
     let venv = concat!(env!("CARGO_MANIFEST_DIR"), "/../.venv-ros2/bin/python");
     let python =
         std::env::var_os("ARMD_ROS2_PYTHON").map_or_else(|| PathBuf::from(venv), PathBuf::from);
-    let ok = Command::new(&python)
-        .args(["-c", "import rclpy, sensor_msgs.msg, std_srvs.srv"])
+    let import = "import rclpy, sensor_msgs.msg, std_srvs.srv, tf2_msgs.msg";
+    let ok = with_interfaces(Command::new(&python).args(["-c", import]), &python)
         .output()
         .is_ok_and(|o| o.status.success());
     if !ok {
@@ -26,6 +26,19 @@ pub fn ros2_python() -> Option<PathBuf> {
         return None;
     }
     Some(python)
+}
+
+/// `cmd` with the generated interfaces (`<venv>/interfaces`, beside `python`'s `bin/`) on
+/// its paths, as a sourced ROS 2 workspace would have them.
+fn with_interfaces<'a>(cmd: &'a mut Command, python: &Path) -> &'a mut Command {
+    let venv = python.parent().and_then(|b| b.parent()).unwrap_or(python);
+    let i = venv.join("interfaces");
+    cmd.env("PYTHONPATH", i.join("lib/python3.11/site-packages"))
+        .env("LD_LIBRARY_PATH", i.join("lib"))
+        .env(
+            "AMENT_PREFIX_PATH",
+            format!("{}:{}", i.display(), venv.display()),
+        )
 }
 
 /// Keeps DDS on loopback: the machine's other interfaces see no multicast from a test.
@@ -68,9 +81,9 @@ impl Drop for Node {
 }
 
 /// Runs `tests/python/<script>` with `args` on `domain`.
-pub fn rclpy(python: &PathBuf, script: &str, domain: &str, args: &[&str]) -> Output {
+pub fn rclpy(python: &Path, script: &str, domain: &str, args: &[&str]) -> Output {
     let path = format!("{}/python/{script}", env!("CARGO_MANIFEST_DIR"));
-    Command::new(python)
+    with_interfaces(&mut Command::new(python), python)
         .arg(path)
         .args(args)
         .env("ROS_DOMAIN_ID", domain)

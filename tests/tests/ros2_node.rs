@@ -34,7 +34,36 @@ fn floats(v: &Value) -> Vec<f64> {
         .collect()
 }
 
-fn check(python: &std::path::PathBuf, domain: &str, args: &[&str]) -> Value {
+/// Every /tf message: one stamp, rooted at base_link, its tool0 where `armctl fk` puts
+/// the tip for the /joint_states message of that stamp (1e-6 in); returns how many matched.
+fn tf_matches_fk(got: &Value) -> usize {
+    let states = got["joint_states"].as_array().unwrap();
+    let mut matched = 0;
+    for m in got["tf_tool0"].as_array().unwrap() {
+        assert_eq!(m["root"], "base_link", "{m}");
+        let stamps = m["stamps"].as_array().unwrap();
+        assert_eq!(stamps.len(), 1, "one stamp per /tf message: {m}");
+        let Some(js) = states.iter().find(|s| s["stamp_ns"] == stamps[0]) else {
+            continue;
+        };
+        let q = floats(&js["position"]);
+        let want = fk_m([q[0], q[1], q[2]]);
+        let have = floats(&m["p"]);
+        let err_in = have
+            .iter()
+            .zip(want)
+            .map(|(a, b)| (a - b).abs() / IN_TO_M)
+            .fold(0.0, f64::max);
+        assert!(
+            err_in < 1e-6,
+            "tool0 {have:?} vs armctl fk {want:?} at {q:?}"
+        );
+        matched += 1;
+    }
+    matched
+}
+
+fn check(python: &std::path::Path, domain: &str, args: &[&str]) -> Value {
     let out = rclpy(python, "ros2_node_check.py", domain, args);
     assert!(
         out.status.success(),
@@ -128,6 +157,13 @@ fn a_stock_ros2_sees_the_arm_its_description_and_only_the_estop_without_allow_co
         at_rest.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-9),
         "{at_rest:?} vs {want:?}"
     );
+    // /tf: the same frames, from armd's angles.
+    let matched = tf_matches_fk(&got);
+    assert!(
+        matched >= 10,
+        "{matched} /tf messages matched a joint state: {}",
+        got["tf_tool0"]
+    );
     for (p, q) in got["tool0_at_m"].as_array().unwrap().iter().zip(POSES) {
         let (have, want) = (floats(p), fk_m(q));
         assert!(
@@ -167,6 +203,20 @@ fn with_allow_commands_the_trigger_services_enable_and_disable_the_arm() {
     let a = &got["services"][0];
     assert_eq!(a["success"], true, "{a}");
     assert_eq!(status(&armd)["mode"], "hold");
+    // Moved away from the hanging pose, /tf follows the joints: checked at a pose where
+    // every joint is off zero and link 3 is not in line with link 2.
+    let out = armd.armctl(
+        "move",
+        &["--joint", "0.3,0.5,0.2", "--duration", "1.5", "--wait"],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let got = check(&python, &domain, &["armd"]);
+    assert!(tf_matches_fk(&got) >= 10, "{}", got["tf_tool0"]);
+    let q = floats(&got["joint_states"][0]["position"]);
+    assert!(
+        (q[0] - 0.3).abs() < 0.05 && (q[1] - 0.5).abs() < 0.05,
+        "not moved: {q:?}"
+    );
     let got = check(&python, &domain, &["armd", "disable"]);
     assert_eq!(got["services"][0]["success"], true, "{}", got["services"]);
     assert_eq!(status(&armd)["mode"], "disabled");

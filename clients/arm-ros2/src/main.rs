@@ -7,6 +7,7 @@ mod clock;
 mod dds;
 mod msgs;
 mod node;
+mod tf;
 mod urdf;
 
 use anyhow::Context as _;
@@ -45,6 +46,10 @@ pub struct Cli {
     /// publishes: DDS authenticates nobody (docs/ros2.md).
     #[arg(long)]
     pub allow_commands: bool,
+    /// Do not publish /tf (for users who run robot_state_publisher on /robot_description
+    /// and /joint_states, which publishes the same frames).
+    #[arg(long)]
+    pub no_tf: bool,
     /// How long to wait for a reply of the daemon, ms.
     #[arg(long, default_value_t = 2000)]
     pub timeout_ms: u64,

@@ -4,7 +4,7 @@
 
 use crate::clock::RosClock;
 use crate::dds::Env;
-use crate::msgs::{Header, JointState, TriggerRequest, TriggerResponse};
+use crate::msgs::{Header, JointState, TfMessage, TriggerRequest, TriggerResponse};
 use crate::urdf::{self, BASE_FRAME, JOINTS};
 use crate::Cli;
 use anyhow::{anyhow, Context as _};
@@ -70,6 +70,11 @@ pub fn run(cli: &Cli, cfg: &Config, env: &Env, stop: &AtomicBool) -> anyhow::Res
         .publish(urdf::urdf(cfg.model.link_length_in, &limits))
         .map_err(|e| anyhow!("cannot publish /robot_description: {e:?}"))?;
     let joint_states = joint_states(&mut node)?;
+    let tf = if cli.no_tf {
+        None
+    } else {
+        Some(tf_publisher(&mut node)?)
+    };
     let private = private_namespace(&cli.namespace, &cli.node_name);
     let servers = TRIGGERS
         .iter()
@@ -98,9 +103,16 @@ pub fn run(cli: &Cli, cfg: &Config, env: &Env, stop: &AtomicBool) -> anyhow::Res
     while !stop.load(Ordering::Relaxed) {
         if let Some(s) = states.latest().filter(|s| Some(s.seq) != last_seq) {
             last_seq = Some(s.seq);
-            let msg = joint_state(&s, clock.stamp_ns(s.t_ns));
+            let stamp_ns = clock.stamp_ns(s.t_ns);
             // A full writer queue is DDS's to resolve; the next state follows a period later.
-            let _ = joint_states.publish(msg);
+            let _ = joint_states.publish(joint_state(&s, stamp_ns));
+            if let Some(tf) = &tf {
+                let _ = tf.publish(crate::tf::transforms(
+                    s.q,
+                    cfg.model.link_length_in,
+                    stamp_ns,
+                ));
+            }
         }
         for (server, (_, code, always)) in servers.iter().zip(TRIGGERS) {
             serve(server, || {
@@ -201,6 +213,18 @@ fn joint_states(node: &mut Node) -> anyhow::Result<Publisher<JointState>> {
         .map_err(ros("/joint_states"))?;
     node.create_publisher(&topic, None)
         .map_err(ros("/joint_states"))
+}
+
+/// /tf with tf2's QoS (robot_state_publisher's): reliable, volatile, keep last 100.
+fn tf_publisher(node: &mut Node) -> anyhow::Result<Publisher<TfMessage>> {
+    let topic = node
+        .create_topic(
+            &Name::new("/", "tf").map_err(ros("/tf"))?,
+            MessageTypeName::new("tf2_msgs", "TFMessage"),
+            &reliable(Durability::Volatile, 100),
+        )
+        .map_err(ros("/tf"))?;
+    node.create_publisher(&topic, None).map_err(ros("/tf"))
 }
 
 /// A topic that keeps its last message for late joiners (robot_state_publisher's QoS for

@@ -8,7 +8,7 @@ use crate::msgs::{Header, JointState, TfMessage, TriggerRequest, TriggerResponse
 use crate::urdf::{self, BASE_FRAME, JOINTS};
 use crate::Cli;
 use anyhow::{anyhow, Context as _};
-use armd_client::{check, command, command_text, mode_text, Connection};
+use armd_client::{check, command, command_text, mode_text, Connection, StateSubscriber};
 use armd_config::Config;
 use armd_ipc_types::{CommandCode, State};
 use ros2_client::builtin_interfaces::Time;
@@ -18,9 +18,11 @@ use ros2_client::{
     ServiceMapping, ServiceTypeName,
 };
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 const CLIENT_NAME: &str = "arm-ros2";
+/// How often the loop looks for a new state and for service requests.
+const POLL: Duration = Duration::from_millis(1);
 
 /// The Trigger services: their name under the node, the command, and whether they are
 /// served without `--allow-commands` (only the e-stop: stopping is always allowed).
@@ -97,21 +99,15 @@ pub fn run(cli: &Cli, cfg: &Config, env: &Env, stop: &AtomicBool) -> anyhow::Res
     );
 
     let mut clock = RosClock::new();
-    let period = Duration::from_secs_f64(1.0 / cli.rate_hz);
-    let mut next = Instant::now();
-    let mut last_seq = None;
+    let mut pace = Pace::new(cli.rate_hz);
     while !stop.load(Ordering::Relaxed) {
-        if let Some(s) = states.latest().filter(|s| Some(s.seq) != last_seq) {
-            last_seq = Some(s.seq);
+        if let Some(s) = pace.due(&states) {
             let stamp_ns = clock.stamp_ns(s.t_ns);
             // A full writer queue is DDS's to resolve; the next state follows a period later.
             let _ = joint_states.publish(joint_state(&s, stamp_ns));
             if let Some(tf) = &tf {
-                let _ = tf.publish(crate::tf::transforms(
-                    s.q,
-                    cfg.model.link_length_in,
-                    stamp_ns,
-                ));
+                let q_tf = crate::tf::transforms(s.q, cfg.model.link_length_in, stamp_ns);
+                let _ = tf.publish(q_tf);
             }
         }
         for (server, (_, code, always)) in servers.iter().zip(TRIGGERS) {
@@ -119,26 +115,12 @@ pub fn run(cli: &Cli, cfg: &Config, env: &Env, stop: &AtomicBool) -> anyhow::Res
                 if !(always || cli.allow_commands) {
                     return refusal("arm-ros2 runs read-only: start it with --allow-commands");
                 }
-                match conn.request(command(code), timeout) {
-                    Ok(reply) => match check(&reply) {
-                        Ok(r) => TriggerResponse {
-                            success: true,
-                            message: done_text(code, r),
-                        },
-                        Err(refused) => refusal(&refused.to_string()),
-                    },
-                    Err(e) => refusal(&e.to_string()),
-                }
+                answer(&conn, code, timeout)
             });
         }
-        next += period;
-        let now = Instant::now();
-        if next > now {
-            std::thread::sleep(next - now);
-        } else {
-            // Late (descheduled): publish the newest state now, not a burst of old ones.
-            next = now;
-        }
+        // The daemon publishes every millisecond: looking as often keeps a message's age
+        // (state sampled → published) under a millisecond plus DDS.
+        std::thread::sleep(POLL);
     }
     Ok(())
 }
@@ -154,6 +136,52 @@ fn done_text(code: CommandCode, r: &armd_ipc_types::Reply) -> String {
         )
     } else {
         said.into_owned()
+    }
+}
+
+/// The daemon's answer to `code`, as a Trigger response.
+fn answer(conn: &Connection, code: CommandCode, timeout: Duration) -> TriggerResponse {
+    match conn.request(command(code), timeout) {
+        Ok(reply) => match check(&reply) {
+            Ok(r) => TriggerResponse {
+                success: true,
+                message: done_text(code, r),
+            },
+            Err(refused) => refusal(&refused.to_string()),
+        },
+        Err(e) => refusal(&e.to_string()),
+    }
+}
+
+/// Which state samples become messages: one per `1 / rate` of the daemon's time, on a grid,
+/// published as soon as it is read (not the newest at a timer of our own, which would add
+/// up to a period of age).
+struct Pace {
+    period_ns: u64,
+    next_ns: u64,
+}
+
+impl Pace {
+    fn new(rate_hz: f64) -> Self {
+        Self {
+            period_ns: (1e9 / rate_hz).round() as u64,
+            next_ns: 0,
+        }
+    }
+
+    /// The newest unread sample if one is due; the older unread ones are skipped.
+    fn due(&mut self, states: &StateSubscriber) -> Option<State> {
+        let s = states.latest()?;
+        if s.t_ns < self.next_ns {
+            return None;
+        }
+        // On the grid after `s`; after a stall, from `s` on (no burst of old samples).
+        self.next_ns = if s.t_ns - self.next_ns < self.period_ns {
+            self.next_ns + self.period_ns
+        } else {
+            s.t_ns + self.period_ns
+        };
+        Some(s)
     }
 }
 

@@ -10,6 +10,7 @@ sample time, so it includes the daemon → arm-ros2 hop), their ratio; arm-ros2'
 and RSS at 100 Hz and at 1 kHz. Everything on ROS_DOMAIN_ID 77, discovery on localhost.
 """
 
+import json
 import os
 import statistics
 import subprocess
@@ -66,6 +67,14 @@ def rss_kib(pid):
     return 0
 
 
+def cycle_cpu_us(target, prefix, seconds):
+    """The daemon's cycle CPU time per sample of `armctl watch --json` (500 a second)."""
+    n = str(int(seconds * 500))
+    out = subprocess.run([f"{target}/armctl", "watch", "--prefix", prefix, "--json",
+                          "--rate", "500", "--count", n], capture_output=True, text=True)
+    return [json.loads(line)["cycle_cpu_ns"] / 1e3 for line in out.stdout.splitlines()]
+
+
 def main():
     target = sys.argv[1] if len(sys.argv) > 1 else "target/release"
     seconds = float(sys.argv[2]) if len(sys.argv) > 2 else 10.0
@@ -82,12 +91,18 @@ def main():
     armd = subprocess.Popen([f"{target}/armd", "--prefix", prefix],
                             stderr=subprocess.DEVNULL)
     time.sleep(2)
+    alone = cycle_cpu_us(target, prefix, seconds)
     for rate in (100, 1000):
         node_proc = subprocess.Popen([f"{target}/arm-ros2", "--prefix", prefix,
                                       "--rate-hz", str(rate)], stderr=subprocess.DEVNULL)
         time.sleep(2)
         c0, t0 = cpu_s(node_proc.pid), time.monotonic()
+        watch = subprocess.Popen([f"{target}/armctl", "watch", "--prefix", prefix, "--json",
+                                  "--rate", "500", "--count", str(int(seconds * 450))],
+                                 stdout=subprocess.PIPE, text=True)
         got = ages(node, "/joint_states", seconds)
+        beside = [json.loads(line)["cycle_cpu_ns"] / 1e3 for line in watch.stdout]
+        watch.wait()
         cpu = (cpu_s(node_proc.pid) - c0) / (time.monotonic() - t0) * 100
         rss = rss_kib(node_proc.pid)
         node_proc.kill()
@@ -97,6 +112,9 @@ def main():
                 a, b = q(got, p) / 1e3, q(own, p) / 1e3
                 rows.append((f"/joint_states age at an rclpy callback, {name}",
                              f"{a:.0f} µs", f"{b:.0f} µs (rclpy → rclpy)", f"{a / b:.2f}×"))
+        a, b = q(beside, 0.99), q(alone, 0.99)
+        rows.append((f"daemon cycle CPU p99, arm-ros2 at {rate} Hz + an rclpy subscriber",
+                     f"{a:.1f} µs", f"{b:.1f} µs (daemon alone)", f"{a / b:.2f}×"))
         rows.append((f"arm-ros2 CPU at {rate} Hz", f"{cpu:.1f} %", "—", "—"))
         rows.append((f"arm-ros2 RSS at {rate} Hz", f"{rss / 1024:.1f} MiB", "—", "—"))
         rows.append((f"messages received at {rate} Hz", f"{len(got) / (seconds * 0.9):.0f} /s",

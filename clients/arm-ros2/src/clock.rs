@@ -14,6 +14,11 @@ fn read(clock: libc::clockid_t) -> i128 {
     i128::from(ts.tv_sec) * 1_000_000_000 + i128::from(ts.tv_nsec)
 }
 
+/// CLOCK_MONOTONIC, ns: the clock of the daemon's `State.t_ns`.
+pub fn monotonic_ns() -> u64 {
+    read(libc::CLOCK_MONOTONIC) as u64
+}
+
 /// CLOCK_REALTIME − CLOCK_MONOTONIC, ns: the reading of the system clock between the two
 /// monotonic readings that lie closest together (a preemption between them would skew it).
 pub fn measure_offset_ns() -> i128 {

@@ -21,8 +21,13 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 const CLIENT_NAME: &str = "arm-ros2";
-/// How often the loop looks for a new state and for service requests.
-const POLL: Duration = Duration::from_millis(1);
+/// The longest the loop sleeps: how long a service request may wait at most.
+const MAX_SLEEP: Duration = Duration::from_millis(5);
+/// How long after a sample's time the daemon has published it (its cycle takes tens of µs;
+/// a later wake-up only ages the message).
+const PUBLISHED_AFTER_NS: u64 = 150_000;
+/// How soon to look again when the due sample was not there yet.
+const RETRY: Duration = Duration::from_micros(200);
 
 /// The Trigger services: their name under the node, the command, and whether they are
 /// served without `--allow-commands` (only the e-stop: stopping is always allowed).
@@ -118,9 +123,7 @@ pub fn run(cli: &Cli, cfg: &Config, env: &Env, stop: &AtomicBool) -> anyhow::Res
                 answer(&conn, code, timeout)
             });
         }
-        // The daemon publishes every millisecond: looking as often keeps a message's age
-        // (state sampled → published) under a millisecond plus DDS.
-        std::thread::sleep(POLL);
+        std::thread::sleep(pace.wait());
     }
     Ok(())
 }
@@ -167,6 +170,18 @@ impl Pace {
             period_ns: (1e9 / rate_hz).round() as u64,
             next_ns: 0,
         }
+    }
+
+    /// How long to sleep: until the due sample has been published (the daemon's clock is
+    /// this machine's CLOCK_MONOTONIC), so that it is published within a fraction of a
+    /// millisecond and the loop wakes once per message, not once per daemon cycle.
+    fn wait(&self) -> Duration {
+        let now = crate::clock::monotonic_ns();
+        let ready = self.next_ns + PUBLISHED_AFTER_NS;
+        if self.next_ns == 0 || ready <= now {
+            return RETRY;
+        }
+        Duration::from_nanos(ready - now).min(MAX_SLEEP)
     }
 
     /// The newest unread sample if one is due; the older unread ones are skipped.

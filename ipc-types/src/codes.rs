@@ -188,6 +188,11 @@ pub mod point_flag {
     /// holds it, and a `TrajectoryDone` event follows. Without it, reaching the last
     /// buffered point is an underrun.
     pub const LAST: u32 = 1 << 0;
+    /// This point replaces every point not yet reached, as a new JointTrajectory replaces
+    /// the running one in ros2_control's joint_trajectory_controller: the arm goes from
+    /// the state it is commanded at the cycle that takes the point (position, speed and
+    /// acceleration, so without a stop) to this point, and on to the points sent after it.
+    pub const REPLACE: u32 = 1 << 1;
 }
 
 /// Bits of `State::faults` and `Event::faults`.

@@ -108,6 +108,19 @@ impl TrajBuffer {
         self.segment = None;
     }
 
+    /// The state the trajectory commands at `t_ns` (not before the current segment's
+    /// start), without passing any point; `None` when no trajectory is under way.
+    pub fn state_at(&self, t_ns: u64) -> Option<Setpoint> {
+        let mut from = self.from?;
+        for next in &self.ahead {
+            if next.t_ns > t_ns {
+                return Some(segment(&from, next).eval(seconds(t_ns)));
+            }
+            from = *next;
+        }
+        Some(from.state)
+    }
+
     /// The state at `t_ns`: passes every point whose time has come, then interpolates.
     /// `None` when no trajectory is under way.
     pub fn sample(&mut self, t_ns: u64) -> Option<Sample> {

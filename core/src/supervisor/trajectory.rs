@@ -70,7 +70,8 @@ impl Supervisor {
             },
             last: p.flags & point_flag::LAST != 0,
         };
-        let r = self.validate_point(now_ns, p.token, &point);
+        let replace = p.flags & point_flag::REPLACE != 0;
+        let r = self.validate_point(now_ns, p.token, &point, replace);
         match r {
             Ok(anchor) => {
                 if let Some(a) = anchor {
@@ -97,15 +98,21 @@ impl Supervisor {
         now_ns: u64,
         token: u64,
         p: &Point,
+        replace: bool,
     ) -> Result<Option<Point>, PointRejection> {
+        let at_now = |state| Point {
+            t_ns: now_ns,
+            seq: 0,
+            state,
+            last: false,
+        };
+        let tracking = self.buffer.active() && self.stopping.is_none();
         let anchor = match self.mode {
-            Mode::Hold => Some(Point {
-                t_ns: now_ns,
-                seq: 0,
-                state: Setpoint::rest(self.hold),
-                last: false,
-            }),
-            Mode::Tracking if self.buffer.active() && self.stopping.is_none() => None,
+            Mode::Hold => Some(at_now(Setpoint::rest(self.hold))),
+            // A replacement starts where the trajectory stands now: its points not yet
+            // reached go, the path from here to `p` is continuous to the second derivative.
+            Mode::Tracking if tracking && replace => self.buffer.state_at(now_ns).map(at_now),
+            Mode::Tracking if tracking => None,
             _ => return Err(PointRejection::WrongMode),
         };
         if self.holder.map(|h| h.token) != Some(token) {

@@ -279,3 +279,74 @@ fn taking_control_mid_trajectory_brings_the_arm_to_rest_without_a_jump() {
     assert_eq!(s.mode(), Mode::Hold);
     assert_eq!(s.traj_status().buffered, 0);
 }
+
+#[test]
+fn a_replacing_point_takes_over_from_the_state_now_without_a_stop() {
+    let (mut s, token) = enabled_with_control();
+    // A whole period of the wave, 10 ms apart, sent ahead; then at 500 ms (wave time
+    // 0.4 s, moving at speed) a replacement: to rest 0.2 rad past the wave's start, at
+    // 900 ms.
+    for p in &wave_points(token, 10, 101) {
+        s.offer_point(MS, p).unwrap();
+    }
+    for ms in 100..500 {
+        s.desired(ms * MS).unwrap();
+    }
+    let mut target = Setpoint::rest(pose());
+    target.q[0] = 0.2;
+    let flags = point_flag::REPLACE | point_flag::LAST;
+    s.offer_point(500 * MS, &point(token, 200, 900 * MS, &target, flags))
+        .unwrap();
+    assert_eq!(
+        s.traj_status().buffered,
+        1,
+        "the old points not yet reached are gone"
+    );
+    // Where the old trajectory stood: position, speed and acceleration of the wave.
+    let at = s.desired(500 * MS).unwrap();
+    let old = wave(0.4);
+    assert!((at.q - old.q).amax() < 1e-7, "{at:?} vs {old:?}");
+    assert!((at.qd - old.qd).amax() < 1e-6 && (at.qdd - old.qdd).amax() < 1e-4);
+    assert!(old.qd[0] > 1.0, "replaced while moving: {old:?}");
+    // Then on to the new point with no jump in speed: at most a small change per period.
+    let mut prev = at;
+    for ms in 501..=900 {
+        let d = s.desired(ms * MS).unwrap();
+        assert!((d.qd - prev.qd).amax() < 0.05, "{ms} ms: {prev:?} → {d:?}");
+        prev = d;
+    }
+    assert!((prev.q - target.q).amax() < 1e-12 && prev.qd == Joints::zeros());
+    s.desired(901 * MS).unwrap();
+    assert_eq!(s.mode(), Mode::Hold);
+    assert_eq!(s.traj_counters().completed, 1);
+}
+
+#[test]
+fn a_late_replacement_is_refused_and_the_running_trajectory_goes_on() {
+    let (mut s, token) = enabled_with_control();
+    for p in &wave_points(token, 10, 101) {
+        s.offer_point(MS, p).unwrap();
+    }
+    for ms in 100..500 {
+        s.desired(ms * MS).unwrap();
+    }
+    let before = s.traj_status().buffered;
+    let late = point(token, 200, 500 * MS, &wave(0.4), point_flag::REPLACE);
+    assert_eq!(s.offer_point(500 * MS, &late), Err(Why::Late));
+    assert_eq!(s.traj_status().buffered, before);
+    let d = s.desired(600 * MS).unwrap();
+    assert!((d.q - wave(0.5).q).amax() < 1e-7);
+    // In hold, a replacing point starts a trajectory as any first point does.
+    let (mut s, token) = enabled_with_control();
+    let mut target = Setpoint::rest(pose());
+    target.q[0] = 0.01;
+    let p = point(
+        token,
+        1,
+        100 * MS,
+        &target,
+        point_flag::REPLACE | point_flag::LAST,
+    );
+    s.offer_point(0, &p).unwrap();
+    assert_eq!(s.mode(), Mode::Tracking);
+}

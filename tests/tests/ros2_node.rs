@@ -182,6 +182,12 @@ fn a_stock_ros2_sees_the_arm_its_description_and_only_the_estop_without_allow_co
         );
     }
     assert_eq!(answers[3]["success"], true, "{}", answers[3]);
+    // And a trajectory is not passed on (the daemon never sees a point).
+    let plan = serde_json::json!([{"after_s": 0.0, "stamp_in_s": null,
+        "points": [[1.0, [0.5, q[1], q[2]], null]]}]);
+    send(&python, &domain, &plan);
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    assert_eq!(status(&armd)["trajectory"]["points_accepted"], 0);
     let s = status(&armd);
     assert_eq!(s["mode"], "e-stopped", "{s}");
     assert!(
@@ -220,4 +226,143 @@ fn with_allow_commands_the_trigger_services_enable_and_disable_the_arm() {
     let got = check(&python, &domain, &["armd", "disable"]);
     assert_eq!(got["services"][0]["success"], true, "{}", got["services"]);
     assert_eq!(status(&armd)["mode"], "disabled");
+}
+
+/// CLOCK_REALTIME − CLOCK_MONOTONIC, ns, as arm-ros2 maps stamps.
+fn clock_offset_ns() -> i128 {
+    let read = |c| {
+        let mut ts = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        unsafe { libc::clock_gettime(c, &mut ts) };
+        i128::from(ts.tv_sec) * 1_000_000_000 + i128::from(ts.tv_nsec)
+    };
+    let a = read(libc::CLOCK_MONOTONIC);
+    let r = read(libc::CLOCK_REALTIME);
+    r - a
+}
+
+/// Every state sample while `f` runs (a thread drains the daemon's stream meanwhile).
+fn recorded<T>(armd: &Armd, f: impl FnOnce() -> T) -> (T, Vec<armd_ipc_types::State>) {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let done = std::sync::Arc::new(AtomicBool::new(false));
+    let stop = done.clone();
+    let prefix = armd.prefix.clone();
+    let (ready_tx, ready) = std::sync::mpsc::channel();
+    // iceoryx2's ports stay on the thread that made them.
+    let rec = std::thread::spawn(move || {
+        let conn = armd_client::Connection::connect(&prefix, "ros2-traj-test").unwrap();
+        let states = conn.state_subscriber_with_buffer(1024).unwrap();
+        ready_tx.send(()).unwrap();
+        let mut all = Vec::new();
+        while !stop.load(Ordering::Acquire) {
+            states.drain(|s| all.push(*s));
+            std::thread::sleep(std::time::Duration::from_millis(2));
+        }
+        states.drain(|s| all.push(*s));
+        all
+    });
+    ready.recv().unwrap();
+    let out = f();
+    done.store(true, Ordering::Release);
+    (out, rec.join().unwrap())
+}
+
+/// Publishes `plan` (ros2_traj_send.py); per message, when it was published and its
+/// stamp, system clock, ns.
+fn send(python: &std::path::Path, domain: &str, plan: &Value) -> Vec<(i128, i128)> {
+    let out = rclpy(python, "ros2_traj_send.py", domain, &[&plan.to_string()]);
+    assert!(out.status.success(), "rclpy: {}", stderr(&out));
+    let ns = |v: &Value, k: &str| i128::from(v[k].as_i64().unwrap());
+    stdout(&out)
+        .lines()
+        .map(|l| serde_json::from_str::<Value>(l).unwrap())
+        .map(|v| (ns(&v, "published_ns"), ns(&v, "stamp_ns")))
+        .collect()
+}
+
+#[test]
+fn joint_trajectories_from_rclpy_are_followed_replaced_without_a_stop_and_stopped_by_an_empty_one()
+{
+    use std::f64::consts::{FRAC_PI_2, PI};
+    let Some(python) = ros2_python() else { return };
+    let armd = Armd::start("ros2_node_traj", &[]);
+    let domain = domain(2);
+    let _node = Node::start(&armd.prefix, &domain, &["--allow-commands"]);
+    let out = armd.armctl("enable", &[]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let offset = clock_offset_ns();
+    // A: stamped 0.3 s after it is published, through joint 1 = 0.6 at +1 s to 1.2 at rest
+    // at +2 s (no velocities: Catmull-Rom); B, published 1.6 s after A (during A's second
+    // segment, at speed), stamp 0: to 1.6 at rest 1 s later, replacing A.
+    let plan = serde_json::json!([
+        {"after_s": 0.0, "stamp_in_s": 0.3, "points": [
+            [1.0, [0.6, PI, FRAC_PI_2], null], [2.0, [1.2, PI, FRAC_PI_2], [0.0, 0.0, 0.0]]]},
+        {"after_s": 1.6, "stamp_in_s": null, "points": [[1.0, [1.6, PI, FRAC_PI_2], [0.0, 0.0, 0.0]]]},
+    ]);
+    let (published, states) = recorded(&armd, || {
+        let p = send(&python, &domain, &plan);
+        std::thread::sleep(std::time::Duration::from_millis(1500));
+        p
+    });
+    let mono = |sys: i128| (sys - offset) as u64;
+    let at = |t: u64| states.iter().min_by_key(|s| s.t_ns.abs_diff(t)).unwrap();
+    // The arm is at A's first point at its time (the path passes through the points).
+    let t1 = mono(published[0].1 + 1_000_000_000);
+    let s1 = at(t1);
+    assert!(
+        s1.t_ns.abs_diff(t1) < 2_000_000,
+        "no sample near the point's time"
+    );
+    assert!(
+        (s1.q_des[0] - 0.6).abs() < 0.005,
+        "at A's first point's time: {:?}",
+        s1.q_des
+    );
+    // From there to the end of B: moving all along (no stop where B replaced A), the
+    // speed continuous from one cycle to the next.
+    let end_b = mono(published[1].0) + 1_000_000_000;
+    let run: Vec<_> = states
+        .iter()
+        .filter(|s| s.t_ns >= t1 && s.t_ns + 150_000_000 <= end_b)
+        .collect();
+    assert!(run.len() > 1000, "{} samples", run.len());
+    let slowest = run.iter().map(|s| s.qd_des[0]).fold(f64::MAX, f64::min);
+    assert!(slowest > 0.05, "the speed dipped to {slowest} rad/s");
+    let jump = run
+        .windows(2)
+        .map(|w| (w[1].qd_des[0] - w[0].qd_des[0]).abs())
+        .fold(0.0, f64::max);
+    assert!(jump < 0.02, "speed jumped {jump} rad/s in one cycle");
+    // B's end: holding its point, past where A would have stopped.
+    let last = states.last().unwrap();
+    assert_eq!(last.mode, armd_ipc_types::Mode::Hold.code(), "{last:?}");
+    assert!((last.q_des[0] - 1.6).abs() < 1e-9, "{:?}", last.q_des);
+
+    // C: back to 0 over 3 s; 1 s in, an empty message stops the arm where it is, smoothly.
+    let plan = serde_json::json!([
+        {"after_s": 0.0, "stamp_in_s": null, "points": [[3.0, [0.0, PI, FRAC_PI_2], [0.0, 0.0, 0.0]]]},
+        {"after_s": 1.0, "stamp_in_s": null, "points": []},
+    ]);
+    let (_, states) = recorded(&armd, || {
+        send(&python, &domain, &plan);
+        std::thread::sleep(std::time::Duration::from_millis(1000));
+    });
+    let last = states.last().unwrap();
+    assert_eq!(last.mode, armd_ipc_types::Mode::Hold.code(), "{last:?}");
+    assert!(
+        last.q_des[0] > 0.1 && last.q_des[0] < 1.5,
+        "stopped partway: {:?}",
+        last.q_des
+    );
+    let moving: Vec<_> = states
+        .iter()
+        .filter(|s| s.mode == armd_ipc_types::Mode::Tracking.code())
+        .collect();
+    let jump = moving
+        .windows(2)
+        .map(|w| (w[1].qd_des[0] - w[0].qd_des[0]).abs())
+        .fold(0.0, f64::max);
+    assert!(jump < 0.05, "speed jumped {jump} rad/s in one cycle");
 }

@@ -53,11 +53,16 @@ impl RosClock {
 
     /// The system-clock time of monotonic instant `t_ns`, as nanoseconds since the epoch.
     pub fn stamp_ns(&mut self, t_ns: u64) -> i64 {
+        (i128::from(t_ns) + self.offset_ns()) as i64
+    }
+
+    /// CLOCK_REALTIME − CLOCK_MONOTONIC now, ns (measured again when a second old).
+    pub fn offset_ns(&mut self) -> i128 {
         if self.measured.elapsed() >= Self::EVERY {
             self.offset_ns = measure_offset_ns();
             self.measured = Instant::now();
         }
-        (i128::from(t_ns) + self.offset_ns) as i64
+        self.offset_ns
     }
 }
 

@@ -1,13 +1,16 @@
 //! `arm-ros2`: armd as a ROS 2 node over DDS (ros2-client on RustDDS), one more client of
-//! the daemon's services: `/joint_states`, `/robot_description`, and (with
-//! `--allow-commands`) Trigger services for enable, disable, reset; e-stop always.
+//! the daemon's services: `/joint_states`, `/robot_description`, `/tf`, and (with
+//! `--allow-commands`) `/arm/joint_trajectory` and Trigger services for enable, disable,
+//! reset; e-stop always.
 //! docs/ros2.md is the user's page.
 
 mod clock;
+mod control;
 mod dds;
 mod msgs;
 mod node;
 mod tf;
+mod traj;
 mod urdf;
 
 use anyhow::Context as _;
@@ -42,8 +45,8 @@ pub struct Cli {
     /// manager's rate, 100 Hz in ros2_control's examples).
     #[arg(long, default_value_t = 100.0, value_parser = armd_client::args::positive)]
     pub rate_hz: f64,
-    /// Serve enable, disable and reset (e-stop is served always). Without it the node only
-    /// publishes: DDS authenticates nobody (docs/ros2.md).
+    /// Follow /arm/joint_trajectory and serve enable, disable and reset (e-stop is served
+    /// always). Without it the node only publishes: DDS authenticates nobody (docs/ros2.md).
     #[arg(long)]
     pub allow_commands: bool,
     /// Do not publish /tf (for users who run robot_state_publisher on /robot_description

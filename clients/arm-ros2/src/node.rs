@@ -3,19 +3,22 @@
 //! thread of its own. The daemon's loop neither knows nor waits for any of it.
 
 use crate::clock::RosClock;
+use crate::control::Control;
 use crate::dds::Env;
-use crate::msgs::{Header, JointState, TfMessage, TriggerRequest, TriggerResponse};
+use crate::msgs::{
+    Header, JointState, JointTrajectory, TfMessage, TriggerRequest, TriggerResponse,
+};
 use crate::urdf::{self, BASE_FRAME, JOINTS};
 use crate::Cli;
 use anyhow::{anyhow, Context as _};
-use armd_client::{check, command, command_text, mode_text, Connection, StateSubscriber};
+use armd_client::{Connection, StateSubscriber};
 use armd_config::Config;
 use armd_ipc_types::{CommandCode, State};
 use ros2_client::builtin_interfaces::Time;
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::{
     MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Server,
-    ServiceMapping, ServiceTypeName,
+    ServiceMapping, ServiceTypeName, Subscription,
 };
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -103,9 +106,17 @@ pub fn run(cli: &Cli, cfg: &Config, env: &Env, stop: &AtomicBool) -> anyhow::Res
         }
     );
 
+    let trajectories = trajectory_subscription(&mut node)?;
+    let mut control = Control::new(&conn, timeout, cli.allow_commands, limits);
     let mut clock = RosClock::new();
     let mut pace = Pace::new(cli.rate_hz);
     while !stop.load(Ordering::Relaxed) {
+        if let (Some(msg), Some(now)) = (newest(&trajectories), pace.newest) {
+            match control.trajectory(&msg, &now, clock.offset_ns()) {
+                Ok(what) => eprintln!("arm-ros2: /arm/joint_trajectory: {what}"),
+                Err(why) => eprintln!("arm-ros2: /arm/joint_trajectory refused: {why}"),
+            }
+        }
         if let Some(s) = pace.due(&states) {
             let stamp_ns = clock.stamp_ns(s.t_ns);
             // A full writer queue is DDS's to resolve; the next state follows a period later.
@@ -116,44 +127,12 @@ pub fn run(cli: &Cli, cfg: &Config, env: &Env, stop: &AtomicBool) -> anyhow::Res
             }
         }
         for (server, (_, code, always)) in servers.iter().zip(TRIGGERS) {
-            serve(server, || {
-                if !(always || cli.allow_commands) {
-                    return refusal("arm-ros2 runs read-only: start it with --allow-commands");
-                }
-                answer(&conn, code, timeout)
-            });
+            serve(server, || control.command(code, always));
         }
         std::thread::sleep(pace.wait());
     }
+    control.release();
     Ok(())
-}
-
-/// What an accepted command did: the daemon's words, else the command and the new mode.
-fn done_text(code: CommandCode, r: &armd_ipc_types::Reply) -> String {
-    let said = armd_ipc_types::text_str(&r.message);
-    if said.is_empty() {
-        format!(
-            "{}: done, mode {}",
-            command_text(code as u32),
-            mode_text(r.mode)
-        )
-    } else {
-        said.into_owned()
-    }
-}
-
-/// The daemon's answer to `code`, as a Trigger response.
-fn answer(conn: &Connection, code: CommandCode, timeout: Duration) -> TriggerResponse {
-    match conn.request(command(code), timeout) {
-        Ok(reply) => match check(&reply) {
-            Ok(r) => TriggerResponse {
-                success: true,
-                message: done_text(code, r),
-            },
-            Err(refused) => refusal(&refused.to_string()),
-        },
-        Err(e) => refusal(&e.to_string()),
-    }
 }
 
 /// Which state samples become messages: one per `1 / rate` of the daemon's time, on a grid,
@@ -162,6 +141,8 @@ fn answer(conn: &Connection, code: CommandCode, timeout: Duration) -> TriggerRes
 struct Pace {
     period_ns: u64,
     next_ns: u64,
+    /// The newest sample read: where a trajectory starts from.
+    newest: Option<State>,
 }
 
 impl Pace {
@@ -169,6 +150,7 @@ impl Pace {
         Self {
             period_ns: (1e9 / rate_hz).round() as u64,
             next_ns: 0,
+            newest: None,
         }
     }
 
@@ -187,6 +169,7 @@ impl Pace {
     /// The newest unread sample if one is due; the older unread ones are skipped.
     fn due(&mut self, states: &StateSubscriber) -> Option<State> {
         let s = states.latest()?;
+        self.newest = Some(s);
         if s.t_ns < self.next_ns {
             return None;
         }
@@ -200,11 +183,28 @@ impl Pace {
     }
 }
 
-fn refusal(message: &str) -> TriggerResponse {
-    TriggerResponse {
-        success: false,
-        message: message.to_string(),
+/// The newest message waiting on `sub` (older ones are replaced by it anyway, as a newer
+/// JointTrajectory replaces an older one in joint_trajectory_controller).
+fn newest(sub: &Subscription<JointTrajectory>) -> Option<JointTrajectory> {
+    let mut last = None;
+    while let Ok(Some((m, _))) = sub.take() {
+        last = Some(m);
     }
+    last
+}
+
+/// /arm/joint_trajectory, as joint_trajectory_controller of a controller named `arm`
+/// subscribes it: reliable, volatile, keep last 10.
+fn trajectory_subscription(node: &mut Node) -> anyhow::Result<Subscription<JointTrajectory>> {
+    let topic = node
+        .create_topic(
+            &Name::new("/arm", "joint_trajectory").map_err(ros("/arm/joint_trajectory"))?,
+            MessageTypeName::new("trajectory_msgs", "JointTrajectory"),
+            &reliable(Durability::Volatile, 10),
+        )
+        .map_err(ros("/arm/joint_trajectory"))?;
+    node.create_subscription(&topic, None)
+        .map_err(ros("/arm/joint_trajectory"))
 }
 
 /// Answers every request waiting on `server` with `answer()`.

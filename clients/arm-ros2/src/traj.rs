@@ -1,0 +1,281 @@
+//! trajectory_msgs/JointTrajectory → the daemon's trajectory points, with
+//! joint_trajectory_controller's rules: a zero stamp means now, a later one starts then,
+//! points already past are dropped and a message wholly in the past is refused; the first
+//! point replaces whatever runs (`point_flag::REPLACE`: the path goes on from the state
+//! commanded now, without a stop); given velocities and accelerations are used, absent
+//! velocities come from the neighbouring points (Catmull-Rom) and absent accelerations are
+//! 0; an empty message brings the arm to rest from where it is.
+
+use crate::msgs::{JointTrajectory, JointTrajectoryPoint};
+use crate::urdf::JOINTS;
+use armd_ipc_types::{point_flag, Limits, State};
+
+/// Points must be at least this far ahead of the newest state to be taken in time.
+pub const LEAD_NS: u64 = 5_000_000;
+/// Points one message may hold: the daemon's queue of 1024, less room for the next.
+pub const MAX_POINTS: usize = 1000;
+const REST_QD: f64 = 1e-6;
+const REST_QDD: f64 = 1e-4;
+
+/// One point for the daemon (token and seq are the sender's).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Point {
+    pub t_ns: u64,
+    pub q: [f64; 3],
+    pub qd: [f64; 3],
+    pub qdd: [f64; 3],
+    pub flags: u32,
+}
+
+/// The message's points in the daemon's terms, or why it is refused. `now` is the newest
+/// state (its time, and the commanded state a stop starts from); `offset_ns` maps the
+/// system clock of the stamps to the daemon's (CLOCK_REALTIME − CLOCK_MONOTONIC).
+pub fn plan(
+    msg: &JointTrajectory,
+    now: &State,
+    offset_ns: i128,
+    limits: &Limits,
+) -> Result<Vec<Point>, String> {
+    if msg.points.is_empty() {
+        return Ok(vec![stop(now, limits)]);
+    }
+    if msg.points.len() > MAX_POINTS {
+        return Err(format!(
+            "{} points; at most {MAX_POINTS} in one message",
+            msg.points.len()
+        ));
+    }
+    let order = joint_order(&msg.joint_names)?;
+    let stamp = i128::from(msg.header.stamp.to_nanos());
+    let start = if stamp == 0 {
+        i128::from(now.t_ns)
+    } else {
+        stamp - offset_ns
+    };
+    let earliest = i128::from(now.t_ns + LEAD_NS);
+    let mut kept = Vec::with_capacity(msg.points.len());
+    for (i, p) in msg.points.iter().enumerate() {
+        let t = start + duration_ns(p)?;
+        if t <= earliest {
+            continue;
+        }
+        kept.push((t as u64, values(p, &order, i)?));
+    }
+    if kept.is_empty() {
+        return Err("every point is in the past (the header stamp is too old)".into());
+    }
+    Ok(smooth(&kept, now))
+}
+
+/// The indices of joint1..3 in the message's order.
+fn joint_order(names: &[String]) -> Result<[usize; 3], String> {
+    let find = |j: &str| names.iter().position(|n| n == j);
+    match (
+        names.len(),
+        find(JOINTS[0]),
+        find(JOINTS[1]),
+        find(JOINTS[2]),
+    ) {
+        (3, Some(a), Some(b), Some(c)) => Ok([a, b, c]),
+        _ => Err(format!(
+            "joint_names must be joint1, joint2, joint3 in any order, got {names:?}"
+        )),
+    }
+}
+
+fn duration_ns(p: &JointTrajectoryPoint) -> Result<i128, String> {
+    let d = p.time_from_start;
+    if d.sec < 0 || d.nanosec >= 1_000_000_000 {
+        return Err(format!("a negative or malformed time_from_start: {d:?}"));
+    }
+    Ok(i128::from(d.sec) * 1_000_000_000 + i128::from(d.nanosec))
+}
+
+/// Positions, and the velocities and accelerations when given, in armd's joint order.
+type Values = ([f64; 3], Option<[f64; 3]>, Option<[f64; 3]>);
+
+fn values(p: &JointTrajectoryPoint, order: &[usize; 3], i: usize) -> Result<Values, String> {
+    let pick = |v: &[f64], what: &str| -> Result<Option<[f64; 3]>, String> {
+        match v.len() {
+            0 => Ok(None),
+            3 if v.iter().all(|x| x.is_finite()) => Ok(Some(order.map(|k| v[k]))),
+            3 => Err(format!("point {i}: {what} not finite: {v:?}")),
+            n => Err(format!("point {i}: {n} {what} for 3 joints")),
+        }
+    };
+    let q = pick(&p.positions, "positions")?.ok_or(format!("point {i} has no positions"))?;
+    Ok((
+        q,
+        pick(&p.velocities, "velocities")?,
+        pick(&p.accelerations, "accelerations")?,
+    ))
+}
+
+/// Velocities where absent: Catmull-Rom between the neighbours (from the commanded state
+/// now before the first point), 0 at the last; accelerations 0 where absent.
+fn smooth(kept: &[(u64, Values)], now: &State) -> Vec<Point> {
+    let n = kept.len();
+    let at = |i: usize| -> (f64, [f64; 3]) {
+        if i == 0 {
+            (now.t_ns as f64 * 1e-9, now.q_des)
+        } else {
+            let (t, (q, _, _)) = kept[i - 1];
+            (t as f64 * 1e-9, q)
+        }
+    };
+    (0..n)
+        .map(|i| {
+            let (t, (q, qd, qdd)) = kept[i];
+            let qd = qd.unwrap_or_else(|| {
+                if i + 1 == n {
+                    return [0.0; 3];
+                }
+                let (t0, q0) = at(i);
+                let (t1, (q1, _, _)) = kept[i + 1];
+                let dt = t1 as f64 * 1e-9 - t0;
+                std::array::from_fn(|j| (q1[j] - q0[j]) / dt)
+            });
+            let qdd = qdd.unwrap_or([0.0; 3]);
+            let mut flags = if i == 0 { point_flag::REPLACE } else { 0 };
+            let at_rest =
+                qd.iter().all(|v| v.abs() <= REST_QD) && qdd.iter().all(|a| a.abs() <= REST_QDD);
+            if i + 1 == n && at_rest {
+                flags |= point_flag::LAST;
+            }
+            Point {
+                t_ns: t,
+                q,
+                qd,
+                qdd,
+                flags,
+            }
+        })
+        .collect()
+}
+
+/// At rest from the commanded state now, decelerating within `qdd_stop_rad_s2` per joint
+/// (as the daemon stops after an underrun: T = 1.5·|q̇|/q̈stop, ending q̇·T/2 further on).
+fn stop(now: &State, l: &Limits) -> Point {
+    let t_s = (0..3)
+        .map(|j| 1.5 * now.qd_des[j].abs() / l.qdd_stop_rad_s2[j].max(1e-9))
+        .fold(0.05, f64::max);
+    Point {
+        t_ns: now.t_ns + (t_s * 1e9) as u64 + LEAD_NS,
+        q: std::array::from_fn(|j| now.q_des[j] + now.qd_des[j] * t_s / 2.0),
+        qd: [0.0; 3],
+        qdd: [0.0; 3],
+        flags: point_flag::REPLACE | point_flag::LAST,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::msgs::{Header, RosDuration};
+    use ros2_client::builtin_interfaces::Time;
+
+    /// time_from_start (s), positions, velocities if given.
+    type TestPoint = (f64, [f64; 3], Option<[f64; 3]>);
+
+    fn msg(names: &[&str], stamp_ns: i64, pts: &[TestPoint]) -> JointTrajectory {
+        JointTrajectory {
+            header: Header {
+                stamp: Time::from_nanos(stamp_ns),
+                frame_id: String::new(),
+            },
+            joint_names: names.iter().map(|s| s.to_string()).collect(),
+            points: pts
+                .iter()
+                .map(|(t, q, qd)| JointTrajectoryPoint {
+                    positions: q.to_vec(),
+                    velocities: qd.map(|v| v.to_vec()).unwrap_or_default(),
+                    time_from_start: RosDuration {
+                        sec: t.trunc() as i32,
+                        nanosec: (t.fract() * 1e9).round() as u32,
+                    },
+                    ..JointTrajectoryPoint::default()
+                })
+                .collect(),
+        }
+    }
+
+    fn now() -> State {
+        State {
+            t_ns: 10_000_000_000,
+            q_des: [0.0, 1.0, 0.5],
+            ..State::default()
+        }
+    }
+
+    const J: [&str; 3] = ["joint1", "joint2", "joint3"];
+
+    #[test]
+    fn stamps_order_and_velocities_follow_the_controllers_rules() {
+        let l = Limits::default();
+        // Stamp 0: now. Names in another order are mapped to armd's.
+        let m = msg(
+            &["joint3", "joint1", "joint2"],
+            0,
+            &[(0.5, [0.3, 0.1, 1.2], None), (1.0, [0.4, 0.2, 1.4], None)],
+        );
+        let p = plan(&m, &now(), 0, &l).unwrap();
+        assert_eq!(p.len(), 2);
+        assert_eq!(p[0].t_ns, 10_500_000_000);
+        assert_eq!(p[0].q, [0.1, 1.2, 0.3]);
+        assert_eq!(p[0].flags, point_flag::REPLACE);
+        assert_eq!(p[1].flags, point_flag::LAST);
+        // Catmull-Rom from the commanded state now to the next point: (q1 − q_now)/1 s.
+        let want = [0.2 - 0.0, 1.4 - 1.0, 0.4 - 0.5];
+        assert!(
+            p[0].qd.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-12),
+            "{:?}",
+            p[0].qd
+        );
+        // A stamp on the system clock maps to the daemon's; points already past are dropped.
+        let offset = 1_000_000_000_000i128;
+        let m = msg(
+            &J,
+            (offset as i64) + 9_000_000_000,
+            &[(0.5, [0.0; 3], None), (1.5, [0.1; 3], Some([0.0; 3]))],
+        );
+        let p = plan(&m, &now(), offset, &l).unwrap();
+        assert_eq!((p.len(), p[0].t_ns), (1, 10_500_000_000));
+        let old = msg(
+            &J,
+            (offset as i64) + 1_000_000_000,
+            &[(0.5, [0.0; 3], None)],
+        );
+        assert!(plan(&old, &now(), offset, &l).unwrap_err().contains("past"));
+        // Given velocities are kept; a last point still moving is not flagged LAST.
+        let m = msg(&J, 0, &[(1.0, [0.1; 3], Some([0.5; 3]))]);
+        let p = plan(&m, &now(), 0, &l).unwrap();
+        assert_eq!((p[0].qd, p[0].flags), ([0.5; 3], point_flag::REPLACE));
+    }
+
+    #[test]
+    fn bad_messages_are_refused_by_name_and_an_empty_one_stops() {
+        let l = Limits {
+            qdd_stop_rad_s2: [20.0; 3],
+            ..Limits::default()
+        };
+        let e = plan(
+            &msg(&["a", "b", "c"], 0, &[(1.0, [0.0; 3], None)]),
+            &now(),
+            0,
+            &l,
+        );
+        assert!(e.unwrap_err().contains("joint_names"));
+        let mut m = msg(&J, 0, &[(1.0, [0.0; 3], None)]);
+        m.points[0].positions.pop();
+        assert!(plan(&m, &now(), 0, &l).unwrap_err().contains("2 positions"));
+        m.points[0].positions = vec![f64::NAN, 0.0, 0.0];
+        assert!(plan(&m, &now(), 0, &l).unwrap_err().contains("not finite"));
+        // Empty: to rest from 2 rad/s on joint 1 within 20 rad/s²: T = 0.15 s, 0.15 rad on.
+        let mut moving = now();
+        moving.qd_des = [2.0, 0.0, 0.0];
+        let p = plan(&msg(&J, 0, &[]), &moving, 0, &l).unwrap();
+        assert_eq!(p[0].flags, point_flag::REPLACE | point_flag::LAST);
+        assert!((p[0].q[0] - 0.15).abs() < 1e-12 && p[0].qd == [0.0; 3]);
+        assert_eq!(p[0].t_ns, moving.t_ns + 150_000_000 + LEAD_NS);
+    }
+}

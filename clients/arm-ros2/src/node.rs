@@ -2,6 +2,7 @@
 //! answers the Trigger services; ros2-client's spinner (discovery, the ROS graph) runs on a
 //! thread of its own. The daemon's loop neither knows nor waits for any of it.
 
+use crate::cli::Cli;
 use crate::clock::RosClock;
 use crate::control::Control;
 use crate::dds::Env;
@@ -9,7 +10,6 @@ use crate::msgs::{
     Header, JointState, JointTrajectory, TfMessage, TriggerRequest, TriggerResponse,
 };
 use crate::urdf::{self, BASE_FRAME, JOINTS};
-use crate::Cli;
 use anyhow::{anyhow, Context as _};
 use armd_client::{Connection, StateSubscriber};
 use armd_config::Config;

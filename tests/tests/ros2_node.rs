@@ -269,6 +269,13 @@ fn recorded<T>(armd: &Armd, f: impl FnOnce() -> T) -> (T, Vec<armd_ipc_types::St
     (out, rec.join().unwrap())
 }
 
+/// |Δq̇_des| of joint 1 between two samples, per period between them: a cycle the host
+/// delayed (missed deadlines) spans several periods of motion, which is not a jump.
+fn speed_change_per_period(a: &armd_ipc_types::State, b: &armd_ipc_types::State) -> f64 {
+    let periods = ((b.t_ns - a.t_ns) as f64 / 1e6).round().max(1.0);
+    (b.qd_des[0] - a.qd_des[0]).abs() / periods
+}
+
 /// Publishes `plan` (ros2_traj_send.py); per message, when it was published and its
 /// stamp, system clock, ns.
 fn send(python: &std::path::Path, domain: &str, plan: &Value) -> Vec<(i128, i128)> {
@@ -332,7 +339,7 @@ fn joint_trajectories_from_rclpy_are_followed_replaced_without_a_stop_and_stoppe
     assert!(slowest > 0.05, "the speed dipped to {slowest} rad/s");
     let jump = run
         .windows(2)
-        .map(|w| (w[1].qd_des[0] - w[0].qd_des[0]).abs())
+        .map(|w| speed_change_per_period(w[0], w[1]))
         .fold(0.0, f64::max);
     assert!(jump < 0.02, "speed jumped {jump} rad/s in one cycle");
     // B's end: holding its point, past where A would have stopped.
@@ -362,7 +369,7 @@ fn joint_trajectories_from_rclpy_are_followed_replaced_without_a_stop_and_stoppe
         .collect();
     let jump = moving
         .windows(2)
-        .map(|w| (w[1].qd_des[0] - w[0].qd_des[0]).abs())
+        .map(|w| speed_change_per_period(w[0], w[1]))
         .fold(0.0, f64::max);
     assert!(jump < 0.05, "speed jumped {jump} rad/s in one cycle");
 }

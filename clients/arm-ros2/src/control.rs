@@ -3,13 +3,20 @@
 //! the token, as the daemon requires of the holder).
 
 use crate::msgs::{JointTrajectory, TriggerResponse};
-use crate::traj;
+use crate::traj::{self, Refusal};
 use armd_client::{check, command, command_text, mode_text, Connection, TrajectoryPublisher};
 use armd_client::{release_control, take_control};
-use armd_ipc_types::{text_str, CommandCode, Limits, Reply, State, TrajectoryPoint};
+use armd_ipc_types::{text_str, CommandCode, Limits, Mode, Reply, State, TrajectoryPoint};
 use std::time::Duration;
 
 const READ_ONLY: &str = "arm-ros2 runs read-only: start it with --allow-commands";
+
+/// What a trajectory sent: how many points, and when it ends (daemon time).
+#[derive(Debug, Clone, Copy)]
+pub struct Sent {
+    pub points: usize,
+    pub end_ns: u64,
+}
 
 pub struct Control<'a> {
     conn: &'a Connection,
@@ -54,26 +61,34 @@ impl<'a> Control<'a> {
         }
     }
 
-    /// Sends `msg`'s points (the first replacing whatever runs); what was sent, or why not.
-    /// The daemon's own checks come after: a refused point shows in `State.traj_rejected`
-    /// and `armctl status`.
+    /// Sends `msg`'s points, the first replacing whatever runs, after the daemon's own
+    /// checks of the whole path; what was sent, or why nothing was. The daemon checks again
+    /// as it takes them: a refused point shows in `State.traj_rejected` and `armctl status`.
     pub fn trajectory(
         &mut self,
         msg: &JointTrajectory,
         now: &State,
         offset_ns: i128,
-    ) -> Result<String, String> {
+    ) -> Result<Sent, Refusal> {
         if !self.allowed {
-            return Err(READ_ONLY.into());
+            return Err(Refusal::Goal(READ_ONLY.into()));
         }
-        let plan = traj::plan(msg, now, offset_ns, &self.limits)?;
-        let token = self.token()?;
+        if now.mode != Mode::Hold as u32 && now.mode != Mode::Tracking as u32 {
+            return Err(Refusal::Goal(format!(
+                "armd is {}: a trajectory needs it enabled and holding or tracking (~/enable, \
+                 ~/reset after a fault or e-stop)",
+                mode_text(now.mode)
+            )));
+        }
+        let plan = traj::plan(msg, now, offset_ns)?;
+        traj::check(&plan, now, &self.limits)?;
+        let token = self.token().map_err(Refusal::Goal)?;
         let points = match &self.points {
             Some(p) => p,
             None => self.points.insert(
                 self.conn
                     .trajectory_publisher()
-                    .map_err(|e| e.to_string())?,
+                    .map_err(|e| Refusal::Goal(e.to_string()))?,
             ),
         };
         for p in &plan {
@@ -88,14 +103,26 @@ impl<'a> Control<'a> {
                 flags: p.flags,
                 reserved: 0,
             };
-            points.send(point).map_err(|e| e.to_string())?;
+            points
+                .send(point)
+                .map_err(|e| Refusal::Goal(e.to_string()))?;
         }
-        let end = plan.last().map_or(0, |p| p.t_ns.saturating_sub(now.t_ns));
-        Ok(format!(
-            "{} points sent, replacing what ran, ending {:.3} s from now",
-            plan.len(),
-            end as f64 * 1e-9
-        ))
+        let last = plan[plan.len() - 1];
+        Ok(Sent {
+            points: plan.len(),
+            end_ns: last.t_ns,
+        })
+    }
+
+    /// Brings the arm to rest from the state commanded now, as the daemon stops a
+    /// trajectory whose holder lets go (within `limits.qdd_stop_rad_s2`, on the soft limits
+    /// at the furthest), by giving control back; the next trajectory takes it again.
+    pub fn stop(&mut self) -> Result<(), String> {
+        if !self.allowed {
+            return Err(READ_ONLY.into());
+        }
+        self.release();
+        Ok(())
     }
 
     /// Control of the arm, taken once.

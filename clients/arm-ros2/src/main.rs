@@ -1,9 +1,10 @@
 //! `arm-ros2`: armd as a ROS 2 node over DDS (ros2-client on RustDDS), one more client of
 //! the daemon's services: `/joint_states`, `/robot_description`, `/tf`, and (with
-//! `--allow-commands`) `/arm/joint_trajectory` and Trigger services for enable, disable,
-//! reset; e-stop always.
+//! `--allow-commands`) `/arm/joint_trajectory`, the `/arm/follow_joint_trajectory` action
+//! and Trigger services for enable, disable, reset; e-stop always.
 //! docs/ros2.md is the user's page.
 
+mod action;
 mod cli;
 mod clock;
 mod control;

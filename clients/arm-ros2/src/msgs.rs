@@ -13,6 +13,16 @@ pub struct Header {
     pub frame_id: String,
 }
 
+// `Time` has no `Default`; a message's unset stamp is zero.
+impl Default for Header {
+    fn default() -> Self {
+        Self {
+            stamp: Time::ZERO,
+            frame_id: String::new(),
+        }
+    }
+}
+
 /// sensor_msgs/JointState.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct JointState {
@@ -40,7 +50,7 @@ pub struct TriggerResponse {
 impl Message for TriggerResponse {}
 
 /// geometry_msgs/Vector3.
-#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
 pub struct Vector3 {
     pub x: f64,
     pub y: f64,
@@ -48,7 +58,7 @@ pub struct Vector3 {
 }
 
 /// geometry_msgs/Quaternion.
-#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
 pub struct Quaternion {
     pub x: f64,
     pub y: f64,
@@ -57,7 +67,7 @@ pub struct Quaternion {
 }
 
 /// geometry_msgs/Transform.
-#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
 pub struct Transform {
     pub translation: Vector3,
     pub rotation: Quaternion,
@@ -96,7 +106,7 @@ pub struct JointTrajectoryPoint {
 }
 
 /// trajectory_msgs/JointTrajectory.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct JointTrajectory {
     pub header: Header,
     pub joint_names: Vec<String>,

@@ -1,7 +1,9 @@
-//! The node: one loop at `--rate-hz` that publishes the newest state as /joint_states and
-//! answers the Trigger services; ros2-client's spinner (discovery, the ROS graph) runs on a
-//! thread of its own. The daemon's loop neither knows nor waits for any of it.
+//! The node: one loop at `--rate-hz` that publishes the newest state as /joint_states,
+//! judges the running action goal on every state sample, and answers the Trigger services
+//! and the action; ros2-client's spinner (discovery, the ROS graph) runs on a thread of its
+//! own. The daemon's loop neither knows nor waits for any of it.
 
+use crate::action::{self, FollowJointTrajectory};
 use crate::cli::Cli;
 use crate::clock::RosClock;
 use crate::control::Control;
@@ -14,11 +16,12 @@ use anyhow::{anyhow, Context as _};
 use armd_client::{Connection, StateSubscriber};
 use armd_config::Config;
 use armd_ipc_types::{CommandCode, State};
+use ros2_client::action::{ActionServerQosPolicies, AsyncActionServer};
 use ros2_client::builtin_interfaces::Time;
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::{
-    MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Server,
-    ServiceMapping, ServiceTypeName, Subscription,
+    ActionTypeName, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
+    Server, ServiceMapping, ServiceTypeName, Subscription,
 };
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -107,17 +110,19 @@ pub fn run(cli: &Cli, cfg: &Config, env: &Env, stop: &AtomicBool) -> anyhow::Res
     );
 
     let trajectories = trajectory_subscription(&mut node)?;
+    let mut follow = FollowJointTrajectory::new(action_server(&mut node)?, cli.tolerances());
     let mut control = Control::new(&conn, timeout, cli.allow_commands, limits);
     let mut clock = RosClock::new();
     let mut pace = Pace::new(cli.rate_hz);
     while !stop.load(Ordering::Relaxed) {
-        if let (Some(msg), Some(now)) = (newest(&trajectories), pace.newest) {
-            match control.trajectory(&msg, &now, clock.offset_ns()) {
-                Ok(what) => eprintln!("arm-ros2: /arm/joint_trajectory: {what}"),
-                Err(why) => eprintln!("arm-ros2: /arm/joint_trajectory refused: {why}"),
+        if let Some(now) = pace.newest {
+            if let Some(msg) = newest(&trajectories) {
+                topic_trajectory(&msg, &now, &mut control, &mut follow, clock.offset_ns());
             }
+            follow.take_goals(&mut control, &now, clock.offset_ns());
         }
-        if let Some(s) = pace.due(&states) {
+        follow.take_cancels(&mut control);
+        if let Some(s) = pace.due(&states, |s| follow.watch(s, &mut control)) {
             let stamp_ns = clock.stamp_ns(s.t_ns);
             // A full writer queue is DDS's to resolve; the next state follows a period later.
             let _ = joint_states.publish(joint_state(&s, stamp_ns));
@@ -125,7 +130,9 @@ pub fn run(cli: &Cli, cfg: &Config, env: &Env, stop: &AtomicBool) -> anyhow::Res
                 let q_tf = crate::tf::transforms(s.q, cfg.model.link_length_in, stamp_ns);
                 let _ = tf.publish(q_tf);
             }
+            follow.feedback(&s, stamp_ns);
         }
+        follow.send_results();
         for (server, (_, code, always)) in servers.iter().zip(TRIGGERS) {
             serve(server, || control.command(code, always));
         }
@@ -166,9 +173,15 @@ impl Pace {
         Duration::from_nanos(ready - now).min(MAX_SLEEP)
     }
 
-    /// The newest unread sample if one is due; the older unread ones are skipped.
-    fn due(&mut self, states: &StateSubscriber) -> Option<State> {
-        let s = states.latest()?;
+    /// The newest unread sample if one is due (the older unread ones are not published);
+    /// `each` sees every unread sample, oldest first.
+    fn due(&mut self, states: &StateSubscriber, mut each: impl FnMut(&State)) -> Option<State> {
+        let mut last = None;
+        states.drain(|s| {
+            each(s);
+            last = Some(*s);
+        });
+        let s = last?;
         self.newest = Some(s);
         if s.t_ns < self.next_ns {
             return None;
@@ -181,6 +194,64 @@ impl Pace {
         };
         Some(s)
     }
+}
+
+/// A /arm/joint_trajectory message: followed (replacing a running action goal, which ends
+/// aborted, as in joint_trajectory_controller), or, empty, a smooth stop.
+fn topic_trajectory(
+    msg: &JointTrajectory,
+    now: &State,
+    control: &mut Control,
+    follow: &mut FollowJointTrajectory,
+    offset_ns: i128,
+) {
+    let done = if msg.points.is_empty() {
+        control
+            .stop()
+            .map(|()| "empty: the arm stops and holds".to_string())
+    } else {
+        control
+            .trajectory(msg, now, offset_ns)
+            .map(|s| {
+                format!(
+                    "{} points sent, replacing what ran, ending {:.3} s from now",
+                    s.points,
+                    s.end_ns.saturating_sub(now.t_ns) as f64 * 1e-9
+                )
+            })
+            .map_err(String::from)
+    };
+    match done {
+        Ok(what) => {
+            follow.replaced_by_topic();
+            eprintln!("arm-ros2: /arm/joint_trajectory: {what}");
+        }
+        Err(why) => eprintln!("arm-ros2: /arm/joint_trajectory refused: {why}"),
+    }
+}
+
+/// /arm/follow_joint_trajectory with rclcpp_action's default QoS: the services reliable,
+/// volatile, keep last 10, the feedback the same, the status transient local, keep last 1.
+fn action_server(node: &mut Node) -> anyhow::Result<action::Server> {
+    let service = reliable(Durability::Volatile, 10);
+    let qos = ActionServerQosPolicies {
+        goal_service: service.clone(),
+        result_service: service.clone(),
+        cancel_service: service.clone(),
+        feedback_publisher: service,
+        status_publisher: reliable(Durability::TransientLocal, 1),
+    };
+    let name = Name::new("/arm", "follow_joint_trajectory")
+        .map_err(ros("/arm/follow_joint_trajectory"))?;
+    let server = node
+        .create_action_server(
+            ServiceMapping::Enhanced,
+            &name,
+            &ActionTypeName::new("control_msgs", "FollowJointTrajectory"),
+            qos,
+        )
+        .map_err(ros("/arm/follow_joint_trajectory"))?;
+    Ok(AsyncActionServer::new(server))
 }
 
 /// The newest message waiting on `sub` (older ones are replaced by it anyway, as a newer

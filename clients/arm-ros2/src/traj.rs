@@ -4,11 +4,14 @@
 //! point replaces whatever runs (`point_flag::REPLACE`: the path goes on from the state
 //! commanded now, without a stop); given velocities and accelerations are used, absent
 //! velocities come from the neighbouring points (Catmull-Rom) and absent accelerations are
-//! 0; an empty message brings the arm to rest from where it is.
+//! 0. (An empty message, which stops the arm, is the caller's: `Control::stop`.)
 
 use crate::msgs::{JointTrajectory, JointTrajectoryPoint};
 use crate::urdf::JOINTS;
-use armd_ipc_types::{point_flag, Limits, State};
+use armd_core::supervisor::{path_within_limits, Limits, TrajPoint, Violation};
+use armd_core::traj::Setpoint;
+use armd_ipc_types::{point_flag, State};
+use std::fmt;
 
 /// Points must be at least this far ahead of the newest state to be taken in time.
 pub const LEAD_NS: u64 = 5_000_000;
@@ -16,6 +19,31 @@ pub const LEAD_NS: u64 = 5_000_000;
 pub const MAX_POINTS: usize = 1000;
 const REST_QD: f64 = 1e-6;
 const REST_QDD: f64 = 1e-4;
+
+/// Why a message is refused, in FollowJointTrajectory's terms (its result codes).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Refusal {
+    /// The joint names are not armd's (INVALID_JOINTS).
+    Joints(String),
+    /// The points are malformed or beyond the arm (INVALID_GOAL).
+    Goal(String),
+    /// Every point is already in the past (OLD_HEADER_TIMESTAMP).
+    Old(String),
+}
+
+impl fmt::Display for Refusal {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Refusal::Joints(s) | Refusal::Goal(s) | Refusal::Old(s) => f.write_str(s),
+        }
+    }
+}
+
+impl From<Refusal> for String {
+    fn from(r: Refusal) -> String {
+        r.to_string()
+    }
+}
 
 /// One point for the daemon (token and seq are the sender's).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -28,22 +56,17 @@ pub struct Point {
 }
 
 /// The message's points in the daemon's terms, or why it is refused. `now` is the newest
-/// state (its time, and the commanded state a stop starts from); `offset_ns` maps the
+/// state (its time, and the commanded state the path goes on from); `offset_ns` maps the
 /// system clock of the stamps to the daemon's (CLOCK_REALTIME − CLOCK_MONOTONIC).
-pub fn plan(
-    msg: &JointTrajectory,
-    now: &State,
-    offset_ns: i128,
-    limits: &Limits,
-) -> Result<Vec<Point>, String> {
+pub fn plan(msg: &JointTrajectory, now: &State, offset_ns: i128) -> Result<Vec<Point>, Refusal> {
     if msg.points.is_empty() {
-        return Ok(vec![stop(now, limits)]);
+        return Err(Refusal::Goal("the trajectory has no points".into()));
     }
     if msg.points.len() > MAX_POINTS {
-        return Err(format!(
+        return Err(Refusal::Goal(format!(
             "{} points; at most {MAX_POINTS} in one message",
             msg.points.len()
-        ));
+        )));
     }
     let order = joint_order(&msg.joint_names)?;
     let stamp = i128::from(msg.header.stamp.to_nanos());
@@ -54,21 +77,35 @@ pub fn plan(
     };
     let earliest = i128::from(now.t_ns + LEAD_NS);
     let mut kept = Vec::with_capacity(msg.points.len());
+    let mut before = -1;
     for (i, p) in msg.points.iter().enumerate() {
-        let t = start + duration_ns(p)?;
-        if t <= earliest {
-            continue;
+        let d = duration_ns(p, i)?;
+        if d <= before {
+            return Err(Refusal::Goal(format!(
+                "point {i}: time_from_start {:.9} s is not after point {}'s",
+                d as f64 * 1e-9,
+                i - 1
+            )));
         }
-        kept.push((t as u64, values(p, &order, i)?));
+        before = d;
+        let v = values(p, &order, i)?;
+        let t = start + d;
+        if t > earliest {
+            kept.push((t as u64, v));
+        }
     }
     if kept.is_empty() {
-        return Err("every point is in the past (the header stamp is too old)".into());
+        let late = (i128::from(now.t_ns) - start - before).max(0) as f64 * 1e-9;
+        return Err(Refusal::Old(format!(
+            "every point is in the past: the last one was due {late:.3} s ago (the header \
+             stamp is too old)"
+        )));
     }
     Ok(smooth(&kept, now))
 }
 
 /// The indices of joint1..3 in the message's order.
-fn joint_order(names: &[String]) -> Result<[usize; 3], String> {
+fn joint_order(names: &[String]) -> Result<[usize; 3], Refusal> {
     let find = |j: &str| names.iter().position(|n| n == j);
     match (
         names.len(),
@@ -77,16 +114,18 @@ fn joint_order(names: &[String]) -> Result<[usize; 3], String> {
         find(JOINTS[2]),
     ) {
         (3, Some(a), Some(b), Some(c)) => Ok([a, b, c]),
-        _ => Err(format!(
+        _ => Err(Refusal::Joints(format!(
             "joint_names must be joint1, joint2, joint3 in any order, got {names:?}"
-        )),
+        ))),
     }
 }
 
-fn duration_ns(p: &JointTrajectoryPoint) -> Result<i128, String> {
+fn duration_ns(p: &JointTrajectoryPoint, i: usize) -> Result<i128, Refusal> {
     let d = p.time_from_start;
     if d.sec < 0 || d.nanosec >= 1_000_000_000 {
-        return Err(format!("a negative or malformed time_from_start: {d:?}"));
+        return Err(Refusal::Goal(format!(
+            "point {i}: a negative or malformed time_from_start: {d:?}"
+        )));
     }
     Ok(i128::from(d.sec) * 1_000_000_000 + i128::from(d.nanosec))
 }
@@ -94,16 +133,19 @@ fn duration_ns(p: &JointTrajectoryPoint) -> Result<i128, String> {
 /// Positions, and the velocities and accelerations when given, in armd's joint order.
 type Values = ([f64; 3], Option<[f64; 3]>, Option<[f64; 3]>);
 
-fn values(p: &JointTrajectoryPoint, order: &[usize; 3], i: usize) -> Result<Values, String> {
-    let pick = |v: &[f64], what: &str| -> Result<Option<[f64; 3]>, String> {
+fn values(p: &JointTrajectoryPoint, order: &[usize; 3], i: usize) -> Result<Values, Refusal> {
+    let pick = |v: &[f64], what: &str| -> Result<Option<[f64; 3]>, Refusal> {
         match v.len() {
             0 => Ok(None),
             3 if v.iter().all(|x| x.is_finite()) => Ok(Some(order.map(|k| v[k]))),
-            3 => Err(format!("point {i}: {what} not finite: {v:?}")),
-            n => Err(format!("point {i}: {n} {what} for 3 joints")),
+            3 => Err(Refusal::Goal(format!(
+                "point {i}: {what} not finite: {v:?}"
+            ))),
+            n => Err(Refusal::Goal(format!("point {i}: {n} {what} for 3 joints"))),
         }
     };
-    let q = pick(&p.positions, "positions")?.ok_or(format!("point {i} has no positions"))?;
+    let q = pick(&p.positions, "positions")?
+        .ok_or_else(|| Refusal::Goal(format!("point {i} has no positions")))?;
     Ok((
         q,
         pick(&p.velocities, "velocities")?,
@@ -153,18 +195,68 @@ fn smooth(kept: &[(u64, Values)], now: &State) -> Vec<Point> {
         .collect()
 }
 
-/// At rest from the commanded state now, decelerating within `qdd_stop_rad_s2` per joint
-/// (as the daemon stops after an underrun: T = 1.5·|q̇|/q̈stop, ending q̇·T/2 further on).
-fn stop(now: &State, l: &Limits) -> Point {
-    let t_s = (0..3)
-        .map(|j| 1.5 * now.qd_des[j].abs() / l.qdd_stop_rad_s2[j].max(1e-9))
-        .fold(0.05, f64::max);
-    Point {
-        t_ns: now.t_ns + (t_s * 1e9) as u64 + LEAD_NS,
-        q: std::array::from_fn(|j| now.q_des[j] + now.qd_des[j] * t_s / 2.0),
-        qd: [0.0; 3],
-        qdd: [0.0; 3],
-        flags: point_flag::REPLACE | point_flag::LAST,
+/// The daemon's own checks of `points`, made before anything is sent, so that a plan it
+/// would refuse part-way is refused whole: every point within the soft joint and speed
+/// limits, and the path between consecutive points (from the state commanded now) too.
+pub fn check(
+    points: &[Point],
+    now: &State,
+    limits: &armd_ipc_types::Limits,
+) -> Result<(), Refusal> {
+    let l = Limits::from_published(limits);
+    let mut previous = TrajPoint {
+        t_ns: now.t_ns,
+        seq: 0,
+        state: setpoint(now.q_des, now.qd_des, now.qdd_des),
+        last: false,
+    };
+    for (i, p) in points.iter().enumerate() {
+        let point = TrajPoint {
+            t_ns: p.t_ns,
+            seq: i as u64 + 1,
+            state: setpoint(p.q, p.qd, p.qdd),
+            last: false,
+        };
+        l.check_state(&point.state)
+            .map_err(|v| Refusal::Goal(format!("point {i}: {}", violation(&v, limits))))?;
+        if !path_within_limits(&l, &previous, &point) {
+            return Err(Refusal::Goal(format!(
+                "point {i}: the path to it from {} leaves the soft joint limits or exceeds \
+                 the speed limits (limits.q_min_rad, q_max_rad, qd_max_rad_s): give it more \
+                 time or points in between",
+                if i == 0 {
+                    "the pose now"
+                } else {
+                    "the point before"
+                }
+            )));
+        }
+        previous = point;
+    }
+    Ok(())
+}
+
+fn setpoint(q: [f64; 3], qd: [f64; 3], qdd: [f64; 3]) -> Setpoint {
+    Setpoint {
+        q: q.into(),
+        qd: qd.into(),
+        qdd: qdd.into(),
+    }
+}
+
+fn violation(v: &Violation, l: &armd_ipc_types::Limits) -> String {
+    match *v {
+        Violation::NonFinite { joint } => format!("{} is not finite", JOINTS[joint]),
+        Violation::OutsideJointLimits { joint, q } => format!(
+            "{} at {q:.4} rad is outside its soft limits [{}, {}] rad",
+            JOINTS[joint], l.q_min_rad[joint], l.q_max_rad[joint]
+        ),
+        Violation::OverSpeed { joint, qd } => format!(
+            "{} at {:.3} rad/s is over its speed limit of {} rad/s",
+            JOINTS[joint],
+            qd.abs(),
+            l.qd_max_rad_s[joint]
+        ),
     }
 }
 
@@ -211,14 +303,13 @@ mod tests {
 
     #[test]
     fn stamps_order_and_velocities_follow_the_controllers_rules() {
-        let l = Limits::default();
         // Stamp 0: now. Names in another order are mapped to armd's.
         let m = msg(
             &["joint3", "joint1", "joint2"],
             0,
             &[(0.5, [0.3, 0.1, 1.2], None), (1.0, [0.4, 0.2, 1.4], None)],
         );
-        let p = plan(&m, &now(), 0, &l).unwrap();
+        let p = plan(&m, &now(), 0).unwrap();
         assert_eq!(p.len(), 2);
         assert_eq!(p[0].t_ns, 10_500_000_000);
         assert_eq!(p[0].q, [0.1, 1.2, 0.3]);
@@ -238,44 +329,39 @@ mod tests {
             (offset as i64) + 9_000_000_000,
             &[(0.5, [0.0; 3], None), (1.5, [0.1; 3], Some([0.0; 3]))],
         );
-        let p = plan(&m, &now(), offset, &l).unwrap();
+        let p = plan(&m, &now(), offset).unwrap();
         assert_eq!((p.len(), p[0].t_ns), (1, 10_500_000_000));
         let old = msg(
             &J,
             (offset as i64) + 1_000_000_000,
             &[(0.5, [0.0; 3], None)],
         );
-        assert!(plan(&old, &now(), offset, &l).unwrap_err().contains("past"));
+        assert!(matches!(plan(&old, &now(), offset), Err(Refusal::Old(e)) if e.contains("past")));
         // Given velocities are kept; a last point still moving is not flagged LAST.
         let m = msg(&J, 0, &[(1.0, [0.1; 3], Some([0.5; 3]))]);
-        let p = plan(&m, &now(), 0, &l).unwrap();
+        let p = plan(&m, &now(), 0).unwrap();
         assert_eq!((p[0].qd, p[0].flags), ([0.5; 3], point_flag::REPLACE));
     }
 
     #[test]
-    fn bad_messages_are_refused_by_name_and_an_empty_one_stops() {
-        let l = Limits {
-            qdd_stop_rad_s2: [20.0; 3],
-            ..Limits::default()
-        };
+    fn bad_messages_are_refused_by_name_and_kind() {
         let e = plan(
             &msg(&["a", "b", "c"], 0, &[(1.0, [0.0; 3], None)]),
             &now(),
             0,
-            &l,
         );
-        assert!(e.unwrap_err().contains("joint_names"));
+        assert!(matches!(e, Err(Refusal::Joints(e)) if e.contains("joint_names")));
         let mut m = msg(&J, 0, &[(1.0, [0.0; 3], None)]);
         m.points[0].positions.pop();
-        assert!(plan(&m, &now(), 0, &l).unwrap_err().contains("2 positions"));
+        let goal = |m: &JointTrajectory| match plan(m, &now(), 0) {
+            Err(Refusal::Goal(e)) => e,
+            other => panic!("{other:?}"),
+        };
+        assert!(goal(&m).contains("2 positions"));
         m.points[0].positions = vec![f64::NAN, 0.0, 0.0];
-        assert!(plan(&m, &now(), 0, &l).unwrap_err().contains("not finite"));
-        // Empty: to rest from 2 rad/s on joint 1 within 20 rad/s²: T = 0.15 s, 0.15 rad on.
-        let mut moving = now();
-        moving.qd_des = [2.0, 0.0, 0.0];
-        let p = plan(&msg(&J, 0, &[]), &moving, 0, &l).unwrap();
-        assert_eq!(p[0].flags, point_flag::REPLACE | point_flag::LAST);
-        assert!((p[0].q[0] - 0.15).abs() < 1e-12 && p[0].qd == [0.0; 3]);
-        assert_eq!(p[0].t_ns, moving.t_ns + 150_000_000 + LEAD_NS);
+        assert!(goal(&m).contains("not finite"));
+        assert!(goal(&msg(&J, 0, &[])).contains("no points"));
+        let m = msg(&J, 0, &[(1.0, [0.0; 3], None), (1.0, [0.1; 3], None)]);
+        assert!(goal(&m).contains("point 1: time_from_start 1.000000000 s is not after"));
     }
 }

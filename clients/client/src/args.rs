@@ -24,6 +24,16 @@ pub fn positive(s: &str) -> Result<f64, String> {
     }
 }
 
+/// A finite number ≥ 0.
+pub fn non_negative(s: &str) -> Result<f64, String> {
+    let v = finite(s)?;
+    if v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("`{s}` must be ≥ 0"))
+    }
+}
+
 /// Exactly three finite numbers separated by commas.
 pub fn triple(s: &str) -> Result<[f64; 3], String> {
     let parts: Vec<&str> = s.split(',').collect();

@@ -103,6 +103,26 @@ impl Limits {
         }
     }
 
+    /// The limits a daemon published (`published`'s inverse), so that a client checks a
+    /// plan by the running daemon's limits, whatever configuration it was given.
+    pub fn from_published(l: &armd_ipc_types::Limits) -> Self {
+        let rate = f64::from(l.rate_hz.max(1));
+        Self {
+            q_min: l.q_min_rad.into(),
+            q_max: l.q_max_rad.into(),
+            qd_max: l.qd_max_rad_s.into(),
+            qdd_stop: l.qdd_stop_rad_s2.into(),
+            period_s: 1.0 / rate,
+            margin_rad: l.joint_limit_margin_rad,
+            safe_min_in: l.safe_min_in.into(),
+            safe_max_in: l.safe_max_in.into(),
+            setpoint_timeout_cycles: (l.setpoint_timeout_ms * 1e-3 * rate).round() as u64,
+            max_jump_rad: l.max_setpoint_jump_rad,
+            max_move_s: l.max_move_s,
+            max_step_rad: l.max_step_rad,
+        }
+    }
+
     /// The first limit a desired state breaks, in the order the daemon checks them
     /// (finite, soft joint limits, speed limits; joint by joint within each): the one home
     /// of these checks, for streamed setpoints, buffered points and clients that check a

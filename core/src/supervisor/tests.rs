@@ -381,3 +381,18 @@ fn a_fault_event_carries_the_mode_it_was_raised_in_and_mode_changed_follows() {
     let m = s.events.pop().unwrap();
     assert_eq!((m.kind, m.mode), (EventKind::ModeChanged, Mode::EStopped));
 }
+
+#[test]
+fn published_limits_read_back_as_the_supervisor_applies_them() {
+    let mut cfg = Config::default();
+    cfg.loop_.rate_hz = 500;
+    cfg.daemon.setpoint_timeout_ms = 7.0;
+    let back = Limits::from_published(&Limits::published(&cfg));
+    // Debug prints every field: equal text is equal limits, exactly (no field is computed
+    // differently on the way back but the rounded timeout, 3.5 → 4 cycles either way).
+    assert_eq!(
+        format!("{back:?}"),
+        format!("{:?}", Limits::from_config(&cfg))
+    );
+    assert_eq!(back.setpoint_timeout_cycles, 4);
+}

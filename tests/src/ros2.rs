@@ -12,7 +12,7 @@ pub fn ros2_python() -> Option<PathBuf> {
     let venv = concat!(env!("CARGO_MANIFEST_DIR"), "/../.venv-ros2/bin/python");
     let python =
         std::env::var_os("ARMD_ROS2_PYTHON").map_or_else(|| PathBuf::from(venv), PathBuf::from);
-    let import = "import rclpy, sensor_msgs.msg, std_srvs.srv, tf2_msgs.msg";
+    let import = "import rclpy, sensor_msgs.msg, std_srvs.srv, tf2_msgs.msg, control_msgs.action";
     let ok = with_interfaces(Command::new(&python).args(["-c", import]), &python)
         .output()
         .is_ok_and(|o| o.status.success());

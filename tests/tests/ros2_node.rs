@@ -276,6 +276,14 @@ fn speed_change_per_period(a: &armd_ipc_types::State, b: &armd_ipc_types::State)
     (b.qd_des[0] - a.qd_des[0]).abs() / periods
 }
 
+/// The largest `speed_change_per_period` between consecutive samples.
+fn largest_speed_change(states: &[&armd_ipc_types::State]) -> f64 {
+    states
+        .windows(2)
+        .map(|w| speed_change_per_period(w[0], w[1]))
+        .fold(0.0, f64::max)
+}
+
 /// Publishes `plan` (ros2_traj_send.py); per message, when it was published and its
 /// stamp, system clock, ns.
 fn send(python: &std::path::Path, domain: &str, plan: &Value) -> Vec<(i128, i128)> {
@@ -337,10 +345,7 @@ fn joint_trajectories_from_rclpy_are_followed_replaced_without_a_stop_and_stoppe
     assert!(run.len() > 1000, "{} samples", run.len());
     let slowest = run.iter().map(|s| s.qd_des[0]).fold(f64::MAX, f64::min);
     assert!(slowest > 0.05, "the speed dipped to {slowest} rad/s");
-    let jump = run
-        .windows(2)
-        .map(|w| speed_change_per_period(w[0], w[1]))
-        .fold(0.0, f64::max);
+    let jump = largest_speed_change(&run);
     assert!(jump < 0.02, "speed jumped {jump} rad/s in one cycle");
     // B's end: holding its point, past where A would have stopped.
     let last = states.last().unwrap();
@@ -367,9 +372,219 @@ fn joint_trajectories_from_rclpy_are_followed_replaced_without_a_stop_and_stoppe
         .iter()
         .filter(|s| s.mode == armd_ipc_types::Mode::Tracking.code())
         .collect();
-    let jump = moving
-        .windows(2)
-        .map(|w| speed_change_per_period(w[0], w[1]))
-        .fold(0.0, f64::max);
+    let jump = largest_speed_change(&moving);
     assert!(jump < 0.05, "speed jumped {jump} rad/s in one cycle");
+}
+
+/// Runs `plan` through ros2_action_client.py; per goal, its record.
+fn goals(python: &std::path::Path, domain: &str, plan: &Value) -> Vec<Value> {
+    let out = rclpy(
+        python,
+        "ros2_action_client.py",
+        domain,
+        &[&plan.to_string()],
+    );
+    assert!(out.status.success(), "rclpy: {}", stderr(&out));
+    serde_json::from_str(&stdout(&out)).unwrap()
+}
+
+/// A goal's status (action_msgs/GoalStatus), error code and error string.
+fn ended(g: &Value) -> (i64, i64, &str) {
+    assert_eq!(g["accepted"], true, "{g}");
+    (
+        g["status"].as_i64().unwrap(),
+        g["error_code"].as_i64().unwrap(),
+        g["error_string"].as_str().unwrap(),
+    )
+}
+
+const SUCCEEDED: i64 = 4;
+const CANCELED: i64 = 5;
+const ABORTED: i64 = 6;
+
+#[test]
+fn follow_joint_trajectory_goals_from_rclpy_succeed_abort_on_tolerances_cancel_and_preempt() {
+    use armd_ipc_types::Mode;
+    use std::f64::consts::{FRAC_PI_2, PI};
+    let Some(python) = ros2_python() else { return };
+    let armd = Armd::start("ros2_node_action", &[]);
+    let domain = domain(3);
+    let _node = Node::start(&armd.prefix, &domain, &["--allow-commands"]);
+    let out = armd.armctl("enable", &[]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let offset = clock_offset_ns();
+    let q = |j1: f64| serde_json::json!([j1, PI, FRAC_PI_2]);
+    let rest = serde_json::json!([0.0, 0.0, 0.0]);
+    let plan = serde_json::json!([
+        // 0: to 0.5 in 1 s, within 0.01 rad of it within 1 s of the end.
+        {"points": [[1.0, q(0.5), rest]], "goal_tolerance": [["joint1", 0.01, 0.0]],
+         "goal_time_tolerance_s": 1.0},
+        // 1: a path tolerance no arm keeps while moving (then 0.5 s to stop and hold).
+        {"points": [[1.0, q(-0.5), rest]], "path_tolerance": [["joint1", 1e-5, 0.0]]},
+        // 2: a goal tolerance no arm reaches, 0.05 s allowed after the end.
+        {"after_s": 0.5, "points": [[0.6, q(0.0123456), rest]], "goal_tolerance": [["joint1", 1e-12, 0.0]],
+         "goal_time_tolerance_s": 0.05},
+        // 3–5: refused before anything moves.
+        {"joint_names": ["a", "b", "c"], "points": [[1.0, q(0.5), null]]},
+        {"stamp_in_s": -10.0, "points": [[1.0, q(0.5), null]]},
+        {"points": [[1.0, q(100.0), null]]},
+        // 6: canceled 0.7 s into a 2 s move (then 0.5 s to stop and hold).
+        {"points": [[2.0, q(1.0), rest]], "cancel_after_s": 0.7},
+        // 7, 8: a goal preempted 0.8 s in by another.
+        {"after_s": 0.5, "points": [[2.0, q(-1.0), rest]], "wait": false},
+        {"after_s": 0.8, "points": [[1.5, q(0.3), rest]]},
+    ]);
+    let (got, states) = recorded(&armd, || goals(&python, &domain, &plan));
+    assert_eq!(got.len(), 9, "{got:?}");
+    let mono = |g: &Value, k: &str| (i128::from(g[k].as_i64().unwrap()) - offset) as u64;
+    let during = |a: u64, b: u64| states.iter().filter(move |s| s.t_ns >= a && s.t_ns <= b);
+    let last_before = |t: u64| states.iter().rev().find(|s| s.t_ns <= t).unwrap();
+
+    // 0: succeeded there; feedback at the node's 100 Hz, desired − actual = error.
+    assert_eq!(ended(&got[0]), (SUCCEEDED, 0, "Goal successfully reached!"));
+    let end0 = last_before(mono(&got[0], "ended_ns"));
+    assert!((end0.q[0] - 0.5).abs() < 0.01, "{:?}", end0.q);
+    let fb = got[0]["feedback"].as_array().unwrap();
+    assert!(fb.len() >= 50, "{} feedback messages in 1 s", fb.len());
+    for f in fb {
+        assert_eq!(
+            f["names"],
+            serde_json::json!(["joint1", "joint2", "joint3"])
+        );
+        let [d, a, e] = ["desired", "actual", "error"].map(|k| floats(&f[k]));
+        assert!((0..3).all(|j| (d[j] - a[j] - e[j]).abs() < 1e-12), "{f}");
+    }
+
+    // 1: aborted on the path tolerance at once; the arm stopped and holds short of -0.5.
+    let (status, code, why) = ended(&got[1]);
+    assert_eq!((status, code), (ABORTED, -4), "{why}");
+    assert!(
+        why.starts_with("Aborted due to path tolerance violation: joint1"),
+        "{why}"
+    );
+    let (t1, e1) = (mono(&got[1], "answered_ns"), mono(&got[1], "ended_ns"));
+    assert!(
+        e1 - t1 < 500_000_000,
+        "ended {} ms in",
+        (e1 - t1) / 1_000_000
+    );
+    let stopping: Vec<_> = during(t1, mono(&got[2], "sent_ns")).collect();
+    let held = stopping.last().unwrap();
+    assert_eq!(held.mode, Mode::Hold.code(), "{held:?}");
+    assert!(held.q_des[0] > 0.2, "went on toward -0.5: {:?}", held.q_des);
+    let jump = largest_speed_change(&stopping);
+    assert!(
+        jump < 0.05,
+        "speed jumped {jump} rad/s in one cycle while stopping"
+    );
+
+    // 2: aborted on the goal tolerance once the goal time is past, not before.
+    let (status, code, why) = ended(&got[2]);
+    assert_eq!((status, code), (ABORTED, -5), "{why}");
+    assert!(
+        why.starts_with("Aborted due to goal_time_tolerance exceeding by"),
+        "{why}"
+    );
+    let took = mono(&got[2], "ended_ns") - mono(&got[2], "sent_ns");
+    assert!(
+        took >= 650_000_000,
+        "ended {} ms after it was sent",
+        took / 1_000_000
+    );
+
+    // 3–5: each refused with its code and reason; the arm did not move meanwhile.
+    let codes: Vec<_> = got[3..6].iter().map(ended).collect();
+    assert_eq!(codes[0].1, -2, "{codes:?}");
+    assert!(codes[0].2.contains("joint_names"), "{codes:?}");
+    assert_eq!(codes[1].1, -3, "{codes:?}");
+    assert!(codes[1].2.contains("past"), "{codes:?}");
+    assert_eq!(codes[2].1, -1, "{codes:?}");
+    assert!(codes[2].2.contains("outside its soft limits"), "{codes:?}");
+    let still = during(mono(&got[3], "sent_ns"), mono(&got[5], "ended_ns"));
+    assert!(still.clone().count() > 5);
+    assert!(still
+        .clone()
+        .all(|s| s.mode == Mode::Hold.code() && s.qd_des == [0.0; 3]));
+
+    // 6: canceled (the cancel accepted for that goal), stopped smoothly partway, holding.
+    assert_eq!(ended(&got[6]).0, CANCELED, "{}", got[6]);
+    assert_eq!(
+        (
+            got[6]["cancel_return_code"].as_i64(),
+            got[6]["canceling"].as_i64()
+        ),
+        (Some(0), Some(1))
+    );
+    let after = last_before(mono(&got[7], "sent_ns"));
+    assert_eq!(after.mode, Mode::Hold.code());
+    assert!(
+        after.q_des[0] > 0.05 && after.q_des[0] < 0.9,
+        "{:?}",
+        after.q_des
+    );
+    let stop: Vec<_> = during(mono(&got[6], "answered_ns"), mono(&got[7], "sent_ns")).collect();
+    let jump = largest_speed_change(&stop);
+    assert!(
+        jump < 0.05,
+        "speed jumped {jump} rad/s in one cycle while stopping"
+    );
+
+    // 7, 8: the first aborted as preempted; the second replaced it without a stop (the
+    // daemon tracking throughout, the speed continuous) and succeeded at 0.3.
+    let (status, code, why) = ended(&got[7]);
+    assert_eq!(
+        (status, code, why),
+        (
+            ABORTED,
+            -1,
+            "Current goal preempted by new incoming action."
+        )
+    );
+    assert_eq!(ended(&got[8]).0, SUCCEEDED, "{}", got[8]);
+    let through: Vec<_> = during(
+        mono(&got[7], "answered_ns") + 50_000_000,
+        mono(&got[8], "answered_ns") + 1_400_000_000,
+    )
+    .collect();
+    assert!(through.len() > 1500, "{} samples", through.len());
+    assert!(through.iter().all(|s| s.mode == Mode::Tracking.code()));
+    let jump = largest_speed_change(&through);
+    assert!(
+        jump < 0.05,
+        "speed jumped {jump} rad/s in one cycle at the preemption"
+    );
+    let last = states.last().unwrap();
+    assert!((last.q[0] - 0.3).abs() < 0.01, "{:?}", last.q);
+}
+
+#[test]
+fn goals_are_refused_naming_why_while_read_only_or_disabled_and_nothing_moves() {
+    use std::f64::consts::{FRAC_PI_2, PI};
+    let Some(python) = ros2_python() else { return };
+    let armd = Armd::start("ros2_node_action_no", &[]);
+    let (ro, rw) = (domain(4), domain(5));
+    let _read_only = Node::start(&armd.prefix, &ro, &[]);
+    let _allowed = Node::start(&armd.prefix, &rw, &["--allow-commands"]);
+    let plan = serde_json::json!([{"points": [[1.0, [0.5, PI, FRAC_PI_2], null]]}]);
+    let before = status(&armd);
+    let got = goals(&python, &rw, &plan);
+    let (status_code, code, why) = ended(&got[0]);
+    assert_eq!((status_code, code), (ABORTED, -1), "{why}");
+    assert!(why.starts_with("armd is disabled"), "{why}");
+    let out = armd.armctl("enable", &[]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let got = goals(&python, &ro, &plan);
+    let (_, code, why) = ended(&got[0]);
+    assert_eq!(code, -1, "{why}");
+    assert!(
+        why.contains("read-only") && why.contains("--allow-commands"),
+        "{why}"
+    );
+    let after = status(&armd);
+    assert_eq!(after["mode"], "hold");
+    let (a, b) = (floats(&after["q"]), floats(&before["q"]));
+    assert!(
+        (0..3).all(|j| (a[j] - b[j]).abs() < 1e-6),
+        "the arm moved: {b:?} → {a:?}"
+    );
 }

@@ -76,6 +76,7 @@ impl Supervisor {
             Ok(anchor) => {
                 if let Some(a) = anchor {
                     self.buffer.start(a);
+                    self.stopping = None;
                 }
                 self.buffer.push(point);
                 self.point_seq_accepted = point.seq;
@@ -113,6 +114,12 @@ impl Supervisor {
             // reached go, the path from here to `p` is continuous to the second derivative.
             Mode::Tracking if tracking && replace => self.buffer.state_at(now_ns).map(at_now),
             Mode::Tracking if tracking => None,
+            // A stop under way (an underrun, a holder that let go) is a trajectory too: a
+            // replacement takes over from where the stop stands, as a new goal takes over
+            // a decelerating one in joint_trajectory_controller.
+            Mode::Tracking if replace => self
+                .stopping
+                .map(|stop| at_now(stop.eval(now_ns as f64 * 1e-9))),
             _ => return Err(PointRejection::WrongMode),
         };
         if self.holder.map(|h| h.token) != Some(token) {

@@ -350,3 +350,36 @@ fn a_late_replacement_is_refused_and_the_running_trajectory_goes_on() {
     s.offer_point(0, &p).unwrap();
     assert_eq!(s.mode(), Mode::Tracking);
 }
+
+#[test]
+fn a_replacing_point_takes_over_a_stop_under_way_from_where_it_stands() {
+    let (mut s, token) = enabled_with_control();
+    for p in &wave_points(token, 10, 101) {
+        s.offer_point(MS, p).unwrap();
+    }
+    for ms in 100..=500 {
+        s.desired(ms * MS).unwrap();
+    }
+    // The holder lets go at speed: the daemon's stop begins; a new holder takes control.
+    s.release_control(500 * MS, token).unwrap();
+    let token = s.take_control(500 * MS, [0; 32], 200, |_| true).unwrap();
+    let stopping = s.desired(501 * MS).unwrap();
+    assert!(stopping.qd[0] > 1.0, "still moving: {stopping:?}");
+    // Without REPLACE, a point cannot join the stop; with it, it takes over.
+    let mut target = Setpoint::rest(pose());
+    target.q[0] = 0.2;
+    let p = point(token, 1, 900 * MS, &target, point_flag::LAST);
+    assert_eq!(s.offer_point(501 * MS, &p), Err(Why::WrongMode));
+    let flags = point_flag::REPLACE | point_flag::LAST;
+    s.offer_point(501 * MS, &point(token, 2, 900 * MS, &target, flags))
+        .unwrap();
+    let mut prev = stopping;
+    for ms in 502..=900 {
+        assert_eq!(s.mode(), Mode::Tracking, "{ms} ms");
+        let d = s.desired(ms * MS).unwrap();
+        assert!((d.qd - prev.qd).amax() < 0.05, "{ms} ms: {prev:?} → {d:?}");
+        prev = d;
+    }
+    assert!((prev.q - target.q).amax() < 1e-12);
+    assert_eq!((s.mode(), s.traj_counters().completed), (Mode::Hold, 1));
+}

@@ -31,7 +31,8 @@ JOINTS = ["joint1", "joint2", "joint3"]
 
 
 def duration(t):
-    return Duration(sec=int(t), nanosec=int(round((t % 1) * 1e9)))
+    ns = round(t * 1e9)
+    return Duration(sec=ns // 10**9, nanosec=ns % 10**9)
 
 
 def tolerances(rows):

@@ -41,7 +41,8 @@ def main():
             p.positions = q
             if qd is not None:
                 p.velocities = qd
-            p.time_from_start = Duration(sec=int(t), nanosec=int(round((t % 1) * 1e9)))
+            ns = round(t * 1e9)
+            p.time_from_start = Duration(sec=ns // 10**9, nanosec=ns % 10**9)
             msg.points.append(p)
         pub.publish(msg)
         print(json.dumps({"published_ns": now, "stamp_ns": stamp}), flush=True)

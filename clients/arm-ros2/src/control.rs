@@ -1,31 +1,20 @@
 //! What the node asks of the daemon: the Trigger services' commands, and trajectories
-//! (control taken on the first one, kept until the node exits; its commands then carry
-//! the token, as the daemon requires of the holder).
+//! (armd_ros_traj's `Sender`: control taken with the first one and kept until a stop;
+//! the commands carry its token meanwhile, as the daemon requires of the holder).
 
 use crate::msgs::{JointTrajectory, TriggerResponse};
-use crate::traj::{self, Refusal};
-use armd_client::{check, command, command_text, mode_text, Connection, TrajectoryPublisher};
-use armd_client::{release_control, take_control};
-use armd_ipc_types::{text_str, CommandCode, Limits, Mode, Reply, State, TrajectoryPoint};
+use armd_client::{check, command, command_text, mode_text, Connection};
+use armd_ipc_types::{text_str, CommandCode, Limits, Reply, State};
+use armd_ros_traj::{Refusal, Sender, Sent};
 use std::time::Duration;
 
 const READ_ONLY: &str = "arm-ros2 runs read-only: start it with --allow-commands";
-
-/// What a trajectory sent: how many points, and when it ends (daemon time).
-#[derive(Debug, Clone, Copy)]
-pub struct Sent {
-    pub points: usize,
-    pub end_ns: u64,
-}
 
 pub struct Control<'a> {
     conn: &'a Connection,
     timeout: Duration,
     allowed: bool,
-    limits: Limits,
-    token: Option<u64>,
-    seq: u64,
-    points: Option<TrajectoryPublisher>,
+    sender: Sender<'a>,
 }
 
 impl<'a> Control<'a> {
@@ -34,10 +23,7 @@ impl<'a> Control<'a> {
             conn,
             timeout,
             allowed,
-            limits,
-            token: None,
-            seq: 0,
-            points: None,
+            sender: Sender::new(conn, timeout, limits),
         }
     }
 
@@ -48,7 +34,7 @@ impl<'a> Control<'a> {
             return refusal(READ_ONLY);
         }
         let mut cmd = command(code);
-        cmd.token = self.token.unwrap_or(0);
+        cmd.token = self.sender.token().unwrap_or(0);
         match self.conn.request(cmd, self.timeout) {
             Ok(reply) => match check(&reply) {
                 Ok(r) => TriggerResponse {
@@ -61,9 +47,7 @@ impl<'a> Control<'a> {
         }
     }
 
-    /// Sends `msg`'s points, the first replacing whatever runs, after the daemon's own
-    /// checks of the whole path; what was sent, or why nothing was. The daemon checks again
-    /// as it takes them: a refused point shows in `State.traj_rejected` and `armctl status`.
+    /// Sends `msg`'s points (armd_ros_traj's rules), or why nothing was sent.
     pub fn trajectory(
         &mut self,
         msg: &JointTrajectory,
@@ -73,77 +57,21 @@ impl<'a> Control<'a> {
         if !self.allowed {
             return Err(Refusal::Goal(READ_ONLY.into()));
         }
-        if now.mode != Mode::Hold as u32 && now.mode != Mode::Tracking as u32 {
-            return Err(Refusal::Goal(format!(
-                "armd is {}: a trajectory needs it enabled and holding or tracking (~/enable, \
-                 ~/reset after a fault or e-stop)",
-                mode_text(now.mode)
-            )));
-        }
-        let plan = traj::plan(msg, now, offset_ns)?;
-        traj::check(&plan, now, &self.limits)?;
-        let token = self.token().map_err(Refusal::Goal)?;
-        let points = match &self.points {
-            Some(p) => p,
-            None => self.points.insert(
-                self.conn
-                    .trajectory_publisher()
-                    .map_err(|e| Refusal::Goal(e.to_string()))?,
-            ),
-        };
-        for p in &plan {
-            self.seq += 1;
-            let point = TrajectoryPoint {
-                token,
-                seq: self.seq,
-                t_ns: p.t_ns,
-                q: p.q,
-                qd: p.qd,
-                qdd: p.qdd,
-                flags: p.flags,
-                reserved: 0,
-            };
-            points
-                .send(point)
-                .map_err(|e| Refusal::Goal(e.to_string()))?;
-        }
-        let last = plan[plan.len() - 1];
-        Ok(Sent {
-            points: plan.len(),
-            end_ns: last.t_ns,
-        })
+        self.sender.send(msg, now, offset_ns)
     }
 
-    /// Brings the arm to rest from the state commanded now, as the daemon stops a
-    /// trajectory whose holder lets go (within `limits.qdd_stop_rad_s2`, on the soft limits
-    /// at the furthest), by giving control back; the next trajectory takes it again.
+    /// Brings the arm to rest by the daemon's own stop and holds (control given back).
     pub fn stop(&mut self) -> Result<(), String> {
         if !self.allowed {
             return Err(READ_ONLY.into());
         }
-        self.release();
+        self.sender.stop();
         Ok(())
     }
 
-    /// Control of the arm, taken once.
-    fn token(&mut self) -> Result<u64, String> {
-        if let Some(t) = self.token {
-            return Ok(t);
-        }
-        let reply = self
-            .conn
-            .request(take_control(), self.timeout)
-            .map_err(|e| e.to_string())?;
-        let r = check(&reply).map_err(|e| format!("take-control: {e}"))?;
-        self.token = Some(r.token);
-        Ok(r.token)
-    }
-
-    /// Gives control back (the arm holds where it is).
+    /// Gives control back (the arm comes to rest and holds).
     pub fn release(&mut self) {
-        if let Some(t) = self.token.take() {
-            let _ = self.conn.request(release_control(t), self.timeout);
-        }
+        self.sender.stop();
     }
 }
 

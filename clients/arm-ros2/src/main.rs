@@ -6,13 +6,11 @@
 
 mod action;
 mod cli;
-mod clock;
 mod control;
 mod dds;
 mod msgs;
 mod node;
 mod tf;
-mod traj;
 mod urdf;
 
 use anyhow::Context as _;

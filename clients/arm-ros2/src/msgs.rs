@@ -88,28 +88,4 @@ pub struct TfMessage {
 }
 impl Message for TfMessage {}
 
-/// builtin_interfaces/Duration.
-#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
-pub struct RosDuration {
-    pub sec: i32,
-    pub nanosec: u32,
-}
-
-/// trajectory_msgs/JointTrajectoryPoint.
-#[derive(Debug, Clone, Default, Serialize, Deserialize)]
-pub struct JointTrajectoryPoint {
-    pub positions: Vec<f64>,
-    pub velocities: Vec<f64>,
-    pub accelerations: Vec<f64>,
-    pub effort: Vec<f64>,
-    pub time_from_start: RosDuration,
-}
-
-/// trajectory_msgs/JointTrajectory.
-#[derive(Debug, Clone, Default, Serialize, Deserialize)]
-pub struct JointTrajectory {
-    pub header: Header,
-    pub joint_names: Vec<String>,
-    pub points: Vec<JointTrajectoryPoint>,
-}
-impl Message for JointTrajectory {}
+pub use armd_ros_traj::msgs::{JointTrajectory, JointTrajectoryPoint, RosDuration};

@@ -5,7 +5,6 @@
 
 use crate::action::{self, FollowJointTrajectory};
 use crate::cli::Cli;
-use crate::clock::RosClock;
 use crate::control::Control;
 use crate::dds::Env;
 use crate::msgs::{
@@ -16,6 +15,7 @@ use anyhow::{anyhow, Context as _};
 use armd_client::{Connection, StateSubscriber};
 use armd_config::Config;
 use armd_ipc_types::{CommandCode, State};
+use armd_ros_traj::clock::{self, RosClock};
 use ros2_client::action::{ActionServerQosPolicies, AsyncActionServer};
 use ros2_client::builtin_interfaces::Time;
 use ros2_client::qos::{Durability, History, WhenFull};
@@ -165,7 +165,7 @@ impl Pace {
     /// this machine's CLOCK_MONOTONIC), so that it is published within a fraction of a
     /// millisecond and the loop wakes once per message, not once per daemon cycle.
     fn wait(&self) -> Duration {
-        let now = crate::clock::monotonic_ns();
+        let now = clock::monotonic_ns();
         let ready = self.next_ns + PUBLISHED_AFTER_NS;
         if self.next_ns == 0 || ready <= now {
             return RETRY;

@@ -14,10 +14,11 @@
 pub mod msgs;
 pub mod watch;
 
-use crate::control::{Control, Sent};
-use crate::traj::Refusal;
+use crate::control::Control;
 use crate::urdf::JOINTS;
 use armd_ipc_types::State;
+use armd_ros_traj::Refusal;
+use armd_ros_traj::Sent;
 use futures::FutureExt as _;
 use msgs::{code, Feedback, Goal, Outcome};
 use ros2_client::action::{AsyncActionServer, ExecutingGoalHandle, GoalEndStatus};

@@ -4,10 +4,10 @@
 //! the daemon's own mode (an e-stop, a fault or a lost trajectory ends the goal).
 
 use super::msgs::{code, Goal, JointTolerance};
-use crate::traj::Refusal;
 use crate::urdf::JOINTS;
 use armd_client::mode_text;
 use armd_ipc_types::{Mode, State};
+use armd_ros_traj::Refusal;
 
 /// One joint's tolerances; 0 is not enforced.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]

@@ -23,7 +23,8 @@ points = [
     T["trajectory_msgs/msg/JointTrajectoryPoint"](
         positions=np.array(q, dtype=np.float64), velocities=empty, accelerations=empty,
         effort=empty,
-        time_from_start=T["builtin_interfaces/msg/Duration"](sec=int(t), nanosec=int(round((t % 1) * 1e9))))
+        time_from_start=T["builtin_interfaces/msg/Duration"](
+            sec=round(t * 1e9) // 10**9, nanosec=round(t * 1e9) % 10**9))
     for t, q in spec["points"]
 ]
 msg = T[name](

@@ -52,12 +52,12 @@ pub struct Bridge<'a> {
     _alive: LivelinessToken,
     control: Control,
     ros2: Option<Ros2>,
-    ros2_trajectories: Option<Trajectories>,
+    ros2_trajectories: Option<Trajectories<'a>>,
     /// Minimum daemon-clock spacing of published states (0: all).
     state_every_ns: u64,
     last_state_ns: Option<u64>,
-    /// The desired pose of the newest state: where a ROS 2 trajectory starts from.
-    held: Option<[f64; 3]>,
+    /// The newest state sample: where ROS 2 trajectories start from.
+    newest: Option<State>,
     /// The newest state's deadline and the daemon's period (the least spacing seen), ns:
     /// when the next state is due.
     newest_ns: Option<u64>,
@@ -128,8 +128,8 @@ impl<'a> Bridge<'a> {
                     session,
                     args.ros_domain,
                     keys.notices(),
-                    conn.prefix(),
-                    args.armd_config.clone(),
+                    conn,
+                    COMMAND_TIMEOUT,
                 )?)
             },
             state_every_ns: if args.state_hz > 0.0 {
@@ -138,7 +138,7 @@ impl<'a> Bridge<'a> {
                 0
             },
             last_state_ns: None,
-            held: None,
+            newest: None,
             newest_ns: None,
             period_ns: None,
         })
@@ -159,7 +159,7 @@ impl<'a> Bridge<'a> {
             self.forward_points();
             self.follow_clients();
             if let Some(t) = self.ros2_trajectories.as_mut() {
-                t.turn(self.held);
+                t.turn(self.newest.as_ref());
             }
             if n > 0 {
                 heard = Instant::now();
@@ -203,10 +203,10 @@ impl<'a> Bridge<'a> {
             &mut self.last_state_ns,
         );
         let ros2 = &mut self.ros2;
-        let held = &mut self.held;
+        let newest_state = &mut self.newest;
         let (newest, period) = (&mut self.newest_ns, &mut self.period_ns);
         self.states.drain(|s| {
-            *held = Some(s.q_des);
+            *newest_state = Some(*s);
             if let Some(prev) = newest.filter(|&p| s.t_ns > p) {
                 let d = s.t_ns - prev;
                 *period = Some(period.map_or(d, |p| p.min(d)));

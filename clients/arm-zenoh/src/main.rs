@@ -52,10 +52,6 @@ pub struct Args {
     /// `@ros2_lv` tokens).
     #[arg(long)]
     pub no_ros2: bool,
-    /// The daemon's configuration file, for arm-traj's checks of ROS 2 trajectories (the
-    /// shipped defaults when absent: give the file armd runs with).
-    #[arg(long, value_name = "FILE")]
-    pub armd_config: Option<PathBuf>,
 }
 
 fn rate(s: &str) -> Result<f64, String> {

@@ -17,7 +17,7 @@ pub const JOINT_STATE_TYPE: &str = "sensor_msgs::msg::dds_::JointState_";
 /// The ROS 2 node the bridge appears as, in namespace `/`.
 pub const NODE: &str = "arm_zenoh";
 /// The joints' names in every message.
-pub const JOINTS: [&str; 3] = ["joint1", "joint2", "joint3"];
+pub use armd_ros_traj::JOINTS;
 /// rmw_zenoh's QoS field of a token: reliable, volatile (written out: rmw_zenoh's default
 /// durability changed in Jazzy 0.2.3, an explicit 2 reads the same in every version),
 /// keep-last 10, everything else the default (an empty slot).

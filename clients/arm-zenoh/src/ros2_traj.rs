@@ -1,15 +1,20 @@
 //! ROS 2's trajectory topic: `trajectory_msgs/msg/JointTrajectory` on `/arm/joint_trajectory`
-//! (the topic interface of ros2_control's joint_trajectory_controller). Each message runs
-//! through `arm-traj file`, the same checks and the same time-stamped buffer as a trajectory
-//! from the command line: the waypoints become its CSV (`t,q1,q2,q3`), and arm-traj, a child
-//! of the bridge on the daemon's shared memory, checks the whole path before it takes
-//! control and streams it ahead. Velocities, accelerations and efforts in the message are
-//! not used: arm-traj interpolates the positions smoothly, at rest at both ends.
+//! (the topic interface of ros2_control's joint_trajectory_controller). Each message goes
+//! through armd_ros_traj, as arm-ros2's on DDS do: joint_trajectory_controller's rules (the
+//! stamp, a newer message replacing the running one without a stop, the given velocities
+//! and accelerations), the daemon's own checks of the whole path, then the daemon's
+//! trajectory buffer, under the bridge's control (taken with the first message, given back
+//! when the trajectory has ended, on an empty message, which stops the arm, and when the
+//! bridge stops).
 
-use crate::ros2::{entity_token, topic_key, JOINTS};
-use serde::Deserialize;
-use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
+use crate::ros2::{entity_token, topic_key};
+use armd_client::Connection;
+use armd_ipc_types::State;
+use armd_ros_traj::clock::RosClock;
+use armd_ros_traj::msgs::JointTrajectory;
+use armd_ros_traj::progress::{Following, Progress};
+use armd_ros_traj::Sender;
+use std::time::Duration;
 use zenoh::handlers::FifoChannelHandler;
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::{Publisher, Subscriber};
@@ -24,103 +29,34 @@ pub const JOINT_TRAJECTORY_TYPE: &str = "trajectory_msgs::msg::dds_::JointTrajec
 /// The topic, as joint_trajectory_controller names it for a controller called `arm`.
 pub const TOPIC: &str = "/arm/joint_trajectory";
 
-#[derive(Debug, Deserialize)]
-struct Time {
-    _sec: i32,
-    _nanosec: u32,
+/// A JointTrajectory from its CDR bytes (with the encapsulation header), or why not.
+pub fn decode(cdr_bytes: &[u8]) -> Result<JointTrajectory, String> {
+    cdr::deserialize(cdr_bytes)
+        .map_err(|e| format!("not a trajectory_msgs/msg/JointTrajectory in CDR: {e}"))
 }
 
-#[derive(Debug, Deserialize)]
-struct Header {
-    _stamp: Time,
-    _frame_id: String,
-}
-
-#[derive(Debug, Deserialize)]
-struct Duration {
-    sec: i32,
-    nanosec: u32,
-}
-
-#[derive(Debug, Deserialize)]
-struct Point {
-    positions: Vec<f64>,
-    _velocities: Vec<f64>,
-    _accelerations: Vec<f64>,
-    _effort: Vec<f64>,
-    time_from_start: Duration,
-}
-
-#[derive(Debug, Deserialize)]
-struct JointTrajectory {
-    _header: Header,
-    joint_names: Vec<String>,
-    points: Vec<Point>,
-}
-
-/// The waypoint CSV of a JointTrajectory's CDR bytes, joints in armd's order; or why not.
-/// As joint_trajectory_controller does, a trajectory starts from where the arm is: `from`
-/// (the pose the daemon holds) is the row at t = 0 when the first point is later, so the
-/// arm reaches each point at its `time_from_start`.
-pub fn waypoints_csv(cdr_bytes: &[u8], from: Option<[f64; 3]>) -> Result<String, String> {
-    let msg: JointTrajectory = cdr::deserialize(cdr_bytes)
-        .map_err(|e| format!("not a trajectory_msgs/msg/JointTrajectory in CDR: {e}"))?;
-    let mut order = [0usize; 3];
-    if msg.joint_names.len() != 3 {
-        return Err(format!(
-            "joint_names {:?}: name the arm's three joints, {}",
-            msg.joint_names,
-            JOINTS.join(", ")
-        ));
-    }
-    for (i, joint) in JOINTS.iter().enumerate() {
-        order[i] = msg
-            .joint_names
-            .iter()
-            .position(|n| n == joint)
-            .ok_or_else(|| format!("joint_names {:?} lack `{joint}`", msg.joint_names))?;
-    }
-    if msg.points.is_empty() {
-        return Err("the trajectory has no points".to_string());
-    }
-    let mut csv = String::from("t,q1,q2,q3\n");
-    let first = &msg.points[0].time_from_start;
-    if let Some(q) = from.filter(|_| first.sec > 0 || first.nanosec > 0) {
-        csv.push_str(&format!("0,{},{},{}\n", q[0], q[1], q[2]));
-    }
-    for (k, p) in msg.points.iter().enumerate() {
-        if p.positions.len() != 3 {
-            return Err(format!(
-                "point {k} has {} positions, not 3",
-                p.positions.len()
-            ));
-        }
-        let t = f64::from(p.time_from_start.sec) + f64::from(p.time_from_start.nanosec) * 1e-9;
-        let q = order.map(|i| p.positions[i]);
-        csv.push_str(&format!("{t},{},{},{}\n", q[0], q[1], q[2]));
-    }
-    Ok(csv)
-}
-
-/// The subscription, the arm-traj run in progress, and where refusals are told.
-pub struct Trajectories {
+/// The subscription, the trajectory under way, and where refusals are told.
+pub struct Trajectories<'a> {
     sub: Subscriber<FifoChannelHandler<Sample>>,
     _token: LivelinessToken,
     notices: Publisher<'static>,
-    running: Option<(Child, PathBuf)>,
-    prefix: String,
-    armd_config: Option<PathBuf>,
-    count: u64,
+    sender: Sender<'a>,
+    clock: RosClock,
+    /// The trajectory sent last, while it runs.
+    running: Option<Following>,
 }
 
-impl Trajectories {
+impl<'a> Trajectories<'a> {
     pub fn new(
         session: &Session,
         domain: u32,
         notices_key: String,
-        prefix: &str,
-        armd_config: Option<PathBuf>,
+        conn: &'a Connection,
+        timeout: Duration,
     ) -> anyhow::Result<Self> {
+        let limits = conn
+            .limits(timeout)?
+            .ok_or_else(|| anyhow::anyhow!("the daemon published no limits within {timeout:?}"))?;
         let zid = session.zid().to_string();
         let key = topic_key(domain, TOPIC, JOINT_TRAJECTORY_TYPE, JOINT_TRAJECTORY_HASH);
         let token = entity_token(
@@ -148,10 +84,9 @@ impl Trajectories {
                 .encoding(zenoh::bytes::Encoding::TEXT_PLAIN)
                 .wait()
                 .map_err(fail(format!("cannot publish on `{notices_key}`")))?,
+            sender: Sender::new(conn, timeout, limits),
+            clock: RosClock::new(),
             running: None,
-            prefix: prefix.to_string(),
-            armd_config,
-            count: 0,
         })
     }
 
@@ -161,95 +96,56 @@ impl Trajectories {
         let _ = self.notices.put(format!("{TOPIC}: {text}")).wait();
     }
 
-    /// One turn: reaps a finished run, then starts the next message's from `from`, the
-    /// pose the daemon holds now.
-    pub fn turn(&mut self, from: Option<[f64; 3]>) {
-        self.reap();
+    /// One turn, with `now` the newest state: takes the messages that arrived, and gives
+    /// control back once the trajectory has ended.
+    pub fn turn(&mut self, now: Option<&State>) {
         while let Ok(Some(s)) = self.sub.try_recv() {
-            let csv = match waypoints_csv(&s.payload().to_bytes(), from) {
-                Ok(csv) => csv,
-                Err(e) => {
-                    self.notice(&format!("refused: {e}"));
-                    continue;
-                }
-            };
-            if self.running.is_some() {
-                self.notice("refused: a trajectory is still running (wait for its end)");
+            let Some(now) = now else {
+                self.notice("refused: no state from armd yet");
                 continue;
-            }
-            if let Err(e) = self.start(&csv) {
-                self.notice(&format!("refused: {e}"));
+            };
+            match decode(&s.payload().to_bytes()) {
+                Ok(msg) => self.take(&msg, now),
+                Err(e) => self.notice(&format!("refused: {e}")),
             }
         }
-    }
-
-    fn start(&mut self, csv: &str) -> Result<(), String> {
-        self.count += 1;
-        let path = std::env::temp_dir().join(format!(
-            "arm-zenoh-{}-{}.csv",
-            std::process::id(),
-            self.count
-        ));
-        std::fs::write(&path, csv).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-        let mut cmd = Command::new(arm_traj());
-        cmd.args(["--prefix", &self.prefix, "--no-progress"]);
-        if let Some(c) = &self.armd_config {
-            cmd.arg("--config").arg(c);
-        }
-        let child = cmd
-            .arg("file")
-            .arg(&path)
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .map_err(|e| format!("cannot start arm-traj: {e}"))?;
-        self.notice("accepted: running it through arm-traj file");
-        self.running = Some((child, path));
-        Ok(())
-    }
-
-    fn reap(&mut self) {
-        let Some((child, _)) = self.running.as_mut() else {
+        let (Some(running), Some(now)) = (self.running.as_mut(), now) else {
             return;
         };
-        let Ok(Some(status)) = child.try_wait() else {
-            return;
+        let ended = match running.step(now) {
+            Progress::Running => return,
+            Progress::Done => "done".to_string(),
+            Progress::Left(why) => format!("ended early: {why}"),
         };
-        let (mut child, path) = self.running.take().expect("checked above");
-        let _ = std::fs::remove_file(&path);
-        let mut err = String::new();
-        if let Some(mut e) = child.stderr.take() {
-            let _ = std::io::Read::read_to_string(&mut e, &mut err);
+        self.running = None;
+        self.sender.stop();
+        self.notice(&ended);
+    }
+
+    fn take(&mut self, msg: &JointTrajectory, now: &State) {
+        if msg.points.is_empty() {
+            self.sender.stop();
+            self.running = None;
+            self.notice("empty: the arm stops and holds");
+            return;
         }
-        // The bridge's scratch file is no name a ROS 2 user knows.
-        let err = err.replace(&format!("{}: ", path.display()), "");
-        let why = err.trim().trim_start_matches("arm-traj: ");
-        match status.code() {
-            Some(0) => self.notice("done"),
-            Some(2) => self.notice(&format!("refused: {why}")),
-            _ => self.notice(&format!("failed ({status}): {why}")),
+        match self.sender.send(msg, now, self.clock.offset_ns()) {
+            Ok(sent) => {
+                self.running = Some(Following::new(now.t_ns, sent.end_ns));
+                self.notice(&format!(
+                    "accepted: {} points, replacing what ran, ending {:.3} s from now",
+                    sent.points,
+                    sent.end_ns.saturating_sub(now.t_ns) as f64 * 1e-9
+                ));
+            }
+            Err(why) => self.notice(&format!("refused: {why}")),
         }
     }
 
-    /// Stops a run in progress (the bridge is stopping): arm-traj releases control.
+    /// The bridge is stopping: the arm comes to rest along its path and holds.
     pub fn stop(&mut self) {
-        if let Some((child, path)) = self.running.take() {
-            // SAFETY: a signal to our own child; SIGINT makes arm-traj stop and release.
-            unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) };
-            let _ = child.wait_with_output();
-            let _ = std::fs::remove_file(&path);
-        }
+        self.sender.stop();
     }
-}
-
-/// arm-traj beside this executable (an install puts the binaries together), else on PATH.
-fn arm_traj() -> PathBuf {
-    std::env::current_exe()
-        .ok()
-        .and_then(|e| e.parent().map(|d| d.join("arm-traj")))
-        .filter(|p| p.exists())
-        .unwrap_or_else(|| PathBuf::from("arm-traj"))
 }
 
 #[cfg(test)]
@@ -273,12 +169,19 @@ mod tests {
     }
 
     #[test]
-    fn rosbags_bytes_become_waypoints_in_armds_joint_order() {
-        let csv = waypoints_csv(&unhex(ROSBAGS_TRAJECTORY), None).unwrap();
-        assert_eq!(csv, "t,q1,q2,q3\n1.5,0.1,3,1.5\n3,0.2,2.9,1.4\n");
-        let csv = waypoints_csv(&unhex(ROSBAGS_TRAJECTORY), Some([0.0, 3.0, 1.5])).unwrap();
-        assert_eq!(csv, "t,q1,q2,q3\n0,0,3,1.5\n1.5,0.1,3,1.5\n3,0.2,2.9,1.4\n");
-        let e = waypoints_csv(&[0, 1, 0, 0, 7], None).unwrap_err();
+    fn rosbags_bytes_decode_field_by_field() {
+        let m = decode(&unhex(ROSBAGS_TRAJECTORY)).unwrap();
+        assert_eq!(m.joint_names, ["joint3", "joint1", "joint2"]);
+        assert_eq!(m.header.stamp.to_nanos(), 0);
+        assert_eq!(m.points.len(), 2);
+        assert_eq!(m.points[0].positions, [1.5, 0.1, 3.0]);
+        assert_eq!(m.points[0].velocities, [0.0; 3]);
+        assert_eq!(m.points[1].positions, [1.4, 0.2, 2.9]);
+        let t = m.points[1].time_from_start;
+        assert_eq!((t.sec, t.nanosec), (3, 0));
+        let t = m.points[0].time_from_start;
+        assert_eq!((t.sec, t.nanosec), (1, 500_000_000));
+        let e = decode(&[0, 1, 0, 0, 7]).unwrap_err();
         assert!(e.contains("not a trajectory_msgs"), "{e}");
     }
 }

@@ -41,6 +41,12 @@ pub struct RosClock {
     measured: Instant,
 }
 
+impl Default for RosClock {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 impl RosClock {
     pub const EVERY: Duration = Duration::from_secs(1);
 

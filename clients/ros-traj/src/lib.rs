@@ -2,12 +2,14 @@
 //! `trajectory_msgs/msg/JointTrajectory`: `arm-ros2` (DDS) and `arm-zenoh` (rmw_zenoh's
 //! wire). [`plan`] turns a message into the daemon's trajectory points by
 //! joint_trajectory_controller's rules and checks them by the daemon's own; [`Sender`]
-//! takes control and sends them, or stops the arm; [`clock`] maps the daemon's monotonic
+//! takes control and sends them, or stops the arm; [`progress`] tells from the daemon's
+//! state how a trajectory sent fares; [`clock`] maps the daemon's monotonic
 //! clock to ROS time (the system clock).
 
 pub mod clock;
 pub mod msgs;
 pub mod plan;
+pub mod progress;
 mod sender;
 
 pub use plan::Refusal;

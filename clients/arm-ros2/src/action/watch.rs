@@ -5,8 +5,8 @@
 
 use super::msgs::{code, Goal, JointTolerance};
 use crate::urdf::JOINTS;
-use armd_client::mode_text;
-use armd_ipc_types::{Mode, State};
+use armd_ipc_types::State;
+use armd_ros_traj::progress::{Following, Progress};
 use armd_ros_traj::Refusal;
 
 /// One joint's tolerances; 0 is not enforced.
@@ -24,9 +24,6 @@ pub struct Tolerances {
     /// Seconds after the trajectory's end to be within the goal tolerances; 0: no limit.
     pub goal_time_s: f64,
 }
-
-/// How long the daemon may take to start following an accepted goal.
-const START_NS: u64 = 200_000_000;
 
 /// JTC's rule for one value: > 0 is the goal's, −1 erases it, 0 keeps the default.
 fn resolve_one(default: f64, given: f64, what: &str) -> Result<f64, Refusal> {
@@ -95,9 +92,7 @@ pub enum Verdict {
 #[derive(Debug, Clone)]
 pub struct Watch {
     tol: Tolerances,
-    sent_ns: u64,
-    end_ns: u64,
-    following: bool,
+    follow: Following,
 }
 
 impl Watch {
@@ -105,46 +100,19 @@ impl Watch {
     pub fn new(tol: Tolerances, sent_ns: u64, end_ns: u64) -> Self {
         Self {
             tol,
-            sent_ns,
-            end_ns,
-            following: false,
+            follow: Following::new(sent_ns, end_ns),
         }
     }
 
     pub fn step(&mut self, s: &State) -> Verdict {
-        let tracking = s.mode == Mode::Tracking as u32;
-        let running = s.t_ns < self.end_ns;
-        if !tracking && s.mode != Mode::Hold as u32 {
-            return abort(
-                code::INVALID_GOAL,
-                format!("armd went {} during the goal", mode_text(s.mode)),
-            );
+        if let Progress::Left(why) = self.follow.step(s) {
+            return abort(code::INVALID_GOAL, why);
         }
-        if !self.following {
-            if tracking {
-                self.following = true;
-            } else if s.t_ns > self.sent_ns + START_NS {
-                return abort(
-                    code::INVALID_GOAL,
-                    "armd did not take the trajectory: it refused a point (armctl status \
-                     shows why)"
-                        .into(),
-                );
-            } else {
-                return Verdict::Going;
-            }
+        if !self.follow.started() {
+            return Verdict::Going;
         }
-        if running {
-            if !tracking {
-                return abort(
-                    code::INVALID_GOAL,
-                    format!(
-                        "armd stopped following the trajectory {:.3} s before its end (a point \
-                         refused, or control taken: armctl status shows which)",
-                        (self.end_ns - s.t_ns) as f64 * 1e-9
-                    ),
-                );
-            }
+        let end_ns = self.follow.end_ns();
+        if s.t_ns < end_ns {
             return match outside(&self.tol.path, s) {
                 Some(why) => abort(
                     code::PATH_TOLERANCE_VIOLATED,
@@ -153,7 +121,7 @@ impl Watch {
                 None => Verdict::Going,
             };
         }
-        let late_s = (s.t_ns - self.end_ns) as f64 * 1e-9;
+        let late_s = (s.t_ns - end_ns) as f64 * 1e-9;
         match outside(&self.tol.goal, s) {
             None => Verdict::Succeeded,
             Some(why) if self.tol.goal_time_s > 0.0 && late_s > self.tol.goal_time_s => abort(
@@ -198,6 +166,7 @@ fn outside(tol: &[Tol; 3], s: &State) -> Option<String> {
 mod tests {
     use super::*;
     use crate::msgs::RosDuration;
+    use armd_ipc_types::Mode;
 
     fn tol(name: &str, position: f64, velocity: f64) -> JointTolerance {
         JointTolerance {

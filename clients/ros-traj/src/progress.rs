@@ -1,0 +1,76 @@
+//! How a trajectory sent into the daemon's buffer fares, told from the daemon's state: it
+//! starts (the daemon tracking), ends (holding from its end on), or is left early (a fault,
+//! an e-stop, a disable; holding before its end: a point refused, control taken).
+
+use armd_client::mode_text;
+use armd_ipc_types::{Mode, State};
+
+/// How long the daemon may take to start following a trajectory sent.
+const START_NS: u64 = 200_000_000;
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum Progress {
+    /// Not started yet, or under way (or tracking past its end, settling).
+    Running,
+    /// Holding at its end.
+    Done,
+    /// The daemon left it, for the reason given.
+    Left(String),
+}
+
+#[derive(Debug, Clone)]
+pub struct Following {
+    sent_ns: u64,
+    end_ns: u64,
+    started: bool,
+}
+
+impl Following {
+    /// A trajectory sent at `sent_ns` whose last point is due at `end_ns` (daemon time).
+    pub fn new(sent_ns: u64, end_ns: u64) -> Self {
+        Self {
+            sent_ns,
+            end_ns,
+            started: false,
+        }
+    }
+
+    /// Whether the daemon has been seen following it.
+    pub fn started(&self) -> bool {
+        self.started
+    }
+
+    /// When its last point is due (daemon time).
+    pub fn end_ns(&self) -> u64 {
+        self.end_ns
+    }
+
+    pub fn step(&mut self, s: &State) -> Progress {
+        let tracking = s.mode == Mode::Tracking as u32;
+        let holding = s.mode == Mode::Hold as u32;
+        if !tracking && !holding {
+            return Progress::Left(format!("armd went {} during the goal", mode_text(s.mode)));
+        }
+        if !self.started {
+            if tracking {
+                self.started = true;
+            } else if s.t_ns > self.sent_ns + START_NS {
+                return Progress::Left(
+                    "armd did not take the trajectory: it refused a point (armctl status \
+                     shows why)"
+                        .into(),
+                );
+            }
+            return Progress::Running;
+        }
+        match (holding, s.t_ns >= self.end_ns) {
+            (false, _) => Progress::Running,
+            (true, true) => Progress::Done,
+            (true, false) => Progress::Left(format!(
+                "armd stopped following the trajectory {:.3} s before its end (a point \
+                 refused, or control taken: armctl status shows which)",
+                (self.end_ns - s.t_ns) as f64 * 1e-9
+            )),
+        }
+    }
+}

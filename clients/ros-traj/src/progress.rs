@@ -74,3 +74,35 @@ impl Following {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn at(ms: u64, mode: Mode) -> State {
+        State {
+            t_ns: ms * 1_000_000,
+            mode: mode as u32,
+            ..State::default()
+        }
+    }
+
+    #[test]
+    fn a_trajectory_starts_runs_past_its_end_while_settling_and_is_done_holding() {
+        // Sent at 1 s, due to end at 2 s; the newest state before the points arrived holds.
+        let mut f = Following::new(1_000_000_000, 2_000_000_000);
+        assert_eq!(f.step(&at(1000, Mode::Hold)), Progress::Running);
+        assert!(!f.started());
+        assert_eq!(f.step(&at(1001, Mode::Tracking)), Progress::Running);
+        assert_eq!(f.step(&at(2001, Mode::Tracking)), Progress::Running);
+        assert_eq!(f.step(&at(2002, Mode::Hold)), Progress::Done);
+        // Holding before the end, and a fault, are left early.
+        let mut f = Following::new(1_000_000_000, 2_000_000_000);
+        f.step(&at(1001, Mode::Tracking));
+        assert!(matches!(f.step(&at(1500, Mode::Hold)), Progress::Left(_)));
+        assert_eq!(
+            f.step(&at(1501, Mode::Faulted)),
+            Progress::Left("armd went faulted during the goal".into())
+        );
+    }
+}

@@ -562,7 +562,7 @@ fn follow_joint_trajectory_goals_from_rclpy_succeed_abort_on_tolerances_cancel_a
 }
 
 #[test]
-fn goals_are_refused_naming_why_while_read_only_or_disabled_and_nothing_moves() {
+fn goals_are_refused_naming_why_while_read_only_disabled_or_held_and_nothing_moves() {
     use std::f64::consts::{FRAC_PI_2, PI};
     let Some(python) = ros2_python() else { return };
     let armd = Armd::start("ros2_node_action_no", &[]);
@@ -584,6 +584,17 @@ fn goals_are_refused_naming_why_while_read_only_or_disabled_and_nothing_moves() 
         why.contains("read-only") && why.contains("--allow-commands"),
         "{why}"
     );
+    // Control held by another client (this test): the daemon's reason.
+    let conn = armd_client::Connection::connect(&armd.prefix, "ros2-holder").unwrap();
+    let timeout = std::time::Duration::from_secs(2);
+    let reply = conn.request(armd_client::take_control(), timeout).unwrap();
+    let token = armd_client::check(&reply).unwrap().token;
+    let got = goals(&python, &rw, &plan);
+    let (_, code, why) = ended(&got[0]);
+    assert_eq!(code, -1, "{why}");
+    assert!(why.contains("control is held by another client"), "{why}");
+    conn.request(armd_client::release_control(token), timeout)
+        .unwrap();
     let after = status(&armd);
     assert_eq!(after["mode"], "hold");
     let (a, b) = (floats(&after["q"]), floats(&before["q"]));

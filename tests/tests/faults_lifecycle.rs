@@ -293,10 +293,16 @@ fn assert_next_client_takes_control_and_streams(armd: &Armd) {
         streamer.id(),
         "the new client holds control"
     );
-    wait_state(&conn, T, "q_des following the stream", |s| {
+    let moved = wait_state(&conn, T, "q_des following the stream", |s| {
         s.mode == Mode::Tracking.code() && s.q_des != first.q_des
     });
     sigkill(&mut streamer);
+    // And the loop runs on after this kill too: 200 cycles more, counted by the daemon
+    // (which also gives `assert_kept_rate` a window of that many cycles at least, however
+    // fast the steps before went: they took under 100 cycles in one run).
+    wait_state(&conn, T, "200 cycles after the kill", |s| {
+        s.seq > moved.seq + 200
+    });
 }
 
 fn is_stopped(pid: u32) -> bool {

@@ -154,12 +154,10 @@ impl Recorder {
                 got.extend(sub.next(T));
             }
             ready_tx.send(()).unwrap();
-            // Until told to stop, whatever happens meanwhile: a "no publisher" seen while a
-            // killed client's ports were being cleaned up under load once ended a recording
-            // after 99 states (the daemon ran on); a daemon that really stopped shows in the
-            // callers' own waits for later states.
             while !flag.load(Ordering::Relaxed) {
-                sub.drain(|s| got.push(*s));
+                if sub.drain(|s| got.push(*s)) == 0 && !sub.has_publisher() {
+                    break;
+                }
                 std::thread::sleep(Duration::from_millis(2));
             }
             sub.drain(|s| got.push(*s));

@@ -2,26 +2,8 @@
 //! matches on the type name and the CDR layout, both fixed by the ROS 2 interface
 //! definitions (sensor_msgs, std_msgs, std_srvs of Jazzy).
 
-use ros2_client::builtin_interfaces::Time;
 use ros2_client::Message;
 use serde::{Deserialize, Serialize};
-
-/// std_msgs/Header.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct Header {
-    pub stamp: Time,
-    pub frame_id: String,
-}
-
-// `Time` has no `Default`; a message's unset stamp is zero.
-impl Default for Header {
-    fn default() -> Self {
-        Self {
-            stamp: Time::ZERO,
-            frame_id: String::new(),
-        }
-    }
-}
 
 /// sensor_msgs/JointState.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -88,4 +70,4 @@ pub struct TfMessage {
 }
 impl Message for TfMessage {}
 
-pub use armd_ros_traj::msgs::{JointTrajectory, JointTrajectoryPoint, RosDuration};
+pub use armd_ros_traj::msgs::{Header, JointTrajectory, JointTrajectoryPoint, RosDuration, Time};

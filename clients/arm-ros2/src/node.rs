@@ -7,6 +7,7 @@ use crate::action::{self, FollowJointTrajectory};
 use crate::cli::Cli;
 use crate::control::Control;
 use crate::dds::Env;
+use crate::msgs::Time;
 use crate::msgs::{
     Header, JointState, JointTrajectory, TfMessage, TriggerRequest, TriggerResponse,
 };
@@ -17,7 +18,6 @@ use armd_config::Config;
 use armd_ipc_types::{CommandCode, State};
 use armd_ros_traj::clock::{self, RosClock};
 use ros2_client::action::{ActionServerQosPolicies, AsyncActionServer};
-use ros2_client::builtin_interfaces::Time;
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::{
     ActionTypeName, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,

@@ -2,9 +2,9 @@
 //! child, so that RViz draws the arm without robot_state_publisher. (With it, start
 //! arm-ros2 with `--no-tf`: two publishers of one frame make tf jump between them.)
 
+use crate::msgs::Time;
 use crate::msgs::{Header, Quaternion, TfMessage, Transform, TransformStamped, Vector3};
 use crate::urdf::{BASE_FRAME, TOOL_FRAME};
-use ros2_client::builtin_interfaces::Time;
 
 const IN_TO_M: f64 = 0.0254;
 

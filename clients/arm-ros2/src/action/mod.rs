@@ -15,6 +15,7 @@ pub mod msgs;
 pub mod watch;
 
 use crate::control::Control;
+use crate::msgs::Time;
 use crate::urdf::JOINTS;
 use armd_ipc_types::State;
 use armd_ros_traj::Refusal;
@@ -22,7 +23,6 @@ use armd_ros_traj::Sent;
 use futures::FutureExt as _;
 use msgs::{code, Feedback, Goal, Outcome};
 use ros2_client::action::{AsyncActionServer, ExecutingGoalHandle, GoalEndStatus};
-use ros2_client::builtin_interfaces::Time;
 use watch::{Tolerances, Verdict, Watch};
 
 pub type Server = AsyncActionServer<Goal, Outcome, Feedback>;

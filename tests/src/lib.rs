@@ -105,3 +105,21 @@ pub fn check_config(file: &Path) -> Output {
         .output()
         .expect("spawn")
 }
+
+/// CLOCK_REALTIME − CLOCK_MONOTONIC, ns: how the ROS 2 paths map the daemon's stamps to the
+/// system clock, read here on its own (not through the clients' `armd_client::clock`, which
+/// is what the tests check).
+pub fn clock_offset_ns() -> i128 {
+    let read = |c| {
+        let mut ts = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: clock_gettime writes the valid timespec it is given.
+        unsafe { libc::clock_gettime(c, &mut ts) };
+        i128::from(ts.tv_sec) * 1_000_000_000 + i128::from(ts.tv_nsec)
+    };
+    let a = read(libc::CLOCK_MONOTONIC);
+    let r = read(libc::CLOCK_REALTIME);
+    r - a
+}

@@ -160,10 +160,7 @@ fn zenohs_python_binding_decodes_the_state_and_ros2s_joint_states_independently(
     // JointState: the key carries the hash rosbags computes; names, positions.
     let hash = r["js_hash"].as_str().unwrap();
     let key = format!("3/joint_states/sensor_msgs::msg::dds_::JointState_/{hash}");
-    let by_stamp: std::collections::HashMap<u64, &Value> = states
-        .iter()
-        .map(|s| (s["t_ns"].as_u64().unwrap(), s))
-        .collect();
+    let offset = armd_tests::clock_offset_ns();
     let mut matched = 0;
     for j in joints {
         assert_eq!(j["key"].as_str().unwrap(), key);
@@ -175,8 +172,13 @@ fn zenohs_python_binding_decodes_the_state_and_ros2s_joint_states_independently(
             (j["velocity_len"].as_u64(), j["effort_len"].as_u64()),
             (Some(3), Some(3))
         );
-        // The header stamp is the daemon's clock: the State of the same cycle has its q.
-        if let Some(s) = by_stamp.get(&j["stamp_ns"].as_u64().unwrap()) {
+        // The header stamp is the system-clock instant of the daemon's sample (ROS time,
+        // as tf2 and RViz expect): less the clocks' offset, the State of the same cycle.
+        let mono = j["stamp_ns"].as_i64().unwrap() as i128 - offset;
+        let same_cycle = states
+            .iter()
+            .find(|s| (i128::from(s["t_ns"].as_u64().unwrap()) - mono).abs() < 500_000);
+        if let Some(s) = same_cycle {
             assert_eq!(j["position"], serde_json::json!(s["q"]));
             matched += 1;
         }
@@ -196,7 +198,7 @@ fn zenohs_python_binding_decodes_the_state_and_ros2s_joint_states_independently(
     }
     assert!(
         matched >= 40,
-        "{matched} of 50 JointStates matched a State by stamp"
+        "{matched} of 50 JointStates matched a State by stamp less the clock offset"
     );
     let att: Vec<i64> = joints
         .iter()

@@ -1,6 +1,6 @@
 //! ROS 2's `/arm/joint_trajectory` through a real `arm-zenoh`: a JointTrajectory published
 //! as rmw_zenoh_cpp would (serialized by rosbags, not by the project) goes into the
-//! daemon's buffer by joint_trajectory_controller's rules (armd_ros_traj, as arm-ros2's on
+//! daemon's buffer by joint_trajectory_controller's rules (armd_plan::ros, as arm-ros2's on
 //! DDS); a newer one replaces it without a stop; bad ones are refused by name and move
 //! nothing.
 

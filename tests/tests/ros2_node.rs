@@ -232,21 +232,6 @@ fn with_allow_commands_the_trigger_services_enable_and_disable_the_arm() {
     assert_eq!(status(&armd)["mode"], "disabled");
 }
 
-/// CLOCK_REALTIME − CLOCK_MONOTONIC, ns, as arm-ros2 maps stamps.
-fn clock_offset_ns() -> i128 {
-    let read = |c| {
-        let mut ts = libc::timespec {
-            tv_sec: 0,
-            tv_nsec: 0,
-        };
-        unsafe { libc::clock_gettime(c, &mut ts) };
-        i128::from(ts.tv_sec) * 1_000_000_000 + i128::from(ts.tv_nsec)
-    };
-    let a = read(libc::CLOCK_MONOTONIC);
-    let r = read(libc::CLOCK_REALTIME);
-    r - a
-}
-
 /// Every state sample while `f` runs (a thread drains the daemon's stream meanwhile).
 fn recorded<T>(armd: &Armd, f: impl FnOnce() -> T) -> (T, Vec<armd_ipc_types::State>) {
     use std::sync::atomic::{AtomicBool, Ordering};
@@ -311,7 +296,7 @@ fn joint_trajectories_from_rclpy_are_followed_replaced_without_a_stop_and_stoppe
     let _node = Node::start(&armd.prefix, &domain, &["--allow-commands"]);
     let out = armd.armctl("enable", &[]);
     assert!(out.status.success(), "{}", stderr(&out));
-    let offset = clock_offset_ns();
+    let offset = armd_tests::clock_offset_ns();
     // A: stamped 0.3 s after it is published, through joint 1 = 0.6 at +1 s to 1.2 at rest
     // at +2 s (no velocities: Catmull-Rom); B, published 1.6 s after A (during A's second
     // segment, at speed), stamp 0: to 1.6 at rest 1 s later, replacing A.
@@ -416,7 +401,7 @@ fn follow_joint_trajectory_goals_from_rclpy_succeed_abort_on_tolerances_cancel_a
     let _node = Node::start(&armd.prefix, &domain, &["--allow-commands"]);
     let out = armd.armctl("enable", &[]);
     assert!(out.status.success(), "{}", stderr(&out));
-    let offset = clock_offset_ns();
+    let offset = armd_tests::clock_offset_ns();
     let q = |j1: f64| serde_json::json!([j1, PI, FRAC_PI_2]);
     let rest = serde_json::json!([0.0, 0.0, 0.0]);
     let plan = serde_json::json!([

@@ -434,10 +434,11 @@ impl Output {
             "log_time_clock",
             "CLOCK_MONOTONIC (the daemon's cycle deadlines)".to_string(),
         );
-        if let Some(offset) = realtime_minus_monotonic_ns() {
-            // Add to a log time for the Unix time (ns) at which it happened.
-            put("realtime_minus_monotonic_ns", offset.to_string());
-        }
+        // Add to a log time for the Unix time (ns) at which it happened.
+        put(
+            "realtime_minus_monotonic_ns",
+            armd_client::clock::measure_offset_ns().to_string(),
+        );
         put("created_utc", utc_stamp(SystemTime::now(), true));
         info
     }
@@ -446,20 +447,6 @@ impl Output {
 /// The error, naming the file it is about (the kind and errno kept).
 fn named(e: io::Error, path: &Path) -> io::Error {
     io::Error::new(e.kind(), format!("{}: {e}", path.display()))
-}
-
-/// CLOCK_REALTIME − CLOCK_MONOTONIC now, ns.
-fn realtime_minus_monotonic_ns() -> Option<i128> {
-    let read = |clock| {
-        let mut ts = libc::timespec {
-            tv_sec: 0,
-            tv_nsec: 0,
-        };
-        // SAFETY: clock_gettime writes one timespec into the valid one passed.
-        let rc = unsafe { libc::clock_gettime(clock, &mut ts) };
-        (rc == 0).then(|| ts.tv_sec as i128 * 1_000_000_000 + ts.tv_nsec as i128)
-    };
-    Some(read(libc::CLOCK_REALTIME)? - read(libc::CLOCK_MONOTONIC)?)
 }
 
 /// `YYYYmmddTHHMMSSZ` (or ISO 8601 with separators when `pretty`), UTC.

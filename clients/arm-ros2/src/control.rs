@@ -1,11 +1,11 @@
 //! What the node asks of the daemon: the Trigger services' commands, and trajectories
-//! (armd_ros_traj's `Sender`: control taken with the first one and kept until a stop;
+//! (armd_plan::ros's `Sender`: control taken with the first one and kept until a stop;
 //! the commands carry its token meanwhile, as the daemon requires of the holder).
 
 use crate::msgs::{JointTrajectory, TriggerResponse};
 use armd_client::{check, command, command_text, mode_text, Connection};
 use armd_ipc_types::{text_str, CommandCode, Limits, Reply, State};
-use armd_ros_traj::{Refusal, Sender, Sent};
+use armd_plan::ros::{Refusal, Sender, Sent};
 use std::time::Duration;
 
 const READ_ONLY: &str = "arm-ros2 runs read-only: start it with --allow-commands";
@@ -47,7 +47,7 @@ impl<'a> Control<'a> {
         }
     }
 
-    /// Sends `msg`'s points (armd_ros_traj's rules), or why nothing was sent.
+    /// Sends `msg`'s points (armd_plan::ros's rules), or why nothing was sent.
     pub fn trajectory(
         &mut self,
         msg: &JointTrajectory,
@@ -60,18 +60,14 @@ impl<'a> Control<'a> {
         self.sender.send(msg, now, offset_ns)
     }
 
-    /// Brings the arm to rest by the daemon's own stop and holds (control given back).
+    /// Brings the arm to rest by the daemon's own stop and holds (control given back);
+    /// read-only, the node never holds control, so there is nothing to stop.
     pub fn stop(&mut self) -> Result<(), String> {
         if !self.allowed {
             return Err(READ_ONLY.into());
         }
         self.sender.stop();
         Ok(())
-    }
-
-    /// Gives control back (the arm comes to rest and holds).
-    pub fn release(&mut self) {
-        self.sender.stop();
     }
 }
 

@@ -22,6 +22,7 @@ impl Env {
     /// From `var`, which returns a variable's value; every value that ROS 2 would refuse is
     /// refused here too, by name.
     pub fn from_vars(var: impl Fn(&str) -> Option<String>) -> Result<Self, String> {
+        check_rmw(var("RMW_IMPLEMENTATION").as_deref().unwrap_or(""))?;
         // ROS 2 allows 0..=232 on Linux (the port arithmetic of the DDS spec overflows above).
         let domain_id = match var("ROS_DOMAIN_ID").filter(|v| !v.is_empty()) {
             None => 0,
@@ -63,6 +64,38 @@ impl Env {
             .map_err(|e| anyhow::anyhow!("cannot create the DDS participant: {e:?}"))?;
         Context::from_domain_participant(participant)
             .map_err(|e| anyhow::anyhow!("cannot create the ROS 2 context: {e:?}"))
+    }
+}
+
+/// The DDS middlewares of ROS 2: they all speak RTPS, so a node on any of them sees
+/// arm-ros2.
+const DDS_RMWS: [&str; 4] = [
+    "rmw_fastrtps_cpp",
+    "rmw_fastrtps_dynamic_cpp",
+    "rmw_cyclonedds_cpp",
+    "rmw_connextdds",
+];
+
+/// `RMW_IMPLEMENTATION` as the ROS 2 machine sets it: a DDS one (or none, DDS being the
+/// default) is this node's; rmw_zenoh is arm-zenoh's, said by name rather than starting a
+/// node nobody on that middleware would see.
+fn check_rmw(rmw: &str) -> Result<(), String> {
+    match rmw {
+        "" => Ok(()),
+        r if DDS_RMWS.contains(&r) => Ok(()),
+        "rmw_zenoh_cpp" => Err(
+            "RMW_IMPLEMENTATION=rmw_zenoh_cpp: arm-ros2 speaks DDS only \
+             (ros2-client's Zenoh backend names no message type hash, which rmw_zenoh matches on: \
+             docs/ros2.md); for rmw_zenoh run arm-zenoh, which publishes /joint_states and \
+             follows /arm/joint_trajectory on rmw_zenoh's wire, or unset RMW_IMPLEMENTATION \
+             for DDS"
+                .into(),
+        ),
+        other => Err(format!(
+            "RMW_IMPLEMENTATION={other:?} is not a middleware arm-ros2 speaks: one of {} \
+             (DDS, all one wire), or unset",
+            DDS_RMWS.join(", ")
+        )),
     }
 }
 
@@ -108,5 +141,16 @@ mod tests {
             .contains("\"x\""));
         let bad = env(&[("ROS_AUTOMATIC_DISCOVERY_RANGE", "lan")]).unwrap_err();
         assert!(bad.contains("ROS_AUTOMATIC_DISCOVERY_RANGE"), "{bad}");
+    }
+
+    #[test]
+    fn dds_middlewares_are_taken_and_rmw_zenoh_is_sent_to_arm_zenoh() {
+        for rmw in ["rmw_fastrtps_cpp", "rmw_cyclonedds_cpp", ""] {
+            assert!(env(&[("RMW_IMPLEMENTATION", rmw)]).is_ok(), "{rmw}");
+        }
+        let zenoh = env(&[("RMW_IMPLEMENTATION", "rmw_zenoh_cpp")]).unwrap_err();
+        assert!(zenoh.contains("run arm-zenoh"), "{zenoh}");
+        let other = env(&[("RMW_IMPLEMENTATION", "rmw_foo")]).unwrap_err();
+        assert!(other.contains("\"rmw_foo\"") && other.contains("rmw_fastrtps_cpp"));
     }
 }

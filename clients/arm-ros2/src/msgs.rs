@@ -70,4 +70,4 @@ pub struct TfMessage {
 }
 impl Message for TfMessage {}
 
-pub use armd_ros_traj::msgs::{Header, JointTrajectory, JointTrajectoryPoint, RosDuration, Time};
+pub use armd_plan::ros::msgs::{Header, JointTrajectory, JointTrajectoryPoint, RosDuration, Time};

@@ -13,10 +13,10 @@ use crate::msgs::{
 };
 use crate::urdf::{self, BASE_FRAME, JOINTS};
 use anyhow::{anyhow, Context as _};
+use armd_client::clock::{self, WallClock};
 use armd_client::{Connection, StateSubscriber};
 use armd_config::Config;
 use armd_ipc_types::{CommandCode, State};
-use armd_ros_traj::clock::{self, RosClock};
 use ros2_client::action::{ActionServerQosPolicies, AsyncActionServer};
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::{
@@ -112,7 +112,7 @@ pub fn run(cli: &Cli, cfg: &Config, env: &Env, stop: &AtomicBool) -> anyhow::Res
     let trajectories = trajectory_subscription(&mut node)?;
     let mut follow = FollowJointTrajectory::new(action_server(&mut node)?, cli.tolerances());
     let mut control = Control::new(&conn, timeout, cli.allow_commands, limits);
-    let mut clock = RosClock::new();
+    let mut clock = WallClock::new();
     let mut pace = Pace::new(cli.rate_hz);
     while !stop.load(Ordering::Relaxed) {
         if let Some(now) = pace.newest {
@@ -138,7 +138,8 @@ pub fn run(cli: &Cli, cfg: &Config, env: &Env, stop: &AtomicBool) -> anyhow::Res
         }
         std::thread::sleep(pace.wait());
     }
-    control.release();
+    // Control given back, if held: the arm comes to rest and holds.
+    let _ = control.stop();
     Ok(())
 }
 

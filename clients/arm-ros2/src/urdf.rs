@@ -14,7 +14,7 @@ use armd_ipc_types::Limits;
 use std::fmt::Write;
 
 /// The names armd's joints have on ROS 2, base yaw first.
-pub use armd_ros_traj::JOINTS;
+pub use armd_plan::ros::JOINTS;
 /// The frames: the base (fixed), and the tool at the end of link 3.
 pub const BASE_FRAME: &str = "base_link";
 pub const TOOL_FRAME: &str = "tool0";

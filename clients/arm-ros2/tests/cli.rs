@@ -26,6 +26,9 @@ fn bad_ros_variables_a_bad_rate_and_a_missing_daemon_are_refused_by_name() {
     let (code, err) = run(&[], &[("ROS_AUTOMATIC_DISCOVERY_RANGE", "lan")]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("ROS_AUTOMATIC_DISCOVERY_RANGE"), "{err}");
+    let (code, err) = run(&[], &[("RMW_IMPLEMENTATION", "rmw_zenoh_cpp")]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("run arm-zenoh"), "{err}");
     let (code, err) = run(&["--rate-hz", "5000"], &[]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("--rate-hz 5000"), "{err}");

@@ -1,6 +1,8 @@
 //! The command-line interface. Names and flags here are arm-traj's public interface.
 
+use armd_core::model::Kinematics;
 use armd_core::traj::ExciteParams;
+use armd_plan::build::{report_path, PathSpec, Source};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
@@ -133,16 +135,35 @@ pub enum Kind {
 }
 
 impl Kind {
-    /// The name printed in progress and reports.
-    pub fn name(&self) -> &'static str {
-        match self {
-            Kind::Step { .. } => "step",
-            Kind::Cubic { .. } => "cubic",
-            Kind::Circle(_) => "circle",
-            Kind::Infinity(_) => "infinity",
-            Kind::Excite(_) => "excite",
-            Kind::File { .. } => "file",
-        }
+    /// What to build, read and validated (and the file parsed) before the daemon is asked
+    /// anything.
+    pub fn source(&self, kin: Kinematics) -> Result<Source, String> {
+        Ok(match self {
+            Kind::Step {
+                joint,
+                size,
+                duration,
+            } => Source::Step {
+                joints: match joint {
+                    Some(j) => std::array::from_fn(|i| i + 1 == usize::from(*j)),
+                    None => [true; 3],
+                },
+                size: *size,
+                duration: *duration,
+            },
+            Kind::Cubic { amplitude } => Source::Cubic {
+                amplitude: *amplitude,
+            },
+            Kind::Circle(p) | Kind::Infinity(p) => {
+                let infinity = matches!(self, Kind::Infinity(_));
+                Source::Path {
+                    infinity,
+                    path: report_path(infinity, &p.spec(), kin)?,
+                }
+            }
+            Kind::Excite(e) => Source::excite(e.params())?,
+            Kind::File { path, cartesian } => Source::file(path, *cartesian)?,
+        })
     }
 }
 
@@ -166,6 +187,17 @@ pub struct PathArgs {
         value_parser = clap::value_parser!(u32).range(1..=100)
     )]
     pub repetitions: u32,
+}
+
+impl PathArgs {
+    pub fn spec(&self) -> PathSpec {
+        PathSpec {
+            center: self.center,
+            radius: self.radius,
+            period_s: self.period,
+            repetitions: f64::from(self.repetitions),
+        }
+    }
 }
 
 /// The excitation's options (`armctl sim --traj excite` has the same).

@@ -1,10 +1,9 @@
 //! `arm-traj`: takes control of armd and sends a trajectory ahead into the daemon's
 //! buffer, then follows its execution in the state stream. `main` wires the steps together;
-//! the work lives in `build` (trajectory and checks), `stream` (the daemon side) and `report`.
+//! the work lives in armd-plan (trajectory and checks), `stream` (the daemon side) and
+//! `report`.
 
-mod build;
 mod cli;
-mod file;
 mod report;
 mod stream;
 
@@ -61,7 +60,8 @@ fn run(cli: &cli::Cli) -> anyhow::Result<ExitCode> {
         None => Config::default(),
     };
     let refused = |e: String| input_error(format!("trajectory refused: {e}"));
-    let source = build::source(&cli.kind, &cfg).map_err(input_error)?;
+    let kin = armd_core::model::Kinematics::new(cfg.model.link_length_in);
+    let source = cli.kind.source(kin).map_err(input_error)?;
     let timeout = Duration::from_millis(cli.timeout_ms);
     let pacing = pacing(cli, &cfg).map_err(input_error)?;
     let conn = stream::connect(cli)?;
@@ -70,14 +70,14 @@ fn run(cli: &cli::Cli) -> anyhow::Result<ExitCode> {
     let (status, now) = stream::ready(&*conn, &*states, &cfg, cli.enable, timeout)?;
 
     // Everything is checked before control is taken.
-    let plan = build::plan(&source, &cfg, Joints::from(now.q_des)).map_err(refused)?;
+    let plan = armd_plan::plan(&source, &cfg, Joints::from(now.q_des)).map_err(refused)?;
     if let Some(d) = &plan.excitation {
         eprintln!("arm-traj: {}", d.summary());
     }
-    build::check(&plan, &cfg, pacing.every_ns).map_err(refused)?;
+    armd_plan::check(&plan, &cfg, pacing.every_ns).map_err(refused)?;
     let predicted = match ControllerKind::from_code(status.controller) {
         Some(kind) => Some(
-            build::predict(&plan, &cfg, kind, &status.gains, Joints::from(now.q))
+            armd_plan::predict(&plan, &cfg, kind, &status.gains, Joints::from(now.q))
                 .map_err(refused)?,
         ),
         None => None,

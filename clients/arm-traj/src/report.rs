@@ -1,10 +1,11 @@
 //! The run's measurements and the final report: a table, or one JSON object.
 
-use crate::build::{Plan, Prediction, StepInfo};
 use armd_core::metrics::{step_metrics, StepMetrics, TrackingAccumulator, TrackingMetrics};
 use armd_core::model::Kinematics;
 use armd_core::Joints;
 use armd_ipc_types::State;
+use armd_plan::build::StepInfo;
+use armd_plan::{Plan, Prediction};
 use serde_json::{json, Value};
 
 /// Tracking errors of one phase, with its sample count.

@@ -1,7 +1,6 @@
 //! The daemon side: readiness, control, and the trajectory sent ahead into the daemon's
 //! buffer, followed in its state stream.
 
-use crate::build::Plan;
 use crate::report::Run;
 use crate::{input_error, CLIENT_NAME};
 use anyhow::{anyhow, bail, Context};
@@ -17,6 +16,7 @@ use armd_ipc_types::{
     flag, point_flag, text_str, CommandCode, EventKind, Mode, PointRejection, Reply, ReplyStatus,
     State, TrajectoryPoint,
 };
+use armd_plan::Plan;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};

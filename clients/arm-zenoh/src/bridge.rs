@@ -188,7 +188,7 @@ impl<'a> Bridge<'a> {
             return POLL;
         };
         let due = newest + period + PUBLISH_AFTER_NS;
-        let now = monotonic_ns();
+        let now = armd_client::clock::monotonic_ns();
         if now >= due {
             POLL
         } else {
@@ -342,15 +342,4 @@ fn decode_query(q: &Query) -> Result<Command, String> {
         return Err("a command query carries one armd Command as its payload".to_string());
     };
     wire::decode_sample::<Command>(encoding, &payload.to_bytes()).map_err(|e| e.to_string())
-}
-
-/// CLOCK_MONOTONIC in ns: the daemon's clock (`State.t_ns`), on this machine.
-fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime writes the timespec it is given; CLOCK_MONOTONIC always exists.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }

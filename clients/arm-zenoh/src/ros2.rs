@@ -3,7 +3,9 @@
 //! machine with `RMW_IMPLEMENTATION=rmw_zenoh_cpp` on the same router sees the arm without a
 //! bridge of its own. docs/ros2.md cites the rmw_zenoh_cpp source each format follows.
 
+use armd_client::clock::WallClock;
 use armd_ipc_types::State;
+use armd_plan::ros::msgs::{Header, Time};
 use serde::Serialize;
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::Publisher;
@@ -17,34 +19,21 @@ pub const JOINT_STATE_TYPE: &str = "sensor_msgs::msg::dds_::JointState_";
 /// The ROS 2 node the bridge appears as, in namespace `/`.
 pub const NODE: &str = "arm_zenoh";
 /// The joints' names in every message.
-pub use armd_ros_traj::JOINTS;
+pub use armd_plan::ros::JOINTS;
 /// rmw_zenoh's QoS field of a token: reliable, volatile (written out: rmw_zenoh's default
 /// durability changed in Jazzy 0.2.3, an explicit 2 reads the same in every version),
 /// keep-last 10, everything else the default (an empty slot).
 const QOS: &str = ":2:,10:,:,:,,";
 
-#[derive(Serialize)]
-struct Time {
-    sec: i32,
-    nanosec: u32,
-}
-
-#[derive(Serialize)]
-struct Header<'a> {
-    stamp: Time,
-    frame_id: &'a str,
-}
-
 /// The CDR bytes (with the little-endian encapsulation header) of the JointState of `s`:
-/// q, the filtered q̇ and the saturated torque, stamped with the daemon's clock.
-pub fn joint_state(s: &State) -> Vec<u8> {
+/// q, the filtered q̇ and the saturated torque, stamped `stamp_ns` (ns since the epoch:
+/// the system-clock instant of the sample, as tf2 and RViz expect).
+pub fn joint_state(s: &State, stamp_ns: i64) -> Vec<u8> {
     let msg = JointState {
         header: Header {
-            stamp: Time {
-                sec: (s.t_ns / 1_000_000_000) as i32,
-                nanosec: (s.t_ns % 1_000_000_000) as u32,
-            },
-            frame_id: "",
+            stamp: Time::from_nanos(stamp_ns),
+            // As arm-ros2's and joint_state_broadcaster's.
+            frame_id: "base_link".to_string(),
         },
         name: &JOINTS,
         position: &s.q,
@@ -58,7 +47,7 @@ pub fn joint_state(s: &State) -> Vec<u8> {
 /// items), which is how serde's CDR writes a slice; an array would go without the length.
 #[derive(Serialize)]
 struct JointState<'a> {
-    header: Header<'a>,
+    header: Header,
     name: &'a [&'a str],
     position: &'a [f64],
     velocity: &'a [f64],
@@ -119,6 +108,7 @@ pub struct Ros2 {
     _tokens: [LivelinessToken; 2],
     gid: [u8; 16],
     seq: i64,
+    clock: WallClock,
 }
 
 impl Ros2 {
@@ -154,6 +144,7 @@ impl Ros2 {
                 declare(publisher_token)?,
             ],
             seq: 0,
+            clock: WallClock::new(),
         })
     }
 
@@ -166,7 +157,7 @@ impl Ros2 {
         // Fails only while the session closes; the bridge's loop sees the stop next.
         let _ = self
             .publisher
-            .put(joint_state(s))
+            .put(joint_state(s, self.clock.stamp_ns(s.t_ns)))
             .attachment(attachment(self.seq, now, &self.gid).to_vec())
             .wait();
     }
@@ -191,7 +182,7 @@ mod tests {
         let msg = JointState {
             header: Header {
                 stamp: Time { sec: 1, nanosec: 2 },
-                frame_id: "",
+                frame_id: String::new(),
             },
             name: &JOINTS,
             position: &[0.1, 0.2, 0.3],

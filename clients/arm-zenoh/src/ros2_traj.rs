@@ -1,6 +1,6 @@
 //! ROS 2's trajectory topic: `trajectory_msgs/msg/JointTrajectory` on `/arm/joint_trajectory`
 //! (the topic interface of ros2_control's joint_trajectory_controller). Each message goes
-//! through armd_ros_traj, as arm-ros2's on DDS do: joint_trajectory_controller's rules (the
+//! through armd_plan::ros, as arm-ros2's on DDS do: joint_trajectory_controller's rules (the
 //! stamp, a newer message replacing the running one without a stop, the given velocities
 //! and accelerations), the daemon's own checks of the whole path, then the daemon's
 //! trajectory buffer, under the bridge's control (taken with the first message, given back
@@ -8,12 +8,12 @@
 //! bridge stops).
 
 use crate::ros2::{entity_token, topic_key};
+use armd_client::clock::WallClock;
 use armd_client::Connection;
 use armd_ipc_types::State;
-use armd_ros_traj::clock::RosClock;
-use armd_ros_traj::msgs::JointTrajectory;
-use armd_ros_traj::progress::{Following, Progress};
-use armd_ros_traj::Sender;
+use armd_plan::ros::msgs::JointTrajectory;
+use armd_plan::ros::progress::{Following, Progress};
+use armd_plan::ros::Sender;
 use std::time::Duration;
 use zenoh::handlers::FifoChannelHandler;
 use zenoh::liveliness::LivelinessToken;
@@ -41,7 +41,7 @@ pub struct Trajectories<'a> {
     _token: LivelinessToken,
     notices: Publisher<'static>,
     sender: Sender<'a>,
-    clock: RosClock,
+    clock: WallClock,
     /// The trajectory sent last, while it runs.
     running: Option<Following>,
 }
@@ -85,7 +85,7 @@ impl<'a> Trajectories<'a> {
                 .wait()
                 .map_err(fail(format!("cannot publish on `{notices_key}`")))?,
             sender: Sender::new(conn, timeout, limits),
-            clock: RosClock::new(),
+            clock: WallClock::new(),
             running: None,
         })
     }

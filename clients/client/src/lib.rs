@@ -12,6 +12,7 @@
 
 mod access;
 pub mod args;
+pub mod clock;
 mod commands;
 pub mod exit;
 mod link;

@@ -6,8 +6,8 @@
 use super::msgs::{code, Goal, JointTolerance};
 use crate::urdf::JOINTS;
 use armd_ipc_types::State;
-use armd_ros_traj::progress::{Following, Progress};
-use armd_ros_traj::Refusal;
+use armd_plan::ros::progress::{Following, Progress};
+use armd_plan::ros::Refusal;
 
 /// One joint's tolerances; 0 is not enforced.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]

@@ -3,14 +3,12 @@
 
 use super::{input_error, sim_output};
 use crate::cli::{SimArgs, TrajKind};
-use armd_config::{Config, ControllerKind, DerivativeKind};
+use armd_config::{Config, ControllerKind};
 use armd_core::model::Kinematics;
 use armd_core::sim::{Sample, Simulation};
-use armd_core::traj::excite::Envelope;
-use armd_core::traj::{
-    CartesianPath, Excitation, Hold, LeadIn, PolySegments, ThreePoint, Trajectory,
-};
-use armd_core::{Cartesian, Joints};
+use armd_core::traj::{Hold, Trajectory};
+use armd_core::Joints;
+use armd_plan::build::{report_path, PathSpec, Source};
 
 /// Samples are kept for metrics and plots: bound them (10⁷ × ~300 B = 3 GB).
 const MAX_PERIODS: u64 = 10_000_000;
@@ -68,60 +66,44 @@ fn config(args: &SimArgs) -> anyhow::Result<Config> {
     Ok(cfg)
 }
 
-/// The trajectory to follow and the arm's initial pose.
+/// The trajectory to follow and the arm's initial pose: a hold and the true step here
+/// (the report's step input), the rest built by armd-plan as arm-traj builds them.
 fn trajectory(args: &SimArgs, cfg: &Config) -> anyhow::Result<(Box<dyn Trajectory>, Joints)> {
-    let kin = Kinematics::new(cfg.model.link_length_in);
+    let refused = |e: String| input_error(format!("trajectory refused: {e}"));
     let given_q0 = args.q0.map(Joints::from);
     let base = given_q0.unwrap_or(Joints::from(cfg.plant.initial_q_rad));
-    let traj: Box<dyn Trajectory> = match args.traj {
-        TrajKind::Hold => Box::new(Hold(base)),
-        TrajKind::Step => Box::new(Hold(base + Joints::repeat(args.step))),
-        TrajKind::Cubic => Box::new(PolySegments::report_cubic(base, args.step)),
-        TrajKind::Excite => {
-            // From rest at the initial pose, checked against the limits before it runs.
-            let (excite, design) =
-                Excitation::optimised(base, &args.excite.params(), &Envelope::from_config(cfg))
-                    .map_err(|e| input_error(format!("trajectory refused: {e}")))?;
-            eprintln!("armctl sim: {}", design.summary());
-            return Ok((with_derivatives(excite, cfg), base));
-        }
+    let source = match args.traj {
+        TrajKind::Hold => return Ok((Box::new(Hold(base)), base)),
+        TrajKind::Step => return Ok((Box::new(Hold(base + Joints::repeat(args.step))), base)),
+        TrajKind::Cubic => Source::Cubic {
+            amplitude: args.step,
+        },
+        TrajKind::Excite => Source::excite(args.excite.params()).map_err(input_error)?,
         TrajKind::Circle | TrajKind::Infinity => {
-            let path = cartesian_path(args, kin)?;
-            let start = path
-                .sample(0.0)
-                .map_err(|e| input_error(format!("trajectory refused: {e}")))?
-                .q;
-            let q0 = given_q0.unwrap_or(start);
-            let t = &cfg.trajectory;
-            let led = LeadIn::new(q0, path, t.lead_in_min_s, t.lead_in_max_speed_rad_s)
-                .map_err(input_error)?;
-            return Ok((with_derivatives(led, cfg), q0));
+            let infinity = args.traj == TrajKind::Infinity;
+            let spec = PathSpec {
+                center: args.center,
+                radius: args.radius,
+                period_s: args.period,
+                repetitions: 1.0,
+            };
+            let kin = Kinematics::new(cfg.model.link_length_in);
+            let path = report_path(infinity, &spec, kin).map_err(input_error)?;
+            Source::Path { infinity, path }
         }
     };
-    Ok((traj, base))
-}
-
-fn cartesian_path(args: &SimArgs, kin: Kinematics) -> anyhow::Result<CartesianPath> {
-    let mut path = match args.traj {
-        TrajKind::Infinity => CartesianPath::report_infinity(kin),
-        _ => CartesianPath::report_circle(kin),
+    // A Cartesian path starts on the path unless --q0 says otherwise (then a lead-in).
+    let q0 = match (&source, given_q0) {
+        (Source::Path { path, .. }, None) => {
+            path.sample(0.0)
+                .map_err(|e| input_error(format!("trajectory refused: {e}")))?
+                .q
+        }
+        _ => base,
     };
-    if let Some(c) = args.center {
-        path.center_in = Cartesian::from(c);
+    let plan = armd_plan::plan(&source, cfg, q0).map_err(refused)?;
+    if let Some(design) = &plan.excitation {
+        eprintln!("armctl sim: {}", design.summary());
     }
-    path.radius_in = args.radius.unwrap_or(path.radius_in);
-    path.period_s = args.period;
-    path.ramp_s = path.ramp_s.min(path.period_s);
-    path.validate().map_err(input_error)?;
-    Ok(path)
-}
-
-fn with_derivatives<T: Trajectory + 'static>(traj: T, cfg: &Config) -> Box<dyn Trajectory> {
-    match cfg.trajectory.derivatives {
-        DerivativeKind::Exact => Box::new(traj),
-        DerivativeKind::ThreePoint => Box::new(ThreePoint {
-            inner: traj,
-            delta_s: cfg.trajectory.delta_s,
-        }),
-    }
+    Ok((plan.traj, q0))
 }

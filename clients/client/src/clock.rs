@@ -1,6 +1,7 @@
-//! ROS time for the daemon's samples: the daemon stamps with CLOCK_MONOTONIC, ROS 2 (tf2,
-//! message_filters, RViz) expects the system clock. The offset between the two is measured
-//! here and kept current, so a stamp is the system-clock instant of the sample.
+//! The daemon's clock as a client reads it. The daemon stamps its samples with
+//! CLOCK_MONOTONIC (`State.t_ns`); people, logs and ROS 2 (tf2, message_filters, RViz) want
+//! the system clock. [`WallClock`] maps one to the other by an offset it measures and keeps
+//! current, so a stamp is the system-clock instant of the sample.
 
 use std::time::{Duration, Instant};
 
@@ -36,18 +37,18 @@ pub fn measure_offset_ns() -> i128 {
 
 /// The offset, measured again every [`Self::EVERY`]: a step of the system clock (NTP, an
 /// operator) shows in the stamps within that time.
-pub struct RosClock {
+pub struct WallClock {
     offset_ns: i128,
     measured: Instant,
 }
 
-impl Default for RosClock {
+impl Default for WallClock {
     fn default() -> Self {
         Self::new()
     }
 }
 
-impl RosClock {
+impl WallClock {
     pub const EVERY: Duration = Duration::from_secs(1);
 
     pub fn new() -> Self {
@@ -78,7 +79,7 @@ mod tests {
 
     #[test]
     fn a_monotonic_instant_maps_to_the_system_clock_now() {
-        let mut c = RosClock::new();
+        let mut c = WallClock::new();
         let mono = read(libc::CLOCK_MONOTONIC) as u64;
         let real = read(libc::CLOCK_REALTIME) as i64;
         let stamp = c.stamp_ns(mono);

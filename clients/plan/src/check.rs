@@ -1,324 +1,14 @@
-//! Trajectory construction from the command line, and the checks that refuse a trajectory
-//! before anything moves.
+//! The checks that refuse a plan before anything moves, by the daemon's own rules, and
+//! the offline simulator's prediction of how the arm follows it.
 
-use crate::cli::{Kind, PathArgs};
-use crate::file::{self, Columns};
-use armd_config::{Config, ControllerKind, DerivativeKind};
+use crate::build::Plan;
+use armd_config::{Config, ControllerKind};
 use armd_core::metrics::{TrackingAccumulator, TrackingMetrics};
 use armd_core::model::Kinematics;
 use armd_core::sim::Simulation;
 use armd_core::supervisor::{path_within_limits, Limits, TrajPoint, Violation};
-use armd_core::traj::excite::{Design, Envelope};
-use armd_core::traj::{
-    CartesianPath, Excitation, ExciteParams, LeadIn, PolySegments, Setpoint, ThreePoint, TrajError,
-    Trajectory,
-};
+use armd_core::traj::{Setpoint, TrajError, Trajectory};
 use armd_core::{Cartesian, Joints};
-
-/// A trajectory ready to stream: the lead-in from the held pose, then the motion proper.
-pub struct Plan {
-    pub name: &'static str,
-    pub traj: Box<dyn Trajectory>,
-    /// Seconds of lead-in before the motion proper (0: none).
-    pub lead_s: f64,
-    /// The tip must stay inside the safe volume (Cartesian kinds).
-    pub cartesian: bool,
-    /// For a step: the pose before, the joints stepped and the target.
-    pub step: Option<StepInfo>,
-    /// For an excitation: its condition number and sizing.
-    pub excitation: Option<Design>,
-}
-
-#[derive(Debug, Clone, Copy)]
-pub struct StepInfo {
-    pub from: Joints,
-    pub to: Joints,
-    pub joints: [bool; 3],
-}
-
-impl Plan {
-    pub fn duration(&self) -> f64 {
-        self.traj.duration()
-    }
-}
-
-/// What to build, read and validated from the command line (and the waypoint file) before
-/// the daemon is asked anything.
-pub struct Source {
-    name: &'static str,
-    what: What,
-}
-
-enum What {
-    Step {
-        joints: [bool; 3],
-        size: f64,
-        duration: f64,
-    },
-    Cubic {
-        amplitude: f64,
-    },
-    Path(CartesianPath),
-    Excite(ExciteParams),
-    File(file::Rows),
-}
-
-/// Reads and validates `kind`'s parameters (and file).
-pub fn source(kind: &Kind, cfg: &Config) -> Result<Source, String> {
-    let kin = Kinematics::new(cfg.model.link_length_in);
-    let what = match kind {
-        Kind::Step {
-            joint,
-            size,
-            duration,
-        } => What::Step {
-            joints: match joint {
-                Some(j) => {
-                    let mut m = [false; 3];
-                    m[usize::from(*j) - 1] = true;
-                    m
-                }
-                None => [true; 3],
-            },
-            size: *size,
-            duration: *duration,
-        },
-        Kind::Cubic { amplitude } => What::Cubic {
-            amplitude: *amplitude,
-        },
-        Kind::Circle(p) => What::Path(cartesian_path(false, p, kin)?),
-        Kind::Infinity(p) => What::Path(cartesian_path(true, p, kin)?),
-        Kind::Excite(e) => {
-            let params = e.params();
-            params.validate().map_err(|e| e.to_string())?;
-            What::Excite(params)
-        }
-        Kind::File { path, cartesian } => {
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-            What::File(
-                file::parse(&text, *cartesian).map_err(|e| format!("{}: {e}", path.display()))?,
-            )
-        }
-    };
-    Ok(Source {
-        name: kind.name(),
-        what,
-    })
-}
-
-/// The plan for `source`, starting at rest at `from` (the pose the daemon holds).
-pub fn plan(source: &Source, cfg: &Config, from: Joints) -> Result<Plan, String> {
-    let kin = Kinematics::new(cfg.model.link_length_in);
-    let t = &cfg.trajectory;
-    let lead = |inner: Box<dyn Trajectory>| -> Result<(Box<dyn Trajectory>, f64), String> {
-        // The start must be reachable before a lead-in can aim at it.
-        inner.sample(0.0).map_err(|e| refusal_at(0.0, 0.0, &e))?;
-        let led = LeadIn::new(from, inner, t.lead_in_min_s, t.lead_in_max_speed_rad_s)
-            .map_err(|e| e.to_string())?;
-        let lead_s = led.lead_s();
-        Ok((Box::new(led), lead_s))
-    };
-    let mut excitation = None;
-    let (traj, lead_s, cartesian, step) = match &source.what {
-        What::Step {
-            joints,
-            size,
-            duration,
-        } => {
-            let mut to = from;
-            for (i, _) in joints.iter().enumerate().filter(|(_, on)| **on) {
-                to[i] += size;
-            }
-            let step = Step::new(from, to, *duration, cfg);
-            let info = StepInfo {
-                from,
-                to,
-                joints: *joints,
-            };
-            (
-                Box::new(step) as Box<dyn Trajectory>,
-                0.0,
-                false,
-                Some(info),
-            )
-        }
-        What::Cubic { amplitude } => {
-            let (traj, lead_s) = lead(Box::new(PolySegments::report_cubic(from, *amplitude)))?;
-            (traj, lead_s, false, None)
-        }
-        What::Path(path) => {
-            let (traj, lead_s) = lead(with_derivatives(*path, cfg))?;
-            (traj, lead_s, true, None)
-        }
-        What::Excite(params) => {
-            // From rest at the held pose back to it: no lead-in. Checked here against its
-            // envelope (the safe volume with the daemon's rule); `check` adds arm-traj's.
-            let (excite, design) = Excitation::optimised(from, params, &Envelope::from_config(cfg))
-                .map_err(|e| e.to_string())?;
-            excitation = Some(design);
-            (with_derivatives(excite, cfg), 0.0, false, None)
-        }
-        What::File(rows) => {
-            let spline = file::spline(&rows.t, &rows.values).map_err(|e| e.to_string())?;
-            match rows.columns {
-                Columns::Joints => {
-                    let (traj, lead_s) = lead(Box::new(spline))?;
-                    (traj, lead_s, false, None)
-                }
-                Columns::Cartesian => {
-                    let inner = with_derivatives(CartesianSpline { spline, kin }, cfg);
-                    let (traj, lead_s) = lead(inner)?;
-                    (traj, lead_s, true, None)
-                }
-            }
-        }
-    };
-    Ok(Plan {
-        name: source.name,
-        traj,
-        lead_s,
-        cartesian,
-        step,
-        excitation,
-    })
-}
-
-fn cartesian_path(
-    infinity: bool,
-    args: &PathArgs,
-    kin: Kinematics,
-) -> Result<CartesianPath, String> {
-    let mut path = if infinity {
-        CartesianPath::report_infinity(kin)
-    } else {
-        CartesianPath::report_circle(kin)
-    };
-    if let Some(c) = args.center {
-        path.center_in = Cartesian::from(c);
-    }
-    path.radius_in = args.radius.unwrap_or(path.radius_in);
-    path.period_s = args.period;
-    path.repetitions = f64::from(args.repetitions);
-    path.ramp_s = path.ramp_s.min(path.period_s);
-    path.validate().map_err(|e| e.to_string())?;
-    Ok(path)
-}
-
-fn with_derivatives<T: Trajectory + 'static>(traj: T, cfg: &Config) -> Box<dyn Trajectory> {
-    match cfg.trajectory.derivatives {
-        DerivativeKind::Exact => Box::new(traj),
-        DerivativeKind::ThreePoint => Box::new(ThreePoint {
-            inner: traj,
-            delta_s: cfg.trajectory.delta_s,
-        }),
-    }
-}
-
-/// A step from `from` to `to` starting at t = 0, as steep as the daemon accepts: every
-/// point of a buffered trajectory, and the path between points, must keep within the speed
-/// limits, so the step is the rest-to-rest quintic 10u³ − 15u⁴ + 6u⁵ whose peak speed
-/// (1.875·Δq/T) is 80 % of the joint's speed limit, for the joint that needs the longest
-/// (about 0.08 s for 0.5 rad on joint 2 at the defaults, beside the controller's ~70 ms
-/// rise time). `armctl step` is a true step.
-#[derive(Debug, Clone, Copy)]
-pub struct Step {
-    from: Joints,
-    to: Joints,
-    ramp_s: f64,
-    duration_s: f64,
-}
-
-impl Step {
-    pub fn new(from: Joints, to: Joints, duration_s: f64, cfg: &Config) -> Self {
-        // Each joint's own limit: the slowest joint to reach 80 % of it sets the ramp.
-        let ramp_s = (0..3)
-            .map(|j| 1.875 * (to[j] - from[j]).abs() / (0.8 * cfg.limits.qd_max_rad_s[j]))
-            .fold(cfg.period_s(), f64::max);
-        Self {
-            from,
-            to,
-            ramp_s,
-            duration_s,
-        }
-    }
-}
-
-impl Trajectory for Step {
-    fn sample(&self, t_s: f64) -> Result<Setpoint, TrajError> {
-        let u = (t_s / self.ramp_s).clamp(0.0, 1.0);
-        let (s, ds, dds) = (
-            u * u * u * (10.0 - 15.0 * u + 6.0 * u * u),
-            30.0 * u * u * (1.0 - u) * (1.0 - u) / self.ramp_s,
-            60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / (self.ramp_s * self.ramp_s),
-        );
-        let d = self.to - self.from;
-        Ok(Setpoint {
-            q: self.from + d * s,
-            qd: d * ds,
-            qdd: d * dds,
-        })
-    }
-    fn duration(&self) -> f64 {
-        self.duration_s.max(self.ramp_s)
-    }
-}
-
-/// A spline in Cartesian space (inches), followed through inverse kinematics.
-struct CartesianSpline {
-    spline: PolySegments,
-    kin: Kinematics,
-}
-
-impl Trajectory for CartesianSpline {
-    fn sample(&self, t_s: f64) -> Result<Setpoint, TrajError> {
-        let p = self.spline.sample(t_s)?;
-        let fail = |source| TrajError::Unreachable {
-            t_s,
-            point: p.q,
-            source,
-        };
-        let q = self.kin.ik(&p.q).map_err(fail)?;
-        let (qd, qdd) = self.kin.joint_rates(&q, &p.qd, &p.qdd).map_err(fail)?;
-        Ok(Setpoint { q, qd, qdd })
-    }
-    fn duration(&self) -> f64 {
-        self.spline.duration()
-    }
-}
-
-/// "at t = 1.234 s (0.123 s into the path)" for a time `t` of the whole trajectory.
-fn when(t: f64, lead_s: f64) -> String {
-    if lead_s <= 0.0 {
-        format!("at t = {t:.3} s")
-    } else if t < lead_s {
-        format!("at t = {t:.3} s (during the {lead_s:.3} s lead-in)")
-    } else {
-        format!(
-            "at t = {t:.3} s ({:.3} s into the path, after a {lead_s:.3} s lead-in)",
-            t - lead_s
-        )
-    }
-}
-
-fn point(p: &Cartesian) -> String {
-    format!("({:.3}, {:.3}, {:.3}) in", p[0], p[1], p[2])
-}
-
-fn refusal_at(t: f64, lead_s: f64, e: &TrajError) -> String {
-    match e {
-        TrajError::Unreachable {
-            point: p, source, ..
-        } => {
-            format!(
-                "{} the path reaches {}: {source}",
-                when(t, lead_s),
-                point(p)
-            )
-        }
-        TrajError::Invalid(why) => format!("{}: {why}", when(t, lead_s)),
-    }
-}
 
 /// Samples the whole plan every control period and returns the first reason the daemon
 /// would refuse it or the arm could not follow it, naming the time and the point:
@@ -492,11 +182,44 @@ pub fn predict(
     Ok(Prediction { path: acc.finish() })
 }
 
+/// "at t = 1.234 s (0.123 s into the path)" for a time `t` of the whole trajectory.
+fn when(t: f64, lead_s: f64) -> String {
+    if lead_s <= 0.0 {
+        format!("at t = {t:.3} s")
+    } else if t < lead_s {
+        format!("at t = {t:.3} s (during the {lead_s:.3} s lead-in)")
+    } else {
+        format!(
+            "at t = {t:.3} s ({:.3} s into the path, after a {lead_s:.3} s lead-in)",
+            t - lead_s
+        )
+    }
+}
+
+fn point(p: &Cartesian) -> String {
+    format!("({:.3}, {:.3}, {:.3}) in", p[0], p[1], p[2])
+}
+
+pub(crate) fn refusal_at(t: f64, lead_s: f64, e: &TrajError) -> String {
+    match e {
+        TrajError::Unreachable {
+            point: p, source, ..
+        } => {
+            format!(
+                "{} the path reaches {}: {source}",
+                when(t, lead_s),
+                point(p)
+            )
+        }
+        TrajError::Invalid(why) => format!("{}: {why}", when(t, lead_s)),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cli::Cli;
-    use clap::Parser;
+    use crate::build::{plan, report_path, PathSpec, Source};
+    use armd_core::traj::ExciteParams;
     use std::f64::consts::{FRAC_PI_2, PI};
 
     const HANGING: [f64; 3] = [0.0, PI, FRAC_PI_2];
@@ -505,7 +228,7 @@ mod tests {
 
     #[test]
     fn the_figure_eight_at_the_default_limits_is_refused_naming_joint_2() {
-        let p = plan_of(&["infinity"], HANGING).unwrap();
+        let p = plan_of(path(true, None, None), HANGING).unwrap();
         match check(&p, &Config::default(), EVERY) {
             // Only while the shipped limits are this tight.
             Err(e) => assert!(e.contains("joint 2 would be at -0.500"), "{e}"),
@@ -523,11 +246,33 @@ mod tests {
         gains
     }
 
-    fn plan_of(args: &[&str], from: [f64; 3]) -> Result<Plan, String> {
-        let cli =
-            Cli::try_parse_from(std::iter::once("arm-traj").chain(args.iter().copied())).unwrap();
-        let cfg = Config::default();
-        plan(&source(&cli.kind, &cfg)?, &cfg, Joints::from(from))
+    fn plan_of(source: Source, from: [f64; 3]) -> Result<Plan, String> {
+        plan(&source, &Config::default(), Joints::from(from))
+    }
+
+    /// The report's circle (or figure-eight), arm-traj's defaults but for the changes.
+    fn path(infinity: bool, center: Option<[f64; 3]>, radius: Option<f64>) -> Source {
+        let spec = PathSpec {
+            center,
+            radius,
+            period_s: 10.0,
+            repetitions: 1.0,
+        };
+        let path = report_path(infinity, &spec, Kinematics::default()).unwrap();
+        Source::Path { infinity, path }
+    }
+
+    /// `size` rad on joint `joint` (1..3), held to 2 s.
+    fn step(joint: usize, size: f64) -> Source {
+        Source::Step {
+            joints: std::array::from_fn(|i| i + 1 == joint),
+            size,
+            duration: 2.0,
+        }
+    }
+
+    fn excite(period_s: f64, periods: u32, amplitude: f64) -> Result<Source, String> {
+        Source::excite(ExciteParams::new(1, period_s, 5, periods, amplitude))
     }
 
     #[test]
@@ -537,8 +282,8 @@ mod tests {
         // past the shipped soft limit of −0.5 rad: it is refused there (see below), so
         // widen the limit here.
         cfg.limits.q_min_rad[1] = -0.8;
-        for kind in ["circle", "infinity"] {
-            let p = plan_of(&[kind], HANGING).unwrap();
+        for (kind, infinity) in [("circle", false), ("infinity", true)] {
+            let p = plan_of(path(infinity, None, None), HANGING).unwrap();
             assert!(p.lead_s > 1.0, "{kind}: lead-in {}", p.lead_s);
             check(&p, &cfg, EVERY).unwrap_or_else(|e| panic!("{kind}: {e}"));
             let s0 = p.traj.sample(0.0).unwrap();
@@ -548,7 +293,7 @@ mod tests {
 
     #[test]
     fn an_unreachable_circle_is_refused_with_time_and_point() {
-        let p = plan_of(&["circle", "--center", "14,0,8"], HANGING).unwrap();
+        let p = plan_of(path(false, Some([14.0, 0.0, 8.0]), None), HANGING).unwrap();
         let e = check(&p, &Config::default(), EVERY).unwrap_err();
         assert!(e.contains("at t = ") && e.contains("into the path"), "{e}");
         assert!(e.contains("beyond the reach"), "{e}");
@@ -557,7 +302,7 @@ mod tests {
     #[test]
     fn a_circle_leaving_the_safe_volume_is_refused() {
         // Reachable (centre 8 in from the shoulder) but the bottom reaches z = -7 < -5.
-        let p = plan_of(&["circle", "--center", "8,0,-1", "--radius", "6"], HANGING).unwrap();
+        let p = plan_of(path(false, Some([8.0, 0.0, -1.0]), Some(6.0)), HANGING).unwrap();
         let e = check(&p, &Config::default(), EVERY).unwrap_err();
         assert!(e.contains("outside the safe volume"), "{e}");
     }
@@ -565,7 +310,7 @@ mod tests {
     #[test]
     fn steps_respect_the_speed_and_joint_limits() {
         let cfg = Config::default();
-        let p = plan_of(&["step", "--joint", "2", "--size", "0.5"], HANGING).unwrap();
+        let p = plan_of(step(2, 0.5), HANGING).unwrap();
         check(&p, &cfg, EVERY).unwrap();
         // Sampled every 0.1 ms: the peak speed is 80 % of the limit, reached mid-step.
         let peak = (0..=20_000)
@@ -578,7 +323,7 @@ mod tests {
         let end = p.traj.sample(p.duration()).unwrap().q;
         assert!((end - Joints::new(0.0, PI + 0.5, FRAC_PI_2)).norm() < 1e-12);
         // π + 1 is beyond q_max = 4 rad.
-        let p = plan_of(&["step", "--joint", "2", "--size", "1"], HANGING).unwrap();
+        let p = plan_of(step(2, 1.0), HANGING).unwrap();
         let e = check(&p, &cfg, EVERY).unwrap_err();
         assert!(
             e.contains("joint 2 would be at") && e.contains("soft limits"),
@@ -605,7 +350,7 @@ mod tests {
         let gains = default_gains(&cfg);
         let from = Joints::new(0.0, 2.0, 0.5);
         // arm-traj's own step, limited to 80 % of the speed limit, is followed safely.
-        let big = plan_of(&["step", "--joint", "1", "--size", "1.5"], from.into()).unwrap();
+        let big = plan_of(step(1, 1.5), from.into()).unwrap();
         check(&big, &cfg, EVERY).unwrap();
         predict(&big, &cfg, ControllerKind::PidFf, &gains, from).unwrap();
         let steep = Plan {
@@ -630,11 +375,9 @@ mod tests {
         let cfg = Config::default();
         let gains = default_gains(&cfg);
         // The defaults (three 10 s periods) and one short period, from the hanging pose.
-        for args in [
-            &["excite"][..],
-            &["excite", "--period-s", "4", "--periods", "1"],
-        ] {
-            let p = plan_of(args, HANGING).unwrap();
+        // (period, periods) of `arm-traj excite` and `--period-s 4 --periods 1`.
+        for args in [(10.0, 3), (4.0, 1)] {
+            let p = plan_of(excite(args.0, args.1, 1.0).unwrap(), HANGING).unwrap();
             assert_eq!(p.lead_s, 0.0, "{args:?}");
             check(&p, &cfg, EVERY).unwrap_or_else(|e| panic!("{args:?}: {e}"));
             predict(
@@ -650,7 +393,7 @@ mod tests {
             let end = p.traj.sample(p.duration()).unwrap();
             assert_eq!(end, Setpoint::rest(Joints::from(HANGING)));
         }
-        let e = plan_of(&["excite", "--amplitude", "1.5"], HANGING)
+        let e = plan_of(excite(10.0, 3, 1.5).unwrap(), HANGING)
             .err()
             .unwrap();
         assert!(
@@ -666,7 +409,7 @@ mod tests {
         let gains = default_gains(&cfg);
         let kin = Kinematics::default();
         let start = kin.ik(&Cartesian::new(10.0, 0.0, 12.0)).unwrap();
-        let p = plan_of(&["circle"], start.into()).unwrap();
+        let p = plan_of(path(false, None, None), start.into()).unwrap();
         assert_eq!(p.lead_s, 0.0);
         let m = predict(&p, &cfg, ControllerKind::PidFf, &gains, start)
             .unwrap()
@@ -676,12 +419,12 @@ mod tests {
 
     #[test]
     fn cartesian_files_are_followed_through_ik() {
-        let dir = std::env::temp_dir().join(format!("arm-traj-unit-{}", std::process::id()));
+        let dir = std::env::temp_dir().join(format!("armd-plan-unit-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let f = dir.join("xz.csv");
         std::fs::write(&f, "t,x,y,z\n0,10,0,12\n2,12,0,8\n4,10,0,4\n").unwrap();
-        let path = f.to_str().unwrap();
-        let p = plan_of(&["file", path], HANGING).unwrap();
+
+        let p = plan_of(Source::file(&f, false).unwrap(), HANGING).unwrap();
         assert!(p.cartesian);
         check(&p, &Config::default(), EVERY).unwrap();
         let kin = Kinematics::default();
@@ -689,7 +432,7 @@ mod tests {
         assert!((end - Cartesian::new(10.0, 0.0, 4.0)).norm() < 1e-9);
         std::fs::write(&f, "t,x,y,z\n0,10,0,12\n2,25,0,8\n").unwrap();
         let e = check(
-            &plan_of(&["file", path], HANGING).unwrap(),
+            &plan_of(Source::file(&f, false).unwrap(), HANGING).unwrap(),
             &Config::default(),
             EVERY,
         );
@@ -697,7 +440,7 @@ mod tests {
         // Near full stretch the joint speeds blow up before the reach runs out.
         assert!(e.contains("into the path") && e.contains("rad/s"), "{e}");
         std::fs::write(&f, "t,x,y,z\n0,10,0,12\n2,12,0\n").unwrap();
-        let e = plan_of(&["file", path], HANGING).err().unwrap();
+        let e = Source::file(&f, false).unwrap_err();
         assert!(e.contains("xz.csv: line 3"), "{e}");
         let _ = std::fs::remove_dir_all(&dir);
     }

@@ -6,8 +6,8 @@
 //! velocities come from the neighbouring points (Catmull-Rom) and absent accelerations are
 //! 0. (An empty message, which stops the arm, is the caller's: `Sender::stop`.)
 
-use crate::msgs::{JointTrajectory, JointTrajectoryPoint};
-use crate::JOINTS;
+use crate::ros::msgs::{JointTrajectory, JointTrajectoryPoint};
+use crate::ros::JOINTS;
 use armd_core::supervisor::{path_within_limits, Limits, TrajPoint, Violation};
 use armd_core::traj::Setpoint;
 use armd_ipc_types::{point_flag, State};
@@ -263,7 +263,7 @@ fn violation(v: &Violation, l: &armd_ipc_types::Limits) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::msgs::{Header, RosDuration, Time};
+    use crate::ros::msgs::{Header, RosDuration, Time};
 
     /// time_from_start (s), positions, velocities if given.
     type TestPoint = (f64, [f64; 3], Option<[f64; 3]>);

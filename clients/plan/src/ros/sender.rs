@@ -1,8 +1,8 @@
 //! Sends a planned trajectory into the daemon's buffer: control taken with the first one
 //! and kept (the points carry its token) until a stop gives it back.
 
-use crate::msgs::JointTrajectory;
-use crate::plan::{self, Refusal};
+use crate::ros::msgs::JointTrajectory;
+use crate::ros::plan::{self, Refusal};
 use armd_client::TrajectoryPublisher;
 use armd_client::{check, mode_text, release_control, take_control, Connection};
 use armd_ipc_types::{Limits, Mode, State, TrajectoryPoint};

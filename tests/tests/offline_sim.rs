@@ -432,3 +432,36 @@ fn an_excitation_beyond_the_limits_is_refused_naming_the_limit() {
         "{msg}"
     );
 }
+
+#[test]
+fn repetitions_run_the_path_again_as_arm_traj_does() {
+    // The circle's desired pose one period later is the same pose, for every lap but the
+    // last; the run is one period longer per lap.
+    let args = [
+        "--controller",
+        "pid-ff",
+        "--traj",
+        "circle",
+        "--period",
+        "4",
+    ];
+    let (_, once) = sim_csv(&args);
+    let mut twice_args = args.to_vec();
+    twice_args.extend_from_slice(&["--repetitions", "2"]);
+    let (h, twice) = sim_csv(&twice_args);
+    assert_eq!(twice.len(), once.len() + 4000);
+    let q_des: Vec<usize> = ["q_des1", "q_des2", "q_des3"]
+        .iter()
+        .map(|c| col(&h, c))
+        .collect();
+    for k in (1000..4000).step_by(250) {
+        for &c in &q_des {
+            assert!(
+                (twice[k][c] - twice[k + 4000][c]).abs() < 1e-9,
+                "row {k}: {} vs {}",
+                twice[k][c],
+                twice[k + 4000][c]
+            );
+        }
+    }
+}

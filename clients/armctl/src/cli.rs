@@ -608,6 +608,14 @@ pub struct SimArgs {
     /// Period of circle or infinity, s.
     #[arg(long, value_name = "S", value_parser = args::positive, default_value_t = 10.0)]
     pub period: f64,
+    /// Laps of circle or infinity (as arm-traj's --repetitions).
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 1,
+        value_parser = clap::value_parser!(u32).range(1..=100)
+    )]
+    pub repetitions: u32,
     #[command(flatten)]
     pub excite: ExciteFlags,
     /// Simulated time, s (default: the trajectory's length plus 1 s; 2 s for a step).

@@ -85,7 +85,7 @@ fn trajectory(args: &SimArgs, cfg: &Config) -> anyhow::Result<(Box<dyn Trajector
                 center: args.center,
                 radius: args.radius,
                 period_s: args.period,
-                repetitions: 1.0,
+                repetitions: f64::from(args.repetitions),
             };
             let kin = Kinematics::new(cfg.model.link_length_in);
             let path = report_path(infinity, &spec, kin).map_err(input_error)?;

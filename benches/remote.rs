@@ -144,7 +144,7 @@ fn local_states(prefix: &str, secs: u64) -> (Vec<f64>, Vec<f64>) {
     let end = Instant::now() + Duration::from_secs(secs);
     while Instant::now() < end {
         sub.drain(|s: &State| {
-            lat.push((armd::rt::clock::now_ns().saturating_sub(s.t_ns)) as f64 / 1e3);
+            lat.push((armd_rt::now_ns().saturating_sub(s.t_ns)) as f64 / 1e3);
             cpu.push(f64::from(s.cycle_cpu_ns) / 1e3);
         });
         std::thread::sleep(Duration::from_micros(20));
@@ -195,7 +195,7 @@ fn remote_subscribers(endpoint: &str, secs: u64) -> Vec<Remote> {
         let sub = s
             .declare_subscriber("armd/bench/state")
             .callback(move |sample| {
-                let now = armd::rt::clock::now_ns();
+                let now = armd_rt::now_ns();
                 let b = sample.payload().to_bytes();
                 let seq = u64::from_le_bytes(b[0..8].try_into().unwrap());
                 let t_ns = u64::from_le_bytes(b[8..16].try_into().unwrap());

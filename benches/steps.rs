@@ -2,12 +2,12 @@
 //! that a regression shows as a changed estimate: `cargo bench -p armd-benches --bench steps`
 //! (criterion keeps the previous run under target/criterion and prints the change).
 
-use armd::control::{AnyController, ControlInput, Controller};
-use armd::model::{ArmModel, Kinematics};
-use armd::plant::{Plant, SimPlant};
-use armd::traj::{CartesianPath, Setpoint, Trajectory};
-use armd::Joints;
 use armd_config::{Config, ControllerKind};
+use armd_core::control::{AnyController, ControlInput, Controller};
+use armd_core::model::{ArmModel, Kinematics};
+use armd_core::plant::{Plant, SimPlant};
+use armd_core::traj::{CartesianPath, Setpoint, Trajectory};
+use armd_core::Joints;
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
 

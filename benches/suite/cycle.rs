@@ -8,17 +8,18 @@
 use crate::alloc_count::counted;
 use crate::report::{self, fmt_ns, Row};
 use crate::stats::percentile;
-use armd::control::ControlCore;
-use armd::cycle::ControlLoop;
-use armd::model::ArmModel;
-use armd::plant::{Plant, SimPlant};
 use armd::rt::SystemHost;
-use armd::rt::{now_ns, Tick};
 use armd::services::Services;
-use armd::traj::Setpoint as Desired;
-use armd::Joints;
 use armd_config::{Config, ControllerKind};
+use armd_core::control::ControlCore;
+use armd_core::cycle::ControlLoop;
+use armd_core::cycle::Tick;
+use armd_core::model::ArmModel;
+use armd_core::plant::{Plant, SimPlant};
+use armd_core::traj::Setpoint as Desired;
+use armd_core::Joints;
 use armd_ipc_types::{service, text, Command, CommandCode, ControllerCode, Reply, Setpoint, State};
+use armd_rt::now_ns;
 use iceoryx2::prelude::*;
 
 type Sub = iceoryx2::port::subscriber::Subscriber<ipc::Service, State, ()>;

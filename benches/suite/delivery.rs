@@ -25,11 +25,11 @@
 use crate::procs::Proc;
 use crate::report::{self, fmt_ns, Row};
 use crate::stats::percentile;
-use armd::cycle::Bus;
-use armd::rt::{hold_cpu_latency, now_ns, sleep_until_ns};
 use armd::services::Services;
 use armd_client::Connection;
+use armd_core::cycle::Bus;
 use armd_ipc_types::{service, State};
+use armd_rt::{hold_cpu_latency, now_ns, sleep_until_ns};
 use iceoryx2::prelude::*;
 use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};

@@ -5,12 +5,12 @@
 //! machine.
 
 use crate::report::{self, Row};
-use armd::model::{ArmModel, Kinematics};
-use armd::plant::{Plant, SimPlant};
-use armd::sim::Simulation;
-use armd::traj::{CartesianPath, Trajectory};
-use armd::Joints;
 use armd_config::{Config, ControllerKind};
+use armd_core::model::{ArmModel, Kinematics};
+use armd_core::plant::{Plant, SimPlant};
+use armd_core::sim::Simulation;
+use armd_core::traj::{CartesianPath, Trajectory};
+use armd_core::Joints;
 use std::hint::black_box;
 use std::time::Instant;
 

@@ -3,11 +3,8 @@
 //! application).
 //!
 //! The math (model, control, trajectories, supervisor, simulated plant, identification)
-//! is `armd-core`, re-exported here under its own module names so that the daemon's code
-//! reads `crate::model::…` either way.
-
-pub use armd_core::{control, cycle, ident, metrics, model, sim, supervisor, timing, traj};
-pub use armd_core::{Cartesian, Joints};
+//! is `armd-core`, and the loop's real-time setup and clock `armd-rt`; the daemon's code
+//! names them so (no re-exports: one name for each thing).
 
 pub mod app;
 pub mod plant;

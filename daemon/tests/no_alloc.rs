@@ -2,11 +2,11 @@
 //! thousands of simulated periods of every controller on every trajectory kind. It counts
 //! only on the thread under test, so the test harness's own threads cannot interfere.
 
-use armd::model::Kinematics;
-use armd::sim::{SimError, Simulation};
-use armd::traj::{CartesianPath, Hold, LeadIn, PolySegments, ThreePoint, Trajectory};
-use armd::Joints;
 use armd_config::{Config, ControllerKind};
+use armd_core::model::Kinematics;
+use armd_core::sim::{SimError, Simulation};
+use armd_core::traj::{CartesianPath, Hold, LeadIn, PolySegments, ThreePoint, Trajectory};
+use armd_core::Joints;
 
 use armd_alloc_count::counted;
 

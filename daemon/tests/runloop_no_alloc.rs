@@ -3,14 +3,14 @@
 //! allocator counts only while a cycle runs on this thread; the client's own work between
 //! cycles is not counted.
 
-use armd::cycle::ControlLoop;
-use armd::model::ArmModel;
-use armd::plant::SimPlant;
 use armd::rt::SystemHost;
-use armd::rt::Tick;
 use armd::services::Services;
-use armd::Joints;
 use armd_config::{Config, ControllerKind};
+use armd_core::cycle::ControlLoop;
+use armd_core::cycle::Tick;
+use armd_core::model::ArmModel;
+use armd_core::plant::SimPlant;
+use armd_core::Joints;
 use armd_ipc_types::{
     point_flag, service, text, Command, CommandCode, ControllerCode, Mode, Reply, ReplyStatus,
     Setpoint, State, TrajectoryPoint,

@@ -6,9 +6,10 @@
 //! arm moves at a constant speed on its own clock, so every reading must say exactly that
 //! speed, whatever the host's or the device's timing.
 
-use armd::plant::{Plant, PlantError, SerialPlant};
-use armd::Joints;
+use armd::plant::SerialPlant;
 use armd_config::SerialConfig;
+use armd_core::plant::{Plant, PlantError};
+use armd_core::Joints;
 use armd_serial_proto::{
     encode, status, torque_flags, Decoder, Info, Message, Sensor, MAX_WIRE, PROTOCOL_VERSION,
 };

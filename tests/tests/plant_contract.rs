@@ -10,9 +10,10 @@
 //! - `read` gives the newest measurement and the time since the previous one
 //!   (`periods`: the plant's own clock, or `None` on the loop's grid), never a wrong one.
 
-use armd::plant::{Plant, SerialPlant, SimPlant};
+use armd::plant::SerialPlant;
 use armd_config::Config;
 use armd_core::model::ArmModel;
+use armd_core::plant::{Plant, SimPlant};
 use armd_core::Joints;
 use armd_tests::vdev::Vdev;
 use std::time::{Duration, Instant};

@@ -190,7 +190,7 @@ mod tests {
     }
 
     /// Found with the fuzz invariant "the reference never leaves the soft limits"
-    /// (daemon/fuzz): a second move, requested while the first still runs fast toward
+    /// (core/fuzz): a second move, requested while the first still runs fast toward
     /// joint 1's limit (3 rad), was planned from that speed and overshot to 3.002 rad.
     #[test]
     fn a_move_started_in_motion_is_refused_when_it_would_overshoot_the_limits() {

@@ -2,13 +2,15 @@
 //! the loop until shutdown is requested.
 
 use super::Failure;
-use crate::model::ArmModel;
-use crate::plant::{Plant, SerialPlant, SimPlant};
-use crate::rt::{self, ShutdownFlag, SystemHost, Ticker};
+use crate::plant::SerialPlant;
+use crate::rt::{ShutdownFlag, SystemHost};
 use crate::services::{ServiceError, Services};
-use crate::Joints;
 use armd_config::{Config, PlantKind};
 use armd_core::cycle::ControlLoop;
+use armd_core::model::ArmModel;
+use armd_core::plant::{Plant, SimPlant};
+use armd_core::Joints;
+use armd_rt::{self as rt, Ticker};
 use std::sync::atomic::AtomicU64;
 use std::sync::{mpsc, Arc};
 use std::thread::JoinHandle;
@@ -91,7 +93,7 @@ fn prepare(cfg: &Config) -> Result<(Services, AnyPlant, Option<rt::CpuLatencyGua
             other => Failure::Runtime(other.to_string()),
         })?;
     services
-        .publish_limits(&crate::supervisor::Limits::published(cfg))
+        .publish_limits(&armd_core::supervisor::Limits::published(cfg))
         .map_err(|e| Failure::Runtime(e.to_string()))?;
     // The plant before the real-time settings: the serial helper thread must not inherit
     // SCHED_FIFO and the CPU pinning.

@@ -1,7 +1,6 @@
-//! What the control loop drives: the core's [`Plant`] trait and simulated plant, and the
-//! serial link to the real arm (I/O, so it lives here, not in the core).
+//! The serial link to the real arm, a `armd_core::plant::Plant` like the core's simulated
+//! plant (I/O, so it lives here, not in the core).
 
 pub mod serial;
 
-pub use armd_core::plant::*;
 pub use serial::SerialPlant;

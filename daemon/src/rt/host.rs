@@ -1,8 +1,8 @@
 //! The machine as the cycle sees it ([`armd_core::cycle::Host`]): `CLOCK_MONOTONIC`, the
 //! thread's CPU clock, and the process table.
 
-use super::clock::{now_ns, thread_cpu_ns};
 use armd_core::cycle::Host;
+use armd_rt::{now_ns, thread_cpu_ns};
 use nix::errno::Errno;
 use nix::sys::signal::kill;
 use nix::unistd::Pid;

@@ -52,7 +52,7 @@ impl CommandRelay {
             .name("armd-commands".into())
             .spawn(move || {
                 if let Some(p) = priority {
-                    if let Err(why) = crate::rt::setup::set_thread_fifo(p) {
+                    if let Err(why) = armd_rt::setup::set_thread_fifo(p) {
                         tracing::warn!("command relay thread stays at normal priority: {why}");
                     }
                 }

@@ -194,7 +194,7 @@ fn hello(
     deadline: Instant,
 ) -> Result<Info, LinkError> {
     // The nonce tells this session's Info from a stale one still in a buffer.
-    let nonce = (crate::rt::now_ns() as u32) ^ std::process::id().rotate_left(16);
+    let nonce = (armd_rt::now_ns() as u32) ^ std::process::id().rotate_left(16);
     let mut dec = Decoder::new();
     while Instant::now() < deadline {
         let hello = Message::Hello(Hello {

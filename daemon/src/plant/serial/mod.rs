@@ -35,10 +35,10 @@ pub mod stats;
 
 pub use handshake::LinkError;
 
-use super::{Plant, PlantError, SensorReading};
-use crate::Joints;
 use amps::EnableWatch;
 use armd_config::SerialConfig;
+use armd_core::plant::{Plant, PlantError, SensorReading};
+use armd_core::Joints;
 use armd_serial_proto::{
     encode, status, torque_flags, Decoder, Info, Message, Sensor, Torque, MAX_WIRE,
 };

@@ -1,5 +1,5 @@
 //! See `armd_fuzz::run_setpoint` for the input format and the harness for the checks.
-//! Run: `cd daemon/fuzz && cargo +nightly fuzz run setpoint`.
+//! Run: `cd core/fuzz && cargo +nightly fuzz run setpoint`.
 
 #![no_main]
 

@@ -13,9 +13,9 @@
 //! the arm two periods ahead does not advance it and is answered with the same sample
 //! (same pose, same stamp), which the host does not take as a new measurement.
 
-use armd::plant::{Plant, SimPlant};
-use armd::Joints;
 use armd_config::Config;
+use armd_core::plant::{Plant, SimPlant};
+use armd_core::Joints;
 use armd_serial_proto::{status, torque_flags, Info, Message, Sensor, Torque, PROTOCOL_VERSION};
 use std::f64::consts::TAU;
 
@@ -323,7 +323,7 @@ pub const VERSION: u16 = PROTOCOL_VERSION;
 #[cfg(test)]
 mod tests {
     use super::*;
-    use armd::model::ArmModel;
+    use armd_core::model::ArmModel;
     use armd_serial_proto::{version, Hello};
 
     fn device() -> Device {

@@ -1,5 +1,5 @@
 //! See `armd_fuzz::run_session` for the input format and the harness for the checks.
-//! Run: `cd daemon/fuzz && cargo +nightly fuzz run session`.
+//! Run: `cd core/fuzz && cargo +nightly fuzz run session`.
 
 #![no_main]
 

@@ -305,7 +305,7 @@ impl Injector {
             self.counts.sent += 1;
             self.wire.after_send(m);
             if matches!(m, Message::Sensor(_)) {
-                self.last_sensor_ns = armd::rt::now_ns();
+                self.last_sensor_ns = armd_rt::now_ns();
             }
         } else {
             self.counts.tx_full += 1;

@@ -9,10 +9,10 @@
 
 mod invariants;
 
-use armd::model::ArmModel;
-use armd::plant::SimPlant;
-use armd::cycle::{ControlLoop, FixedHost, MemoryBus, Observer, Tick};
-use armd::Joints;
+use armd_core::model::ArmModel;
+use armd_core::plant::SimPlant;
+use armd_core::cycle::{ControlLoop, FixedHost, MemoryBus, Observer, Tick};
+use armd_core::Joints;
 use armd_config::Config;
 use armd_ipc_types::{text, Command, CommandCode, Mode, Reply, Setpoint};
 use invariants::Checker;

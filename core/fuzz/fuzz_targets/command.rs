@@ -1,5 +1,5 @@
 //! See `armd_fuzz::run_command` for the input format and the harness for the checks.
-//! Run: `cd daemon/fuzz && cargo +nightly fuzz run command`.
+//! Run: `cd core/fuzz && cargo +nightly fuzz run command`.
 
 #![no_main]
 

@@ -20,10 +20,10 @@ mod link;
 mod pty;
 mod timeline;
 
-use armd::model::ArmModel;
-use armd::plant::SimPlant;
-use armd::Joints;
 use armd_config::Config;
+use armd_core::model::ArmModel;
+use armd_core::plant::SimPlant;
+use armd_core::Joints;
 use clap::Parser;
 use device::{Device, Spec};
 use inject::Injector;
@@ -132,7 +132,7 @@ struct Args {
 }
 
 fn now_ns() -> u64 {
-    armd::rt::now_ns()
+    armd_rt::now_ns()
 }
 
 fn main() -> ExitCode {
@@ -223,7 +223,7 @@ fn run(args: &Args) -> Result<(), String> {
             args.late_every_s
         ));
     }
-    let rt = armd::rt::setup::apply(&armd::rt::RtSettings {
+    let rt = armd_rt::setup::apply(&armd_rt::RtSettings {
         priority: args.priority,
         ..Default::default()
     })
@@ -459,10 +459,10 @@ fn stats(dev: &Device, inj: &Injector) {
 #[cfg(test)]
 mod tests {
     use super::{arm, config, parse_version, Args};
-    use armd::model::ArmModel;
-    use armd::plant::SimPlant;
-    use armd::Joints;
     use armd_config::PlantConfig;
+    use armd_core::model::ArmModel;
+    use armd_core::plant::SimPlant;
+    use armd_core::Joints;
     use armd_serial_proto::{torque_flags, version, Hello, Message, Torque, PROTOCOL_VERSION};
     use clap::Parser;
     use std::f64::consts::TAU;
@@ -515,7 +515,7 @@ mod tests {
             let Some(Message::Sensor(s)) = dev.on_frame(frame, u64::from(k) * 1_000_000, 0) else {
                 panic!("no sensor frame for torque frame {k}");
             };
-            use armd::plant::Plant;
+            use armd_core::plant::Plant;
             want.write(&Joints::zeros(), true).unwrap();
             as_model.write(&Joints::zeros(), true).unwrap();
             assert_eq!(s.counts, counts(want.q()), "period {k}");

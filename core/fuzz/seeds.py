@@ -6,7 +6,7 @@ Setpoint (88 B) = token u64, seq u64, q/qd/qdd 3 x f64 each;
 Command (128 B) = token u64, values 9 x f64, code u32, arg u32, pid u32,
 protocol_version u32, name 32 B. Check the seeds pass the invariants by running a built
 target on them: `cargo +nightly fuzz run <target> corpus/<target>/seed-* -- -runs=0`.
-Run: `python3 seeds.py` from daemon/fuzz.
+Run: `python3 seeds.py` from core/fuzz.
 """
 
 import math

@@ -9,7 +9,7 @@
 //! Sleeping to `start + k·period` with `TIMER_ABSTIME` keeps the long-run rate exact and
 //! makes each cycle's error a wake-up latency that does not accumulate.
 
-pub use armd_core::cycle::Tick;
+use armd_core::cycle::Tick;
 
 /// Nanoseconds per second.
 const NS_PER_S: u64 = 1_000_000_000;

@@ -1,10 +1,10 @@
 //! What must hold after every step of the daemon's cycle, whatever the clients sent.
 //! Each check panics with what broke, which libFuzzer reports as a finding.
 
-use armd::plant::Plant;
-use armd::cycle::ControlLoop;
-use armd::supervisor::Limits;
-use armd::Joints;
+use armd_core::plant::Plant;
+use armd_core::cycle::ControlLoop;
+use armd_core::supervisor::Limits;
+use armd_core::Joints;
 use armd_config::Config;
 use armd_ipc_types::{
     fault, flag, Command, CommandCode, ControllerCode, Event, EventKind, Mode, Reply, ReplyStatus,

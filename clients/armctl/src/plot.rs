@@ -81,18 +81,45 @@ pub fn plot_torque(
     measured: &[[f64; 3]],
     predicted: &[[f64; 3]],
 ) -> Result<()> {
+    let panels = Panels {
+        y_label: |j| format!("τ{j} (N·m)"),
+        labels: ("predicted", "measured"),
+    };
+    plot_panels(path, title, (t_s, measured, predicted), panels)
+}
+
+/// Desired and estimated joint speed per joint (one panel each), rad/s against time: the
+/// report's Fig. 3.1–3.3 (desired θ̇ of the cubic).
+pub fn plot_velocity(
+    path: &Path,
+    title: &str,
+    t_s: &[f64],
+    estimated: &[[f64; 3]],
+    desired: &[[f64; 3]],
+) -> Result<()> {
+    let panels = Panels {
+        y_label: |j| format!("θ̇{j} (rad/s)"),
+        labels: ("desired", "estimated"),
+    };
+    plot_panels(path, title, (t_s, estimated, desired), panels)
+}
+
+/// One panel per joint of a series (`a`, solid) against a reference (`b`, dashed).
+fn plot_panels(
+    path: &Path,
+    title: &str,
+    (t_s, a, b): (&[f64], &[[f64; 3]], &[[f64; 3]]),
+    panels: Panels,
+) -> Result<()> {
     let format = Format::of(path)?;
-    check_joint_series(t_s, measured, predicted)?;
-    render(
-        path,
-        format,
-        &TorqueFigure(JointData {
-            title,
-            t_s,
-            q: measured,
-            q_des: predicted,
-        }),
-    )
+    check_joint_series(t_s, a, b)?;
+    let data = JointData {
+        title,
+        t_s,
+        q: a,
+        q_des: b,
+    };
+    render(path, format, &PanelsFigure(data, panels))
 }
 
 /// Desired and actual tip path in the x–z plane, inches, equal axis scaling so a circle looks round.
@@ -428,17 +455,22 @@ impl Figure for StepFigure<'_> {
     }
 }
 
-/// [`JointData`] with measured torque as `q` and predicted torque as `q_des`.
-struct TorqueFigure<'a>(JointData<'a>);
+/// How [`PanelsFigure`] names its panels: the y axis of joint j (1-based), and the
+/// reference's and the series' legend labels.
+struct Panels {
+    y_label: fn(usize) -> String,
+    labels: (&'static str, &'static str),
+}
 
-impl Figure for TorqueFigure<'_> {
+/// [`JointData`] drawn one panel per joint, named by [`Panels`].
+struct PanelsFigure<'a>(JointData<'a>, Panels);
+
+impl Figure for PanelsFigure<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
     where
         DB::ErrorType: 'static,
     {
-        let y_label = |j| format!("τ{j} (N·m)");
-        self.0
-            .draw_per_joint(root, y_label, ("predicted", "measured"))
+        self.0.draw_per_joint(root, self.1.y_label, self.1.labels)
     }
 }
 

@@ -92,6 +92,11 @@ pub const EXAMPLES: &[(&str, &str, &str)] = &[
         "armctl identify run.csv --validate check.csv --out arm.toml",
         "fit the model to logged motion",
     ),
+    (
+        "report",
+        "armctl report --out report",
+        "the lab report's experiments, offline, into report/report.md",
+    ),
     ("help", "armctl help move", "the options of one subcommand"),
 ];
 
@@ -250,6 +255,17 @@ pub enum Command {
     /// Identify the model's parameters ([model], controller.ff_inertia) from logged motion
     /// (arm-logger or `armctl sim --out` CSV files); see docs/identification.md.
     Identify(IdentifyArgs),
+    /// Run every experiment of the lab report on the simulated arm (offline) and write
+    /// DIR/report.md with its figures, CSVs and the `armctl sim` line of each.
+    Report(ReportArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct ReportArgs {
+    /// Directory for report.md, its figures and CSVs (created if missing; default: the
+    /// current directory).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
 }
 
 #[derive(Debug, clap::Args)]
@@ -417,6 +433,7 @@ impl Command {
             Command::Man => "man",
             Command::Demo(_) => "demo",
             Command::Identify(_) => "identify",
+            Command::Report(_) => "report",
         }
     }
 
@@ -433,6 +450,7 @@ impl Command {
                 | Command::Completions { .. }
                 | Command::Man
                 | Command::Identify(_)
+                | Command::Report(_)
         )
     }
 

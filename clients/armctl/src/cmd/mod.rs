@@ -6,6 +6,7 @@ mod identify;
 mod kin;
 mod live;
 mod plot_csv;
+mod report;
 mod sim;
 mod sim_output;
 mod step;
@@ -48,6 +49,7 @@ pub fn run(mut cli: Cli) -> anyhow::Result<()> {
         Command::Man => tools::man(),
         Command::Demo(args) => demo::run(&args),
         Command::Identify(args) => identify::run(&args),
+        Command::Report(args) => report::run(&args),
     }
 }
 

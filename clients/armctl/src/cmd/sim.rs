@@ -44,7 +44,7 @@ pub fn run(args: &SimArgs) -> anyhow::Result<()> {
 }
 
 /// The configuration file (or defaults) with the command line's overrides, re-validated.
-fn config(args: &SimArgs) -> anyhow::Result<Config> {
+pub(crate) fn config(args: &SimArgs) -> anyhow::Result<Config> {
     let mut cfg = match &args.config {
         Some(path) => Config::from_file(path).map_err(input_error)?,
         None => Config::default(),
@@ -69,7 +69,10 @@ fn config(args: &SimArgs) -> anyhow::Result<Config> {
 }
 
 /// The trajectory to follow and the arm's initial pose.
-fn trajectory(args: &SimArgs, cfg: &Config) -> anyhow::Result<(Box<dyn Trajectory>, Joints)> {
+pub(crate) fn trajectory(
+    args: &SimArgs,
+    cfg: &Config,
+) -> anyhow::Result<(Box<dyn Trajectory>, Joints)> {
     let kin = Kinematics::new(cfg.model.link_length_in);
     let given_q0 = args.q0.map(Joints::from);
     let base = given_q0.unwrap_or(Joints::from(cfg.plant.initial_q_rad));

@@ -70,7 +70,7 @@ fn write_csv(w: &mut impl Write, kin: &Kinematics, samples: &[Sample]) -> io::Re
     Ok(())
 }
 
-fn step_table(args: &SimArgs, q0: Joints, samples: &[Sample]) -> Vec<StepMetrics> {
+pub(crate) fn step_table(args: &SimArgs, q0: Joints, samples: &[Sample]) -> Vec<StepMetrics> {
     let t: Vec<f64> = samples.iter().map(|s| s.t_s).collect();
     (0..3)
         .map(|j| {
@@ -80,7 +80,7 @@ fn step_table(args: &SimArgs, q0: Joints, samples: &[Sample]) -> Vec<StepMetrics
         .collect()
 }
 
-fn tracking(kin: &Kinematics, samples: &[Sample]) -> TrackingMetrics {
+pub(crate) fn tracking(kin: &Kinematics, samples: &[Sample]) -> TrackingMetrics {
     let mut acc = TrackingAccumulator::default();
     for s in samples {
         acc.add(kin, &s.q, &s.des.q);

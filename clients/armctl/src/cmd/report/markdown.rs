@@ -1,0 +1,282 @@
+//! The text of `report.md`: each experiment's command line, figures, CSV and numbers, and
+//! for the step rows the report's measured values beside the model's and what differs.
+
+use super::experiments::{Kind, TableRow, TABLE_2_1};
+use super::{sim_output, Outcome};
+use armd_core::metrics::StepMetrics;
+use std::fmt::Write;
+
+pub(super) fn render(outcomes: &[Outcome]) -> String {
+    let mut md = String::new();
+    let w = &mut md;
+    intro(w, outcomes);
+    let of = |k: fn(&Kind) -> bool| outcomes.iter().filter(move |o| k(&o.exp.kind));
+    section(
+        w,
+        "1. Natural response, torque off (Fig. 2.2)",
+        "The law `off`: the daemon stays disabled (zero torque) and the arm moves under \
+         gravity and friction alone, from rest. The dashed line is the start pose: nothing \
+         is tracked.",
+    );
+    for o in of(|k| *k == Kind::Natural) {
+        experiment(w, o);
+        let end = o.samples.last().map(|s| s.q).unwrap_or(o.q0);
+        let _ = writeln!(
+            w,
+            "After {:.0} s: θ = ({:.4}, {:.4}, {:.4}) rad; hanging at rest is (0, π, π/2) = \
+             (0, 3.1416, 1.5708).\n",
+            o.args.duration.unwrap_or(0.0),
+            end[0],
+            end[1],
+            end[2]
+        );
+    }
+    steps(w, &of(|k| matches!(k, Kind::Step(_))).collect::<Vec<_>>());
+    section(
+        w,
+        "3. Cubic trajectory, PID + feed-forward (Fig. 3.1–3.3)",
+        "The report's cubic, +0.5 rad in 1 s and back at 2 s on every joint, tracked with \
+         pid-ff (τ += J θ̈d). The second figure is the desired θ̇ of the report's Fig. \
+         3.1–3.3 (the first half, the second half and the whole), with the velocity \
+         estimate the controller used; its data are the CSV's `qd_des1..3` and `qd1..3` columns.",
+    );
+    for o in of(|k| *k == Kind::Cubic) {
+        experiment(w, o);
+        tracking(w, o);
+    }
+    section(
+        w,
+        "4. Circle and figure-eight, PID + feed-forward (Fig. 4.1–4.4)",
+        "The report's Cartesian paths through inverse kinematics, from rest at the path's \
+         start (a lead-in joins the path), as x–z plots of the desired and the simulated \
+         tip. The report shows long-exposure photographs of the real arm (Fig. 4.3, 4.4).",
+    );
+    for o in of(|k| *k == Kind::Path) {
+        experiment(w, o);
+        tracking(w, o);
+    }
+    md
+}
+
+fn intro(w: &mut String, outcomes: &[Outcome]) {
+    let _ = writeln!(
+        w,
+        "# The lab report, reproduced on the simulated arm\n\n\
+         Written by `armctl report` (armctl {}). Every experiment of the lab report \
+         (shared/seed/000_765e0b007649882c.txt) ran offline: the daemon's control cycle \
+         against the report's model, in lockstep (`armctl sim`). Configuration: the shipped \
+         defaults (config/armd.toml) unless a line gives `--config`. Each command below, \
+         run in this directory, writes again the CSV and the figure beside it; a CSV has one \
+         row per control period (1 kHz), the first at t = 0 at the start pose `--q0`.\n",
+        env!("CARGO_PKG_VERSION")
+    );
+    let _ = writeln!(w, "## Safety settings changed\n");
+    let raised: Vec<&Outcome> = outcomes.iter().filter(|o| o.raised.is_some()).collect();
+    if raised.is_empty() {
+        let _ = writeln!(w, "None: every experiment ran on the shipped limits.\n");
+    }
+    for o in raised {
+        let r = o.raised.as_ref().expect("filtered");
+        let _ = writeln!(
+            w,
+            "- {}: on the shipped limits it faults ({}). `limits.qd_max_rad_s` raised from \
+             {} to {} rad/s for this experiment only (its peak speeds are {} rad/s; the \
+             limit is the peak plus 10 %, rounded up), in `{}`.",
+            o.exp.title,
+            r.fault,
+            list(&r.shipped, 0),
+            list(&r.raised, 0),
+            list(&r.peak, 2),
+            r.file
+        );
+    }
+    if outcomes.iter().any(|o| o.raised.is_some()) {
+        let _ = writeln!(
+            w,
+            "\nThe shipped limits are the fastest motion the torque limit allows over the \
+             largest accepted step (docs/daemon.md, \"Speed limits\"); the undamped rows \
+             exceed them on the model, whose only damping is viscous friction.\n"
+        );
+    }
+}
+
+fn list(v: &[f64; 3], digits: usize) -> String {
+    format!("[{:.digits$}, {:.digits$}, {:.digits$}]", v[0], v[1], v[2])
+}
+
+fn section(w: &mut String, title: &str, text: &str) {
+    let _ = writeln!(w, "## {title}\n\n{text}\n");
+}
+
+/// Heading, command line, figures and CSV of one experiment.
+fn experiment(w: &mut String, o: &Outcome) {
+    let name = &o.exp.name;
+    let _ = writeln!(
+        w,
+        "### {}\n\n```sh\n{}\n```\n",
+        o.exp.title,
+        o.exp.command_line()
+    );
+    let _ = writeln!(w, "![{}]({name}.png)\n", o.exp.title);
+    for fig in &o.extra_figures {
+        let _ = writeln!(w, "![{} (desired θ̇)]({fig})\n", o.exp.title);
+    }
+    let _ = writeln!(w, "Data: [`{name}.csv`]({name}.csv).\n");
+}
+
+fn tracking(w: &mut String, o: &Outcome) {
+    let m = sim_output::tracking(&o.kin, &o.samples);
+    let _ = writeln!(
+        w,
+        "| tracking error | RMS | max |\n|---|---:|---:|\n\
+         | joint (rad) | {:.6} | {:.6} |\n| Cartesian (in) | {:.6} | {:.6} |\n",
+        m.rms_joint_rad, m.max_joint_rad, m.rms_cartesian_in, m.max_cartesian_in
+    );
+}
+
+/// Table 2.1 beside the model, then each row's command, figure and reading.
+fn steps(w: &mut String, rows: &[&Outcome]) {
+    section(
+        w,
+        "2. Step responses (Table 2.1)",
+        "Each row of the report's Table 2.1: a 0.5 rad step on every joint from rest at \
+         (0, 0, 0) (pd, or pid where Ki > 0). \"measured\" is the report's real arm, typed in \
+         from its Table 2.1; \"model\" is this simulation, per joint θ1 / θ2 / θ3. Rise time \
+         10–90 %, overshoot past the settled value, steady-state error in percent of the \
+         step (`armctl sim --metrics`, MATLAB's stepinfo conventions).",
+    );
+    let _ = writeln!(
+        w,
+        "| row | Kp | Kd | Ki | rise (ms) measured | rise (ms) model | overshoot (%) measured \
+         | overshoot (%) model | steady-state error (%) measured | steady-state error (%) model |\n\
+         |---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+    );
+    let tables: Vec<Vec<StepMetrics>> = rows
+        .iter()
+        .map(|o| sim_output::step_table(&o.args, o.q0, &o.samples))
+        .collect();
+    for (o, m) in rows.iter().zip(&tables) {
+        let Kind::Step(i) = o.exp.kind else { continue };
+        let r = &TABLE_2_1[i];
+        let cells = |f: fn(&StepMetrics) -> Option<f64>, scale: f64, digits: usize| {
+            let v: Vec<String> = m
+                .iter()
+                .map(|s| f(s).map_or("-".into(), |v| format!("{:.digits$}", v * scale)))
+                .collect();
+            v.join(" / ")
+        };
+        let _ = writeln!(
+            w,
+            "| {} | {} | {} | {} | {:.0} | {} | {:.2} | {} | {:.2} | {} |",
+            i + 1,
+            r.kp,
+            r.kd,
+            r.ki,
+            r.rise_s * 1e3,
+            cells(|s| s.rise_time_s, 1e3, 1),
+            r.overshoot_pct,
+            cells(|s| s.overshoot_pct, 1.0, 2),
+            r.sse_pct,
+            cells(|s| s.steady_state_error_pct, 1.0, 2),
+        );
+    }
+    let _ = writeln!(w);
+    for (o, m) in rows.iter().zip(&tables) {
+        let Kind::Step(i) = o.exp.kind else { continue };
+        experiment(w, o);
+        let _ = writeln!(w, "{}\n", reading(&TABLE_2_1[i], m));
+        if let Some(r) = &o.raised {
+            let _ = writeln!(
+                w,
+                "**Speed limit raised** for this row: `limits.qd_max_rad_s` {} → {} rad/s \
+                 (`{}`), since on the shipped limits it faults ({}).\n",
+                list(&r.shipped, 0),
+                list(&r.raised, 0),
+                r.file,
+                r.fault
+            );
+        }
+    }
+}
+
+/// The model's range of a metric over the joints that have it.
+fn range(m: &[StepMetrics], f: fn(&StepMetrics) -> Option<f64>) -> Option<(f64, f64)> {
+    let v: Vec<f64> = m.iter().filter_map(f).collect();
+    let lo = v.iter().copied().reduce(f64::min)?;
+    Some((lo, v.iter().copied().fold(lo, f64::max)))
+}
+
+/// What the difference between the real arm and the model says, one sentence a metric.
+fn reading(r: &TableRow, m: &[StepMetrics]) -> String {
+    let mut text = Vec::new();
+    if let Some((lo, hi)) = range(m, |s| s.rise_time_s) {
+        let (lo, hi, meas) = (lo * 1e3, hi * 1e3, r.rise_s * 1e3);
+        let ratio = meas / ((lo + hi) / 2.0);
+        text.push(if ratio > 1.5 {
+            format!(
+                "The real arm rises in {meas:.0} ms, {ratio:.1}× the model's {lo:.0}–{hi:.0} ms: \
+                 it has friction (Coulomb, the gearbox) and actuator dynamics (amplifier, \
+                 motor) that the model lacks; `armctl identify` fits the arm's own \
+                 parameters from a logged run (docs/identification.md), and `armctl sim \
+                 --config` with them checks the difference again."
+            )
+        } else if ratio < 1.0 / 1.5 {
+            format!("The model rises slower ({lo:.0}–{hi:.0} ms) than the real arm ({meas:.0} ms).")
+        } else {
+            format!("Rise times agree within a factor 1.5 ({meas:.0} ms measured, {lo:.0}–{hi:.0} ms model).")
+        });
+    }
+    if let Some((lo, hi)) = range(m, |s| s.overshoot_pct) {
+        let meas = r.overshoot_pct;
+        text.push(if hi > meas + 5.0 {
+            format!(
+                "The model overshoots by up to {hi:.0} % against the measured {meas:.2} %: \
+                 with Kd = {} only its viscous friction damps the motion, while the real arm \
+                 loses more energy to friction the model does not have.",
+                r.kd
+            )
+        } else if meas > hi + 5.0 {
+            format!("The real arm overshoots more ({meas:.2} % against {lo:.2}–{hi:.2} %).")
+        } else {
+            format!(
+                "Overshoot agrees within 5 points ({meas:.2} % measured, {lo:.2}–{hi:.2} % model)."
+            )
+        });
+    }
+    if let Some((lo, hi)) = range(m, |s| s.steady_state_error_pct) {
+        let meas = r.sse_pct;
+        text.push(if meas > hi + 0.2 {
+            format!(
+                "The real arm stops {meas:.2} % short against the model's {lo:.2}–{hi:.2} % \
+                 (gravity against Kp, and the integral where Ki > 0): what remains is \
+                 friction holding the real arm (stiction), absent from the model."
+            )
+        } else if meas < lo - 0.2 {
+            format!(
+                "The model keeps more error ({lo:.2}–{hi:.2} %) than the real arm ({meas:.2} %): \
+                 its gravity terms p4, p5 may be heavier than the arm's, which `armctl \
+                 identify` checks."
+            )
+        } else if meas > hi || meas < lo {
+            format!(
+                "Steady-state errors agree within 0.2 points ({meas:.2} % measured, \
+                 {lo:.2}–{hi:.2} % model)."
+            )
+        } else {
+            format!(
+                "The measured steady-state error ({meas:.2} %) lies within the model's spread \
+                 over the joints ({lo:.2}–{hi:.2} %)."
+            )
+        });
+    }
+    // An undamped row is still oscillating at the end of the window: its "settled" value is
+    // the mean of the last 5 % of samples, not a rest.
+    if m.iter().any(|s| s.settling_time_s.is_none()) {
+        text.push(
+            "The model has not settled within the window on every joint, so its steady-state \
+             error is that of an ongoing oscillation."
+                .to_string(),
+        );
+    }
+    text.join(" ")
+}

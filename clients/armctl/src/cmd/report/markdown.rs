@@ -15,8 +15,8 @@ pub(super) fn render(outcomes: &[Outcome]) -> String {
         w,
         "1. Natural response, torque off (Fig. 2.2)",
         "The law `off`: the daemon stays disabled (zero torque) and the arm moves under \
-         gravity and friction alone, from rest. The dashed line is the start pose: nothing \
-         is tracked.",
+         gravity and friction alone, from rest. Nothing is tracked: the \"desired\" curves \
+         are the disabled daemon's setpoint, which follows the measured pose.",
     );
     for o in of(|k| *k == Kind::Natural) {
         experiment(w, o);

@@ -79,7 +79,7 @@ fn intro(w: &mut String, outcomes: &[Outcome]) {
         let r = o.raised.as_ref().expect("filtered");
         let _ = writeln!(
             w,
-            "- {}: on the shipped limits it faults ({}). `limits.qd_max_rad_s` raised from \
+            "- {}: on the shipped limits, {}. `limits.qd_max_rad_s` raised from \
              {} to {} rad/s for this experiment only (its peak speeds are {} rad/s; the \
              limit is the peak plus 10 %, rounded up), in `{}`.",
             o.exp.title,
@@ -189,7 +189,7 @@ fn steps(w: &mut String, rows: &[&Outcome]) {
             let _ = writeln!(
                 w,
                 "**Speed limit raised** for this row: `limits.qd_max_rad_s` {} → {} rad/s \
-                 (`{}`), since on the shipped limits it faults ({}).\n",
+                 (`{}`): on the shipped limits, {}.\n",
                 list(&r.shipped, 0),
                 list(&r.raised, 0),
                 r.file,
@@ -279,4 +279,49 @@ fn reading(r: &TableRow, m: &[StepMetrics]) -> String {
         );
     }
     text.join(" ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn joints(rise_s: f64, overshoot_pct: f64, sse_pct: f64, settled: bool) -> [StepMetrics; 3] {
+        std::array::from_fn(|j| StepMetrics {
+            joint: j + 1,
+            rise_time_s: Some(rise_s),
+            overshoot_pct: Some(overshoot_pct),
+            steady_state_error_pct: Some(sse_pct),
+            settling_time_s: settled.then_some(0.3),
+        })
+    }
+
+    #[test]
+    fn a_real_arm_slower_than_the_model_points_to_identification() {
+        // Row 4 (Kp 60, Kd 2) measured 0.22 s; a model rising in 55 ms is 4× faster.
+        let text = reading(&TABLE_2_1[3], &joints(0.055, 0.0, 1.41, true));
+        assert!(
+            text.contains("rises in 220 ms, 4.0× the model's 55–55 ms"),
+            "{text}"
+        );
+        assert!(text.contains("`armctl identify`"), "{text}");
+        assert!(text.contains("Overshoot agrees"), "{text}");
+        assert!(text.contains("lies within the model's spread"), "{text}");
+        assert!(!text.contains("not settled"), "{text}");
+    }
+
+    #[test]
+    fn an_undamped_model_overshooting_and_still_oscillating_says_so() {
+        // Row 1 (Kd = 0) measured 22.05 % overshoot.
+        let text = reading(&TABLE_2_1[0], &joints(0.04, 150.0, 6.0, false));
+        assert!(
+            text.contains("overshoots by up to 150 % against the measured 22.05 %"),
+            "{text}"
+        );
+        assert!(text.contains("Kd = 0"), "{text}");
+        assert!(
+            text.contains("The model keeps more error (6.00–6.00 %)"),
+            "{text}"
+        );
+        assert!(text.contains("has not settled"), "{text}");
+    }
 }

@@ -56,7 +56,7 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<()> {
         let outcome = run_one(&dir, exp)?;
         if let Some(r) = &outcome.raised {
             outln!(
-                "  {}: limits.qd_max_rad_s raised from {:?} to {:?} rad/s ({}), stated in report.md",
+                "  on the shipped limits, {}; limits.qd_max_rad_s raised from {:?} to {:?} rad/s for this row ({}), as report.md states",
                 r.fault,
                 r.shipped,
                 r.raised,
@@ -73,19 +73,20 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<()> {
 
 /// The output directory exists and takes files, before anything runs.
 fn prepare(dir: &Path, report: &Path) -> anyhow::Result<()> {
-    std::fs::create_dir_all(dir).map_err(|e| {
-        input_error(format!(
-            "--out {}: cannot create the directory: {e}",
-            dir.display()
-        ))
-    })?;
-    std::fs::write(report, "").map_err(|e| {
-        input_error(format!(
-            "--out {}: cannot write {}: {e}",
-            dir.display(),
-            report.display()
-        ))
-    })
+    let refuse = |what: String, e: std::io::Error| {
+        input_error(format!("--out {}: {what}: {e}", dir.display()))
+    };
+    std::fs::create_dir_all(dir).map_err(|e| refuse("cannot create the directory".into(), e))?;
+    // A report.md of an earlier run stays until this one is complete.
+    let probe = dir.join(".armctl-report-probe");
+    std::fs::write(&probe, "")
+        .and_then(|()| std::fs::remove_file(&probe))
+        .map_err(|e| {
+            refuse(
+                format!("cannot write files there (as {})", report.display()),
+                e,
+            )
+        })
 }
 
 /// `argv` (`sim …`) as `armctl sim` parses it.

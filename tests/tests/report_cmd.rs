@@ -8,16 +8,21 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
 
-/// The report's directory and its report.md.
+/// The report's directory and its report.md, on the shipped configuration.
 fn report() -> &'static (PathBuf, String) {
     static REPORT: OnceLock<(PathBuf, String)> = OnceLock::new();
-    REPORT.get_or_init(|| {
-        let dir = scratch_dir("report").join("out");
-        let out = run("armctl", &["report", "--out", dir.to_str().unwrap()]);
-        assert!(out.status.success(), "armctl report: {}", stderr(&out));
-        let md = std::fs::read_to_string(dir.join("report.md")).expect("report.md");
-        (dir, md)
-    })
+    REPORT.get_or_init(|| run_report("report", &[]))
+}
+
+/// `armctl report --out DIR` with `extra`, in a scratch directory of its own.
+fn run_report(name: &str, extra: &[&str]) -> (PathBuf, String) {
+    let dir = scratch_dir(name).join("out");
+    let mut args = vec!["report", "--out", dir.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    let out = run("armctl", &args);
+    assert!(out.status.success(), "armctl {args:?}: {}", stderr(&out));
+    let md = std::fs::read_to_string(dir.join("report.md")).expect("report.md");
+    (dir, md)
 }
 
 /// Every `armctl sim …` line of the report, after the heading it stands under.
@@ -83,9 +88,9 @@ fn model_cells(md: &str, n: usize) -> [[f64; 3]; 3] {
     [joints(cells[5]), joints(cells[7]), joints(cells[9])]
 }
 
-#[test]
-fn the_step_rows_equal_armctl_sim_metrics_for_the_printed_command() {
-    let (dir, md) = report();
+/// Each of Table 2.1's rows in report.md equals `armctl sim --metrics --json` of the line it
+/// prints.
+fn assert_step_rows_equal_sim(dir: &Path, md: &str) {
     let steps: Vec<_> = commands(md)
         .into_iter()
         .filter(|(h, _)| h.starts_with("Table 2.1 row "))
@@ -124,6 +129,12 @@ fn the_step_rows_equal_armctl_sim_metrics_for_the_printed_command() {
             }
         }
     }
+}
+
+#[test]
+fn the_step_rows_equal_armctl_sim_metrics_for_the_printed_command() {
+    let (dir, md) = report();
+    assert_step_rows_equal_sim(dir, md);
     // Independently of the simulator: the report's recommended PD (row 4) meets the
     // report's requirement on the model (rise < 300 ms, overshoot < 1 %), and the table's
     // measured values are the report's.
@@ -255,4 +266,39 @@ fn an_unusable_out_directory_is_refused_by_name() {
         stderr(&out)
     );
     assert!(!target.exists());
+}
+
+#[test]
+fn a_given_configuration_runs_every_experiment_and_stays_under_a_raised_limit() {
+    // A heavier arm with Coulomb friction, as `armctl identify --out` might give, and its
+    // own pid-ff integral gain.
+    let dir = scratch_dir("report-config");
+    let config = dir.join("arm.toml");
+    std::fs::write(
+        &config,
+        "[plant.truth]\np = [0.0330, 0.0141, 0.0084, 0.0900, 0.0350]\n\
+         coulomb_friction_nm = [0.05, 0.05, 0.05]\n\n[controller]\nki = [5.0, 5.0, 5.0]\n",
+    )
+    .unwrap();
+    let (out, md) = run_report("report-on-config", &["--config", config.to_str().unwrap()]);
+    for (heading, words) in commands(&md) {
+        let file = flag(&words, "--config").unwrap_or_else(|| panic!("{heading}: no --config"));
+        if file.ends_with("-limits.toml") {
+            // The raise keeps every other key of the given configuration.
+            let toml = std::fs::read_to_string(out.join(file)).unwrap();
+            assert!(
+                toml.contains("coulomb_friction_nm = [0.05, 0.05, 0.05]"),
+                "{toml}"
+            );
+            assert!(toml.contains("qd_max_rad_s = ["), "{toml}");
+        } else {
+            assert_eq!(Path::new(file), config.canonicalize().unwrap(), "{heading}");
+        }
+        if heading.starts_with("Cubic") {
+            assert_eq!(flag(&words, "--ki"), Some("5"), "the configuration's gains");
+        }
+    }
+    assert_step_rows_equal_sim(&out, &md);
+    let (row4, shipped) = (model_cells(&md, 4), model_cells(&report().1, 4));
+    assert_ne!(row4[2], shipped[2], "the heavier arm stops elsewhere");
 }

@@ -97,6 +97,11 @@ pub const EXAMPLES: &[(&str, &str, &str)] = &[
         "armctl report --out report",
         "the lab report's experiments, offline, into report/report.md",
     ),
+    (
+        "report",
+        "armctl report --config arm.toml --out arm-report",
+        "the same on a model from armctl identify --out",
+    ),
     ("help", "armctl help move", "the options of one subcommand"),
 ];
 
@@ -266,6 +271,10 @@ pub struct ReportArgs {
     /// current directory).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// Configuration every experiment runs on, e.g. the identified one of `armctl identify
+    /// --out` (default: the shipped defaults); its gains are the tracking experiments'.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
 }
 
 #[derive(Debug, clap::Args)]

@@ -3,8 +3,10 @@
 
 use super::super::sim;
 use super::parse_sim;
+use crate::cmd::input_error;
 use armd_config::Config;
 use std::f64::consts::{FRAC_PI_2, PI};
+use std::path::Path;
 
 /// One row of the report's Table 2.1 ("Robot System PID Tuning and System Performance
 /// Results", §2.3): the gains and what the real arm measured.
@@ -118,8 +120,15 @@ fn words(line: &str) -> Vec<String> {
     line.split_whitespace().map(String::from).collect()
 }
 
-/// Every experiment of the report, in its order.
-pub(super) fn all() -> anyhow::Result<Vec<Experiment>> {
+/// Every experiment of the report, in its order, on `base` (a configuration file given as
+/// a path without spaces, or the shipped defaults).
+pub(super) fn all(base: Option<&Path>) -> anyhow::Result<Vec<Experiment>> {
+    let cfg = match base {
+        Some(path) => Config::from_file(path).map_err(input_error)?,
+        None => Config::default(),
+    };
+    let config = base.map_or(String::new(), |p| format!("--config {}", p.display()));
+    let words = |line: &str| words(&format!("{config} {line}"));
     let mut list = Vec::new();
     let natural = [
         (
@@ -157,8 +166,9 @@ pub(super) fn all() -> anyhow::Result<Vec<Experiment>> {
             w,
         ));
     }
-    // The tracking experiments run the shipped pid-ff gains, printed so that they show.
-    let c = Config::default().controller;
+    // The tracking experiments run the configuration's pid-ff gains, printed so that they
+    // show.
+    let c = cfg.controller;
     let ff = format!(
         "--controller pid-ff --kp {} --kd {} --ki {}",
         gain(c.kp),

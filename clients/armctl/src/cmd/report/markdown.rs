@@ -65,7 +65,7 @@ fn intro(w: &mut String, outcomes: &[Outcome]) {
          Written by `armctl report` (armctl {}). Every experiment of the lab report \
          (shared/seed/000_765e0b007649882c.txt) ran offline: the daemon's control cycle \
          against the report's model, in lockstep (`armctl sim`). Configuration: the shipped \
-         defaults (config/armd.toml) unless a line gives `--config`. Each command below, \
+         defaults (config/armd.toml), or the file a line gives with `--config`. Each command below, \
          run in this directory, writes again the CSV and the figure beside it; a CSV has one \
          row per control period (1 kHz), the first at t = 0 at the start pose `--q0`.\n",
         env!("CARGO_PKG_VERSION")
@@ -73,18 +73,21 @@ fn intro(w: &mut String, outcomes: &[Outcome]) {
     let _ = writeln!(w, "## Safety settings changed\n");
     let raised: Vec<&Outcome> = outcomes.iter().filter(|o| o.raised.is_some()).collect();
     if raised.is_empty() {
-        let _ = writeln!(w, "None: every experiment ran on the shipped limits.\n");
+        let _ = writeln!(
+            w,
+            "None: every experiment ran on its configuration's limits.\n"
+        );
     }
     for o in raised {
         let r = o.raised.as_ref().expect("filtered");
         let _ = writeln!(
             w,
-            "- {}: on the shipped limits, {}. `limits.qd_max_rad_s` raised from \
+            "- {}: on the configured limits, {}. `limits.qd_max_rad_s` raised from \
              {} to {} rad/s for this experiment only (its peak speeds are {} rad/s; the \
              limit is the peak plus 10 %, rounded up), in `{}`.",
             o.exp.title,
             r.fault,
-            list(&r.shipped, 0),
+            list(&r.configured, 0),
             list(&r.raised, 0),
             list(&r.peak, 2),
             r.file
@@ -93,7 +96,7 @@ fn intro(w: &mut String, outcomes: &[Outcome]) {
     if outcomes.iter().any(|o| o.raised.is_some()) {
         let _ = writeln!(
             w,
-            "\nThe shipped limits are the fastest motion the torque limit allows over the \
+            "\nThe shipped limits (14, 15 and 19 rad/s) are the fastest motion the torque limit allows over the \
              largest accepted step (docs/daemon.md, \"Speed limits\"); the undamped rows \
              exceed them on the model, whose only damping is viscous friction.\n"
         );
@@ -189,8 +192,8 @@ fn steps(w: &mut String, rows: &[&Outcome]) {
             let _ = writeln!(
                 w,
                 "**Speed limit raised** for this row: `limits.qd_max_rad_s` {} → {} rad/s \
-                 (`{}`): on the shipped limits, {}.\n",
-                list(&r.shipped, 0),
+                 (`{}`): on the configured limits, {}.\n",
+                list(&r.configured, 0),
                 list(&r.raised, 0),
                 r.file,
                 r.fault

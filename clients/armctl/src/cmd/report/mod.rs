@@ -36,9 +36,9 @@ struct Outcome {
 
 /// A speed limit raised for one experiment, and why.
 struct Raised {
-    /// When and on what the shipped limits faulted.
+    /// When and on what the configured limits faulted.
     fault: String,
-    shipped: [f64; 3],
+    configured: [f64; 3],
     /// The largest |θ̇| the supervisor sees (the velocity estimate) with no limit.
     peak: [f64; 3],
     raised: [f64; 3],
@@ -50,15 +50,16 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<()> {
     let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("."));
     let report = dir.join("report.md");
     prepare(&dir, &report)?;
+    let base = base_config(args.config.as_deref())?;
     let mut outcomes = Vec::new();
-    for exp in experiments::all()? {
+    for exp in experiments::all(base.as_deref())? {
         outln!("{} …", exp.title)?;
         let outcome = run_one(&dir, exp)?;
         if let Some(r) = &outcome.raised {
             outln!(
-                "  on the shipped limits, {}; limits.qd_max_rad_s raised from {:?} to {:?} rad/s for this row ({}), as report.md states",
+                "  on the configured limits, {}; limits.qd_max_rad_s raised from {:?} to {:?} rad/s for this row ({}), as report.md states",
                 r.fault,
-                r.shipped,
+                r.configured,
                 r.raised,
                 r.file
             )?;
@@ -89,6 +90,21 @@ fn prepare(dir: &Path, report: &Path) -> anyhow::Result<()> {
         })
 }
 
+/// `--config` as an absolute path, so that the printed lines run in the report's directory,
+/// and without spaces, so that they can be pasted into a shell as they are.
+fn base_config(given: Option<&Path>) -> anyhow::Result<Option<PathBuf>> {
+    let Some(path) = given else { return Ok(None) };
+    let abs = std::fs::canonicalize(path)
+        .map_err(|e| input_error(format!("--config {}: {e}", path.display())))?;
+    if abs.to_string_lossy().chars().any(char::is_whitespace) {
+        return Err(input_error(format!(
+            "--config {}: the report prints it in command lines; give a path without spaces",
+            abs.display()
+        )));
+    }
+    Ok(Some(abs))
+}
+
 /// `argv` (`sim …`) as `armctl sim` parses it.
 pub(super) fn parse_sim(argv: &[String]) -> anyhow::Result<SimArgs> {
     let words = std::iter::once("armctl".to_string()).chain(argv.iter().cloned());
@@ -99,7 +115,7 @@ pub(super) fn parse_sim(argv: &[String]) -> anyhow::Result<SimArgs> {
     }
 }
 
-/// Runs one experiment; a step row that faults on the shipped speed limits runs again with
+/// Runs one experiment; a step row that faults on its configured speed limits runs again with
 /// them raised to what it needs ([`raise_limits`]), which the report states.
 fn run_one(dir: &Path, mut exp: Experiment) -> anyhow::Result<Outcome> {
     let first = simulate(dir, &exp.argv)?;
@@ -109,8 +125,14 @@ fn run_one(dir: &Path, mut exp: Experiment) -> anyhow::Result<Outcome> {
             if faults & fault::OVER_SPEED != 0 && matches!(exp.kind, Kind::Step(_)) =>
         {
             let raised = raise_limits(dir, &exp, &args, e.to_string())?;
-            exp.argv
-                .splice(1..1, ["--config".to_string(), raised.file.clone()]);
+            // The raised file replaces the experiment's configuration (it includes it).
+            match exp.argv.iter().position(|w| w == "--config") {
+                Some(i) => exp.argv[i + 1] = raised.file.clone(),
+                None => drop(
+                    exp.argv
+                        .splice(1..1, ["--config".into(), raised.file.clone()]),
+                ),
+            }
             let (args, q0, kin, run) = simulate(dir, &exp.argv)?;
             let samples = run.with_context(|| format!("{} with raised limits", exp.title))?;
             (args, q0, kin, samples, Some(raised))
@@ -172,8 +194,9 @@ fn run_sim(
 }
 
 /// The smallest whole rad/s, with a 10 % margin, above the experiment's peak speed on each
-/// joint that needs it (the others keep the shipped limit), written as a configuration file
-/// beside the report. The peak comes from the same run with the speed check lifted.
+/// joint that needs it (the others keep their limit), written as a configuration file
+/// beside the report: the experiment's own configuration with only that key changed. The
+/// peak comes from the same run with the speed check lifted.
 fn raise_limits(
     dir: &Path,
     exp: &Experiment,
@@ -181,7 +204,7 @@ fn raise_limits(
     fault: String,
 ) -> anyhow::Result<Raised> {
     let mut cfg = sim::config(args)?;
-    let shipped = cfg.limits.qd_max_rad_s;
+    let configured = cfg.limits.qd_max_rad_s;
     cfg.limits.qd_max_rad_s = [f64::MAX; 3];
     let (run, _) = run_sim(args, &cfg)?;
     let samples = run.with_context(|| format!("{} with the speed check lifted", exp.title))?;
@@ -192,28 +215,51 @@ fn raise_limits(
         }
     }
     let raised: [f64; 3] = std::array::from_fn(|j| {
-        if peak[j] > shipped[j] {
+        if peak[j] > configured[j] {
             (peak[j] * 1.1).ceil()
         } else {
-            shipped[j]
+            configured[j]
         }
     });
     let file = format!("{}-limits.toml", exp.name);
-    let text = format!(
-        "# armctl report: {}. On the shipped limits it faults ({fault}); its peak\n\
-         # speeds are {peak:.2?} rad/s. Raised for this experiment only, knowingly.\n\
-         [limits]\nqd_max_rad_s = [{:.1}, {:.1}, {:.1}]\n",
-        exp.title, raised[0], raised[1], raised[2]
+    let header = format!(
+        "# armctl report: {}. On its configuration's speed limits, {fault}; its\n\
+         # peak speeds are {peak:.2?} rad/s. limits.qd_max_rad_s raised for this experiment only,\n\
+         # knowingly; every other key as in {}.\n\n",
+        exp.title,
+        args.config
+            .as_ref()
+            .map_or("the shipped defaults".into(), |p| p.display().to_string())
     );
+    let text = header + &with_speed_limits(args.config.as_deref(), raised)?;
     let path = dir.join(&file);
     std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
     Ok(Raised {
         fault,
-        shipped,
+        configured,
         peak,
         raised,
         file,
     })
+}
+
+/// The TOML of `base` (empty: the defaults) with `limits.qd_max_rad_s` replaced.
+fn with_speed_limits(base: Option<&Path>, qd_max: [f64; 3]) -> anyhow::Result<String> {
+    let text = match base {
+        Some(p) => {
+            std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?
+        }
+        None => String::new(),
+    };
+    let mut doc: toml::Table = text.parse().context("the configuration is not TOML")?;
+    let limits = doc
+        .entry("limits")
+        .or_insert_with(|| toml::Table::new().into())
+        .as_table_mut()
+        .context("the configuration's `limits` is not a table")?;
+    let values = qd_max.iter().map(|v| toml::Value::from(*v)).collect();
+    limits.insert("qd_max_rad_s".into(), toml::Value::Array(values));
+    toml::to_string(&doc).context("cannot write the configuration as TOML")
 }
 
 /// The report's Fig. 3.1–3.3: the cubic's desired θ̇, with the estimate the controller saw.

@@ -49,7 +49,9 @@ pub(super) fn render(outcomes: &[Outcome]) -> String {
         "4. Circle and figure-eight, PID + feed-forward (Fig. 4.1–4.4)",
         "The report's Cartesian paths through inverse kinematics, from rest at the path's \
          start (a lead-in joins the path), as x–z plots of the desired and the simulated \
-         tip. The report shows long-exposure photographs of the real arm (Fig. 4.3, 4.4).",
+         tip. The desired θ̇ and θ̈ of the report's Fig. 4.1 and 4.2 are the CSVs' \
+         `qd_des1..3` and `qdd_des1..3` columns; Fig. 4.3 and 4.4 are long-exposure \
+         photographs of the real arm.",
     );
     for o in of(|k| *k == Kind::Path) {
         experiment(w, o);

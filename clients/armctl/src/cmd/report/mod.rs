@@ -49,8 +49,9 @@ struct Raised {
 pub fn run(args: &ReportArgs) -> anyhow::Result<()> {
     let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("."));
     let report = dir.join("report.md");
-    prepare(&dir, &report)?;
+    // A bad --config is refused before anything is created.
     let base = base_config(args.config.as_deref())?;
+    prepare(&dir, &report)?;
     let mut outcomes = Vec::new();
     for exp in experiments::all(base.as_deref())? {
         outln!("{} …", exp.title)?;

@@ -1,8 +1,8 @@
 //! Trajectories from what a user asks for ([`Source`]), as [`Plan`]s that start at rest
 //! at the pose the arm holds.
 
-use crate::check::refusal_at;
 use crate::file::{self, Columns};
+use crate::refusal::refusal_at;
 use armd_config::{Config, DerivativeKind};
 use armd_core::model::Kinematics;
 use armd_core::traj::excite::{Design, Envelope};

@@ -2,11 +2,12 @@
 //! the offline simulator's prediction of how the arm follows it.
 
 use crate::build::Plan;
+use crate::refusal::{point, refusal_at, violation, when};
 use armd_config::{Config, ControllerKind};
 use armd_core::metrics::{TrackingAccumulator, TrackingMetrics};
 use armd_core::model::Kinematics;
 use armd_core::sim::Simulation;
-use armd_core::supervisor::{path_within_limits, Limits, TrajPoint, Violation};
+use armd_core::supervisor::{path_within_limits, Limits, TrajPoint};
 use armd_core::traj::{Setpoint, TrajError, Trajectory};
 use armd_core::{Cartesian, Joints};
 
@@ -92,27 +93,6 @@ fn check_samples(plan: &Plan, cfg: &Config) -> Result<(), String> {
     Ok(())
 }
 
-/// The refusal of a state the daemon's checks would reject, naming the configuration keys.
-fn violation(at: &str, v: Violation, l: &armd_config::LimitsConfig, tip: &str) -> String {
-    match v {
-        Violation::NonFinite { joint } => format!("{at} joint {} is not finite", joint + 1),
-        Violation::OutsideJointLimits { joint, q } => format!(
-            "{at} joint {} would be at {q:.4} rad, outside its soft limits [{}, {}] rad \
-             (limits.q_min_rad, q_max_rad); the tip would be at {tip}",
-            joint + 1,
-            l.q_min_rad[joint],
-            l.q_max_rad[joint],
-        ),
-        Violation::OverSpeed { joint, qd } => format!(
-            "{at} joint {} would move at {:.3} rad/s, over its limit of {} rad/s \
-             (limits.qd_max_rad_s); the tip would be at {tip}",
-            joint + 1,
-            qd.abs(),
-            l.qd_max_rad_s[joint],
-        ),
-    }
-}
-
 /// What the offline simulator predicts for a plan.
 #[derive(Debug, Clone, Copy)]
 pub struct Prediction {
@@ -180,39 +160,6 @@ pub fn predict(
         }
     }
     Ok(Prediction { path: acc.finish() })
-}
-
-/// "at t = 1.234 s (0.123 s into the path)" for a time `t` of the whole trajectory.
-fn when(t: f64, lead_s: f64) -> String {
-    if lead_s <= 0.0 {
-        format!("at t = {t:.3} s")
-    } else if t < lead_s {
-        format!("at t = {t:.3} s (during the {lead_s:.3} s lead-in)")
-    } else {
-        format!(
-            "at t = {t:.3} s ({:.3} s into the path, after a {lead_s:.3} s lead-in)",
-            t - lead_s
-        )
-    }
-}
-
-fn point(p: &Cartesian) -> String {
-    format!("({:.3}, {:.3}, {:.3}) in", p[0], p[1], p[2])
-}
-
-pub(crate) fn refusal_at(t: f64, lead_s: f64, e: &TrajError) -> String {
-    match e {
-        TrajError::Unreachable {
-            point: p, source, ..
-        } => {
-            format!(
-                "{} the path reaches {}: {source}",
-                when(t, lead_s),
-                point(p)
-            )
-        }
-        TrajError::Invalid(why) => format!("{}: {why}", when(t, lead_s)),
-    }
 }
 
 #[cfg(test)]

@@ -12,6 +12,7 @@
 pub mod build;
 pub mod check;
 pub mod file;
+mod refusal;
 pub mod ros;
 
 pub use build::{plan, Plan, Source};

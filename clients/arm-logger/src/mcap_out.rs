@@ -278,7 +278,7 @@ impl McapWriter {
         file.set_len(complete)?;
         let end = end_without_summary();
         let ended = file.write_all_at(&end, complete).or_else(|e| {
-            if !is_full(&e) {
+            if !crate::output::is_disk_full(&e) {
                 return Err(e);
             }
             reserve.release();
@@ -293,10 +293,6 @@ impl McapWriter {
         file.sync_data()?;
         ended
     }
-}
-
-fn is_full(e: &io::Error) -> bool {
-    matches!(e.raw_os_error(), Some(libc::ENOSPC | libc::EDQUOT))
 }
 
 #[cfg(test)]

@@ -97,7 +97,7 @@ fn run(out: &mut Output, rx: &Receiver<ToWriter>) -> anyhow::Result<()> {
 }
 
 /// A full disk (or quota): the recording goes on without files until space returns.
-fn is_disk_full(e: &io::Error) -> bool {
+pub(crate) fn is_disk_full(e: &io::Error) -> bool {
     matches!(e.raw_os_error(), Some(libc::ENOSPC | libc::EDQUOT))
         || matches!(
             e.kind(),

@@ -86,7 +86,7 @@ impl Gains {
 
 /// A command the daemon refused; the state is unchanged.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("{}", match .message.as_str() { "" => .status.clone(), m => format!("{}: {m}", .status) })]
+#[error("{}", refusal_text(&self.status, &self.message))]
 pub struct Refused {
     /// The status code's text (see [`ReplyStatus::text`]).
     pub status: String,
@@ -94,6 +94,18 @@ pub struct Refused {
     pub code: u32,
     /// The daemon's explanation.
     pub message: String,
+}
+
+/// The status, then the daemon's words, unless they begin with the status already (the
+/// daemon says "control is held by another client; held by …" for that status).
+fn refusal_text(status: &str, message: &str) -> String {
+    if message.is_empty() {
+        status.to_string()
+    } else if message.starts_with(status) {
+        message.to_string()
+    } else {
+        format!("{status}: {message}")
+    }
 }
 
 /// `Ok(reply)` when its status is `ok`, else the refusal.

@@ -302,3 +302,22 @@ fn the_prefix_defaults_to_arm() {
         assert_eq!(default_prefix(), "arm/");
     }
 }
+
+#[test]
+fn a_refusal_says_its_status_once() {
+    let refused = |status: &str, message: &str| {
+        crate::Refused {
+            status: status.into(),
+            code: 0,
+            message: message.into(),
+        }
+        .to_string()
+    };
+    let held = "control is held by another client";
+    assert_eq!(
+        refused(held, &format!("{held}; held by arm-traj (pid 7)")),
+        format!("{held}; held by arm-traj (pid 7)")
+    );
+    assert_eq!(refused("wrong mode", "e-stopped"), "wrong mode: e-stopped");
+    assert_eq!(refused("wrong mode", ""), "wrong mode");
+}

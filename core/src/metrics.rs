@@ -9,8 +9,9 @@
 use crate::model::Kinematics;
 use crate::Joints;
 
-/// Metrics of one joint's step response.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+/// Metrics of one joint's step response; serialized, the object every `--json` report
+/// prints for a joint (`null` where a metric is undefined).
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct StepMetrics {
     /// 1-based joint number.
     pub joint: usize,

@@ -79,8 +79,7 @@ impl Bridge {
 impl Drop for Bridge {
     fn drop(&mut self) {
         // SIGTERM, so the bridge releases what it holds and closes its session.
-        // SAFETY: sending a signal to our own child process.
-        unsafe { libc::kill(self.child.id() as libc::pid_t, libc::SIGTERM) };
+        crate::signal(self.child.id(), libc::SIGTERM);
         let _ = self.child.wait();
     }
 }

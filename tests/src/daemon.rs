@@ -146,8 +146,7 @@ impl Armd {
     }
 
     pub fn signal(&self, sig: libc::c_int) {
-        // SAFETY: sending a signal to our own child process.
-        unsafe { libc::kill(self.child.id() as libc::pid_t, sig) };
+        crate::signal(self.child.id(), sig);
     }
 
     /// Runs `armctl` against this daemon: `armctl <sub> --prefix P <args…>`.

@@ -123,3 +123,9 @@ pub fn clock_offset_ns() -> i128 {
     let r = read(libc::CLOCK_REALTIME);
     r - a
 }
+
+/// Sends `sig` to the process `pid`, a child this test started (and has not reaped).
+pub fn signal(pid: u32, sig: libc::c_int) {
+    // SAFETY: kill(2) takes any pid and signal; our own child's pid is still its own.
+    unsafe { libc::kill(pid as libc::pid_t, sig) };
+}

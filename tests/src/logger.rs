@@ -65,8 +65,7 @@ impl Logger {
     }
 
     pub fn signal(&self, sig: libc::c_int) {
-        // SAFETY: sending a signal to our own child process.
-        unsafe { libc::kill(self.child.id() as libc::pid_t, sig) };
+        crate::signal(self.child.id(), sig);
     }
 
     /// Waits for the exit (up to `timeout`): status, stdout, stderr.

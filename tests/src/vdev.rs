@@ -107,8 +107,7 @@ impl Vdev {
     }
 
     pub fn signal(&self, sig: libc::c_int) {
-        // SAFETY: signalling our own child.
-        unsafe { libc::kill(self.child.id() as libc::pid_t, sig) };
+        crate::signal(self.child.id(), sig);
     }
 
     /// Stops the device (SIGTERM) and returns its final counters.
@@ -228,8 +227,7 @@ pub fn ok(out: &std::process::Output) {
 
 /// Stops armd (SIGTERM), checks the clean exit and returns what it logged.
 pub fn log_of(mut armd: SerialArmd) -> String {
-    // SAFETY: signalling our own child.
-    unsafe { libc::kill(armd.child.id() as libc::pid_t, libc::SIGTERM) };
+    crate::signal(armd.child.id(), libc::SIGTERM);
     let deadline = Instant::now() + Duration::from_secs(10);
     let status = loop {
         if let Some(s) = armd.child.try_wait().unwrap() {

@@ -413,8 +413,7 @@ exit "$rc""#;
     logger.wait_stderr("there is room on the disk again", Duration::from_secs(30));
     // Recording goes on.
     wait_csv_bytes(&inside, bytes_of(&inside, ".csv") + 50_000);
-    // SAFETY: signalling the logger this test started.
-    unsafe { libc::kill(pid as libc::pid_t, libc::SIGTERM) };
+    armd_tests::signal(pid, libc::SIGTERM);
     let (status, out, err) = logger.finish(Duration::from_secs(30));
     assert!(status.success(), "{status}: {err}");
     assert_eq!(

@@ -97,8 +97,7 @@ fn status(armd: &Armd) -> Value {
 }
 
 fn sigint(child: &Child) {
-    // SAFETY: sending a signal to our own child process.
-    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) };
+    armd_tests::signal(child.id(), libc::SIGINT);
 }
 
 #[test]
@@ -345,11 +344,9 @@ fn a_daemon_stall_leaves_the_buffered_trajectory_running() {
     wait_state(&conn, Duration::from_secs(20), "tracking for 2 s", |x| {
         x.t_ns > s.t_ns + 2_000_000_000
     });
-    let pid = armd.child.id() as libc::pid_t;
-    // SAFETY: signals to our own child process.
-    unsafe { libc::kill(pid, libc::SIGSTOP) };
+    armd.signal(libc::SIGSTOP);
     std::thread::sleep(Duration::from_millis(100));
-    unsafe { libc::kill(pid, libc::SIGCONT) };
+    armd.signal(libc::SIGCONT);
     let out = finish(child, Duration::from_secs(60));
     ok(&out);
     let report = json(&out);

@@ -90,8 +90,7 @@ fn run_into_closed_pipe(name: &str, args: &[&str], reader: Reader) -> (ExitStatu
     let out = match rx.recv_timeout(GUARD) {
         Ok(out) => out.expect("wait"),
         Err(_) => {
-            // SAFETY: a signal to our own child, which has not been reaped (it is hung).
-            unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) };
+            armd_tests::signal(pid, libc::SIGKILL);
             panic!("{name} {args:?} did not exit within {GUARD:?} after its reader closed");
         }
     };
@@ -202,13 +201,11 @@ fn arm_vdev_stops_as_on_sigterm_when_stdout_closes() {
     std::thread::spawn(move || {
         let _ = tx.send(child.wait_with_output());
     });
-    // SAFETY: a signal to our own child.
-    unsafe { libc::kill(pid as libc::pid_t, libc::SIGUSR1) };
+    armd_tests::signal(pid, libc::SIGUSR1);
     let out = rx
         .recv_timeout(GUARD)
         .unwrap_or_else(|_| {
-            // SAFETY: as above; the child is hung, not reaped.
-            unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) };
+            armd_tests::signal(pid, libc::SIGKILL);
             panic!("arm-vdev did not exit after its reader closed");
         })
         .unwrap();

@@ -768,8 +768,7 @@ fn armd_sigkilled_and_restarted_comes_up_clean_and_clients_reconnect() {
     ok(&armd.armctl("enable", &[]));
     assert_next_client_takes_control_and_streams(&armd);
 
-    // SAFETY: signalling our own child.
-    unsafe { libc::kill(logger.id() as libc::pid_t, libc::SIGINT) };
+    armd_tests::signal(logger.id(), libc::SIGINT);
     let out = finish(logger, T * 2, "arm-logger");
     ok(&out);
     let summary: serde_json::Value = serde_json::from_str(stdout(&out).trim()).unwrap();

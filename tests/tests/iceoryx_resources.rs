@@ -79,8 +79,7 @@ fn clients_and_daemon_leave_no_node_behind_in_iceoryx2s_directory() {
             nodes.display()
         );
     }
-    // SAFETY: a signal to our own child.
-    unsafe { libc::kill(armd.id() as libc::pid_t, libc::SIGTERM) };
+    armd_tests::signal(armd.id(), libc::SIGTERM);
     assert!(armd.wait().unwrap().success());
     assert_eq!(
         entries(&nodes),

@@ -192,8 +192,7 @@ fn a_stopped_remote_client_is_released_when_its_lease_runs_out_and_the_arm_holds
         .spawn()
         .unwrap();
     tracking_a_second(&conn, &mut child);
-    // SAFETY: a signal to our own child.
-    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGSTOP) };
+    armd_tests::signal(child.id(), libc::SIGSTOP);
     let stopped = Instant::now();
     // The buffer (2 s of look-ahead) runs out: the arm comes to rest along the path, holds.
     wait_state(&conn, Duration::from_secs(10), "hold", |s| {

@@ -161,8 +161,7 @@ impl Client {
 
     /// SIGINT, then the exit status and everything it printed.
     fn interrupt(mut self) -> (std::process::ExitStatus, String) {
-        // SAFETY: signalling our own child.
-        unsafe { libc::kill(self.child.id() as libc::pid_t, libc::SIGINT) };
+        armd_tests::signal(self.child.id(), libc::SIGINT);
         let status = self.child.wait().unwrap();
         (status, self.out.take().unwrap().join().unwrap())
     }

@@ -71,11 +71,6 @@ fn finish(mut child: Child, timeout: Duration) -> Output {
     child.wait_with_output().unwrap()
 }
 
-fn signal(child: &Child, sig: libc::c_int) {
-    // SAFETY: a signal to our own child process.
-    unsafe { libc::kill(child.id() as libc::pid_t, sig) };
-}
-
 fn report(out: &Output) -> Value {
     serde_json::from_slice(&out.stdout)
         .unwrap_or_else(|e| panic!("{e}: {}\n{}", stdout(out), stderr(out)))
@@ -116,9 +111,9 @@ fn a_client_stalled_for_less_than_its_lookahead_leaves_the_path_as_planned() {
     wait_state(&conn, Duration::from_secs(30), "on the circle", |x| {
         x.t_ns > s.t_ns + 8_000_000_000
     });
-    signal(&child, libc::SIGSTOP);
+    armd_tests::signal(child.id(), libc::SIGSTOP);
     std::thread::sleep(Duration::from_millis(500));
-    signal(&child, libc::SIGCONT);
+    armd_tests::signal(child.id(), libc::SIGCONT);
     let out = finish(child, Duration::from_secs(60));
     let states = rec.finish();
     assert!(out.status.success(), "{}\n{}", stdout(&out), stderr(&out));
@@ -175,7 +170,7 @@ fn a_stall_longer_than_the_lookahead_stops_the_arm_smoothly_and_reports_the_unde
     wait_state(&conn, Duration::from_secs(20), "moving", |x| {
         x.t_ns > s.t_ns + 3_000_000_000
     });
-    signal(&child, libc::SIGSTOP);
+    armd_tests::signal(child.id(), libc::SIGSTOP);
     // Stopped until the daemon reports that the buffer ran dry, however long that takes.
     let deadline = Instant::now() + Duration::from_secs(20);
     let mut underrun = None;
@@ -188,7 +183,7 @@ fn a_stall_longer_than_the_lookahead_stops_the_arm_smoothly_and_reports_the_unde
     let held = wait_state(&conn, Duration::from_secs(10), "hold after the stop", |x| {
         x.mode == Mode::Hold.code()
     });
-    signal(&child, libc::SIGCONT);
+    armd_tests::signal(child.id(), libc::SIGCONT);
     let out = finish(child, Duration::from_secs(30));
     let states = rec.finish();
     let underrun = underrun.expect("an underrun event");

@@ -12,6 +12,7 @@
 
 mod cli;
 mod csv;
+mod disk_full;
 mod format;
 mod inspect;
 mod mcap_out;

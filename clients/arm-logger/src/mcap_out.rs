@@ -278,7 +278,7 @@ impl McapWriter {
         file.set_len(complete)?;
         let end = end_without_summary();
         let ended = file.write_all_at(&end, complete).or_else(|e| {
-            if !crate::output::is_disk_full(&e) {
+            if !crate::disk_full::is_disk_full(&e) {
                 return Err(e);
             }
             reserve.release();

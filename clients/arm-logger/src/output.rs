@@ -8,6 +8,7 @@
 
 use crate::cli::Format;
 use crate::csv::CsvWriter;
+use crate::disk_full::{self, DiskFull};
 use crate::mcap_out::{self, Info, McapWriter};
 use crate::retention::{Limits, Retention};
 use anyhow::Context;
@@ -96,15 +97,6 @@ fn run(out: &mut Output, rx: &Receiver<ToWriter>) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// A full disk (or quota): the recording goes on without files until space returns.
-pub(crate) fn is_disk_full(e: &io::Error) -> bool {
-    matches!(e.raw_os_error(), Some(libc::ENOSPC | libc::EDQUOT))
-        || matches!(
-            e.kind(),
-            io::ErrorKind::StorageFull | io::ErrorKind::QuotaExceeded
-        )
-}
-
 struct Part {
     csv: Option<CsvWriter>,
     mcap: Option<McapWriter>,
@@ -123,13 +115,6 @@ impl Part {
     }
 }
 
-/// The disk was found full at `since`; nothing is written until a retry succeeds.
-struct DiskFull {
-    since: Instant,
-    next_try: Instant,
-    unwritten: u64,
-}
-
 pub struct Output {
     cfg: Config,
     segment: u32,
@@ -140,7 +125,7 @@ pub struct Output {
     last_chunk: Instant,
     retention: Retention,
     last_retention: Instant,
-    full: Option<DiskFull>,
+    full: DiskFull,
     report: Report,
 }
 
@@ -156,7 +141,7 @@ impl Output {
             last_chunk: Instant::now(),
             retention,
             last_retention: Instant::now(),
-            full: None,
+            full: DiskFull::default(),
             report: Report::default(),
         }
     }
@@ -176,28 +161,17 @@ impl Output {
         if self.cfg.limits.keep.is_some() && self.last_retention.elapsed() >= RETRY {
             self.apply_retention();
         }
-        if let Some(full) = &mut self.full {
-            if Instant::now() < full.next_try {
-                full.unwritten += batch.len() as u64;
-                self.report.unwritten += batch.len() as u64;
-                return Ok(());
-            }
+        if self.full.skips(batch.len() as u64) {
+            self.report.unwritten += batch.len() as u64;
+            return Ok(());
         }
         let start = self.report.rows;
         match self.try_batch(batch) {
             Ok(()) => {
-                if let Some(full) = self.full.take() {
-                    eprintln!(
-                        "arm-logger: there is room on the disk again after {:.1} s: {} samples \
-                         could not be written; recording goes on in part {}",
-                        full.since.elapsed().as_secs_f64(),
-                        full.unwritten,
-                        self.part_no
-                    );
-                }
+                self.full.written(self.part_no);
                 Ok(())
             }
-            Err(e) if is_disk_full(&e) => {
+            Err(e) if disk_full::is_disk_full(&e) => {
                 let reached = self.report.rows - start;
                 self.disk_full(batch.len() as u64 - reached, &e);
                 Ok(())
@@ -262,24 +236,8 @@ impl Output {
         self.abandon_part();
         let lost = before - self.report.rows + not_reached;
         self.report.unwritten += lost;
-        let next_try = Instant::now() + RETRY;
-        match &mut self.full {
-            Some(full) => {
-                full.unwritten += lost;
-                full.next_try = next_try;
-            }
-            None => {
-                self.report.disk_full += 1;
-                eprintln!(
-                    "arm-logger: the disk is full ({e}): samples are counted, not written, \
-                     until there is room again; every file closed so far is intact"
-                );
-                self.full = Some(DiskFull {
-                    since: Instant::now(),
-                    next_try,
-                    unwritten: lost,
-                });
-            }
+        if self.full.found(lost, e, RETRY) {
+            self.report.disk_full += 1;
         }
         self.apply_retention();
     }
@@ -337,7 +295,7 @@ impl Output {
     /// Closes the current part's files, if any.
     pub fn close_part(&mut self) -> anyhow::Result<()> {
         match self.close_part_io() {
-            Err(e) if is_disk_full(&e) => {
+            Err(e) if disk_full::is_disk_full(&e) => {
                 self.disk_full(0, &e);
                 Ok(())
             }

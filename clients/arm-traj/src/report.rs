@@ -128,19 +128,7 @@ fn tracking_json(m: &TrackingMetrics) -> Value {
 pub fn json(plan: &Plan, run: &Run, predicted: Option<&Prediction>) -> Value {
     let m = run.path.metrics();
     let lead = (run.lead.samples > 0).then(|| tracking_json(&run.lead.metrics()));
-    let step: Vec<Value> = run
-        .step_table()
-        .iter()
-        .map(|m| {
-            json!({
-                "joint": m.joint,
-                "rise_time_s": m.rise_time_s,
-                "overshoot_pct": m.overshoot_pct,
-                "steady_state_error_pct": m.steady_state_error_pct,
-                "settling_time_s": m.settling_time_s,
-            })
-        })
-        .collect();
+    let step = run.step_table();
     let mut v = json!({
         "trajectory": plan.name,
         "completed": !run.interrupted && run.failure.is_none(),
@@ -163,7 +151,7 @@ pub fn json(plan: &Plan, run: &Run, predicted: Option<&Prediction>) -> Value {
         "predicted": predicted.map(|p| tracking_json(&p.path)),
     });
     if !step.is_empty() {
-        v["step"] = Value::Array(step);
+        v["step"] = json!(step);
     }
     if let Some(d) = &plan.excitation {
         v["condition_number"] = json!(d.condition);

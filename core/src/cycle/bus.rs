@@ -5,6 +5,15 @@
 
 use armd_ipc_types::{Command, Diagnostics, Event, Reply, Setpoint, State, TrajectoryPoint};
 
+/// Setpoints a bus holds unread. A servo client sends one per cycle, so this is 16 cycles
+/// of slack; a cycle that finds it full counts in `Diagnostics.setpoint_queue_full`. The
+/// daemon's subscriber and [`super::MemoryBus`] both hold this many, so that what a real
+/// client could lose (a full queue's oldest setpoints) is lost offline too.
+pub const SETPOINT_QUEUE: usize = 16;
+/// Trajectory points taken per cycle at most, so that a burst costs the cycle a bounded
+/// time (about 0.1 ms); the rest wait for the next cycle.
+pub const POINTS_PER_CYCLE: usize = 256;
+
 /// One wake-up of the loop's ticker: when it was due, when it came, and how many deadlines
 /// passed without a cycle.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -5,14 +5,9 @@
 //! (a full queue's oldest setpoints) is lost here too. Recording allocates: the proof that
 //! the cycle allocates nothing runs it over the daemon's iceoryx2 services.
 
-use super::bus::Bus;
+use super::bus::{Bus, POINTS_PER_CYCLE, SETPOINT_QUEUE};
 use armd_ipc_types::{Command, Diagnostics, Event, Reply, Setpoint, State, TrajectoryPoint};
 use std::collections::VecDeque;
-
-/// Setpoints held unread at most, as the daemon's subscriber does.
-pub const SETPOINT_QUEUE: usize = 16;
-/// Trajectory points taken per cycle at most, as the daemon does.
-pub const POINTS_PER_CYCLE: usize = 256;
 
 /// Inputs waiting for the next cycle and everything the cycles published.
 #[derive(Debug, Default)]

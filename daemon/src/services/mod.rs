@@ -2,7 +2,7 @@
 //! real-time safe with iceoryx2 0.9.3 (no heap allocation in loan/send/receive, see
 //! docs/ipc.md), and never wait for a client: slow subscribers lose their oldest samples.
 
-use armd_core::cycle::Bus;
+use armd_core::cycle::bus::{Bus, POINTS_PER_CYCLE, SETPOINT_QUEUE};
 use armd_ipc_types::{
     service, Command, Diagnostics, Event, Limits, Reply, Setpoint, State, TrajectoryPoint,
 };
@@ -31,13 +31,6 @@ pub const STATE_BUFFER: usize = 256;
 /// Trajectory points the daemon's subscriber holds unread: a client may have this many in
 /// flight (sent, not yet seen in `State.traj_seq`) without losing any.
 pub const TRAJECTORY_QUEUE: usize = 1024;
-/// Trajectory points taken from the queue per cycle at most, so that a burst costs the
-/// cycle a bounded time (about 0.1 ms); the rest wait for the next cycle.
-pub const POINTS_PER_CYCLE: usize = 256;
-/// Setpoints the daemon's subscriber holds unread. A servo client sends one per cycle, so
-/// this is 16 cycles of slack; a cycle that finds it full counts in
-/// `Diagnostics.setpoint_queue_full`.
-pub const SETPOINT_QUEUE: usize = 16;
 /// Nodes that may open one service (each client process has one).
 pub const MAX_NODES: usize = 128;
 

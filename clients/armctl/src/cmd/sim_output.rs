@@ -97,19 +97,7 @@ fn print_metrics(
     if args.traj == TrajKind::Step {
         let table = step_table(args, q0, samples);
         if args.json {
-            let joints: Vec<_> = table
-                .iter()
-                .map(|m| {
-                    json!({
-                        "joint": m.joint,
-                        "rise_time_s": m.rise_time_s,
-                        "overshoot_pct": m.overshoot_pct,
-                        "steady_state_error_pct": m.steady_state_error_pct,
-                        "settling_time_s": m.settling_time_s,
-                    })
-                })
-                .collect();
-            outln!("{}", json!({ "joints": joints }))?;
+            outln!("{}", json!({ "joints": table }))?;
         } else {
             print_step_table(args, &table)?;
         }

@@ -115,15 +115,10 @@ fn measure(conn: &dyn Link, args: &StepArgs, gains: &Gains) -> anyhow::Result<()
     let y0 = before.q_des[j];
     let m = step_metrics(j + 1, &t, &y, y0, y0 + args.size);
     if args.json {
-        outln!(
-            "{}",
-            json!({
-                "joint": args.joint, "size_rad": args.size,
-                "kp": gains.kp[j], "kd": gains.kd[j], "ki": gains.ki[j],
-                "rise_time_s": m.rise_time_s, "overshoot_pct": m.overshoot_pct,
-                "steady_state_error_pct": m.steady_state_error_pct, "settling_time_s": m.settling_time_s,
-            })
-        )?;
+        let mut v = json!(m);
+        v["size_rad"] = json!(args.size);
+        (v["kp"], v["kd"], v["ki"]) = (json!(gains.kp[j]), json!(gains.kd[j]), json!(gains.ki[j]));
+        outln!("{v}")?;
         return Ok(());
     }
     let cell =

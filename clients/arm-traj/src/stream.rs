@@ -5,16 +5,14 @@ use crate::report::Run;
 use crate::{input_error, CLIENT_NAME};
 use anyhow::{anyhow, bail, Context};
 use armd_client::{
-    check, command, fault_names, mode_text, release_control, take_control, Connection, EventFeed,
-    Link, PointSink, StateFeed,
+    check, command, fault_names, mode_text, Connection, EventFeed, Link, PointSink, StateFeed,
 };
 use armd_config::Config;
 use armd_core::model::Kinematics;
 use armd_core::traj::Setpoint;
 use armd_core::Joints;
 use armd_ipc_types::{
-    flag, point_flag, text_str, CommandCode, EventKind, Mode, PointRejection, Reply, ReplyStatus,
-    State, TrajectoryPoint,
+    flag, point_flag, CommandCode, EventKind, Mode, PointRejection, Reply, State, TrajectoryPoint,
 };
 use armd_plan::Plan;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -144,23 +142,15 @@ fn request(conn: &dyn Link, code: CommandCode, timeout: Duration) -> anyhow::Res
 /// Takes control; a refusal names the holder (exit 2). Returns the token and the cycle that
 /// granted it.
 pub fn take(conn: &dyn Link, timeout: Duration) -> anyhow::Result<(u64, u64)> {
-    let reply = conn.request(take_control(), timeout)?;
-    if reply.status == ReplyStatus::ControlHeld.code() {
-        return Err(input_error(format!(
-            "control is held by {} (pid {}): wait for it to finish, or stop it",
-            text_str(&reply.holder_name),
-            reply.holder_pid
-        )));
-    }
-    check(&reply).map_err(|r| input_error(format!("take-control refused: {r}")))?;
-    Ok((reply.token, reply.seq))
+    armd_client::control::take(conn, timeout).map_err(|e| match e.is_refusal() {
+        true => input_error(e),
+        false => e.into(),
+    })
 }
 
 /// Gives control up; the daemon then holds the last setpoint's pose.
 pub fn release(conn: &dyn Link, token: u64, timeout: Duration) -> anyhow::Result<()> {
-    let reply = conn.request(release_control(token), timeout)?;
-    check(&reply).map_err(|r| anyhow!("release-control refused: {r}"))?;
-    Ok(())
+    Ok(armd_client::control::release(conn, token, timeout)?)
 }
 
 /// Everything the sending loop needs.

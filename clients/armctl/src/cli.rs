@@ -275,6 +275,15 @@ pub struct ReportArgs {
     /// --out` (default: the shipped defaults); its gains are the tracking experiments'.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
+    /// Also run the experiments through the running daemon (`--prefix`), its soft limits
+    /// and e-stop in force, and set its rows beside the model's (docs/report.md).
+    #[arg(long)]
+    pub live: bool,
+    /// With --live: do not ask before each motion (without it, stdin must be a terminal).
+    #[arg(long, requires = "live")]
+    pub yes: bool,
+    #[arg(skip)]
+    pub daemon: DaemonArgs,
 }
 
 #[derive(Debug, clap::Args)]
@@ -459,8 +468,7 @@ impl Command {
                 | Command::Completions { .. }
                 | Command::Man
                 | Command::Identify(_)
-                | Command::Report(_)
-        )
+        ) || matches!(self, Command::Report(a) if !a.live)
     }
 
     /// The daemon this subcommand talks to; `None` for the offline ones.
@@ -478,6 +486,7 @@ impl Command {
             Command::Watch(a) => Some(&mut a.daemon),
             Command::Step(a) => Some(&mut a.daemon),
             Command::Demo(a) => Some(&mut a.daemon),
+            Command::Report(a) if a.live => Some(&mut a.daemon),
             _ => None,
         }
     }
@@ -605,7 +614,7 @@ impl ExciteFlags {
     }
 }
 
-#[derive(Debug, clap::Args)]
+#[derive(Debug, Clone, clap::Args)]
 #[command(allow_negative_numbers = true)]
 pub struct SimArgs {
     /// Configuration file (TOML); the shipped defaults when absent.

@@ -14,6 +14,7 @@ mod access;
 pub mod args;
 pub mod clock;
 mod commands;
+pub mod control;
 pub mod exit;
 mod link;
 pub mod out;

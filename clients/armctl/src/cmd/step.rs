@@ -23,7 +23,7 @@ fn request(
 }
 
 /// Waits until the daemon is back in hold (a move finished), or fails after `limit`.
-fn wait_for_hold(conn: &dyn Link, limit: Duration) -> anyhow::Result<()> {
+pub(super) fn wait_for_hold(conn: &dyn Link, limit: Duration) -> anyhow::Result<()> {
     let states = conn.states(1)?;
     let deadline = Instant::now() + limit;
     while Instant::now() < deadline {

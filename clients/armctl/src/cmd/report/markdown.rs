@@ -2,6 +2,7 @@
 //! for the step rows the report's measured values beside the model's and what differs.
 
 use super::experiments::{Kind, TableRow, TABLE_2_1};
+use super::live::LiveRow;
 use super::{sim_output, Outcome};
 use armd_core::metrics::StepMetrics;
 use std::fmt::Write;
@@ -30,6 +31,17 @@ pub(super) fn render(outcomes: &[Outcome]) -> String {
             end[1],
             end[2]
         );
+        if let Some(LiveRow::Ran(live)) = &o.live {
+            let end = live.last().map_or(o.q0, |s| s.q);
+            let _ = writeln!(
+                w,
+                "Live, after {:.0} s: θ = ({:.4}, {:.4}, {:.4}) rad.\n",
+                live.last().map_or(0.0, |s| s.t_s),
+                end[0],
+                end[1],
+                end[2]
+            );
+        }
     }
     steps(w, &of(|k| matches!(k, Kind::Step(_))).collect::<Vec<_>>());
     section(
@@ -72,6 +84,7 @@ fn intro(w: &mut String, outcomes: &[Outcome]) {
          row per control period (1 kHz), the first at t = 0 at the start pose `--q0`.\n",
         env!("CARGO_PKG_VERSION")
     );
+    live_intro(w, outcomes);
     let _ = writeln!(w, "## Safety settings changed\n");
     let raised: Vec<&Outcome> = outcomes.iter().filter(|o| o.raised.is_some()).collect();
     if raised.is_empty() {
@@ -105,6 +118,30 @@ fn intro(w: &mut String, outcomes: &[Outcome]) {
     }
 }
 
+/// With `--live`: what ran on the daemon, and each experiment skipped and why.
+fn live_intro(w: &mut String, outcomes: &[Outcome]) {
+    if outcomes.iter().all(|o| o.live.is_none()) {
+        return;
+    }
+    let _ = writeln!(
+        w,
+        "## Live runs\n\n\
+         `armctl report --live` also ran the experiments through the running daemon, \
+         its soft limits and e-stop in force, recording its state stream: each such \
+         experiment has a second figure and CSV, `NAME-live.png` and `NAME-live.csv` (the \
+         same columns, the first row at the experiment's start), and the step rows a live \
+         column. The arm reached each start pose by a move, and the daemon took the three \
+         joints' steps in consecutive cycles (offline: in one). The daemon's controller and \
+         gains were restored at the end.\n"
+    );
+    for o in outcomes {
+        if let Some(LiveRow::Skipped(why)) = &o.live {
+            let _ = writeln!(w, "- {}: not run live: {why}.", o.exp.title);
+        }
+    }
+    let _ = writeln!(w);
+}
+
 fn list(v: &[f64; 3], digits: usize) -> String {
     format!("[{:.digits$}, {:.digits$}, {:.digits$}]", v[0], v[1], v[2])
 }
@@ -127,6 +164,20 @@ fn experiment(w: &mut String, o: &Outcome) {
         let _ = writeln!(w, "![{} (desired θ̇)]({fig})\n", o.exp.title);
     }
     let _ = writeln!(w, "Data: [`{name}.csv`]({name}.csv).\n");
+    match &o.live {
+        Some(LiveRow::Ran(_)) => {
+            let _ = writeln!(
+                w,
+                "Live, through the running daemon:\n\n![{} (live)]({name}-live.png)\n\n\
+                 Data: [`{name}-live.csv`]({name}-live.csv).\n",
+                o.exp.title
+            );
+        }
+        Some(LiveRow::Skipped(why)) => {
+            let _ = writeln!(w, "Live: not run: {why}.\n");
+        }
+        None => {}
+    }
 }
 
 fn tracking(w: &mut String, o: &Outcome) {
@@ -163,13 +214,7 @@ fn steps(w: &mut String, rows: &[&Outcome]) {
     for (o, m) in rows.iter().zip(&tables) {
         let Kind::Step(i) = o.exp.kind else { continue };
         let r = &TABLE_2_1[i];
-        let cells = |f: fn(&StepMetrics) -> Option<f64>, scale: f64, digits: usize| {
-            let v: Vec<String> = m
-                .iter()
-                .map(|s| f(s).map_or("-".into(), |v| format!("{:.digits$}", v * scale)))
-                .collect();
-            v.join(" / ")
-        };
+        let cells = |f, scale, digits| cells(m, f, scale, digits);
         let _ = writeln!(
             w,
             "| {} | {} | {} | {} | {:.0} | {} | {:.2} | {} | {:.2} | {} |",
@@ -186,6 +231,7 @@ fn steps(w: &mut String, rows: &[&Outcome]) {
         );
     }
     let _ = writeln!(w);
+    live_steps(w, rows, &tables);
     for (o, m) in rows.iter().zip(&tables) {
         let Kind::Step(i) = o.exp.kind else { continue };
         experiment(w, o);
@@ -202,6 +248,61 @@ fn steps(w: &mut String, rows: &[&Outcome]) {
             );
         }
     }
+}
+
+/// One metric of every joint, "θ1 / θ2 / θ3".
+fn cells(
+    m: &[StepMetrics],
+    f: fn(&StepMetrics) -> Option<f64>,
+    scale: f64,
+    digits: usize,
+) -> String {
+    let v: Vec<String> = m
+        .iter()
+        .map(|s| f(s).map_or("-".into(), |v| format!("{:.digits$}", v * scale)))
+        .collect();
+    v.join(" / ")
+}
+
+/// With `--live`: the daemon's step metrics beside the model's, or why a row did not run.
+fn live_steps(w: &mut String, rows: &[&Outcome], model: &[Vec<StepMetrics>]) {
+    if rows.iter().all(|o| o.live.is_none()) {
+        return;
+    }
+    let _ = writeln!(
+        w,
+        "Live, through the running daemon, beside the model (per joint θ1 / θ2 / θ3):\n\n\
+         | row | rise (ms) model | rise (ms) live | overshoot (%) model | overshoot (%) live \
+         | steady-state error (%) model | steady-state error (%) live |\n\
+         |---:|---:|---:|---:|---:|---:|---:|"
+    );
+    for (o, m) in rows.iter().zip(model) {
+        let Kind::Step(i) = o.exp.kind else { continue };
+        let live = match &o.live {
+            Some(LiveRow::Ran(samples)) => sim_output::step_table(&o.args, o.q0, samples),
+            Some(LiveRow::Skipped(_)) => {
+                let _ = writeln!(w, "| {} | skipped (see Live runs) ||||||", i + 1);
+                continue;
+            }
+            None => continue,
+        };
+        let mut line = format!("| {} ", i + 1);
+        let metrics: [(fn(&StepMetrics) -> Option<f64>, f64, usize); 3] = [
+            (|s| s.rise_time_s, 1e3, 1),
+            (|s| s.overshoot_pct, 1.0, 2),
+            (|s| s.steady_state_error_pct, 1.0, 2),
+        ];
+        for (f, scale, digits) in metrics {
+            let _ = write!(
+                line,
+                "| {} | {} ",
+                cells(m, f, scale, digits),
+                cells(&live, f, scale, digits)
+            );
+        }
+        let _ = writeln!(w, "{line}|");
+    }
+    let _ = writeln!(w);
 }
 
 /// The model's range of a metric over the joints that have it.

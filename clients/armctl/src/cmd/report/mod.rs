@@ -5,6 +5,7 @@
 //! reproduces it exactly.
 
 mod experiments;
+mod live;
 mod markdown;
 
 use super::{input_error, sim, sim_output};
@@ -32,6 +33,8 @@ struct Outcome {
     raised: Option<Raised>,
     /// Figures beyond `armctl sim --plot`'s (the cubic's desired θ̇).
     extra_figures: Vec<String>,
+    /// With `--live`: the same experiment on the running daemon.
+    live: Option<live::LiveRow>,
 }
 
 /// A speed limit raised for one experiment, and why.
@@ -51,11 +54,26 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<()> {
     let report = dir.join("report.md");
     // A bad --config is refused before anything is created.
     let base = base_config(args.config.as_deref())?;
+    if args.live {
+        live::refuse_unattended(args.yes)?;
+    }
     prepare(&dir, &report)?;
+    // Control is taken before anything moves, and given back when the session drops.
+    let session = match args.live {
+        true => Some(live::Session::open(&args.daemon, args.yes)?),
+        false => None,
+    };
     let mut outcomes = Vec::new();
     for exp in experiments::all(base.as_deref())? {
         outln!("{} …", exp.title)?;
-        let outcome = run_one(&dir, exp)?;
+        let mut outcome = run_one(&dir, exp)?;
+        if let Some(s) = &session {
+            let row = s.run(&dir, &outcome)?;
+            if let live::LiveRow::Skipped(why) = &row {
+                outln!("  live: skipped: {why}")?;
+            }
+            outcome.live = Some(row);
+        }
         if let Some(r) = &outcome.raised {
             outln!(
                 "  on the configured limits, {}; limits.qd_max_rad_s raised from {:?} to {:?} rad/s for this row ({}), as report.md states",
@@ -157,7 +175,19 @@ fn run_one(dir: &Path, mut exp: Experiment) -> anyhow::Result<Outcome> {
         samples,
         raised,
         extra_figures,
+        live: None,
     })
+}
+
+/// The live run's CSV and figure, `NAME-live.csv` and `.png`, by `armctl sim`'s code.
+fn write_live(dir: &Path, o: &Outcome, samples: &[Sample]) -> anyhow::Result<()> {
+    let mut args = o.args.clone();
+    args.out = Some(dir.join(format!("{}-live.csv", o.exp.name)));
+    args.plot = Some(dir.join(format!("{}-live.png", o.exp.name)));
+    args.metrics = false;
+    args.json = false;
+    sim_output::emit(&args, &o.kin, o.q0, samples)
+        .with_context(|| format!("{} (live): cannot write its CSV or figure", o.exp.title))
 }
 
 type Simulated = (SimArgs, Joints, Kinematics, Result<Vec<Sample>, SimError>);

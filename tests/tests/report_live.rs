@@ -1,0 +1,157 @@
+//! `armctl report --live` against a real armd on the simulated plant: the step rows it runs
+//! through the daemon match the offline (model) rows within stated tolerances, the rows that
+//! need raised limits are skipped, the daemon's controller and gains are as before, and it
+//! refuses, with nothing moved, where another client holds control or where it could not ask.
+
+use armd_client::{check, command, take_control, Connection};
+use armd_core::metrics::{step_metrics, StepMetrics};
+use armd_ipc_types::{CommandCode as C, Reply, State};
+use armd_tests::daemon::Armd;
+use armd_tests::{bin, col, read_csv, scratch_dir, stderr};
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+use std::time::Duration;
+
+const T: Duration = Duration::from_secs(3);
+/// The report's step (experiments.rs) from (0, 0, 0).
+const STEP_RAD: f64 = 0.5;
+
+fn report(armd: &Armd, dir: &Path, extra: &[&str]) -> Output {
+    Command::new(bin("armctl"))
+        .args(["report", "--live", "--prefix", &armd.prefix, "--out"])
+        .arg(dir)
+        .args(extra)
+        .stdin(Stdio::null())
+        .output()
+        .expect("spawn armctl")
+}
+
+fn status(conn: &Connection) -> Reply {
+    check(&conn.request(command(C::GetStatus), T).expect("status"))
+        .expect("status ok")
+        .to_owned()
+}
+
+fn state(conn: &Connection) -> State {
+    let sub = conn.state_subscriber_with_buffer(1).unwrap();
+    sub.next(T).expect("a state")
+}
+
+/// Per joint: a CSV's step metrics, as `armctl sim --metrics` measures them.
+fn metrics(file: &Path) -> Vec<StepMetrics> {
+    let (h, rows) = read_csv(&std::fs::read_to_string(file).expect("a CSV"));
+    let t: Vec<f64> = rows.iter().map(|r| r[col(&h, "t")]).collect();
+    (0..3)
+        .map(|j| {
+            let y: Vec<f64> = rows
+                .iter()
+                .map(|r| r[col(&h, &format!("q{}", j + 1))])
+                .collect();
+            step_metrics(j + 1, &t, &y, 0.0, STEP_RAD)
+        })
+        .collect()
+}
+
+/// Live against model, one metric of one joint, within `tol` (absolute).
+fn near(row: usize, what: &str, live: Option<f64>, model: Option<f64>, tol: f64) {
+    match (live, model) {
+        (Some(l), Some(m)) => assert!(
+            (l - m).abs() <= tol,
+            "row {row} {what}: live {l} against model {m}, more than {tol} apart"
+        ),
+        (l, m) => assert_eq!(l.is_some(), m.is_some(), "row {row} {what}: {l:?} vs {m:?}"),
+    }
+}
+
+#[test]
+fn live_yes_gives_the_model_s_step_rows_skips_raised_ones_and_restores_the_daemon() {
+    let armd = Armd::start("report_live", &[]);
+    let conn = Connection::connect(&armd.prefix, "t-observer").unwrap();
+    let before = status(&conn);
+    let dir = scratch_dir("report_live").join("out");
+    let out = report(&armd, &dir, &["--yes"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let after = status(&conn);
+    assert_eq!(
+        (after.controller, after.gains, after.holder_pid),
+        (before.controller, before.gains, 0),
+        "the controller and gains are restored and control released"
+    );
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    // Rows 1 and 2 need joint 1 above the shipped 14 rad/s: skipped, said why.
+    for (n, kp) in [(1, 30), (2, 60)] {
+        assert!(!dir.join(format!("step-row{n}-live.csv")).exists());
+        let line = format!("- Table 2.1 row {n}: Kp {kp}, Kd 0, Ki 0: not run live:");
+        assert!(md.contains(&line), "{line} missing:\n{md}");
+    }
+    assert!(md.contains("never raises a safety setting"), "{md}");
+    for n in 3..=7 {
+        let live = metrics(&dir.join(format!("step-row{n}-live.csv")));
+        let model = metrics(&dir.join(format!("step-row{n}.csv")));
+        for (l, m) in live.iter().zip(&model) {
+            // Rise: the three joints' steps reach the daemon in consecutive cycles (up to a
+            // few ms apart) where the model takes them in one; the rise is measured between
+            // 10 % and 90 %, so that offset mostly cancels: 10 ms.
+            near(n, "rise (s)", l.rise_time_s, m.rise_time_s, 0.010);
+            // The live arm starts where the move left it, sagging by the hold's steady-state
+            // error, not exactly at (0, 0, 0) as the model does: 3 points of overshoot and
+            // 1 point of steady-state error (of the 0.5 rad step).
+            near(n, "overshoot (%)", l.overshoot_pct, m.overshoot_pct, 3.0);
+            near(
+                n,
+                "steady-state error (%)",
+                l.steady_state_error_pct,
+                m.steady_state_error_pct,
+                1.0,
+            );
+        }
+    }
+    assert!(md.contains("rise (ms) live"), "{md}");
+}
+
+/// Nothing changed: the mode, controller, gains, holder and the commanded pose.
+fn unchanged(conn: &Connection, before: &Reply, pose: &State) {
+    let now = status(conn);
+    assert_eq!(
+        (now.mode, now.controller, now.gains, now.holder_pid),
+        (
+            before.mode,
+            before.controller,
+            before.gains,
+            before.holder_pid
+        )
+    );
+    assert_eq!(state(conn).q_des, pose.q_des, "the arm's setpoint moved");
+}
+
+#[test]
+fn live_refuses_while_another_client_holds_control_and_nothing_moves() {
+    let armd = Armd::start("report_live_held", &[]);
+    let holder = Connection::connect(&armd.prefix, "t-holder").unwrap();
+    check(&holder.request(command(C::Enable), T).unwrap()).unwrap();
+    check(&holder.request(take_control(), T).unwrap()).unwrap();
+    let (before, pose) = (status(&holder), state(&holder));
+    let dir = scratch_dir("report_live_held").join("out");
+    let out = report(&armd, &dir, &["--yes"]);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    let named = format!("control is held by t-holder (pid {})", std::process::id());
+    assert!(err.contains(&named), "the refusal names the holder: {err}");
+    assert!(!dir.join("report.md").exists());
+    unchanged(&holder, &before, &pose);
+}
+
+#[test]
+fn live_without_yes_on_a_non_terminal_stdin_refuses_before_anything_moves() {
+    let armd = Armd::start("report_live_ask", &[]);
+    let conn = Connection::connect(&armd.prefix, "t-observer").unwrap();
+    check(&conn.request(command(C::Enable), T).unwrap()).unwrap();
+    let (before, pose) = (status(&conn), state(&conn));
+    let dir = scratch_dir("report_live_ask").join("out");
+    let out = report(&armd, &dir, &[]);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("stdin is not a terminal: pass --yes"), "{err}");
+    assert!(!dir.exists(), "nothing is written either");
+    unchanged(&conn, &before, &pose);
+}

@@ -89,8 +89,9 @@ impl Session {
     fn skip(&self, o: &Outcome) -> Option<String> {
         if matches!(o.exp.kind, Kind::Cubic | Kind::Path) {
             return Some(
-                "not run live: streaming the tracking experiments through the report is not \
-                 implemented yet (run them with arm-traj)"
+                "streaming the tracking experiments from the report is not implemented yet \
+                 (arm-traj streams the same trajectories: `arm-traj cubic`, `circle`, \
+                 `infinity`)"
                     .into(),
             );
         }

@@ -250,13 +250,11 @@ fn steps(w: &mut String, rows: &[&Outcome]) {
     }
 }
 
+/// One of a joint's step metrics.
+type Metric = fn(&StepMetrics) -> Option<f64>;
+
 /// One metric of every joint, "θ1 / θ2 / θ3".
-fn cells(
-    m: &[StepMetrics],
-    f: fn(&StepMetrics) -> Option<f64>,
-    scale: f64,
-    digits: usize,
-) -> String {
+fn cells(m: &[StepMetrics], f: Metric, scale: f64, digits: usize) -> String {
     let v: Vec<String> = m
         .iter()
         .map(|s| f(s).map_or("-".into(), |v| format!("{:.digits$}", v * scale)))
@@ -287,7 +285,7 @@ fn live_steps(w: &mut String, rows: &[&Outcome], model: &[Vec<StepMetrics>]) {
             None => continue,
         };
         let mut line = format!("| {} ", i + 1);
-        let metrics: [(fn(&StepMetrics) -> Option<f64>, f64, usize); 3] = [
+        let metrics: [(Metric, f64, usize); 3] = [
             (|s| s.rise_time_s, 1e3, 1),
             (|s| s.overshoot_pct, 1.0, 2),
             (|s| s.steady_state_error_pct, 1.0, 2),

@@ -16,12 +16,18 @@ const T: Duration = Duration::from_secs(3);
 /// The report's step (experiments.rs) from (0, 0, 0).
 const STEP_RAD: f64 = 0.5;
 
-fn report(armd: &Armd, dir: &Path, extra: &[&str]) -> Output {
-    Command::new(bin("armctl"))
-        .args(["report", "--live", "--prefix", &armd.prefix, "--out"])
+/// `armctl report --live` on `armd`'s prefix into `dir`, stdin not a terminal.
+fn report_command(armd: &Armd, dir: &Path, extra: &[&str]) -> Command {
+    let mut cmd = Command::new(bin("armctl"));
+    cmd.args(["report", "--live", "--prefix", &armd.prefix, "--out"])
         .arg(dir)
         .args(extra)
-        .stdin(Stdio::null())
+        .stdin(Stdio::null());
+    cmd
+}
+
+fn report(armd: &Armd, dir: &Path, extra: &[&str]) -> Output {
+    report_command(armd, dir, extra)
         .output()
         .expect("spawn armctl")
 }
@@ -154,4 +160,36 @@ fn live_without_yes_on_a_non_terminal_stdin_refuses_before_anything_moves() {
     assert!(err.contains("stdin is not a terminal: pass --yes"), "{err}");
     assert!(!dir.exists(), "nothing is written either");
     unchanged(&conn, &before, &pose);
+}
+
+#[test]
+fn ctrl_c_during_a_live_row_gives_back_the_controller_the_gains_and_control() {
+    let armd = Armd::start("report_live_int", &[]);
+    let conn = Connection::connect(&armd.prefix, "t-observer").unwrap();
+    let before = status(&conn);
+    let dir = scratch_dir("report_live_int").join("out");
+    let child = report_command(&armd, &dir, &["--yes"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn armctl");
+    // Row 3 runs pd with Kd 1: the report has changed the daemon's controller and gains.
+    let deadline = std::time::Instant::now() + Duration::from_secs(120);
+    let pd = armd_ipc_types::ControllerCode::Pd.code();
+    while status(&conn).controller != pd {
+        assert!(std::time::Instant::now() < deadline, "row 3 never started");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // SAFETY: signalling the child this test spawned.
+    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) };
+    let out = child.wait_with_output().expect("armctl ends");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains("interrupted"), "{err}");
+    let after = status(&conn);
+    assert_eq!(
+        (after.controller, after.gains, after.holder_pid),
+        (before.controller, before.gains, 0),
+        "restored and released on Ctrl-C: {err}"
+    );
 }

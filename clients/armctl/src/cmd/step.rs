@@ -23,11 +23,16 @@ fn request(
 }
 
 /// Waits until the daemon is back in hold (a move finished), or fails after `limit`.
-pub(super) fn wait_for_hold(conn: &dyn Link, limit: Duration) -> anyhow::Result<()> {
+/// `moved` is the cycle that accepted the move (its reply's seq): the subscription's history
+/// may be a state of the cycle before, still in hold.
+pub(super) fn wait_for_hold(conn: &dyn Link, moved: u64, limit: Duration) -> anyhow::Result<()> {
     let states = conn.states(1)?;
     let deadline = Instant::now() + limit;
     while Instant::now() < deadline {
         if let Some(s) = states.next(Duration::from_millis(20)) {
+            if s.seq < moved {
+                continue;
+            }
             if s.mode == Mode::Hold.code() {
                 return Ok(());
             }
@@ -70,8 +75,8 @@ pub fn run(args: &StepArgs) -> anyhow::Result<()> {
         request(&*conn, args, "enable", command(CommandCode::Enable))?;
     }
     if let Some(from) = args.from {
-        request(&*conn, args, "move", move_joint(from, args.move_s))?;
-        wait_for_hold(&*conn, Duration::from_secs_f64(args.move_s + 2.0))?;
+        let moved = request(&*conn, args, "move", move_joint(from, args.move_s))?.seq;
+        wait_for_hold(&*conn, moved, Duration::from_secs_f64(args.move_s + 2.0))?;
     }
     let old = Gains::from_values(&status.gains);
     let new = args.gains.over(old);

@@ -105,8 +105,8 @@ pub(super) fn run(s: &Session, plan: &Plan) -> anyhow::Result<Vec<Sample>> {
         )?;
         s.send("gains", set_gains(&plan.gains))?;
     }
-    s.send("move", move_joint(plan.q0, MOVE_S))?;
-    wait_for_hold(&*s.conn, Duration::from_secs_f64(MOVE_S + 2.0))?;
+    let moved = s.send("move", move_joint(plan.q0, MOVE_S))?.seq;
+    wait_for_hold(&*s.conn, moved, Duration::from_secs_f64(MOVE_S + 2.0))?;
     std::thread::sleep(SETTLE);
     s.interrupted()?;
     // Subscribed before the first command, so its cycle is in the buffer.

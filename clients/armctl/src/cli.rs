@@ -261,7 +261,8 @@ pub enum Command {
     /// (arm-logger or `armctl sim --out` CSV files); see docs/identification.md.
     Identify(IdentifyArgs),
     /// Run every experiment of the lab report on the simulated arm (offline) and write
-    /// DIR/report.md with its figures, CSVs and the `armctl sim` line of each.
+    /// DIR/report.md with its figures, CSVs and the `armctl sim` line of each; with --live,
+    /// also through the running daemon, beside the model (docs/report.md).
     Report(ReportArgs),
 }
 

@@ -1,10 +1,13 @@
 //! `armctl report --live` against a real armd on the simulated plant: the step rows it runs
 //! through the daemon match the offline (model) rows within stated tolerances, the rows that
-//! need raised limits are skipped, the daemon's controller and gains are as before, and it
+//! need raised limits are skipped, the tracking experiments streamed through the daemon's
+//! trajectory buffer track as the model does (the figure-eight run or skipped, said why), the daemon's controller and gains are as before, and it
 //! refuses, with nothing moved, where another client holds control or where it could not ask.
 
 use armd_client::{check, command, take_control, Connection};
-use armd_core::metrics::{step_metrics, StepMetrics};
+use armd_core::metrics::{step_metrics, StepMetrics, TrackingAccumulator, TrackingMetrics};
+use armd_core::model::Kinematics;
+use armd_core::Joints;
 use armd_ipc_types::{CommandCode as C, Reply, State};
 use armd_tests::daemon::Armd;
 use armd_tests::{bin, col, read_csv, scratch_dir, stderr};
@@ -58,6 +61,88 @@ fn metrics(file: &Path) -> Vec<StepMetrics> {
         .collect()
 }
 
+/// A CSV's tracking errors, by the function the report uses (measured against desired θ,
+/// through the shipped model's kinematics).
+/// Also the first row's measured and desired θ.
+fn tracking(file: &Path) -> (TrackingMetrics, [Joints; 2]) {
+    let (h, rows) = read_csv(&std::fs::read_to_string(file).expect("a CSV"));
+    let kin = Kinematics::new(armd_config::Config::default().model.link_length_in);
+    let joints = |r: &[f64], name: &str| {
+        Joints::from(std::array::from_fn(|j| {
+            r[col(&h, &format!("{name}{}", j + 1))]
+        }))
+    };
+    let mut acc = TrackingAccumulator::default();
+    for r in &rows {
+        acc.add(&kin, &joints(r, "q"), &joints(r, "q_des"));
+    }
+    let first = [joints(&rows[0], "q"), joints(&rows[0], "q_des")];
+    (acc.finish(), first)
+}
+
+/// The tracking experiments: live metrics beside the model's, the live CSV starting at the
+/// start pose, the figure-eight run or skipped with its reason.
+fn tracking_rows_match(dir: &Path, md: &str) {
+    for name in ["cubic", "circle"] {
+        let (live, [q, q_des]) = tracking(&dir.join(format!("{name}-live.csv")));
+        let (model, [start, _]) = tracking(&dir.join(format!("{name}.csv")));
+        // The first row is the start pose: the desired θ is the plan's start, the pose the
+        // daemon held after the move to the offline --q0 (the move ends there exactly), and
+        // the measured θ sags from it by the hold's steady-state error under gravity, a few
+        // milliradians at the default gains.
+        let sag = (q - start).amax();
+        assert!(
+            (q_des - start).amax() < 1e-6,
+            "{name}: q_des {q_des:?} against {start:?}"
+        );
+        assert!(sag < 0.01, "{name}: q {q:?} against {start:?}");
+        // The same trajectory (the daemon interpolates the 100 Hz points exactly to 1e-9
+        // rad) on the same model at the same rate, but not from the same controller state:
+        // offline starts with an empty integrator, so its first second carries the gravity
+        // sag that the live arm's integrator, charged during the hold at the start pose, has
+        // already taken up. The live errors come out lower by up to a third (the cubic's
+        // RMS, 0.0018 against 0.0027 rad); 40 % of the model's error, and at least 1e-4 rad
+        // and 0.002 in, the errors' own scale, bound that.
+        let close = |what: &str, l: f64, m: f64, floor: f64| {
+            assert!(
+                (l - m).abs() <= (0.4 * m).max(floor),
+                "{name} {what}: live {l} against model {m}"
+            );
+        };
+        close(
+            "rms joint (rad)",
+            live.rms_joint_rad,
+            model.rms_joint_rad,
+            1e-4,
+        );
+        close(
+            "max joint (rad)",
+            live.max_joint_rad,
+            model.max_joint_rad,
+            1e-4,
+        );
+        close(
+            "rms Cartesian (in)",
+            live.rms_cartesian_in,
+            model.rms_cartesian_in,
+            0.002,
+        );
+        close(
+            "max Cartesian (in)",
+            live.max_cartesian_in,
+            model.max_cartesian_in,
+            0.002,
+        );
+    }
+    let run = dir.join("infinity-live.csv").exists();
+    let skipped = "- Figure-eight, PID + feed-forward: not run live: armd-plan refuses it";
+    assert!(
+        run != md.contains(skipped),
+        "the figure-eight is run or skipped, said why:\n{md}"
+    );
+    assert!(md.contains("RMS live"), "{md}");
+}
+
 /// Live against model, one metric of one joint, within `tol` (absolute).
 fn near(row: usize, what: &str, live: Option<f64>, model: Option<f64>, tol: f64) {
     match (live, model) {
@@ -70,7 +155,7 @@ fn near(row: usize, what: &str, live: Option<f64>, model: Option<f64>, tol: f64)
 }
 
 #[test]
-fn live_yes_gives_the_model_s_step_rows_skips_raised_ones_and_restores_the_daemon() {
+fn live_yes_gives_the_model_s_step_and_tracking_rows_skips_raised_ones_and_restores_the_daemon() {
     let armd = Armd::start("report_live", &[]);
     let conn = Connection::connect(&armd.prefix, "t-observer").unwrap();
     let before = status(&conn);
@@ -113,6 +198,7 @@ fn live_yes_gives_the_model_s_step_rows_skips_raised_ones_and_restores_the_daemo
         }
     }
     assert!(md.contains("rise (ms) live"), "{md}");
+    tracking_rows_match(&dir, &md);
 }
 
 /// Nothing changed: the mode, controller, gains, holder and the commanded pose.

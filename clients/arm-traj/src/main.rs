@@ -88,17 +88,21 @@ fn run(cli: &cli::Cli) -> anyhow::Result<ExitCode> {
     let publisher = conn.trajectory()?;
     let events = conn.events()?;
     let (token, granted_seq) = stream::take(&*conn, timeout)?;
-    let mut run = stream::Stream {
-        conn: &*conn,
-        states: &*states,
-        events: &*events,
-        publisher: &*publisher,
-        token,
-        granted_seq,
-        plan: &plan,
-        cfg: &cfg,
-        pacing,
-        stop: &stop,
+    let mut run = stream::Streamer {
+        stream: armd_plan::stream::Stream {
+            conn: &*conn,
+            states: &*states,
+            events: &*events,
+            publisher: &*publisher,
+            token,
+            granted_seq,
+            plan: &plan,
+            cfg: &cfg,
+            pacing,
+            stop: &stop,
+            tail_ns: 0,
+            after_seq: 0,
+        },
         progress: !cli.no_progress && std::io::stdout().is_terminal(),
     }
     .run();
@@ -124,7 +128,7 @@ fn run(cli: &cli::Cli) -> anyhow::Result<ExitCode> {
         }
         _ => {}
     }
-    Ok(if run.interrupted {
+    Ok(if run.stats.interrupted {
         ExitCode::from(INTERRUPTED)
     } else {
         ExitCode::SUCCESS
@@ -133,7 +137,7 @@ fn run(cli: &cli::Cli) -> anyhow::Result<ExitCode> {
 
 /// Point spacing and look-ahead from the flags, refused when the buffer cannot hold the
 /// look-ahead or points would come faster than the loop runs.
-fn pacing(cli: &cli::Cli, cfg: &Config) -> Result<stream::Pacing, String> {
+fn pacing(cli: &cli::Cli, cfg: &Config) -> Result<armd_plan::stream::Pacing, String> {
     let rate = f64::from(cfg.loop_.rate_hz);
     if cli.point_hz > rate {
         return Err(format!(
@@ -151,7 +155,7 @@ fn pacing(cli: &cli::Cli, cfg: &Config) -> Result<stream::Pacing, String> {
             cli.lookahead_s, cli.point_hz
         ));
     }
-    Ok(stream::Pacing {
+    Ok(armd_plan::stream::Pacing {
         every_ns: (1e9 / cli.point_hz).round() as u64,
         lookahead_ns: (cli.lookahead_s * 1e9).round() as u64,
     })

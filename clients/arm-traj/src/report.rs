@@ -5,6 +5,7 @@ use armd_core::model::Kinematics;
 use armd_core::Joints;
 use armd_ipc_types::State;
 use armd_plan::build::StepInfo;
+use armd_plan::stream::Stats;
 use armd_plan::{Plan, Prediction};
 use serde_json::{json, Value};
 
@@ -35,25 +36,10 @@ pub struct Run {
     /// Samples during the lead-in, and of the motion proper after it.
     pub lead: Acc,
     pub path: Acc,
-    /// Trajectory time of the newest sample, s.
-    pub reached_s: f64,
-    /// Trajectory points sent.
-    pub points: u64,
-    /// Points the daemon refused during the run (`State.traj_rejected` delta), and the
-    /// reason of the newest refusal reported.
-    pub rejected: u64,
-    pub rejection: Option<&'static str>,
-    /// Times the daemon's buffer ran dry during the run.
-    pub underruns: u64,
-    /// The least look-ahead seen: time from a cycle to the newest point sent by then, s.
-    pub min_lookahead_s: f64,
-    /// State samples this client never received (gaps in `seq`).
-    pub lost: u64,
-    /// Deadlines the daemon missed during the run.
-    pub overruns: u64,
+    /// What the daemon did with the stream (points, refusals, underruns, …).
+    pub stats: Stats,
     step_t: Vec<f64>,
     step_q: Vec<[f64; 3]>,
-    pub interrupted: bool,
     pub failure: Option<anyhow::Error>,
 }
 
@@ -65,17 +51,9 @@ impl Run {
             step: plan.step,
             lead: Acc::default(),
             path: Acc::default(),
-            reached_s: 0.0,
-            points: 0,
-            rejected: 0,
-            rejection: None,
-            underruns: 0,
-            min_lookahead_s: f64::INFINITY,
-            lost: 0,
-            overruns: 0,
+            stats: Stats::default(),
             step_t: Vec::new(),
             step_q: Vec::new(),
-            interrupted: false,
             failure: None,
         }
     }
@@ -91,13 +69,6 @@ impl Run {
             self.step_t.push(t);
             self.step_q.push(s.q);
         }
-        self.reached_s = t;
-    }
-
-    /// A state sample of the motion while the newest point sent was due at `newest_ns`.
-    pub fn note_lookahead(&mut self, s: &State, newest_ns: u64) {
-        let ahead = newest_ns.saturating_sub(s.t_ns) as f64 * 1e-9;
-        self.min_lookahead_s = self.min_lookahead_s.min(ahead);
     }
 
     fn step_table(&self) -> Vec<StepMetrics> {
@@ -131,21 +102,21 @@ pub fn json(plan: &Plan, run: &Run, predicted: Option<&Prediction>) -> Value {
     let step = run.step_table();
     let mut v = json!({
         "trajectory": plan.name,
-        "completed": !run.interrupted && run.failure.is_none(),
-        "interrupted": run.interrupted,
+        "completed": !run.stats.interrupted && run.failure.is_none(),
+        "interrupted": run.stats.interrupted,
         "rms_cartesian_in": m.rms_cartesian_in,
         "max_cartesian_in": m.max_cartesian_in,
         "rms_joint_rad": m.rms_joint_rad,
         "max_joint_rad": m.max_joint_rad,
         "samples": run.path.samples,
-        "points": run.points,
-        "rejected": run.rejected,
-        "underruns": run.underruns,
-        "min_lookahead_s": run.min_lookahead_s.is_finite().then_some(run.min_lookahead_s),
-        "lost_states": run.lost,
-        "overruns": run.overruns,
+        "points": run.stats.points,
+        "rejected": run.stats.rejected,
+        "underruns": run.stats.underruns,
+        "min_lookahead_s": run.stats.min_lookahead_s.is_finite().then_some(run.stats.min_lookahead_s),
+        "lost_states": run.stats.lost,
+        "overruns": run.stats.overruns,
         "duration_s": plan.duration(),
-        "reached_s": run.reached_s,
+        "reached_s": run.stats.reached_s,
         "lead_in_s": plan.lead_s,
         "lead_in": lead,
         "predicted": predicted.map(|p| tracking_json(&p.path)),
@@ -166,7 +137,7 @@ pub fn json(plan: &Plan, run: &Run, predicted: Option<&Prediction>) -> Value {
 pub fn text(plan: &Plan, run: &Run, predicted: Option<&Prediction>) -> String {
     use std::fmt::Write;
     let mut out = String::new();
-    let status = if run.interrupted {
+    let status = if run.stats.interrupted {
         "interrupted"
     } else if run.failure.is_some() {
         "failed"
@@ -186,7 +157,7 @@ pub fn text(plan: &Plan, run: &Run, predicted: Option<&Prediction>) -> String {
         out,
         "{} {status} at t = {:.2} of {:.2} s{lead}",
         plan.name,
-        run.reached_s,
+        run.stats.reached_s,
         plan.duration()
     );
     let row = |out: &mut String, what: &str, m: &TrackingMetrics| {
@@ -241,13 +212,17 @@ pub fn text(plan: &Plan, run: &Run, predicted: Option<&Prediction>) -> String {
         out,
         "  points {} sent, {} refused by armd; buffer underruns {}; {} state samples lost, {} \
          daemon overruns",
-        run.points, run.rejected, run.underruns, run.lost, run.overruns
+        run.stats.points,
+        run.stats.rejected,
+        run.stats.underruns,
+        run.stats.lost,
+        run.stats.overruns
     );
-    if run.min_lookahead_s.is_finite() {
+    if run.stats.min_lookahead_s.is_finite() {
         let _ = writeln!(
             out,
             "  least look-ahead {:.3} s (the longest this client could have stalled unnoticed)",
-            run.min_lookahead_s
+            run.stats.min_lookahead_s
         );
     }
     out

@@ -7,13 +7,14 @@
 //! refuses a plan the daemon would refuse part-way (reach, soft limits, speed, the path
 //! between the points sent, the safe volume) and [`check::predict`] runs it through the
 //! offline simulator; [`ros`] does the same for ROS 2 messages by joint_trajectory_controller's
-//! rules.
+//! rules; [`stream`] sends a plan ahead into the daemon's trajectory buffer and follows it.
 
 pub mod build;
 pub mod check;
 pub mod file;
 mod refusal;
 pub mod ros;
+pub mod stream;
 
 pub use build::{plan, Plan, Source};
 pub use check::{check, predict, Prediction};

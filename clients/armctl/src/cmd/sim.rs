@@ -3,6 +3,7 @@
 
 use super::{input_error, sim_output};
 use crate::cli::{SimArgs, TrajKind};
+use anyhow::Context;
 use armd_config::{Config, ControllerKind};
 use armd_core::model::Kinematics;
 use armd_core::sim::{Sample, Simulation};
@@ -73,11 +74,32 @@ pub(crate) fn trajectory(
     cfg: &Config,
 ) -> anyhow::Result<(Box<dyn Trajectory>, Joints)> {
     let refused = |e: String| input_error(format!("trajectory refused: {e}"));
-    let given_q0 = args.q0.map(Joints::from);
-    let base = given_q0.unwrap_or(Joints::from(cfg.plant.initial_q_rad));
+    let base = start_pose(args, cfg);
     let source = match args.traj {
         TrajKind::Hold => return Ok((Box::new(Hold(base)), base)),
         TrajKind::Step => return Ok((Box::new(Hold(base + Joints::repeat(args.step))), base)),
+        _ => planned(args, cfg)?.context("a trajectory kind without a plan")?,
+    };
+    let q0 = plan_start(args, cfg, &source)?;
+    let plan = armd_plan::plan(&source, cfg, q0).map_err(refused)?;
+    if let Some(design) = &plan.excitation {
+        eprintln!("armctl sim: {}", design.summary());
+    }
+    Ok((plan.traj, q0))
+}
+
+/// `--q0`, or the plant's initial pose.
+fn start_pose(args: &SimArgs, cfg: &Config) -> Joints {
+    args.q0
+        .map(Joints::from)
+        .unwrap_or(Joints::from(cfg.plant.initial_q_rad))
+}
+
+/// What `armd_plan` builds for `--traj` (none for hold and step, which `armctl sim` holds
+/// rather than plans): the same [`Source`] `arm-traj` streams, and `armctl report --live`.
+pub(crate) fn planned(args: &SimArgs, cfg: &Config) -> anyhow::Result<Option<Source>> {
+    Ok(Some(match args.traj {
+        TrajKind::Hold | TrajKind::Step => return Ok(None),
         TrajKind::Cubic => Source::Cubic {
             amplitude: args.step,
         },
@@ -94,19 +116,18 @@ pub(crate) fn trajectory(
             let path = report_path(infinity, &spec, kin).map_err(input_error)?;
             Source::Path { infinity, path }
         }
-    };
-    // A Cartesian path starts on the path unless --q0 says otherwise (then a lead-in).
-    let q0 = match (&source, given_q0) {
+    }))
+}
+
+/// The pose `source`'s plan starts from: a Cartesian path starts on the path unless --q0
+/// says otherwise (then a lead-in joins it).
+pub(crate) fn plan_start(args: &SimArgs, cfg: &Config, source: &Source) -> anyhow::Result<Joints> {
+    Ok(match (source, args.q0) {
         (Source::Path { path, .. }, None) => {
             path.sample(0.0)
                 .map_err(|e| input_error(format!("trajectory refused: {e}")))?
                 .q
         }
-        _ => base,
-    };
-    let plan = armd_plan::plan(&source, cfg, q0).map_err(refused)?;
-    if let Some(design) = &plan.excitation {
-        eprintln!("armctl sim: {}", design.summary());
-    }
-    Ok((plan.traj, q0))
+        _ => start_pose(args, cfg),
+    })
 }

@@ -5,6 +5,7 @@
 
 mod motion;
 mod prompt;
+mod track;
 
 use super::experiments::Kind;
 use super::Outcome;
@@ -17,6 +18,7 @@ use armd_client::{
 };
 use armd_core::sim::Sample;
 use armd_ipc_types::{Command, CommandCode, ControllerCode, Limits, Reply};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
@@ -39,6 +41,8 @@ pub(super) struct Session {
     limits: Option<Limits>,
     ask: bool,
     stop: Arc<AtomicBool>,
+    /// The newest trajectory point sent under this control: each stream numbers on.
+    point_seq: Cell<u64>,
 }
 
 impl Session {
@@ -67,11 +71,15 @@ impl Session {
             limits,
             ask: !yes,
             stop,
+            point_seq: Cell::new(0),
         })
     }
 
     /// Runs `o`'s experiment live, or says why not.
     pub fn run(&self, dir: &std::path::Path, o: &Outcome) -> anyhow::Result<LiveRow> {
+        if matches!(o.exp.kind, Kind::Cubic | Kind::Path) {
+            return self.track(dir, o);
+        }
         if let Some(why) = self.skip(o) {
             return Ok(LiveRow::Skipped(why));
         }
@@ -84,17 +92,26 @@ impl Session {
         Ok(LiveRow::Ran(samples))
     }
 
-    /// Why an experiment is not run live: it needed raised speed limits offline, which the
-    /// daemon's own do not allow (they are never changed), or it is streamed.
-    fn skip(&self, o: &Outcome) -> Option<String> {
-        if matches!(o.exp.kind, Kind::Cubic | Kind::Path) {
-            return Some(
-                "streaming the tracking experiments from the report is not implemented yet \
-                 (arm-traj streams the same trajectories: `arm-traj cubic`, `circle`, \
-                 `infinity`)"
-                    .into(),
-            );
+    /// A tracking experiment streamed through the daemon's trajectory buffer, or why not.
+    fn track(&self, dir: &std::path::Path, o: &Outcome) -> anyhow::Result<LiveRow> {
+        let t = match track::Tracking::of(o, self.limits.as_ref())? {
+            Ok(t) => t,
+            Err(why) => return Ok(LiveRow::Skipped(why)),
+        };
+        let what = t.describe(&o.exp.title, o.args.controller);
+        if self.ask && !prompt::confirm(&what, &self.stop)? {
+            return Ok(LiveRow::Skipped("declined at the prompt".into()));
         }
+        let row = track::run(self, o, &t)?;
+        if let LiveRow::Ran(samples) = &row {
+            super::write_live(dir, o, samples)?;
+        }
+        Ok(row)
+    }
+
+    /// Why a step row is not run live: it needed raised speed limits offline, which the
+    /// daemon's own do not allow (they are never changed).
+    fn skip(&self, o: &Outcome) -> Option<String> {
         let raised = o.raised.as_ref()?;
         let Some(l) = &self.limits else {
             return Some(format!(

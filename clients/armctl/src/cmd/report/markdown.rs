@@ -4,7 +4,7 @@
 use super::experiments::{Kind, TableRow, TABLE_2_1};
 use super::live::LiveRow;
 use super::{sim_output, Outcome};
-use armd_core::metrics::StepMetrics;
+use armd_core::metrics::{StepMetrics, TrackingMetrics};
 use std::fmt::Write;
 
 pub(super) fn render(outcomes: &[Outcome]) -> String {
@@ -130,8 +130,11 @@ fn live_intro(w: &mut String, outcomes: &[Outcome]) {
          its soft limits and e-stop in force, recording its state stream: each such \
          experiment has a second figure and CSV, `NAME-live.png` and `NAME-live.csv` (the \
          same columns, the first row at the experiment's start), and the step rows a live \
-         column. The arm reached each start pose by a move, and the daemon took the three \
-         joints' steps in consecutive cycles (offline: in one). The daemon's controller and \
+         column, the tracking experiments their errors beside the model's. The arm reached \
+         each start pose by a move; the daemon took the three joints' steps in consecutive \
+         cycles (offline: in one), and the tracking experiments' trajectories through its \
+         trajectory buffer, streamed ahead as `arm-traj` streams them, planned from the pose \
+         it held and checked against its published limits. The daemon's controller and \
          gains were restored at the end.\n"
     );
     for o in outcomes {
@@ -180,15 +183,43 @@ fn experiment(w: &mut String, o: &Outcome) {
     }
 }
 
+/// The tracking errors of the model and, with `--live`, of the daemon beside them, by the
+/// same function (`armctl sim --metrics`'s).
 fn tracking(w: &mut String, o: &Outcome) {
-    let m = sim_output::tracking(&o.kin, &o.samples);
-    let _ = writeln!(
-        w,
-        "| tracking error | RMS | max |\n|---|---:|---:|\n\
-         | joint (rad) | {:.6} | {:.6} |\n| Cartesian (in) | {:.6} | {:.6} |\n",
-        m.rms_joint_rad, m.max_joint_rad, m.rms_cartesian_in, m.max_cartesian_in
-    );
+    let model = sim_output::tracking(&o.kin, &o.samples);
+    let live = match &o.live {
+        Some(LiveRow::Ran(samples)) => Some(sim_output::tracking(&o.kin, samples)),
+        _ => None,
+    };
+    let (head, rule) = match live {
+        Some(_) => (
+            "| tracking error | RMS model | RMS live | max model | max live |",
+            "|---|---:|---:|---:|---:|",
+        ),
+        None => ("| tracking error | RMS | max |", "|---|---:|---:|"),
+    };
+    let _ = writeln!(w, "{head}\n{rule}");
+    let rows: [(&str, Metric2); 2] = [
+        ("joint (rad)", |m| (m.rms_joint_rad, m.max_joint_rad)),
+        ("Cartesian (in)", |m| {
+            (m.rms_cartesian_in, m.max_cartesian_in)
+        }),
+    ];
+    for (what, f) in rows {
+        let (rms, max) = f(&model);
+        let _ = match live.as_ref().map(f) {
+            Some((l_rms, l_max)) => writeln!(
+                w,
+                "| {what} | {rms:.6} | {l_rms:.6} | {max:.6} | {l_max:.6} |"
+            ),
+            None => writeln!(w, "| {what} | {rms:.6} | {max:.6} |"),
+        };
+    }
+    let _ = writeln!(w);
 }
+
+/// A tracking error's RMS and max.
+type Metric2 = fn(&TrackingMetrics) -> (f64, f64);
 
 /// Table 2.1 beside the model, then each row's command, figure and reading.
 fn steps(w: &mut String, rows: &[&Outcome]) {

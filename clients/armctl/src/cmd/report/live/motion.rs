@@ -21,14 +21,14 @@ use std::time::{Duration, Instant};
 
 /// The move to the start pose, s: slow enough for any start of the report (3.1 rad on
 /// joint 2 from hanging to upright peaks at 1.6 rad/s, far under the speed limits).
-const MOVE_S: f64 = 3.0;
+pub(super) const MOVE_S: f64 = 3.0;
 /// Rest at the start pose before the experiment: the move's end, and a bumpless gain
 /// change (`controller.bumpless_s`), fade.
 const SETTLE: Duration = Duration::from_millis(500);
 /// Beyond the experiment's own length, how long the daemon may take to publish it.
 const SLACK: Duration = Duration::from_secs(5);
 /// States the subscriber keeps unread: 4 s at 1 kHz, far more than one drain's gap.
-const BUFFER: usize = 4096;
+pub(super) const BUFFER: usize = 4096;
 
 /// What to do on the daemon.
 pub(super) enum Action {
@@ -96,19 +96,11 @@ impl Plan {
 
 /// Runs `plan` and returns its recorded periods, the first at the experiment's start.
 pub(super) fn run(s: &Session, plan: &Plan) -> anyhow::Result<Vec<Sample>> {
-    s.interrupted()?;
-    ready(s)?;
-    if let Action::Step(_) = plan.action {
-        s.send(
-            "controller",
-            select_controller(ControllerCode::from(plan.law)),
-        )?;
-        s.send("gains", set_gains(&plan.gains))?;
-    }
-    let moved = s.send("move", move_joint(plan.q0, MOVE_S))?.seq;
-    wait_for_hold(&*s.conn, moved, Duration::from_secs_f64(MOVE_S + 2.0))?;
-    std::thread::sleep(SETTLE);
-    s.interrupted()?;
+    let law = match plan.action {
+        Action::Step(_) => Some((plan.law, &plan.gains)),
+        Action::Natural => None,
+    };
+    to_start(s, plan.q0, law)?;
     // Subscribed before the first command, so its cycle is in the buffer.
     let sub = s.conn.states(BUFFER)?;
     let states = match plan.action {
@@ -133,6 +125,25 @@ pub(super) fn run(s: &Session, plan: &Plan) -> anyhow::Result<Vec<Sample>> {
         }
     };
     Ok(samples(&states))
+}
+
+/// The daemon enabled and idle, `law` (the controller and gains) set, then a move to `q0`
+/// and a rest there, so that the experiment starts at rest with its gains faded in.
+pub(super) fn to_start(
+    s: &Session,
+    q0: [f64; 3],
+    law: Option<(ControllerKind, &Gains)>,
+) -> anyhow::Result<()> {
+    s.interrupted()?;
+    ready(s)?;
+    if let Some((kind, gains)) = law {
+        s.send("controller", select_controller(ControllerCode::from(kind)))?;
+        s.send("gains", set_gains(gains))?;
+    }
+    let moved = s.send("move", move_joint(q0, MOVE_S))?.seq;
+    wait_for_hold(&*s.conn, moved, Duration::from_secs_f64(MOVE_S + 2.0))?;
+    std::thread::sleep(SETTLE);
+    s.interrupted()
 }
 
 /// Enabled and idle: a disabled daemon is enabled (its hold is where the arm is); a
@@ -204,7 +215,7 @@ fn held(states: &[State]) -> anyhow::Result<()> {
 
 /// The states as the offline samples are: time from the first, what the controller saw and
 /// commanded, the desired state (the same CSV columns, the same metrics).
-fn samples(states: &[State]) -> Vec<Sample> {
+pub(super) fn samples(states: &[State]) -> Vec<Sample> {
     let t0 = states.first().map_or(0, |s| s.t_ns);
     states
         .iter()

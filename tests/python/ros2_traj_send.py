@@ -15,6 +15,8 @@ import time
 
 import rclpy
 from builtin_interfaces.msg import Duration
+from rclpy.duration import Duration as RclpyDuration
+from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 
@@ -23,8 +25,14 @@ def main():
     rclpy.init()
     node = rclpy.create_node("traj_sender")
     pub = node.create_publisher(JointTrajectory, "/arm/joint_trajectory", 10)
+    # Discovery is two-sided: this publisher can see arm-ros2's subscriber before arm-ros2
+    # has matched this publisher, and a volatile message sent in between is dropped there.
+    # A /joint_states sample from arm-ros2 means its participant has matched this one's
+    # endpoints (both are announced together), so the plan starts after that.
+    heard = []
+    node.create_subscription(JointState, "/joint_states", heard.append, 10)
     deadline = time.monotonic() + 20
-    while pub.get_subscription_count() == 0:
+    while pub.get_subscription_count() == 0 or not heard:
         if time.monotonic() > deadline:
             raise SystemExit("arm-ros2's /arm/joint_trajectory subscriber never matched")
         rclpy.spin_once(node, timeout_sec=0.05)
@@ -46,8 +54,10 @@ def main():
             msg.points.append(p)
         pub.publish(msg)
         print(json.dumps({"published_ns": now, "stamp_ns": stamp}), flush=True)
-    # Reliable delivery of the last message before the node goes.
-    time.sleep(0.5)
+    # Not between messages (an acknowledgement can take a heartbeat period, and the plan's
+    # times are the test's), but before the node goes: every message delivered.
+    if not pub.wait_for_all_acked(RclpyDuration(seconds=10)):
+        raise SystemExit("arm-ros2 did not acknowledge the JointTrajectory messages within 10 s")
     node.destroy_node()
     rclpy.shutdown()
 

@@ -7,7 +7,7 @@ use armd_config::{Config, ControllerKind};
 use armd_core::metrics::{TrackingAccumulator, TrackingMetrics};
 use armd_core::model::Kinematics;
 use armd_core::sim::Simulation;
-use armd_core::supervisor::{path_within_limits, Limits, TrajPoint};
+use armd_core::supervisor::{path_within_limits, Limits, TipInVolume, TrajPoint};
 use armd_core::traj::{Setpoint, TrajError, Trajectory};
 use armd_core::{Cartesian, Joints};
 
@@ -64,7 +64,7 @@ fn check_samples(plan: &Plan, cfg: &Config) -> Result<(), String> {
     let l = &cfg.limits;
     let dt = cfg.period_s();
     let n = (plan.duration() / dt).ceil() as u64;
-    let mut entered = false;
+    let mut volume = limits.safe_volume_watch();
     for k in 0..=n {
         let t = k as f64 * dt;
         let s = plan
@@ -77,9 +77,14 @@ fn check_samples(plan: &Plan, cfg: &Config) -> Result<(), String> {
             .check_state(&s)
             .map_err(|v| violation(&at, v, l, &point(&tip)))?;
         if plan.cartesian {
-            let inside = limits.within_safe_volume(&tip);
-            entered |= inside;
-            if !inside && (entered || t >= plan.lead_s) {
+            // The daemon's rule lets the lead-in enter the volume; the path proper must
+            // lie inside entirely.
+            let refused = match volume.next(&tip) {
+                TipInVolume::Inside => false,
+                TipInVolume::NotEntered => t >= plan.lead_s,
+                TipInVolume::Left => true,
+            };
+            if refused {
                 return Err(format!(
                     "{at} the tip would be at {}, outside the safe volume {} .. {} \
                      (limits.safe_min_in, safe_max_in)",

@@ -10,6 +10,7 @@ mod motion;
 mod refusal;
 mod setpoints;
 mod trajectory;
+mod volume;
 
 pub use buffer::Point as TrajPoint;
 pub use buffer::CAPACITY as TRAJ_CAPACITY;
@@ -17,6 +18,8 @@ pub use events::{EventQueue, PendingEvent};
 pub use refusal::Refusal;
 pub use setpoints::SetpointIn;
 pub use trajectory::{path_within_limits, TrajCounters, TrajStatus};
+pub(crate) use volume::in_box;
+pub use volume::{SafeVolumeWatch, TipInVolume};
 
 use buffer::TrajBuffer;
 
@@ -162,9 +165,10 @@ impl Limits {
         (0..3).all(|i| q[i] >= self.q_min[i] && q[i] <= self.q_max[i])
     }
 
-    /// Whether `p` is inside the Cartesian safe volume.
+    /// Whether `p` is inside the Cartesian safe volume (its boundary included). A path's
+    /// tips go through [`Limits::safe_volume_watch`], the rule's one home.
     pub fn within_safe_volume(&self, p: &Cartesian) -> bool {
-        (0..3).all(|i| p[i] >= self.safe_min_in[i] && p[i] <= self.safe_max_in[i])
+        volume::in_box(&self.safe_min_in, &self.safe_max_in, p)
     }
 }
 

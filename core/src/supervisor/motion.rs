@@ -44,16 +44,14 @@ impl Supervisor {
             return Err(Refusal::TargetOutsideSafeVolume);
         }
         let seg = self.plan(now_ns, from, &q, duration_s)?;
-        // A move may start outside the volume (the arm hanging at rest does), but once the
-        // tip is inside it must stay inside.
+        // The safe-volume rule on the tip's path: the move may start outside (the arm
+        // hanging at rest does) and enter.
         let t0 = now_ns as f64 * 1e-9;
-        let inside = (0..=SAFE_VOLUME_SAMPLES).map(|k| {
+        let tips = (0..=SAFE_VOLUME_SAMPLES).map(|k| {
             let t = t0 + duration_s * k as f64 / SAFE_VOLUME_SAMPLES as f64;
-            self.limits
-                .within_safe_volume(&self.kinematics.fk(&seg.eval(t).q))
+            self.kinematics.fk(&seg.eval(t).q)
         });
-        let leaves = inside.skip_while(|&inside| !inside).any(|inside| !inside);
-        if leaves {
+        if self.limits.first_exit_from_safe_volume(tips).is_some() {
             return Err(Refusal::PathLeavesSafeVolume);
         }
         self.start(now_ns, seg, &q);

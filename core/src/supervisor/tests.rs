@@ -396,3 +396,22 @@ fn published_limits_read_back_as_the_supervisor_applies_them() {
     );
     assert_eq!(back.setpoint_timeout_cycles, 4);
 }
+
+#[test]
+fn a_cartesian_move_whose_path_leaves_the_safe_volume_is_refused() {
+    // From (10, 0, 8) in turned by ∓0.5 rad about the base: the joint move's tip sweeps
+    // the arc through x = 10 in, which a volume ending at x = 9 in leaves out though both
+    // ends (x = 8.78 in) are inside it.
+    let mut cfg = Config::default();
+    cfg.limits.safe_max_in[0] = 9.0;
+    let mut s = Supervisor::new(Limits::from_config(&cfg), Kinematics::default(), pose(), 7);
+    let at = |yaw: f64| Cartesian::new(10.0 * yaw.cos(), 10.0 * yaw.sin(), 8.0);
+    let from = s.kinematics().ik(&at(-0.5)).unwrap();
+    s.enable(0, &from).unwrap();
+    let r = s.move_cartesian(0, &Setpoint::rest(from), &at(0.5), 3.0);
+    assert_eq!(r, Err(Refusal::PathLeavesSafeVolume));
+    assert_eq!(
+        s.move_cartesian(0, &Setpoint::rest(from), &at(-0.46), 3.0),
+        Ok(())
+    );
+}

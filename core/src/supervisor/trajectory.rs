@@ -6,7 +6,6 @@
 use super::buffer::{Point, Sample, CAPACITY};
 use super::{Limits, Supervisor, Violation};
 use crate::traj::{Segment, Setpoint};
-use crate::Joints;
 use armd_ipc_types::{point_flag, EventKind, Mode, PointRejection, TrajectoryPoint};
 
 /// Shortest interval between two `PointRejected` events of the same reason.
@@ -159,10 +158,11 @@ impl Supervisor {
         if !path_within_limits(l, back, p) {
             return Err(PointRejection::Jump);
         }
-        // As for a Cartesian move: a path may start outside the volume (the arm hanging at
-        // rest does), but once the tip is inside it stays inside.
-        let inside = |q: &Joints| l.within_safe_volume(&self.kinematics.fk(q));
-        if inside(&back.state.q) && !inside(&s.q) {
+        // The safe-volume rule, as for a Cartesian move, on the segment from the point
+        // before: every accepted point kept it, so the one before is inside unless the
+        // trajectory has not entered yet.
+        let tips = [&back.state.q, &s.q].map(|q| self.kinematics.fk(q));
+        if l.first_exit_from_safe_volume(tips).is_some() {
             return Err(PointRejection::OutsideSafeVolume);
         }
         Ok(anchor)

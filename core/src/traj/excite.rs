@@ -33,9 +33,11 @@
 //! - [`TORQUE_FRACTION`] of `controller.tau_max_nm`, the torque from the model's inverse
 //!   dynamics (friction included), leaving the rest for the feedback;
 //! - the Cartesian safe volume, with the daemon's rule for buffered points (once the tip is
-//!   inside it stays inside): since the motion returns to its start, a tip that starts
-//!   inside stays inside throughout, and one that starts outside (the hanging arm) never
-//!   enters.
+//!   inside it stays inside; [`crate::supervisor::SafeVolumeWatch`]): since the motion
+//!   returns to its start, a tip that starts inside stays inside throughout, and one that
+//!   starts outside (the hanging arm) never enters, for it would have to leave to come
+//!   back. So the envelope asks which side of the boundary a sample is on, not the watch:
+//!   the sizing bisects over samples in no particular order.
 //!
 //! `amplitude` scales the optimised motion (1: touches the envelope, less a 0.1 % headroom;
 //! 0.3: a cautious first run on a real arm); above 1 it leaves the envelope and is refused.
@@ -43,7 +45,7 @@
 use super::{Setpoint, TrajError, Trajectory};
 use crate::model::regressor::{regressor, PARAMS};
 use crate::model::{ArmModel, Kinematics};
-use crate::supervisor::Limits;
+use crate::supervisor::{in_box, Limits};
 use crate::{Cartesian, Joints};
 use armd_config::Config;
 use nalgebra::{SMatrix, SymmetricEigen};
@@ -274,8 +276,7 @@ impl Envelope {
 
     /// Whether the tip at pose `q` is inside the safe volume (its boundary included).
     pub fn inside_safe_volume(&self, q: &Joints) -> bool {
-        let p = self.kinematics.fk(q);
-        (0..3).all(|i| p[i] >= self.safe_min_in[i] && p[i] <= self.safe_max_in[i])
+        in_box(&self.safe_min_in, &self.safe_max_in, &self.kinematics.fk(q))
     }
 
     /// The torque or safe-volume bound `s` breaks, if any (see [`Envelope::violation`]).
@@ -1235,6 +1236,23 @@ mod tests {
         for k in 0..=4000 {
             assert!(env.inside_safe_volume(&x.sample(k as f64 * 1e-3).unwrap().q));
         }
+    }
+
+    #[test]
+    fn an_excitation_keeps_the_daemons_safe_volume_rule() {
+        // The envelope's side-of-the-boundary check against the rule's one home, on every
+        // control period of the default run (from the hanging pose, outside the volume).
+        let cfg = Config::default();
+        let (x, _) = default_run();
+        let tips = (0..=(x.duration() / cfg.period_s()).ceil() as u64).map(|k| {
+            env()
+                .kinematics
+                .fk(&x.sample(k as f64 * cfg.period_s()).unwrap().q)
+        });
+        assert_eq!(
+            Limits::from_config(&cfg).first_exit_from_safe_volume(tips),
+            None
+        );
     }
 
     #[test]

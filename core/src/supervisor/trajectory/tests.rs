@@ -383,3 +383,22 @@ fn a_replacing_point_takes_over_a_stop_under_way_from_where_it_stands() {
     assert!((prev.q - target.q).amax() < 1e-12);
     assert_eq!((s.mode(), s.traj_counters().completed), (Mode::Hold, 1));
 }
+
+#[test]
+fn points_may_enter_the_safe_volume_but_not_leave_it_once_inside() {
+    // The volume above z = 0.05 in: the held pose's tip (z = 0) is outside it, and joint
+    // 3 at −0.01 rad lifts the tip to z = 0.1 in, inside.
+    let mut cfg = Config::default();
+    cfg.limits.safe_min_in[2] = 0.05;
+    let mut s = Supervisor::new(Limits::from_config(&cfg), Kinematics::default(), pose(), 7);
+    s.enable(0, &pose()).unwrap();
+    let token = s.take_control(0, [0; 32], 100, |_| true).unwrap();
+    let mut inside = Setpoint::rest(pose());
+    inside.q[2] = -0.01;
+    assert!(!s.limits().within_safe_volume(&s.kinematics().fk(&pose())));
+    assert!(s.limits().within_safe_volume(&s.kinematics().fk(&inside.q)));
+    s.offer_point(MS, &point(token, 1, 100 * MS, &inside, 0))
+        .unwrap();
+    let back = point(token, 2, 200 * MS, &Setpoint::rest(pose()), 0);
+    assert_eq!(s.offer_point(MS, &back), Err(Why::OutsideSafeVolume));
+}

@@ -4,6 +4,7 @@
 use crate::build::Plan;
 use crate::refusal::{point, refusal_at, violation, when};
 use armd_config::{Config, ControllerKind};
+use armd_core::control::{GainLayout, PidGains};
 use armd_core::metrics::{TrackingAccumulator, TrackingMetrics};
 use armd_core::model::Kinematics;
 use armd_core::sim::Simulation;
@@ -133,13 +134,7 @@ pub fn predict(
     q0: Joints,
 ) -> Result<Prediction, String> {
     let mut cfg = cfg.clone();
-    let three = |i: usize| [gains[i], gains[i + 1], gains[i + 2]];
-    let c = &mut cfg.controller;
-    if controller == ControllerKind::Ctc {
-        (c.ctc_kp, c.ctc_kd) = (three(0), three(3));
-    } else {
-        (c.kp, c.kd, c.ki) = (three(0), three(3), three(6));
-    }
+    GainLayout::of(controller).write(&mut cfg.controller, &PidGains::from_values(gains));
     let dt = cfg.period_s();
     let n = (plan.duration().min(PREDICT_MAX_S) / dt).ceil() as u64 + 1;
     let mut sim = Simulation::new(&cfg, controller, ByRef(plan.traj.as_ref()), q0);

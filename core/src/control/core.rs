@@ -1,7 +1,9 @@
 //! The control step shared by the daemon's loop and the offline simulator, with bumpless
 //! transfer when the law or its gains change.
 
-use super::{saturate, AnyController, ControlInput, Controller, VelocityFilter};
+use super::{
+    saturate, AnyController, ControlInput, Controller, GainLayout, PidGains, VelocityFilter,
+};
 use crate::model::ArmModel;
 use crate::traj::Setpoint;
 use crate::Joints;
@@ -80,14 +82,11 @@ impl ControlCore {
         self.kind
     }
 
-    /// The gains in effect: (Kp, Kd, Ki), the outer loop's for ctc.
+    /// The gains in effect: (Kp, Kd, Ki) where the selected law's [`GainLayout`] keeps
+    /// them (the outer loop's for ctc, Ki zero).
     pub fn gains(&self) -> (Joints, Joints, Joints) {
-        let c = &self.cfg;
-        if self.kind == ControllerKind::Ctc {
-            (c.ctc_kp.into(), c.ctc_kd.into(), Joints::zeros())
-        } else {
-            (c.kp.into(), c.kd.into(), c.ki.into())
-        }
+        let g = GainLayout::of(self.kind).read(&self.cfg);
+        (g.kp, g.kd, g.ki)
     }
 
     /// Real-time: selects another law from the next step on, bumplessly.
@@ -96,17 +95,10 @@ impl ControlCore {
         self.pending = Some(AnyController::new(kind, &self.cfg, self.model));
     }
 
-    /// Real-time: new gains for the selected law from the next step on, bumplessly.
-    /// For ctc they are the outer loop's and `ki` is ignored.
+    /// Real-time: new gains for the selected law from the next step on, bumplessly,
+    /// where its [`GainLayout`] keeps them (`ki` is dropped for a law without an integral).
     pub fn set_gains(&mut self, kp: Joints, kd: Joints, ki: Joints) {
-        if self.kind == ControllerKind::Ctc {
-            self.cfg.ctc_kp = kp.into();
-            self.cfg.ctc_kd = kd.into();
-        } else {
-            self.cfg.kp = kp.into();
-            self.cfg.kd = kd.into();
-            self.cfg.ki = ki.into();
-        }
+        GainLayout::of(self.kind).write(&mut self.cfg, &PidGains { kp, kd, ki });
         self.select(self.kind);
     }
 

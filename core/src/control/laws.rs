@@ -1,7 +1,7 @@
 //! The control laws beyond plain PID, and [`AnyController`], which selects one by name
 //! without a heap allocation or a virtual call in the cycle.
 
-use super::{ControlInput, Controller, Pid, PidGains};
+use super::{ControlInput, Controller, GainLayout, Pid};
 use crate::model::ArmModel;
 use crate::Joints;
 use armd_config::{ControllerConfig, ControllerKind};
@@ -106,16 +106,11 @@ pub enum AnyController {
 impl AnyController {
     /// Builds the law `kind` with the gains of `cfg` and the model `model`.
     pub fn new(kind: ControllerKind, cfg: &ControllerConfig, model: ArmModel) -> Self {
-        let ki = if kind == ControllerKind::Pd {
-            Joints::zeros()
-        } else {
-            Joints::from(cfg.ki)
-        };
-        let gains = PidGains {
-            kp: Joints::from(cfg.kp),
-            kd: Joints::from(cfg.kd),
-            ki,
-        };
+        let mut gains = GainLayout::of(kind).read(cfg);
+        // PD is the PID without its integral, from the same configured gains.
+        if kind == ControllerKind::Pd {
+            gains.ki = Joints::zeros();
+        }
         let pid = Pid::new(gains, cfg.integral_threshold_rad);
         match kind {
             ControllerKind::Off => AnyController::Off(ZeroTorque),
@@ -127,8 +122,8 @@ impl AnyController {
             ControllerKind::ModelFf => AnyController::ModelFf(ModelFeedforward { pid, model }),
             ControllerKind::Ctc => AnyController::Ctc(ComputedTorque {
                 model,
-                kp: Joints::from(cfg.ctc_kp),
-                kd: Joints::from(cfg.ctc_kd),
+                kp: gains.kp,
+                kd: gains.kd,
             }),
         }
     }

@@ -2,11 +2,13 @@
 
 mod core;
 mod filter;
+mod gains;
 mod laws;
 mod pid;
 
 pub use self::core::{ControlCore, ControlOutput};
 pub use filter::VelocityFilter;
+pub use gains::GainLayout;
 pub use laws::{AnyController, ComputedTorque, ModelFeedforward, PidFeedforward, ZeroTorque};
 pub use pid::{Pid, PidGains};
 

@@ -2,6 +2,7 @@
 //! command changes nothing.
 
 use super::{ControlLoop, Host};
+use crate::control::{GainLayout, PidGains};
 use crate::plant::Plant;
 use crate::supervisor::Refusal;
 use crate::traj::Setpoint;
@@ -10,15 +11,6 @@ use armd_config::ControllerKind;
 use armd_ipc_types::{
     text, Command, CommandCode, ControllerCode, Reply, ReplyStatus, PROTOCOL_VERSION,
 };
-
-/// Largest gains accepted: well beyond any stable tuning of this arm, small enough that a
-/// typo (an extra zero or three) is caught.
-const MAX_KP: f64 = 1e4;
-const MAX_KD: f64 = 1e3;
-const MAX_KI: f64 = 1e4;
-/// ctc's outer loop runs in 1/s² and 1/s.
-const MAX_CTC_KP: f64 = 1e6;
-const MAX_CTC_KD: f64 = 1e4;
 
 /// The commands that change the motion, the controller, the gains or the mode: while a
 /// client holds control, only it may send them (libfranka and UR allow one controlling
@@ -124,17 +116,13 @@ impl<P: Plant> ControlLoop<P> {
         if !v.iter().all(|g| g.is_finite() && *g >= 0.0) {
             return Err(Refusal::GainsNotFinite);
         }
-        let (kp, kd, ki) = (triple(&v[0..3]), triple(&v[3..6]), triple(&v[6..9]));
-        let ctc = self.core.kind() == ControllerKind::Ctc;
-        let (max_kp, max_kd) = if ctc {
-            (MAX_CTC_KP, MAX_CTC_KD)
-        } else {
-            (MAX_KP, MAX_KD)
-        };
-        if kp.amax() > max_kp || kd.amax() > max_kd || ki.amax() > MAX_KI {
+        let PidGains { kp, kd, ki } = PidGains::from_values(v);
+        let layout = GainLayout::of(self.core.kind());
+        let (max_kp, max_kd, max_ki) = layout.max();
+        if kp.amax() > max_kp || kd.amax() > max_kd || ki.amax() > max_ki {
             return Err(Refusal::GainOutOfRange);
         }
-        if ctc && ki.amax() > 0.0 {
+        if !layout.has_integral() && ki.amax() > 0.0 {
             return Err(Refusal::CtcHasNoIntegral);
         }
         self.core.set_gains(kp, kd, ki);
@@ -143,12 +131,7 @@ impl<P: Plant> ControlLoop<P> {
 
     fn reply(&self, cmd: &Command, result: Result<u64, Refusal>) -> Reply {
         let (kp, kd, ki) = self.core.gains();
-        let mut gains = [0.0; 9];
-        for i in 0..3 {
-            gains[i] = kp[i];
-            gains[3 + i] = kd[i];
-            gains[6 + i] = ki[i];
-        }
+        let gains = PidGains { kp, kd, ki }.to_values();
         let holder = self.sup.holder();
         let (status, message, token) = match result {
             Ok(token) => (ReplyStatus::Ok, "", token),

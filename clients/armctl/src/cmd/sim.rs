@@ -4,7 +4,8 @@
 use super::{input_error, sim_output};
 use crate::cli::{SimArgs, TrajKind};
 use anyhow::Context;
-use armd_config::{Config, ControllerKind};
+use armd_config::Config;
+use armd_core::control::{GainLayout, PidGains};
 use armd_core::model::Kinematics;
 use armd_core::sim::{Sample, Simulation};
 use armd_core::traj::{Hold, Trajectory};
@@ -51,18 +52,21 @@ pub(crate) fn config(args: &SimArgs) -> anyhow::Result<Config> {
     if let Some(rate) = args.rate {
         cfg.loop_.rate_hz = rate;
     }
-    let c = &mut cfg.controller;
-    if args.controller == ControllerKind::Ctc {
-        if args.gains.ki.is_some() {
-            return Err(input_error("--ki: the ctc controller has no integral term"));
-        }
-        c.ctc_kp = args.gains.kp.unwrap_or(c.ctc_kp);
-        c.ctc_kd = args.gains.kd.unwrap_or(c.ctc_kd);
-    } else {
-        c.kp = args.gains.kp.unwrap_or(c.kp);
-        c.kd = args.gains.kd.unwrap_or(c.kd);
-        c.ki = args.gains.ki.unwrap_or(c.ki);
+    let layout = GainLayout::of(args.controller);
+    if !layout.has_integral() && args.gains.ki.is_some() {
+        return Err(input_error(format!(
+            "--ki: the {} controller has no integral term",
+            args.controller
+        )));
     }
+    let configured = layout.read(&cfg.controller);
+    let given = |flag: Option<[f64; 3]>, default: Joints| flag.map_or(default, Joints::from);
+    let gains = PidGains {
+        kp: given(args.gains.kp, configured.kp),
+        kd: given(args.gains.kd, configured.kd),
+        ki: given(args.gains.ki, configured.ki),
+    };
+    layout.write(&mut cfg.controller, &gains);
     cfg.validate().map_err(input_error)?;
     Ok(cfg)
 }

@@ -1,8 +1,7 @@
 //! The command-line interface. Names and flags here are arm-traj's public interface.
 
 use armd_core::model::Kinematics;
-use armd_core::traj::ExciteParams;
-use armd_plan::build::{report_path, PathSpec, Source};
+use armd_plan::build::{report_path, Source};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
@@ -167,73 +166,8 @@ impl Kind {
     }
 }
 
-#[derive(Debug, Clone, clap::Args)]
-#[command(allow_negative_numbers = true)]
-pub struct PathArgs {
-    /// Centre, inches (default 10,0,8).
-    #[arg(long, value_name = "X,Y,Z", value_parser = triple, allow_hyphen_values = true)]
-    pub center: Option<[f64; 3]>,
-    /// Radius, inches (default 4 for the circle, 6 for infinity).
-    #[arg(long, value_name = "IN", value_parser = positive)]
-    pub radius: Option<f64>,
-    /// Period of one lap, s.
-    #[arg(long, value_name = "S", value_parser = positive, default_value_t = 10.0)]
-    pub period: f64,
-    /// Laps.
-    #[arg(
-        long,
-        value_name = "N",
-        default_value_t = 1,
-        value_parser = clap::value_parser!(u32).range(1..=100)
-    )]
-    pub repetitions: u32,
-}
-
-impl PathArgs {
-    pub fn spec(&self) -> PathSpec {
-        PathSpec {
-            center: self.center,
-            radius: self.radius,
-            period_s: self.period,
-            repetitions: f64::from(self.repetitions),
-        }
-    }
-}
-
-/// The excitation's options (`armctl sim --traj excite` has the same).
-#[derive(Debug, Clone, Copy, clap::Args)]
-pub struct ExciteArgs {
-    /// Seed of the coefficient search (the same seed, the same trajectory).
-    #[arg(long, value_name = "N", default_value_t = 1)]
-    pub seed: u64,
-    /// Period of the Fourier series, s.
-    #[arg(long = "period-s", value_name = "S", value_parser = positive, default_value_t = 10.0)]
-    pub period_s: f64,
-    /// Harmonics per joint.
-    #[arg(long, value_name = "N", default_value_t = 5, value_parser = clap::value_parser!(u32).range(2..=20))]
-    pub harmonics: u32,
-    /// Periods run.
-    #[arg(long, value_name = "N", default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=100))]
-    pub periods: u32,
-    /// Scale of the optimised motion, 0 < A ≤ 1 (1: as large as the limits allow; e.g. 0.3
-    /// for a first run on a real arm; above 1 is refused by the limits).
-    #[arg(long, value_name = "A", value_parser = positive, default_value_t = 1.0)]
-    pub amplitude: f64,
-}
-
-impl ExciteArgs {
-    pub fn params(&self) -> ExciteParams {
-        ExciteParams::new(
-            self.seed,
-            self.period_s,
-            self.harmonics,
-            self.periods,
-            self.amplitude,
-        )
-    }
-}
-
-pub use armd_client::args::{finite, positive, triple};
+pub use armd_client::args::{finite, positive};
+pub use armd_plan::args::{ExciteArgs, PathArgs};
 
 #[cfg(test)]
 mod tests {

@@ -2,7 +2,7 @@
 
 use armd_client::args;
 use armd_config::ControllerKind;
-use armd_core::traj::ExciteParams;
+use armd_plan::args::{ExciteArgs, PathArgs};
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
@@ -132,7 +132,7 @@ pub fn command() -> clap::Command {
             });
         }
     }
-    cmd.after_help(all)
+    cmd.mut_subcommand("sim", shared_flag_help).after_help(all)
 }
 
 /// Parses the process's arguments (exits on bad ones, or after printing help).
@@ -582,37 +582,38 @@ pub enum TrajKind {
     Excite,
 }
 
-/// The excitation's options (`--traj excite`; `arm-traj excite` has the same).
-#[derive(Debug, Clone, Copy, clap::Args)]
-pub struct ExciteFlags {
-    /// Excitation: seed of the coefficient search (the same seed, the same trajectory).
-    #[arg(long, value_name = "N", default_value_t = 1)]
-    pub seed: u64,
-    /// Excitation: period of the Fourier series, s.
-    #[arg(long = "period-s", value_name = "S", value_parser = args::positive, default_value_t = 10.0)]
-    pub period_s: f64,
-    /// Excitation: harmonics per joint.
-    #[arg(long, value_name = "N", default_value_t = 5, value_parser = clap::value_parser!(u32).range(2..=20))]
-    pub harmonics: u32,
-    /// Excitation: periods run.
-    #[arg(long, value_name = "N", default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=100))]
-    pub periods: u32,
-    /// Excitation: scale of the optimised motion, 0 < A ≤ 1 (1: as large as the limits
-    /// allow; e.g. 0.3 for a first run on a real arm; above 1 is refused by the limits).
-    #[arg(long, value_name = "A", value_parser = args::positive, default_value_t = 1.0)]
-    pub amplitude: f64,
-}
+/// `armctl sim`'s words for the flags it shares with arm-traj (the flags themselves are
+/// armd-plan's): here one command takes them all, so each names the trajectories it is for.
+const SHARED_FLAG_HELP: [(&str, &str); 9] = [
+    ("center", "Centre of circle or infinity, inches"),
+    (
+        "radius",
+        "Radius of circle or infinity, inches (default 4 for the circle, 6 for infinity)",
+    ),
+    ("period", "Period of circle or infinity, s"),
+    (
+        "repetitions",
+        "Laps of circle or infinity (as arm-traj's --repetitions)",
+    ),
+    (
+        "seed",
+        "Excitation: seed of the coefficient search (the same seed, the same trajectory)",
+    ),
+    ("period_s", "Excitation: period of the Fourier series, s"),
+    ("harmonics", "Excitation: harmonics per joint"),
+    ("periods", "Excitation: periods run"),
+    (
+        "amplitude",
+        "Excitation: scale of the optimised motion, 0 < A ≤ 1 (1: as large as the limits \
+         allow; e.g. 0.3 for a first run on a real arm; above 1 is refused by the limits)",
+    ),
+];
 
-impl ExciteFlags {
-    pub fn params(&self) -> ExciteParams {
-        ExciteParams::new(
-            self.seed,
-            self.period_s,
-            self.harmonics,
-            self.periods,
-            self.amplitude,
-        )
+fn shared_flag_help(mut cmd: clap::Command) -> clap::Command {
+    for (id, help) in SHARED_FLAG_HELP {
+        cmd = cmd.mut_arg(id, |a| a.help(help));
     }
+    cmd
 }
 
 #[derive(Debug, Clone, clap::Args)]
@@ -636,25 +637,10 @@ pub struct SimArgs {
     /// plant.initial_q_rad for hold, step and cubic). The arm starts at rest.
     #[arg(long, value_name = "A,B,C", value_parser = args::triple)]
     pub q0: Option<[f64; 3]>,
-    /// Centre of circle or infinity, inches.
-    #[arg(long, value_name = "X,Y,Z", value_parser = args::triple)]
-    pub center: Option<[f64; 3]>,
-    /// Radius of circle or infinity, inches (default 4 for the circle, 6 for infinity).
-    #[arg(long, value_name = "IN", value_parser = args::positive)]
-    pub radius: Option<f64>,
-    /// Period of circle or infinity, s.
-    #[arg(long, value_name = "S", value_parser = args::positive, default_value_t = 10.0)]
-    pub period: f64,
-    /// Laps of circle or infinity (as arm-traj's --repetitions).
-    #[arg(
-        long,
-        value_name = "N",
-        default_value_t = 1,
-        value_parser = clap::value_parser!(u32).range(1..=100)
-    )]
-    pub repetitions: u32,
     #[command(flatten)]
-    pub excite: ExciteFlags,
+    pub path: PathArgs,
+    #[command(flatten)]
+    pub excite: ExciteArgs,
     /// Simulated time, s (default: the trajectory's length plus 1 s; 2 s for a step).
     #[arg(long, value_name = "S", value_parser = args::positive)]
     pub duration: Option<f64>,
@@ -686,6 +672,29 @@ mod tests {
     #[test]
     fn the_interface_is_consistent() {
         command().debug_assert();
+    }
+
+    #[test]
+    fn sim_takes_arm_trajs_path_and_excitation_flags_in_its_own_words() {
+        let words = "armctl sim --controller pid --traj circle --center -2,0,8 --repetitions 3 \
+                     --seed 4";
+        let m = command()
+            .try_get_matches_from(words.split_whitespace())
+            .unwrap();
+        let Command::Sim(args) = Cli::from_arg_matches(&m).unwrap().command else {
+            panic!("not sim");
+        };
+        assert_eq!(args.path.center, Some([-2.0, 0.0, 8.0]));
+        assert_eq!(args.path.spec().repetitions, 3.0);
+        assert_eq!(args.excite.params().seed, 4);
+        let help = command()
+            .find_subcommand_mut("sim")
+            .unwrap()
+            .render_help()
+            .to_string();
+        for (_, words) in SHARED_FLAG_HELP {
+            assert!(help.contains(&words[..40.min(words.len())]), "{words}");
+        }
     }
 
     /// Every subcommand clap knows (its own `help` too) has an example, each example names

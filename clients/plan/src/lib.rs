@@ -8,7 +8,11 @@
 //! between the points sent, the safe volume) and [`check::predict`] runs it through the
 //! offline simulator; [`ros`] does the same for ROS 2 messages by joint_trajectory_controller's
 //! rules; [`stream`] sends a plan ahead into the daemon's trajectory buffer and follows it.
+//! With the `clap` feature, `args` holds the flags of the plans that both `arm-traj` and
+//! `armctl sim` build.
 
+#[cfg(any(feature = "clap", test))]
+pub mod args;
 pub mod build;
 pub mod check;
 pub mod file;

@@ -10,7 +10,7 @@ use armd_core::model::Kinematics;
 use armd_core::sim::{Sample, Simulation};
 use armd_core::traj::{Hold, Trajectory};
 use armd_core::Joints;
-use armd_plan::build::{report_path, PathSpec, Source};
+use armd_plan::build::{report_path, Source};
 
 /// Samples are kept for metrics and plots: bound them (10⁷ × ~300 B = 3 GB).
 const MAX_PERIODS: u64 = 10_000_000;
@@ -110,14 +110,8 @@ pub(crate) fn planned(args: &SimArgs, cfg: &Config) -> anyhow::Result<Option<Sou
         TrajKind::Excite => Source::excite(args.excite.params()).map_err(input_error)?,
         TrajKind::Circle | TrajKind::Infinity => {
             let infinity = args.traj == TrajKind::Infinity;
-            let spec = PathSpec {
-                center: args.center,
-                radius: args.radius,
-                period_s: args.period,
-                repetitions: f64::from(args.repetitions),
-            };
             let kin = Kinematics::new(cfg.model.link_length_in);
-            let path = report_path(infinity, &spec, kin).map_err(input_error)?;
+            let path = report_path(infinity, &args.path.spec(), kin).map_err(input_error)?;
             Source::Path { infinity, path }
         }
     }))

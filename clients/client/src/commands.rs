@@ -96,13 +96,10 @@ pub struct Refused {
     pub message: String,
 }
 
-/// The status, then the daemon's words, unless they begin with the status already (the
-/// daemon says "control is held by another client; held by …" for that status).
+/// The status, then the daemon's words (which add to the status, never repeat it).
 fn refusal_text(status: &str, message: &str) -> String {
     if message.is_empty() {
         status.to_string()
-    } else if message.starts_with(status) {
-        message.to_string()
     } else {
         format!("{status}: {message}")
     }

@@ -315,8 +315,8 @@ fn a_refusal_says_its_status_once() {
     };
     let held = "control is held by another client";
     assert_eq!(
-        refused(held, &format!("{held}; held by arm-traj (pid 7)")),
-        format!("{held}; held by arm-traj (pid 7)")
+        refused(held, "wait for the holder; held by arm-traj (pid 7)"),
+        format!("{held}: wait for the holder; held by arm-traj (pid 7)")
     );
     assert_eq!(refused("wrong mode", "e-stopped"), "wrong mode: e-stopped");
     assert_eq!(refused("wrong mode", ""), "wrong mode");

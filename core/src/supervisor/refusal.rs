@@ -1,5 +1,7 @@
 //! Why a command was refused: one variant per reason, each with its reply status and the
-//! sentence the reply carries, written once here.
+//! sentence the reply carries, written once here. Clients print the status's text, then
+//! the sentence ("control is held by another client: wait for …"), so the sentence adds
+//! to the status rather than saying it again.
 
 use armd_ipc_types::ReplyStatus;
 
@@ -15,6 +17,9 @@ macro_rules! refusals {
         }
 
         impl Refusal {
+            /// Every refusal, in declaration order.
+            pub const ALL: &'static [Refusal] = &[$(Refusal::$name,)*];
+
             /// The reply status a client sees.
             pub fn status(self) -> ReplyStatus {
                 match self {
@@ -44,7 +49,7 @@ refusals! {
     NotEnabled => WrongMode, "not enabled";
     NothingToReset => WrongMode, "nothing to reset: not faulted or e-stopped";
     ArmOutsideLimits => OutsideLimits, "the arm is outside its soft joint limits";
-    ControlHeld => ControlHeld, "control is held by another client";
+    ControlHeld => ControlHeld, "wait for the holder to release it, or stop that client";
     HolderOnly => ControlHeld, "only the holder's commands are accepted (e-stop always is)";
     NotInControl => NotInControl, "this token does not hold control";
     TokenMissing => NotInControl, "control is held and this command carries no token: send the token take-control returned (e-stop needs none)";
@@ -73,3 +78,20 @@ impl std::fmt::Display for Refusal {
 }
 
 impl std::error::Error for Refusal {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_reason_adds_to_its_status_rather_than_repeating_it() {
+        for r in Refusal::ALL {
+            let (status, reason) = (r.status().text(), r.reason());
+            // "unknown command code" names what is unknown; clients and tests match it.
+            if *r != Refusal::UnknownCommand {
+                assert!(!reason.starts_with(status), "{r:?}: {reason}");
+            }
+            assert_ne!(reason, status, "{r:?}");
+        }
+    }
+}

@@ -15,19 +15,7 @@ use std::io::Write;
 use std::path::Path;
 
 pub fn run(args: &IdentifyArgs) -> anyhow::Result<()> {
-    let (cfg, base_text, base_name) = match &args.config {
-        Some(path) => {
-            let cfg = Config::from_file(path).map_err(input_error)?;
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("cannot read {}", path.display()))?;
-            (cfg, text, path.display().to_string())
-        }
-        None => (
-            Config::default(),
-            armd_config::DEFAULT_TOML.to_string(),
-            "the shipped defaults".to_string(),
-        ),
-    };
+    let base = Base::read(args.config.as_deref())?;
     if let Some(out) = &args.out {
         if out.exists() && !args.force {
             return Err(input_error(format!(
@@ -43,7 +31,7 @@ pub fn run(args: &IdentifyArgs) -> anyhow::Result<()> {
         Some(samples(&args.validate, args.cutoff_hz)?)
     };
     let opts = Options {
-        g: cfg.model.g,
+        g: base.cfg.model.g,
         max_condition: args.max_condition,
         ..Options::default()
     };
@@ -51,25 +39,61 @@ pub fn run(args: &IdentifyArgs) -> anyhow::Result<()> {
     for name in &id.zeroed {
         eprintln!("armctl identify: {name} is below 0 by less than max(3σ, 1e-6): written as 0");
     }
-    if args.json {
-        outln!("{}", to_json(&id))?;
-    } else {
-        let mut out = armd_client::out::stdout();
-        out.write_all(report::table(&id).as_bytes())?;
-    }
+    report_result(args, &id)?;
     if let Some(path) = &args.out {
-        let text = configuration(&id, &base_text, &base_name, &args.logs)?;
+        let text = configuration(&id, &base.text, &base.name, &args.logs)?;
         write_new(path, &text, args.force)?;
-        if !args.json {
-            outln!("wrote {}", path.display())?;
-        }
+        wrote(args, path)?;
     }
     if let Some(path) = &args.plot {
         let shown = check.as_deref().unwrap_or(&train);
         draw(path, shown, &id, opts.g).map_err(input_error)?;
-        if !args.json {
-            outln!("wrote {}", path.display())?;
-        }
+        wrote(args, path)?;
+    }
+    Ok(())
+}
+
+/// The configuration the identified model goes into: `--config`'s file or the shipped
+/// defaults, parsed, as text (to keep its comments in `--out`) and named for messages.
+struct Base {
+    cfg: Config,
+    text: String,
+    name: String,
+}
+
+impl Base {
+    fn read(path: Option<&Path>) -> anyhow::Result<Self> {
+        Ok(match path {
+            Some(path) => Self {
+                cfg: Config::from_file(path).map_err(input_error)?,
+                text: std::fs::read_to_string(path)
+                    .with_context(|| format!("cannot read {}", path.display()))?,
+                name: path.display().to_string(),
+            },
+            None => Self {
+                cfg: Config::default(),
+                text: armd_config::DEFAULT_TOML.to_string(),
+                name: "the shipped defaults".to_string(),
+            },
+        })
+    }
+}
+
+/// The identified model on stdout: the table, or one JSON object with --json.
+fn report_result(args: &IdentifyArgs, id: &Identification) -> anyhow::Result<()> {
+    if args.json {
+        outln!("{}", to_json(id))?;
+    } else {
+        let mut out = armd_client::out::stdout();
+        out.write_all(report::table(id).as_bytes())?;
+    }
+    Ok(())
+}
+
+/// Says a file was written (not with --json, whose stdout is the one object).
+fn wrote(args: &IdentifyArgs, path: &Path) -> anyhow::Result<()> {
+    if !args.json {
+        outln!("wrote {}", path.display())?;
     }
     Ok(())
 }

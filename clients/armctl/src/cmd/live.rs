@@ -1,23 +1,16 @@
-//! Subcommands that command the running daemon: status, the mode changes, move, controller
-//! and gains. A refusal by the daemon is bad input (exit 2); a daemon that cannot be
-//! reached or does not answer is exit 1.
+//! Subcommands that command the running daemon: the mode changes, move, controller and
+//! gains, and the connection and request `status` uses too. A refusal by the daemon is bad
+//! input (exit 2); a daemon that cannot be reached or does not answer is exit 1.
 
 use super::input_error;
-use super::timing::{
-    link_detail_text, link_json, link_text, trajectory_json, trajectory_text, LoopTiming,
-};
 use crate::cli::{DaemonArgs, GainsArgs, MoveArgs};
 use anyhow::{anyhow, bail};
 use armd_client::{
-    check, command, controller_text, event_text, fault_names, mode_text, move_cartesian,
-    move_joint, outln, select_controller, set_gains, Connection, Gains, Link,
+    check, command, event_text, fault_names, mode_text, move_cartesian, move_joint, outln,
+    select_controller, set_gains, Connection, Gains, Link,
 };
 use armd_config::ControllerKind;
-use armd_ipc_types::{
-    flag, text_str, Command, CommandCode, ControllerCode, Diagnostics, EventKind, Limits, Mode,
-    Reply,
-};
-use serde_json::json;
+use armd_ipc_types::{Command, CommandCode, ControllerCode, EventKind, Mode, Reply};
 use std::time::{Duration, Instant};
 
 /// The iceoryx2 node name, and the name the daemon logs commands under.
@@ -42,7 +35,12 @@ pub(super) fn timeout(d: &DaemonArgs) -> Duration {
 }
 
 /// Sends `cmd`; a refusal becomes "`what` refused: <status>: <message>".
-fn request(conn: &dyn Link, d: &DaemonArgs, what: &str, cmd: Command) -> anyhow::Result<Reply> {
+pub(super) fn request(
+    conn: &dyn Link,
+    d: &DaemonArgs,
+    what: &str,
+    cmd: Command,
+) -> anyhow::Result<Reply> {
     let reply = conn.request(cmd, timeout(d))?;
     check(&reply).map_err(|r| input_error(format!("{what} refused: {r}")))?;
     Ok(reply)
@@ -54,174 +52,6 @@ pub fn simple(d: &DaemonArgs, code: CommandCode) -> anyhow::Result<()> {
     request(&*conn, d, code.text(), command(code))?;
     outln!("ok")?;
     Ok(())
-}
-
-pub fn status(d: &DaemonArgs, as_json: bool) -> anyhow::Result<()> {
-    let conn = connect(d)?;
-    // Subscribed first, so the daemon's last samples are on their way while the command
-    // is (diagnostics have history 1: the latest arrives on connection).
-    let states = conn.states(1)?;
-    let diagnostics = conn.diagnostics()?;
-    let reply = request(&*conn, d, "status", command(CommandCode::GetStatus))?;
-    let s = states.fresh(timeout(d)).ok_or_else(|| {
-        anyhow!(
-            "armd answered but published no state within {} ms",
-            d.timeout_ms
-        )
-    })?;
-    let diag = diagnostics
-        .latest()
-        .or_else(|| diagnostics.next(timeout(d)));
-    let timing = diag.as_ref().map(LoopTiming::of);
-    let limits = conn.limits(timeout(d))?;
-    let gains = Gains::from_values(&reply.gains);
-    let holder = (reply.holder_pid != 0)
-        .then(|| (text_str(&reply.holder_name).into_owned(), reply.holder_pid));
-    let faults = fault_names(reply.faults);
-    if as_json {
-        let control = holder.map(|(name, pid)| json!({ "name": name, "pid": pid }));
-        outln!(
-            "{}",
-            json!({
-                "mode": mode_text(reply.mode),
-                "controller": controller_text(reply.controller),
-                "faults": faults,
-                "control": control,
-                "gains": { "kp": gains.kp, "kd": gains.kd, "ki": gains.ki },
-                "seq": s.seq,
-                "q": s.q,
-                "q_des": s.q_des,
-                "tau": s.tau,
-                "tip_in": s.tip_in,
-                "wake_latency_ns": s.wake_latency_ns,
-                "cycle_ns": s.cycle_ns,
-                "cycle_cpu_ns": s.cycle_cpu_ns,
-                "overruns": s.overruns,
-                "setpoints_rejected": s.setpoints_rejected,
-                "traj_seq": s.traj_seq,
-                "traj_buffered": s.traj_buffered,
-                "traj_capacity": s.traj_capacity,
-                "traj_rejected": s.traj_rejected,
-                "timing": timing.as_ref().map(LoopTiming::json),
-                "cycles": diag.map(|d| d.cycles),
-                "trajectory": diag.as_ref().map(trajectory_json),
-                "link_up": s.flags & flag::LINK_DOWN == 0,
-                "link": diag.as_ref().map(|d| link_json(&d.link, &d.link_detail)),
-                "ipc": diag.as_ref().map(ipc_json),
-                "limits": limits.as_ref().map(limits_json),
-            })
-        )?;
-        return Ok(());
-    }
-    let faults = if faults.is_empty() {
-        "none".to_string()
-    } else {
-        faults.join(", ")
-    };
-    let control = holder.map_or("none".to_string(), |(name, pid)| {
-        format!("{name} (pid {pid})")
-    });
-    let v = |a: [f64; 3]| format!("{:+.6} {:+.6} {:+.6}", a[0], a[1], a[2]);
-    let g = |a: [f64; 3]| format!("{} {} {}", a[0], a[1], a[2]);
-    outln!("mode        {}", mode_text(reply.mode))?;
-    outln!("controller  {}", controller_text(reply.controller))?;
-    outln!("faults      {faults}")?;
-    outln!("control     {control}")?;
-    outln!(
-        "gains       kp {}  kd {}  ki {}",
-        g(gains.kp),
-        g(gains.kd),
-        g(gains.ki)
-    )?;
-    outln!("q           {} rad", v(s.q))?;
-    outln!("q_des       {} rad", v(s.q_des))?;
-    outln!("tau         {} N·m", v(s.tau))?;
-    outln!("tip         {} in", v(s.tip_in))?;
-    outln!(
-        "loop        latency {:.1} µs, cycle {:.1} µs wall, {:.1} µs CPU, overruns {}",
-        s.wake_latency_ns as f64 / 1e3,
-        s.cycle_ns as f64 / 1e3,
-        f64::from(s.cycle_cpu_ns) / 1e3,
-        s.overruns
-    )?;
-    match (&timing, &diag) {
-        (Some(t), Some(dg)) => {
-            outln!("timing      over {} cycles:", dg.cycles)?;
-            for line in t.lines() {
-                outln!("              {line}")?;
-            }
-        }
-        _ => outln!("timing      no diagnostics within {} ms", d.timeout_ms)?,
-    }
-    outln!("setpoints   {} rejected", s.setpoints_rejected)?;
-    outln!(
-        "trajectory  {} of {} points buffered, last seq taken {}",
-        s.traj_buffered,
-        s.traj_capacity,
-        s.traj_seq
-    )?;
-    if let Some(dg) = &diag {
-        outln!("points      {}", trajectory_text(dg))?;
-        // Always shown: all 0 on the simulated plant, which has no serial link.
-        let up = if s.flags & flag::LINK_DOWN == 0 {
-            "up"
-        } else {
-            "DOWN (reconnecting)"
-        };
-        outln!("link        {up}; {}", link_text(&dg.link))?;
-        outln!("            {}", link_detail_text(&dg.link_detail))?;
-        outln!(
-            "ipc         commands {} ok, {} refused; setpoint queue full in {} cycles; \
-             {} samples unpublished, {} events dropped",
-            dg.commands_ok,
-            dg.commands_refused,
-            dg.setpoint_queue_full,
-            dg.publish_failed,
-            dg.events_dropped
-        )?;
-    }
-    if let Some(l) = &limits {
-        outln!(
-            "limits      q {} .. {} rad; qd {} rad/s; tau {} N·m; tip box {} .. {} in",
-            g(l.q_min_rad),
-            g(l.q_max_rad),
-            g(l.qd_max_rad_s),
-            g(l.tau_max_nm),
-            g(l.safe_min_in),
-            g(l.safe_max_in)
-        )?;
-    }
-    Ok(())
-}
-
-/// The limits the daemon runs with, named as in the configuration.
-fn limits_json(l: &Limits) -> serde_json::Value {
-    json!({
-        "q_min_rad": l.q_min_rad,
-        "q_max_rad": l.q_max_rad,
-        "qd_max_rad_s": l.qd_max_rad_s,
-        "qdd_stop_rad_s2": l.qdd_stop_rad_s2,
-        "tau_max_nm": l.tau_max_nm,
-        "safe_min_in": l.safe_min_in,
-        "safe_max_in": l.safe_max_in,
-        "joint_limit_margin_rad": l.joint_limit_margin_rad,
-        "max_setpoint_jump_rad": l.max_setpoint_jump_rad,
-        "max_step_rad": l.max_step_rad,
-        "max_move_s": l.max_move_s,
-        "setpoint_timeout_ms": l.setpoint_timeout_ms,
-        "rate_hz": l.rate_hz,
-    })
-}
-
-/// What the daemon could not pass on over shared memory, and its command counts.
-fn ipc_json(d: &Diagnostics) -> serde_json::Value {
-    json!({
-        "commands_ok": d.commands_ok,
-        "commands_refused": d.commands_refused,
-        "setpoint_queue_full": d.setpoint_queue_full,
-        "publish_failed": d.publish_failed,
-        "events_dropped": d.events_dropped,
-    })
 }
 
 pub fn move_to(args: &MoveArgs) -> anyhow::Result<()> {

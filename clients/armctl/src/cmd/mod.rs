@@ -9,6 +9,7 @@ mod plot_csv;
 mod report;
 mod sim;
 mod sim_output;
+mod status;
 mod step;
 mod timing;
 mod tools;
@@ -32,7 +33,7 @@ pub fn run(mut cli: Cli) -> anyhow::Result<()> {
         Command::Ik { x, y, z, json } => kin::ik([x, y, z], json),
         Command::Fk { q1, q2, q3, json } => kin::fk([q1, q2, q3], json),
         Command::Sim(args) => sim::run(&args),
-        Command::Status { daemon, json } => live::status(&daemon, json),
+        Command::Status { daemon, json } => status::run(&daemon, json),
         Command::Enable { daemon } => live::simple(&daemon, CommandCode::Enable),
         Command::Disable { daemon } => live::simple(&daemon, CommandCode::Disable),
         Command::Estop { daemon } => live::simple(&daemon, CommandCode::EStop),

@@ -154,7 +154,12 @@ impl ControlCore {
         }
     }
 
-    /// Real-time: estimate and control in one (the offline simulator's step).
+    /// Real-time: [`estimate`](Self::estimate) over one period, then
+    /// [`control`](Self::control): a whole step for a measurement that arrives on the
+    /// period, as the unit tests drive the core. The loop itself (`ControlLoop::cycle`,
+    /// which the daemon and the offline simulator both run) calls
+    /// [`estimate_over`](Self::estimate_over) and `control` apart: a serial device's
+    /// measurement may come late or not at all, and torque is computed only while enabled.
     pub fn step(&mut self, q: &Joints, des: &Setpoint) -> ControlOutput {
         let qd_est = self.estimate(q);
         self.control(q, &qd_est, des)

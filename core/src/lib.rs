@@ -38,3 +38,32 @@ pub mod traj;
 pub type Joints = nalgebra::Vector3<f64>;
 /// Cartesian vector in inches: x, y, z.
 pub type Cartesian = nalgebra::Vector3<f64>;
+
+#[cfg(test)]
+mod tests {
+    /// What core/README.md promises: no daemon and no iceoryx2 among the dependencies
+    /// (armd-ipc-types only without its default `iceoryx2` feature).
+    #[test]
+    fn the_core_depends_on_neither_the_daemon_nor_iceoryx2() {
+        let manifest = include_str!("../Cargo.toml");
+        let deps = manifest
+            .split("[dependencies]")
+            .nth(1)
+            .and_then(|rest| rest.split("\n[").next())
+            .expect("a [dependencies] table");
+        let names: Vec<&str> = deps
+            .lines()
+            .map(str::trim)
+            .filter(|l| !l.is_empty() && !l.starts_with('#'))
+            .filter_map(|l| l.split(['=', '.', ' ']).next())
+            .collect();
+        for banned in ["armd", "iceoryx2"] {
+            assert!(!names.contains(&banned), "{banned} in {names:?}");
+        }
+        let ipc = deps
+            .lines()
+            .find(|l| l.starts_with("armd-ipc-types"))
+            .expect("armd-ipc-types");
+        assert!(ipc.contains("default-features = false"), "{ipc}");
+    }
+}

@@ -182,21 +182,72 @@ fn arm(cfg: &Config, period_s: f64) -> SimPlant {
     SimPlant::new(ArmModel::from_config(&cfg.model), &cfg.plant, period_s, q0)
 }
 
-fn run(args: &Args) -> Result<(), String> {
-    let cfg = config(args)?;
+/// The configuration of `--config` (or the defaults) at the device's rate: `--rate`, else
+/// `loop.rate_hz`. The device's clock is the simulated arm's loop, so the loop period's one
+/// home (`Config::period_ns`, `period_s`) is then the device's period too: the arm
+/// integrates `period_s` a tick as `Device` counts `period_ns` ones.
+fn device_config(args: &Args) -> Result<Config, String> {
+    let mut cfg = config(args)?;
     let rate = args
         .rate
         .unwrap_or_else(|| u16::try_from(cfg.loop_.rate_hz).unwrap_or(1000));
+    cfg.loop_.rate_hz = u32::from(rate);
+    Ok(cfg)
+}
+
+/// The rate [`device_config`] set (a u16, as Info announces it).
+fn device_rate(cfg: &Config) -> u16 {
+    u16::try_from(cfg.loop_.rate_hz).expect("device_config sets a u16 rate")
+}
+
+fn run(args: &Args) -> Result<(), String> {
+    let cfg = device_config(args)?;
     let spec = Spec {
         version: args.version.unwrap_or(device::VERSION),
         device_id: args.device_id,
-        rate_hz: rate,
+        rate_hz: device_rate(&cfg),
         watchdog_ms: args.watchdog_ms,
         clock_start_us: args.clock_start_us,
         ..Spec::from_config(&cfg)
     };
-    let period_s = 1.0 / f64::from(rate.max(1));
-    let plant = arm(&cfg, period_s);
+    let plant = arm(&cfg, cfg.period_s());
+    let mut inj = injector(args)?;
+    realtime(args.priority)?;
+    let signals = Signals::install()?;
+    let pty = pty::Pty::open().map_err(|e| format!("cannot open a pseudo-terminal: {e}"))?;
+    let link = match &args.link {
+        Some(p) => Some(
+            link::Link::create(p, &pty.path)
+                .map_err(|e| format!("cannot make the link {}: {e}", p.display()))?,
+        ),
+        None => None,
+    };
+    timeline::line(format_args!("{}", pty.path));
+    if timeline::stdout_closed() {
+        // Nobody reads the path: nobody will open the device.
+        return Ok(());
+    }
+    announce(args, &pty.path, &spec);
+    let start = now_ns();
+    let mut dev = Device::new(spec, plant, start);
+    let mut timeline = Timeline::new(plan(args), start);
+    let mut board = Board {
+        pty: &pty,
+        inj: &mut inj,
+        dev: &mut dev,
+    };
+    if let Some(now) = board.serve_until_end(args, &mut timeline, &signals) {
+        // Unplugged: the link goes first, as udev removes it.
+        drop(link);
+        drop(pty);
+        event("closed", now);
+    }
+    stats(&dev, &inj);
+    Ok(())
+}
+
+/// The fault injection of the command line, its options checked.
+fn injector(args: &Args) -> Result<Injector, String> {
     let seed = args.seed.unwrap_or_else(now_ns);
     let mut inj = Injector::new(
         seed,
@@ -223,117 +274,158 @@ fn run(args: &Args) -> Result<(), String> {
             args.late_every_s
         ));
     }
+    Ok(inj)
+}
+
+/// The process's real-time setup (`--priority`), its warnings on stderr.
+fn realtime(priority: u8) -> Result<(), String> {
     let rt = armd_rt::setup::apply(&armd_rt::RtSettings {
-        priority: args.priority,
+        priority,
         ..Default::default()
     })
     .map_err(|e| e.to_string())?;
     for w in rt.warnings() {
         eprintln!("arm-vdev: {w}");
     }
-    let term = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
-        signal_hook::flag::register(sig, Arc::clone(&term)).map_err(|e| e.to_string())?;
+    Ok(())
+}
+
+/// The signals the device follows: SIGTERM and SIGINT end it, SIGUSR1 starts the
+/// `--after-usr1` schedule.
+struct Signals {
+    term: Arc<AtomicBool>,
+    usr1: Arc<AtomicBool>,
+}
+
+impl Signals {
+    fn install() -> Result<Self, String> {
+        let term = Arc::new(AtomicBool::new(false));
+        for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
+            signal_hook::flag::register(sig, Arc::clone(&term)).map_err(|e| e.to_string())?;
+        }
+        let usr1 = Arc::new(AtomicBool::new(false));
+        signal_hook::flag::register(signal_hook::consts::SIGUSR1, Arc::clone(&usr1))
+            .map_err(|e| e.to_string())?;
+        Ok(Self { term, usr1 })
     }
-    let usr1 = Arc::new(AtomicBool::new(false));
-    signal_hook::flag::register(signal_hook::consts::SIGUSR1, Arc::clone(&usr1))
-        .map_err(|e| e.to_string())?;
-    let pty = pty::Pty::open().map_err(|e| format!("cannot open a pseudo-terminal: {e}"))?;
-    let link = match &args.link {
-        Some(p) => Some(
-            link::Link::create(p, &pty.path)
-                .map_err(|e| format!("cannot make the link {}: {e}", p.display()))?,
-        ),
-        None => None,
-    };
-    timeline::line(format_args!("{}", pty.path));
-    if timeline::stdout_closed() {
-        // Nobody reads the path: nobody will open the device.
-        return Ok(());
-    }
+}
+
+/// Says on stderr where the device is and how armd reaches it.
+fn announce(args: &Args, path: &str, spec: &Spec) {
     let port = args
         .link
         .as_ref()
-        .map_or(pty.path.clone(), |p| p.display().to_string());
+        .map_or(path.to_string(), |p| p.display().to_string());
     eprintln!(
-        "arm-vdev: virtual device on {} (protocol v{}, {} Hz, watchdog {} ms); run: armd --plant serial --port {port}",
-        pty.path, armd_serial_proto::Version(spec.version), rate, spec.watchdog_ms
+        "arm-vdev: virtual device on {path} (protocol v{}, {} Hz, watchdog {} ms); run: armd --plant serial --port {port}",
+        armd_serial_proto::Version(spec.version), spec.rate_hz, spec.watchdog_ms
     );
-    let start = now_ns();
-    let mut dev = Device::new(spec, plant, start);
-    let mut timeline = Timeline::new(
-        timeline::Plan {
-            after_usr1: args.after_usr1,
-            stall: args.stall_ms.map(|ms| (args.stall_after_s, ms)),
-            flood: args.flood_ms.map(|ms| (args.flood_after_s, ms)),
-            amps_off: args.amps_off_ms.map(|ms| (args.amps_off_after_s, ms)),
-            close_after_s: args.close_after_s,
-            faults_after_s: args.faults_after_s,
-            faults_for_s: args.faults_for_s,
-            garbage_bursts: args.garbage_bursts,
-            late: args.late_ms.map(|ms| (ms, args.late_every_s)),
-        },
-        start,
-    );
-    while !timeline::stdout_closed() {
-        if term.load(Ordering::Relaxed) {
-            drain(&pty, &mut inj, &mut dev);
-            break;
-        }
-        let now = now_ns();
-        if usr1.load(Ordering::Relaxed) {
-            timeline.usr1(now);
-        }
-        dev.amps_off = timeline.amps_off(now);
-        if timeline.close_due(now) {
-            // Unplugged: the link goes first, as udev removes it.
-            drop(link);
-            drop(pty);
-            event("closed", now);
-            break;
-        }
-        if let Some(ms) = timeline.stall_due(now) {
-            timeline::event_n("stall_begin", now, "last_sensor_ns", inj.last_sensor_ns());
-            std::thread::sleep(std::time::Duration::from_millis(ms));
-            event("stall_end", now_ns());
-            // The stalled device heard nothing: its watchdog sees the silence before it reads
-            // what waited meanwhile.
-            if dev.on_clock(now_ns()) {
-                event("watchdog", now_ns());
+}
+
+/// The timed faults of the command line.
+fn plan(args: &Args) -> timeline::Plan {
+    timeline::Plan {
+        after_usr1: args.after_usr1,
+        stall: args.stall_ms.map(|ms| (args.stall_after_s, ms)),
+        flood: args.flood_ms.map(|ms| (args.flood_after_s, ms)),
+        amps_off: args.amps_off_ms.map(|ms| (args.amps_off_after_s, ms)),
+        close_after_s: args.close_after_s,
+        faults_after_s: args.faults_after_s,
+        faults_for_s: args.faults_for_s,
+        garbage_bursts: args.garbage_bursts,
+        late: args.late_ms.map(|ms| (ms, args.late_every_s)),
+    }
+}
+
+/// The running device: its port, its wire (with the faults injected there) and the
+/// board behind it.
+struct Board<'a> {
+    pty: &'a pty::Pty,
+    inj: &'a mut Injector,
+    dev: &'a mut Device,
+}
+
+impl Board<'_> {
+    /// Serves until SIGTERM or SIGINT (after draining what the host still sent), a closed
+    /// stdout, or the scheduled close: then the time of the close, for the caller to
+    /// unplug the port.
+    fn serve_until_end(
+        &mut self,
+        args: &Args,
+        timeline: &mut Timeline,
+        signals: &Signals,
+    ) -> Option<u64> {
+        while !timeline::stdout_closed() {
+            if signals.term.load(Ordering::Relaxed) {
+                drain(self.pty, self.inj, self.dev);
+                break;
             }
-            continue;
+            let now = now_ns();
+            if signals.usr1.load(Ordering::Relaxed) {
+                timeline.usr1(now);
+            }
+            self.dev.amps_off = timeline.amps_off(now);
+            if timeline.close_due(now) {
+                return Some(now);
+            }
+            if let Some(ms) = timeline.stall_due(now) {
+                self.stall(now, ms);
+                continue;
+            }
+            if let Some(ms) = timeline.flood_due(now) {
+                flood(args, self.pty, self.inj, self.dev, ms, &signals.term);
+                continue;
+            }
+            self.faults(now, timeline);
+            serve(self.pty, self.inj, self.dev);
         }
-        if let Some(ms) = timeline.flood_due(now) {
-            flood(args, &pty, &mut inj, &mut dev, ms, &term);
-            continue;
+        None
+    }
+
+    /// Reads nothing and sends nothing for `ms`.
+    fn stall(&mut self, now: u64, ms: u64) {
+        timeline::event_n(
+            "stall_begin",
+            now,
+            "last_sensor_ns",
+            self.inj.last_sensor_ns(),
+        );
+        std::thread::sleep(std::time::Duration::from_millis(ms));
+        event("stall_end", now_ns());
+        // The stalled device heard nothing: its watchdog sees the silence before it reads
+        // what waited meanwhile.
+        if self.dev.on_clock(now_ns()) {
+            event("watchdog", now_ns());
         }
-        let was_active = inj.active;
-        timeline.faults(now, &mut inj);
+    }
+
+    /// The fault window's state at `now`: corruption and loss on or off, garbage bursts,
+    /// late frames held back or released.
+    fn faults(&mut self, now: u64, timeline: &mut Timeline) {
+        let was_active = self.inj.active;
+        timeline.faults(now, self.inj);
         // The simulated arm's peak speed is recorded while the window is open: the truth a
         // test holds the host's velocity estimate to.
-        match (was_active, inj.active) {
-            (false, true) => dev.reset_peak(),
-            (true, false) => dev.freeze_peak(),
+        match (was_active, self.inj.active) {
+            (false, true) => self.dev.reset_peak(),
+            (true, false) => self.dev.freeze_peak(),
             _ => {}
         }
         if timeline.burst_due(now) {
-            inj.garbage_burst(&pty);
+            self.inj.garbage_burst(self.pty);
         }
-        match (inj.holding(), timeline.holding(now)) {
+        match (self.inj.holding(), timeline.holding(now)) {
             (false, true) => {
-                inj.hold();
+                self.inj.hold();
                 event("late_begin", now);
             }
             (true, false) => {
-                let frames = inj.release(&pty);
+                let frames = self.inj.release(self.pty);
                 timeline::event_n("late_end", now, "frames", frames);
             }
             _ => {}
         }
-        serve(&pty, &mut inj, &mut dev);
     }
-    stats(&dev, &inj);
-    Ok(())
 }
 
 /// One turn of the normal service: answers what arrived (waiting up to the next period),
@@ -458,7 +550,7 @@ fn stats(dev: &Device, inj: &Injector) {
 
 #[cfg(test)]
 mod tests {
-    use super::{arm, config, parse_version, Args};
+    use super::{arm, config, parse_version, Args, Config};
     use armd_config::PlantConfig;
     use armd_core::model::ArmModel;
     use armd_core::plant::SimPlant;
@@ -527,6 +619,23 @@ mod tests {
             .max((last[2] - model_counts[2]).abs());
         // 2²⁰ counts per revolution: thousands of counts are tens of mrad.
         assert!(apart > 1000, "device {last:?}, model {model_counts:?}");
+    }
+
+    /// The device's period is the loop period's one home at the device's rate, in ns (the
+    /// device's clock) and in s (the simulated arm): at 1500 Hz 666 666 ns, not 1/1500 s.
+    #[test]
+    fn the_period_is_the_loops_at_the_devices_rate() {
+        let args = Args::try_parse_from(["arm-vdev", "--rate", "1500"]).unwrap();
+        let cfg = super::device_config(&args).unwrap();
+        assert_eq!(super::device_rate(&cfg), 1500);
+        assert_eq!(cfg.period_ns(), armd_config::period_ns_at(1500));
+        assert_eq!(cfg.period_s(), 666_666e-9);
+        let args = Args::try_parse_from(["arm-vdev"]).unwrap();
+        let cfg = super::device_config(&args).unwrap();
+        assert_eq!(
+            u32::from(super::device_rate(&cfg)),
+            Config::default().loop_.rate_hz
+        );
     }
 
     #[test]

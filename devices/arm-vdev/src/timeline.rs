@@ -181,7 +181,9 @@ impl Timeline {
 /// device then stops as on SIGTERM (`main` checks [`stdout_closed`]), so that its link is
 /// removed and its pty closed, and exits 0 without a message, as Unix tools do. Not by
 /// SIGPIPE's default disposition: a process killed by a signal would leave its `--link`
-/// behind (see `armd_client::out`).
+/// behind. (Rust ignores SIGPIPE, so the closed reader comes back as `BrokenPipe` from
+/// the write; the clients' `armd_client::out` does the same for them, but a device does
+/// not link the client library for one line of it.)
 static STDOUT_CLOSED: AtomicBool = AtomicBool::new(false);
 
 pub fn stdout_closed() -> bool {
@@ -190,8 +192,12 @@ pub fn stdout_closed() -> bool {
 
 /// One line on stdout (a closed reader is noted, see [`STDOUT_CLOSED`]).
 pub fn line(text: std::fmt::Arguments) {
-    match armd_client::outln!("{text}") {
-        Err(e) if armd_client::out::is_closed(&e) => STDOUT_CLOSED.store(true, Ordering::Relaxed),
+    use std::io::Write;
+    // Stdout is line-buffered: the line is written (or fails) here, not later.
+    match writeln!(std::io::stdout().lock(), "{text}") {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => {
+            STDOUT_CLOSED.store(true, Ordering::Relaxed)
+        }
         Err(e) => eprintln!("arm-vdev: cannot write to stdout: {e}"),
         Ok(()) => {}
     }

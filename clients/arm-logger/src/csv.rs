@@ -5,47 +5,28 @@
 //! at every poll), so a killed logger leaves whole rows only and loses at most the last
 //! poll's worth.
 
+use crate::format::fields::{Layout, Sample, Value};
 use armd_ipc_types::State;
 use std::fmt::Write as _;
 use std::fs::File;
 use std::io::Write;
 use std::path::Path;
+use std::sync::LazyLock;
 
-/// The columns, in order. Angles rad, speeds rad/s, accelerations rad/s², torques N·m,
-/// positions inches, times as named (`t`: s since the segment's first sample; `t_ns`: the
-/// daemon's CLOCK_MONOTONIC deadline, as in the MCAP file's log times); `mode` and
-/// `controller` are armd's codes, `faults` and `flags` its bit sets (`ipc-types/README.md`).
-/// `cycle_us` is the previous cycle's wall-clock time, `cycle_cpu_us` the control thread's
-/// CPU time over the same cycle. Columns are only ever appended, so that scripts reading
-/// them by position keep working.
-pub const COLUMNS: [&str; 37] = [
+/// The CSV file's order of the fields, as files have had it since protocol 2; a field
+/// added to the table (`format::fields`) becomes the last column(s).
+pub static LAYOUT: Layout = Layout::frozen(&[
     "t",
     "seq",
     "mode",
-    "q1",
-    "q2",
-    "q3",
-    "qd1",
-    "qd2",
-    "qd3",
-    "q_des1",
-    "q_des2",
-    "q_des3",
-    "qd_des1",
-    "qd_des2",
-    "qd_des3",
-    "qdd_des1",
-    "qdd_des2",
-    "qdd_des3",
-    "tau1",
-    "tau2",
-    "tau3",
-    "x",
-    "y",
-    "z",
-    "x_des",
-    "y_des",
-    "z_des",
+    "q",
+    "qd",
+    "q_des",
+    "qd_des",
+    "qdd_des",
+    "tau",
+    "tip",
+    "tip_des",
     "wake_latency_us",
     "cycle_us",
     "overruns",
@@ -56,7 +37,23 @@ pub const COLUMNS: [&str; 37] = [
     "t_ns",
     "cycle_cpu_us",
     "traj_buffered",
-];
+]);
+
+/// The columns, in order: the fields of [`LAYOUT`], a joint or point field as three
+/// columns (`q1`..`q3`; `x`, `y`, `z`). Angles rad, speeds rad/s, accelerations rad/s²,
+/// torques N·m, positions inches, times as named (`t`: s since the segment's first sample;
+/// `t_ns`: the daemon's CLOCK_MONOTONIC deadline, as in the MCAP file's log times); `mode`
+/// and `controller` are armd's codes, `faults` and `flags` its bit sets
+/// (`ipc-types/README.md`). `cycle_us` is the previous cycle's wall-clock time,
+/// `cycle_cpu_us` the control thread's CPU time over the same cycle. Columns are only ever
+/// appended, so that scripts reading them by position keep working.
+pub static COLUMNS: LazyLock<Vec<String>> = LazyLock::new(|| {
+    LAYOUT
+        .fields()
+        .iter()
+        .flat_map(|f| f.csv_columns())
+        .collect()
+});
 
 pub struct CsvWriter {
     file: File,
@@ -136,47 +133,44 @@ impl CsvWriter {
     }
 }
 
-/// One row's values as numbers, in the order of [`COLUMNS`] (read back from
-/// [`format_row`]'s text, so that there is one definition of the row).
+/// One row's values as numbers, in the order of [`COLUMNS`]: the numbers
+/// [`format_row`] writes.
 pub fn row_values(t: f64, s: &State) -> Vec<f64> {
-    let mut text = String::new();
-    format_row(&mut text, t, s);
-    text.trim_end()
-        .split(',')
-        .map(|v| v.parse().expect("format_row writes numbers"))
-        .collect()
-}
-
-/// One row, in the order of [`COLUMNS`], with its newline.
-pub fn format_row(out: &mut String, t: f64, s: &State) {
-    num(out, t);
-    let _ = write!(out, ",{},{}", s.seq, s.mode);
-    for v in [
-        s.q,
-        s.qd,
-        s.q_des,
-        s.qd_des,
-        s.qdd_des,
-        s.tau,
-        s.tip_in,
-        s.tip_des_in,
-    ] {
-        for x in v {
-            out.push(',');
-            num(out, x);
+    let sample = Sample { t, state: *s };
+    let mut out = Vec::with_capacity(COLUMNS.len());
+    for f in LAYOUT.fields() {
+        match (f.get)(&sample) {
+            Value::Int(i) => out.push(i as f64),
+            Value::Real(x) => out.push(x),
+            Value::Three(v) => out.extend(v),
         }
     }
-    out.push(',');
-    num(out, s.wake_latency_ns as f64 / 1000.0);
-    out.push(',');
-    num(out, s.cycle_ns as f64 / 1000.0);
-    let _ = write!(
-        out,
-        ",{},{},{},{},{},{},",
-        s.overruns, s.faults, s.flags, s.controller, s.setpoints_rejected, s.t_ns
-    );
-    num(out, f64::from(s.cycle_cpu_ns) / 1000.0);
-    let _ = writeln!(out, ",{}", s.traj_buffered);
+    out
+}
+
+/// One row, in the order of [`COLUMNS`], with its newline: integers as integers, numbers
+/// as [`num`] writes them.
+pub fn format_row(out: &mut String, t: f64, s: &State) {
+    let sample = Sample { t, state: *s };
+    for (i, f) in LAYOUT.fields().iter().enumerate() {
+        if i > 0 {
+            out.push(',');
+        }
+        match (f.get)(&sample) {
+            Value::Int(i) => {
+                let _ = write!(out, "{i}");
+            }
+            Value::Real(x) => num(out, x),
+            Value::Three([a, b, c]) => {
+                num(out, a);
+                out.push(',');
+                num(out, b);
+                out.push(',');
+                num(out, c);
+            }
+        }
+    }
+    out.push('\n');
 }
 
 /// A plain decimal number (Rust prints the shortest text that reads back to the same
@@ -252,9 +246,44 @@ mod tests {
         assert_eq!((values[1], values[34]), (42.0, 1e9), "seq and t_ns");
     }
 
+    /// The header of protocol 2 stays the start of every header.
+    #[test]
+    fn the_columns_of_protocol_2_come_first_and_every_field_has_its_own() {
+        let v2 = "t,seq,mode,q1,q2,q3,qd1,qd2,qd3,q_des1,q_des2,q_des3,qd_des1,qd_des2,qd_des3,\
+                  qdd_des1,qdd_des2,qdd_des3,tau1,tau2,tau3,x,y,z,x_des,y_des,z_des,\
+                  wake_latency_us,cycle_us,overruns,faults,flags,controller,setpoints_rejected,\
+                  t_ns,cycle_cpu_us,traj_buffered";
+        assert!(COLUMNS.join(",").starts_with(v2));
+        use crate::format::fields::tests::{assert_every_field, distinct_sample};
+        let want = distinct_sample();
+        let values = row_values(want.t, &want.state);
+        let mut text = String::new();
+        format_row(&mut text, want.t, &want.state);
+        let parsed: Vec<f64> = text
+            .trim_end()
+            .split(',')
+            .map(|v| v.parse().unwrap())
+            .collect();
+        assert_eq!(parsed, values, "the text is the numbers");
+        // Each field read back from its columns.
+        let mut got = Sample::default();
+        let mut at = 0;
+        for f in LAYOUT.fields() {
+            let v = match (f.get)(&want) {
+                Value::Int(_) => Value::Int(values[at] as u64),
+                Value::Real(_) => Value::Real(values[at]),
+                Value::Three(_) => Value::Three([values[at], values[at + 1], values[at + 2]]),
+            };
+            at += f.csv_columns().len();
+            (f.set)(&mut got, v);
+        }
+        assert_eq!(at, COLUMNS.len());
+        assert_every_field(&got, "csv");
+    }
+
     #[test]
     fn header_names_are_matlab_identifiers() {
-        for c in COLUMNS {
+        for c in COLUMNS.iter() {
             assert!(c.chars().next().unwrap().is_ascii_alphabetic());
             assert!(c.chars().all(|ch| ch.is_ascii_alphanumeric() || ch == '_'));
         }

@@ -7,39 +7,26 @@
 //! The field names are the JSON encoding's (less its two name strings, which the codes
 //! give), so the same Foxglove plot path works on both.
 
+use super::fields::{Kind, Layout, Sample, Value};
 use armd_ipc_types::State;
+use serde::de::{self, Deserializer, SeqAccess, Visitor};
+use serde::ser::{SerializeTuple, Serializer};
 use serde::{Deserialize, Serialize};
+use std::fmt::Write as _;
 
 pub const SCHEMA_NAME: &str = "armd_msgs/msg/State";
 pub const MESSAGE_ENCODING: &str = "cdr";
 pub const SCHEMA_ENCODING: &str = "ros2msg";
 
-/// The message definition, as ROS 2 writes one with its dependencies (the separator line
-/// and `MSG:` header are rosbag2's).
-pub const SCHEMA: &str = "\
+/// The definition's header: the units the fields do not state themselves.
+const HEADER: &str = "\
 # armd's state, one sample per control cycle. Joints 1, 2, 3; angles rad, speeds rad/s,
 # accelerations rad/s^2, torques N.m, positions inches.
-uint64 seq              # cycle counter: +1 per cycle, from 0 at the daemon's start
-uint64 t_ns             # the cycle's deadline, ns, CLOCK_MONOTONIC (also the log time)
-float64 t               # seconds since the segment's first sample
-uint32 mode             # 0 disabled, 1 hold, 2 tracking, 3 moving, 4 faulted, 5 e-stopped
-uint32 controller       # 0 off, 1 pd, 2 pid, 3 pid-ff, 4 model-ff, 5 ctc
-float64[3] q            # measured joint angles
-float64[3] qd           # estimated joint speeds
-float64[3] q_des        # desired joint angles
-float64[3] qd_des       # desired joint speeds
-float64[3] qdd_des      # desired joint accelerations
-float64[3] tau          # commanded torques after saturation
-armd_msgs/Xyz tip       # tip position FK(q)
-armd_msgs/Xyz tip_des   # desired tip position FK(q_des)
-float64 wake_latency_us # how late the cycle woke after its deadline, us
-float64 cycle_us        # wall-clock time of the previous cycle (preemption included), us
-float64 cycle_cpu_us    # CPU time of the control thread in the previous cycle, us
-uint64 overruns         # deadlines missed since the daemon started
-uint64 setpoints_rejected # setpoints rejected since the daemon started
-uint32 traj_buffered    # trajectory points waiting in the daemon's buffer
-uint32 faults           # latched fault bits
-uint32 flags            # flag bits of this cycle
+";
+
+/// The definitions the message's depends on, after rosbag2's separator line and `MSG:`
+/// header.
+const DEPENDENCIES: &str = "\
 ================================================================================
 MSG: armd_msgs/Xyz
 float64 x
@@ -47,87 +34,94 @@ float64 y
 float64 z
 ";
 
-/// The fields in the order of [`SCHEMA`].
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-struct StateCdr {
-    seq: u64,
-    t_ns: u64,
-    t: f64,
-    mode: u32,
-    controller: u32,
-    q: [f64; 3],
-    qd: [f64; 3],
-    q_des: [f64; 3],
-    qd_des: [f64; 3],
-    qdd_des: [f64; 3],
-    tau: [f64; 3],
-    tip: [f64; 3],
-    tip_des: [f64; 3],
-    wake_latency_us: f64,
-    cycle_us: f64,
-    cycle_cpu_us: f64,
-    overruns: u64,
-    setpoints_rejected: u64,
-    traj_buffered: u32,
-    faults: u32,
-    flags: u32,
+/// The CDR message's order of the fields, as files have had it since protocol 2: the
+/// table's, but `traj_buffered` (a u32) after the u64 counters, so that no field needs
+/// padding. A field added to the table goes after `flags`.
+pub static LAYOUT: Layout = Layout::moved(&[("traj_buffered", "setpoints_rejected")]);
+
+/// The message definition, as ROS 2 writes one with its dependencies: one line a field
+/// of [`LAYOUT`], its comment aligned.
+pub fn schema() -> String {
+    let mut out = HEADER.to_string();
+    for f in LAYOUT.fields() {
+        let ty = match f.kind {
+            Kind::U64 => "uint64",
+            Kind::U32 | Kind::Code(..) => "uint32",
+            Kind::F64 => "float64",
+            Kind::Joints => "float64[3]",
+            Kind::Xyz(_) => "armd_msgs/Xyz",
+        };
+        let decl = format!("{ty} {}", f.name);
+        let _ = writeln!(out, "{decl:<23} # {}", f.cdr_comment());
+    }
+    out.push_str(DEPENDENCIES);
+    out
+}
+
+/// A sample as CDR serializes it: the fields of [`LAYOUT`] one after the other (a struct
+/// in CDR is its fields in order; a fixed array, three numbers).
+struct Message(Sample);
+
+impl Serialize for Message {
+    fn serialize<S: Serializer>(&self, ser: S) -> Result<S::Ok, S::Error> {
+        let fields = LAYOUT.fields();
+        let mut t = ser.serialize_tuple(fields.len())?;
+        for f in fields {
+            match (f.kind, (f.get)(&self.0)) {
+                (Kind::U32 | Kind::Code(..), Value::Int(i)) => t.serialize_element(&(i as u32))?,
+                (_, Value::Int(i)) => t.serialize_element(&i)?,
+                (_, Value::Real(x)) => t.serialize_element(&x)?,
+                (_, Value::Three(v)) => t.serialize_element(&v)?,
+            }
+        }
+        t.end()
+    }
+}
+
+impl<'de> Deserialize<'de> for Message {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Fields;
+        impl<'de> Visitor<'de> for Fields {
+            type Value = Sample;
+
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str(SCHEMA_NAME)
+            }
+
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Sample, A::Error> {
+                let mut sample = Sample::default();
+                for (i, f) in LAYOUT.fields().iter().enumerate() {
+                    let short = || de::Error::invalid_length(i, &self);
+                    let value = match f.kind {
+                        Kind::U64 => Value::Int(seq.next_element::<u64>()?.ok_or_else(short)?),
+                        Kind::U32 | Kind::Code(..) => {
+                            Value::Int(u64::from(seq.next_element::<u32>()?.ok_or_else(short)?))
+                        }
+                        Kind::F64 => Value::Real(seq.next_element()?.ok_or_else(short)?),
+                        Kind::Joints | Kind::Xyz(_) => {
+                            Value::Three(seq.next_element()?.ok_or_else(short)?)
+                        }
+                    };
+                    (f.set)(&mut sample, value);
+                }
+                Ok(sample)
+            }
+        }
+        d.deserialize_tuple(LAYOUT.fields().len(), Fields)
+            .map(Message)
+    }
 }
 
 pub fn encode(out: &mut Vec<u8>, t: f64, s: &State) {
-    let msg = StateCdr {
-        seq: s.seq,
-        t_ns: s.t_ns,
-        t,
-        mode: s.mode,
-        controller: s.controller,
-        q: s.q,
-        qd: s.qd,
-        q_des: s.q_des,
-        qd_des: s.qd_des,
-        qdd_des: s.qdd_des,
-        tau: s.tau,
-        tip: s.tip_in,
-        tip_des: s.tip_des_in,
-        wake_latency_us: s.wake_latency_ns as f64 / 1000.0,
-        cycle_us: s.cycle_ns as f64 / 1000.0,
-        cycle_cpu_us: f64::from(s.cycle_cpu_ns) / 1000.0,
-        overruns: s.overruns,
-        setpoints_rejected: s.setpoints_rejected,
-        traj_buffered: s.traj_buffered,
-        faults: s.faults,
-        flags: s.flags,
-    };
+    let msg = Message(Sample { t, state: *s });
     ::cdr::serialize_into::<_, _, _, ::cdr::CdrLe>(out, &msg, ::cdr::Infinite)
         .expect("a Vec takes any fixed-size message");
 }
 
+/// Reads a message written by [`encode`]; `None` for one too short.
 pub fn decode(data: &[u8]) -> Option<(f64, State)> {
-    let m: StateCdr = ::cdr::deserialize(data).ok()?;
-    let ns = |us: f64| (us * 1000.0).round().max(0.0) as u64;
-    let state = State {
-        seq: m.seq,
-        t_ns: m.t_ns,
-        mode: m.mode,
-        controller: m.controller,
-        q: m.q,
-        qd: m.qd,
-        q_des: m.q_des,
-        qd_des: m.qd_des,
-        qdd_des: m.qdd_des,
-        tau: m.tau,
-        tip_in: m.tip,
-        tip_des_in: m.tip_des,
-        wake_latency_ns: ns(m.wake_latency_us),
-        cycle_ns: ns(m.cycle_us),
-        cycle_cpu_ns: ns(m.cycle_cpu_us) as u32,
-        overruns: m.overruns,
-        setpoints_rejected: m.setpoints_rejected,
-        traj_buffered: m.traj_buffered,
-        faults: m.faults,
-        flags: m.flags,
-        ..State::default()
-    };
-    Some((m.t, state))
+    let Message(m) = ::cdr::deserialize(data).ok()?;
+    Some((m.t, m.state))
 }
 
 #[cfg(test)]
@@ -207,25 +201,41 @@ mod tests {
         assert!(decode(&out[..100]).is_none(), "a short message is refused");
     }
 
-    /// The schema declares exactly the fields the struct writes, in order.
+    /// The schema declares exactly the fields the message holds, in order: those of
+    /// protocol 2 first, as they always were (`cdr_schema_v2.msg`).
     #[test]
     fn the_schema_lists_the_fields_in_order() {
-        let main = SCHEMA.split("=====").next().unwrap();
+        let schema = schema();
+        let main = schema.split("=====").next().unwrap();
         let fields: Vec<&str> = main
             .lines()
             .map(|l| l.split('#').next().unwrap().trim())
             .filter(|l| !l.is_empty())
             .map(|l| l.split_whitespace().nth(1).unwrap())
             .collect();
-        let mut out = Vec::new();
-        encode(&mut out, 0.0, &State::default());
-        let json = serde_json::to_value(::cdr::deserialize::<StateCdr>(&out).unwrap()).unwrap();
-        let keys: Vec<&String> = json.as_object().unwrap().keys().collect();
-        let mut sorted = fields.clone();
-        sorted.sort_unstable();
-        assert_eq!(sorted, keys, "the same set of fields");
-        assert_eq!(fields.len(), 21);
+        let layout: Vec<&str> = LAYOUT.fields().iter().map(|f| f.name).collect();
+        assert_eq!(fields, layout);
         assert_eq!(fields[0], "seq");
         assert_eq!(fields[20], "flags");
+        let v2 = include_str!("cdr_schema_v2.msg");
+        let (v2_main, v2_deps) = v2.split_once("=====").unwrap();
+        assert!(main.starts_with(v2_main), "{schema}");
+        assert!(schema.ends_with(v2_deps));
+        if fields.len() == 21 {
+            assert_eq!(schema, v2);
+        }
+    }
+
+    #[test]
+    fn the_message_carries_every_field() {
+        use crate::format::fields::tests::{assert_every_field, distinct_sample};
+        let s = distinct_sample();
+        let mut out = Vec::new();
+        encode(&mut out, s.t, &s.state);
+        let (t, state) = decode(&out).unwrap();
+        assert_every_field(&Sample { t, state }, "cdr");
+        for f in &crate::format::fields::FIELDS {
+            assert!(schema().contains(&format!(" {} ", f.name)), "{}", f.name);
+        }
     }
 }

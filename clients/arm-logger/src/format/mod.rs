@@ -9,6 +9,7 @@
 //!   same field names, so a plot path such as `/arm/state.q[1]` works on either.
 
 pub mod cdr;
+pub mod fields;
 pub mod json;
 
 use armd_ipc_types::State;
@@ -49,7 +50,7 @@ impl Encoding {
     pub fn schema(self) -> Vec<u8> {
         match self {
             Encoding::Json => serde_json::to_vec(&json::schema()).expect("a JSON value"),
-            Encoding::Cdr => cdr::SCHEMA.as_bytes().to_vec(),
+            Encoding::Cdr => cdr::schema().into_bytes(),
         }
     }
 

@@ -89,27 +89,99 @@ pub fn run(args: &InspectArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// What a reader of one format found in one message, for the [`Tally`].
+struct Seen {
+    /// The message's log time (an MCAP record's; a CSV row's `t_ns`), if it has one.
+    log_time_ns: Option<u64>,
+    /// The message as JSON, for `first_message`.
+    json: Option<Value>,
+    /// The sample, if the message is one.
+    sample: Option<SeenSample>,
+}
+
+/// What the report counts of a sample.
+struct SeenSample {
+    seq: u64,
+    /// The cycle times, where the message has the field.
+    cycle_ns: Option<u64>,
+    cycle_cpu_ns: Option<u64>,
+}
+
+/// The bookkeeping of a read-back, whatever the format: counts, times, sequence numbers
+/// and their gaps, cycle-time spreads, the first message. The formats only decode.
+#[derive(Default)]
+struct Tally {
+    report: Inspection,
+    last_seq: Option<u64>,
+    cycle: Spread,
+    cycle_cpu: Spread,
+}
+
+impl Tally {
+    fn message(&mut self, seen: Seen) {
+        let r = &mut self.report;
+        r.messages += 1;
+        if let Some(t) = seen.log_time_ns {
+            r.first_log_time_ns.get_or_insert(t);
+            r.last_log_time_ns = Some(t);
+        }
+        match seen.sample {
+            Some(s) => {
+                // The daemon's first state (seq 0) describes no earlier cycle.
+                for (spread, ns) in [
+                    (&mut self.cycle, s.cycle_ns),
+                    (&mut self.cycle_cpu, s.cycle_cpu_ns),
+                ] {
+                    if let Some(ns) = ns.filter(|_| s.seq > 0) {
+                        spread.record(ns);
+                    }
+                }
+                r.first_seq.get_or_insert(s.seq);
+                r.last_seq = Some(s.seq);
+                if let Some(prev) = self.last_seq.filter(|p| s.seq > p + 1) {
+                    r.seq_gaps += 1;
+                    r.seq_missing += s.seq - prev - 1;
+                }
+                self.last_seq = Some(s.seq);
+            }
+            None => r.invalid += 1,
+        }
+        if r.first_message.is_none() {
+            r.first_message = seen.json;
+        }
+    }
+
+    /// Reading stopped early, for this reason.
+    fn stopped(&mut self, why: String) {
+        self.report.error = Some(why);
+    }
+
+    fn finish(self) -> Inspection {
+        Inspection {
+            complete: self.report.error.is_none(),
+            cycle_us: self.cycle.us(),
+            cycle_cpu_us: self.cycle_cpu.us(),
+            ..self.report
+        }
+    }
+}
+
 /// Reads every message, calling `each` on it as JSON (a JSON message as written, any
 /// other as the JSON encoding of the sample it decodes to).
 pub fn inspect(
     source: impl Read,
     mut each: impl FnMut(&[u8]) -> std::io::Result<()>,
 ) -> anyhow::Result<Inspection> {
-    let mut r = Inspection::default();
+    let mut tally = Tally::default();
     let mut channels: BTreeMap<u16, ChannelInfo> = BTreeMap::new();
-    let mut last_seq: Option<u64> = None;
-    let (mut cycle, mut cycle_cpu) = (Spread::default(), Spread::default());
     for message in MessageReader::new(source) {
         let m = match message {
             Ok(m) => m,
             Err(e) => {
-                r.error = Some(e.to_string());
+                tally.stopped(e.to_string());
                 break;
             }
         };
-        r.messages += 1;
-        r.first_log_time_ns.get_or_insert(m.log_time);
-        r.last_log_time_ns = Some(m.log_time);
         channels
             .entry(m.channel.id)
             .or_insert_with(|| ChannelInfo {
@@ -132,39 +204,23 @@ pub fn inspect(
         };
         each(&json)?;
         let value: Option<Value> = serde_json::from_slice(&json).ok();
-        match decoded {
-            Some((_, s)) => {
-                let seq = s.seq;
-                // The daemon's first state (seq 0) describes no earlier cycle; a JSON
-                // message of protocol 1 has no `cycle_cpu_us`.
-                let has = |key: &str| value.as_ref().is_some_and(|v| v.get(key).is_some());
-                if seq > 0 && has("cycle_us") {
-                    cycle.record(s.cycle_ns);
-                }
-                if seq > 0 && has("cycle_cpu_us") {
-                    cycle_cpu.record(u64::from(s.cycle_cpu_ns));
-                }
-                r.first_seq.get_or_insert(seq);
-                r.last_seq = Some(seq);
-                if let Some(prev) = last_seq {
-                    if seq > prev + 1 {
-                        r.seq_gaps += 1;
-                        r.seq_missing += seq - prev - 1;
-                    }
-                }
-                last_seq = Some(seq);
-            }
-            None => r.invalid += 1,
-        }
-        if r.first_message.is_none() {
-            r.first_message = value;
-        }
+        // A JSON message of protocol 1 has no `cycle_cpu_us`.
+        let has = |key: &str| value.as_ref().is_some_and(|v| v.get(key).is_some());
+        let sample = decoded.map(|(_, s)| SeenSample {
+            seq: s.seq,
+            cycle_ns: has("cycle_us").then_some(s.cycle_ns),
+            cycle_cpu_ns: has("cycle_cpu_us").then_some(u64::from(s.cycle_cpu_ns)),
+        });
+        tally.message(Seen {
+            log_time_ns: Some(m.log_time),
+            json: value,
+            sample,
+        });
     }
-    r.complete = r.error.is_none();
-    r.cycle_us = cycle.us();
-    r.cycle_cpu_us = cycle_cpu.us();
-    r.channels = channels.into_values().collect();
-    Ok(r)
+    Ok(Inspection {
+        channels: channels.into_values().collect(),
+        ..tally.finish()
+    })
 }
 
 /// The same report for an arm-logger CSV file: its rows are the messages (as JSON
@@ -174,27 +230,25 @@ pub fn inspect_csv(
     source: impl BufRead,
     mut each: impl FnMut(&[u8]) -> std::io::Result<()>,
 ) -> anyhow::Result<Inspection> {
-    let mut r = Inspection::default();
+    let mut tally = Tally::default();
     let mut lines = source.lines();
     let header: Vec<String> = match lines.next() {
         Some(Ok(h)) if h.starts_with("t,seq,") => h.split(',').map(str::to_string).collect(),
         _ => {
-            r.error = Some("no arm-logger CSV header (`t,seq,…`)".into());
-            return Ok(r);
+            tally.stopped("no arm-logger CSV header (`t,seq,…`)".into());
+            return Ok(tally.report);
         }
     };
     let at = |name: &str| header.iter().position(|h| h == name);
     let (seq_at, t_ns_at) = (at("seq"), at("t_ns"));
     let (cycle_at, cpu_at) = (at("cycle_us"), at("cycle_cpu_us"));
-    let (mut cycle, mut cycle_cpu) = (Spread::default(), Spread::default());
-    let mut last_seq: Option<u64> = None;
     for (n, line) in lines.enumerate() {
         let line = line?;
         let values: Result<Vec<f64>, _> = line.split(',').map(str::parse::<f64>).collect();
         let values = match values {
             Ok(v) if v.len() == header.len() => v,
             _ => {
-                r.error = Some(format!("row {} is not {} numbers", n + 1, header.len()));
+                tally.stopped(format!("row {} is not {} numbers", n + 1, header.len()));
                 break;
             }
         };
@@ -205,33 +259,18 @@ pub fn inspect_csv(
             .collect();
         let json = serde_json::to_vec(&object)?;
         each(&json)?;
-        r.messages += 1;
-        let seq = seq_at.map_or(0, |i| values[i] as u64);
-        if let Some(i) = t_ns_at {
-            r.first_log_time_ns.get_or_insert(values[i] as u64);
-            r.last_log_time_ns = Some(values[i] as u64);
-        }
-        // The daemon's first state (seq 0) describes no earlier cycle.
-        for (at, spread) in [(cycle_at, &mut cycle), (cpu_at, &mut cycle_cpu)] {
-            if let Some(i) = at.filter(|_| seq > 0) {
-                spread.record((values[i] * 1000.0).round() as u64);
-            }
-        }
-        r.first_seq.get_or_insert(seq);
-        r.last_seq = Some(seq);
-        if let Some(prev) = last_seq.filter(|p| seq > p + 1) {
-            r.seq_gaps += 1;
-            r.seq_missing += seq - prev - 1;
-        }
-        last_seq = Some(seq);
-        if r.first_message.is_none() {
-            r.first_message = Some(Value::Object(object));
-        }
+        let us_as_ns = |at: Option<usize>| at.map(|i| (values[i] * 1000.0).round() as u64);
+        tally.message(Seen {
+            log_time_ns: t_ns_at.map(|i| values[i] as u64),
+            json: Some(Value::Object(object)),
+            sample: Some(SeenSample {
+                seq: seq_at.map_or(0, |i| values[i] as u64),
+                cycle_ns: us_as_ns(cycle_at),
+                cycle_cpu_ns: us_as_ns(cpu_at),
+            }),
+        });
     }
-    r.complete = r.error.is_none();
-    r.cycle_us = cycle.us();
-    r.cycle_cpu_us = cycle_cpu.us();
-    Ok(r)
+    Ok(tally.finish())
 }
 
 #[cfg(test)]
@@ -296,6 +335,58 @@ mod tests {
         assert_eq!(r.messages, 0);
         assert!(r.error.is_some());
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// The CSV and the MCAP file of the same samples get the same report (one
+    /// bookkeeping, two decoders): counts, times, gaps and cycle times alike.
+    #[test]
+    fn both_formats_of_the_same_samples_report_the_same() {
+        let samples: Vec<State> = (0..30)
+            .chain(33..40)
+            .chain(45..50)
+            .map(|seq| State {
+                seq,
+                t_ns: 1_000_000 + seq * 1000,
+                cycle_ns: 20_000 + seq * 37,
+                cycle_cpu_ns: 5_000 + seq as u32 * 11,
+                ..State::default()
+            })
+            .collect();
+        let mut text = crate::csv::COLUMNS.join(",");
+        text.push('\n');
+        let mut mcap = Vec::new();
+        let dir = std::env::temp_dir().join(format!("arm-logger-inspect2-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("a.mcap");
+        let mut w = McapWriter::create(&path, &Info::new(), Options::default()).unwrap();
+        for s in &samples {
+            crate::csv::format_row(&mut text, 0.0, s);
+            w.write(0.0, s).unwrap();
+        }
+        w.finish().unwrap();
+        mcap.extend(std::fs::read(&path).unwrap());
+        std::fs::remove_dir_all(&dir).unwrap();
+        let a = inspect(&mcap[..], |_| Ok(())).unwrap();
+        let b = inspect_csv(text.as_bytes(), |_| Ok(())).unwrap();
+        let key = |r: &Inspection| {
+            (
+                r.complete,
+                r.messages,
+                (r.first_log_time_ns, r.last_log_time_ns),
+                (
+                    r.first_seq,
+                    r.last_seq,
+                    r.seq_gaps,
+                    r.seq_missing,
+                    r.invalid,
+                ),
+                (r.cycle_us, r.cycle_cpu_us),
+            )
+        };
+        assert_eq!(key(&a), key(&b));
+        assert_eq!((a.messages, a.seq_gaps, a.seq_missing), (42, 2, 8));
+        assert!(a.cycle_cpu_us.is_some());
     }
 
     #[test]

@@ -4,9 +4,9 @@
 //! one JSON object.
 
 use crate::cli::InspectArgs;
+use crate::error::Error;
 use crate::format::Encoding;
 use crate::spread::{Spread, SpreadUs};
-use anyhow::Context;
 use mcap::io::MessageReader;
 use serde::Serialize;
 use serde_json::Value;
@@ -53,12 +53,19 @@ pub struct ChannelInfo {
     pub messages: u64,
 }
 
-pub fn run(args: &InspectArgs) -> anyhow::Result<()> {
-    let mut file =
-        File::open(&args.file).with_context(|| format!("cannot open {}", args.file.display()))?;
+pub fn run(args: &InspectArgs) -> Result<(), Error> {
+    let path = &args.file;
+    let read_error = |source| Error::Read {
+        path: path.clone(),
+        source,
+    };
+    let mut file = File::open(path).map_err(|source| Error::Open {
+        path: path.clone(),
+        source,
+    })?;
     let mut head = [0u8; 8];
-    let n = file.read(&mut head)?;
-    file.seek(SeekFrom::Start(0))?;
+    let n = file.read(&mut head).map_err(read_error)?;
+    file.seek(SeekFrom::Start(0)).map_err(read_error)?;
     // A closed reader (`arm-logger inspect F --messages | head`) ends the program quietly.
     let mut out = armd_client::out::stdout();
     let mut each = |json: &[u8]| {
@@ -70,23 +77,35 @@ pub fn run(args: &InspectArgs) -> anyhow::Result<()> {
         Ok(())
     };
     let report = if crate::read::is_mcap(&head[..n]) {
-        inspect(BufReader::new(file), &mut each)?
+        inspect(BufReader::new(file), &mut each)
     } else {
-        inspect_csv(BufReader::new(file), &mut each)?
-    };
+        inspect_csv(BufReader::new(file), &mut each)
+    }
+    .map_err(|e| match e {
+        Failed::Read(source) => read_error(source),
+        Failed::Each(e) => Error::Stdout(e),
+    })?;
     if report.messages == 0 && report.error.is_some() {
-        anyhow::bail!(
-            "{} is neither a readable MCAP file nor an arm-logger CSV file: {}",
-            args.file.display(),
-            report.error.unwrap_or_default()
-        );
+        return Err(Error::NotALog {
+            path: path.clone(),
+            why: report.error.unwrap_or_default(),
+        });
     }
     if !args.messages {
         let mut report = report;
-        report.file = args.file.display().to_string();
-        writeln!(out, "{}", serde_json::to_string(&report)?)?;
+        report.file = path.display().to_string();
+        let json = serde_json::to_string(&report).expect("a report is JSON");
+        writeln!(out, "{json}").map_err(Error::Stdout)?;
     }
     Ok(())
+}
+
+/// Why a read-back failed: the file could not be read, or `each` failed on a message
+/// (writing it out).
+#[derive(Debug)]
+pub enum Failed {
+    Read(std::io::Error),
+    Each(std::io::Error),
 }
 
 /// What a reader of one format found in one message, for the [`Tally`].
@@ -171,7 +190,7 @@ impl Tally {
 pub fn inspect(
     source: impl Read,
     mut each: impl FnMut(&[u8]) -> std::io::Result<()>,
-) -> anyhow::Result<Inspection> {
+) -> Result<Inspection, Failed> {
     let mut tally = Tally::default();
     let mut channels: BTreeMap<u16, ChannelInfo> = BTreeMap::new();
     for message in MessageReader::new(source) {
@@ -202,7 +221,7 @@ pub fn inspect(
                 Cow::Owned(json)
             }
         };
-        each(&json)?;
+        each(&json).map_err(Failed::Each)?;
         let value: Option<Value> = serde_json::from_slice(&json).ok();
         // A JSON message of protocol 1 has no `cycle_cpu_us`.
         let has = |key: &str| value.as_ref().is_some_and(|v| v.get(key).is_some());
@@ -229,7 +248,7 @@ pub fn inspect(
 pub fn inspect_csv(
     source: impl BufRead,
     mut each: impl FnMut(&[u8]) -> std::io::Result<()>,
-) -> anyhow::Result<Inspection> {
+) -> Result<Inspection, Failed> {
     let mut tally = Tally::default();
     let mut lines = source.lines();
     let header: Vec<String> = match lines.next() {
@@ -243,7 +262,7 @@ pub fn inspect_csv(
     let (seq_at, t_ns_at) = (at("seq"), at("t_ns"));
     let (cycle_at, cpu_at) = (at("cycle_us"), at("cycle_cpu_us"));
     for (n, line) in lines.enumerate() {
-        let line = line?;
+        let line = line.map_err(Failed::Read)?;
         let values: Result<Vec<f64>, _> = line.split(',').map(str::parse::<f64>).collect();
         let values = match values {
             Ok(v) if v.len() == header.len() => v,
@@ -257,8 +276,8 @@ pub fn inspect_csv(
             .zip(&values)
             .map(|(h, v)| (h.clone(), serde_json::json!(v)))
             .collect();
-        let json = serde_json::to_vec(&object)?;
-        each(&json)?;
+        let json = serde_json::to_vec(&object).expect("numbers are JSON");
+        each(&json).map_err(Failed::Each)?;
         let us_as_ns = |at: Option<usize>| at.map(|i| (values[i] * 1000.0).round() as u64);
         tally.message(Seen {
             log_time_ns: t_ns_at.map(|i| values[i] as u64),

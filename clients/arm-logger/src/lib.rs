@@ -1,18 +1,23 @@
-//! arm-logger records armd's state to CSV and MCAP (see README.md). The binary is
-//! [`run`]; the recording loop is `record`, the files `output` (`csv`, `mcap_out`,
-//! `retention`), the message encodings `format`, the end report `summary`, the read-back
-//! `inspect`. [`read`] is for other programs (`armctl plot`): every format the logger
-//! writes, back as samples.
+//! arm-logger records armd's state to CSV and MCAP (see README.md). The program is
+//! [`run`] (the binary adds the exit code and the message, see [`Error`]); the recording
+//! loop is `record`, the files `output` (`csv`, `mcap_out`, `retention`, `disk_full`), the
+//! message encodings `format` (every format's fields from one table, `format::fields`),
+//! the end report `summary`, the read-back `inspect`. [`read`] is for other programs
+//! (`armctl plot`): every format the logger writes, back as samples.
 //!
 //! Exit codes: 0 after a recording ended by SIGINT/SIGTERM or `--duration`; 1 when no
-//! daemon runs (without `--wait`) or on any failure; 2 for bad arguments.
+//! daemon runs (without `--wait`) or on any failure; 2 for bad arguments
+//! ([`Error::exit_code`]).
 //!
 //! With `--remote ENDPOINT [--robot NAME] [--zenoh-config FILE]` (feature `remote`, on by
 //! default) the daemon is the one arm-zenoh serves there, recorded the same way.
 
+#![deny(missing_docs)]
+
 mod cli;
 mod csv;
 mod disk_full;
+mod error;
 mod format;
 mod inspect;
 mod mcap_out;
@@ -24,7 +29,7 @@ mod spread;
 mod summary;
 
 use clap::Parser;
-use std::process::ExitCode;
+pub use error::Error;
 
 /// Whether `--remote` was given (refused where it would be silently ignored).
 fn remote_given(cli: &cli::Cli) -> bool {
@@ -36,30 +41,19 @@ fn remote_given(cli: &cli::Cli) -> bool {
     false
 }
 
-/// The `arm-logger` program.
-pub fn run() -> ExitCode {
+/// The `arm-logger` program: parses the command line, then records or inspects. Ok
+/// after a recording ended by a signal or `--duration`, or an inspection printed; an
+/// error whose standard output was closed by its reader is a quiet end
+/// (`armd_client::out::closed`).
+pub fn run() -> Result<(), Error> {
     let cli = cli::Cli::parse();
-    let result = match &cli.command {
-        Some(cli::Command::Inspect(_)) if remote_given(&cli) => Err(record::BadArguments(
+    match &cli.command {
+        Some(cli::Command::Inspect(_)) if remote_given(&cli) => Err(Error::BadArguments(
             "--remote does not apply to `arm-logger inspect`, which reads a file and does not \
              talk to a running daemon"
                 .to_string(),
-        )
-        .into()),
+        )),
         Some(cli::Command::Inspect(args)) => inspect::run(args),
         None => record::run(&cli.record),
-    };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        // The reader of stdout went away: a quiet, successful end (see `armd_client::out`).
-        Err(e) if armd_client::out::closed(&e) => ExitCode::SUCCESS,
-        Err(e) if e.is::<record::BadArguments>() => {
-            eprintln!("arm-logger: {e}");
-            ExitCode::from(2)
-        }
-        Err(e) => {
-            eprintln!("arm-logger: {e:#}");
-            ExitCode::FAILURE
-        }
     }
 }

@@ -9,9 +9,9 @@
 use crate::cli::Format;
 use crate::csv::CsvWriter;
 use crate::disk_full::{self, DiskFull};
+use crate::error::Error;
 use crate::mcap_out::{self, Info, McapWriter};
 use crate::retention::{Limits, Retention};
-use anyhow::Context;
 use armd_ipc_types::State;
 use std::io;
 use std::path::{Path, PathBuf};
@@ -71,7 +71,7 @@ pub struct Report {
 pub fn spawn(
     cfg: Config,
     rx: Receiver<ToWriter>,
-) -> std::io::Result<JoinHandle<anyhow::Result<Report>>> {
+) -> std::io::Result<JoinHandle<Result<Report, Error>>> {
     std::thread::Builder::new()
         .name("arm-logger-out".into())
         .spawn(move || {
@@ -86,7 +86,7 @@ pub fn spawn(
         })
 }
 
-fn run(out: &mut Output, rx: &Receiver<ToWriter>) -> anyhow::Result<()> {
+fn run(out: &mut Output, rx: &Receiver<ToWriter>) -> Result<(), Error> {
     for msg in rx {
         match msg {
             ToWriter::Samples(batch) => out.write_batch(&batch)?,
@@ -146,7 +146,7 @@ impl Output {
         }
     }
 
-    pub fn start_segment(&mut self, n: u32) -> anyhow::Result<()> {
+    pub fn start_segment(&mut self, n: u32) -> Result<(), Error> {
         self.close_part()?;
         self.segment = n;
         self.part_no = 0;
@@ -157,7 +157,7 @@ impl Output {
     /// Writes the samples, then flushes the CSV file (and the MCAP file's chunk when due).
     /// With the disk full, the samples are counted instead, and writing resumes in a new
     /// part once a retry succeeds.
-    pub fn write_batch(&mut self, batch: &[State]) -> anyhow::Result<()> {
+    pub fn write_batch(&mut self, batch: &[State]) -> Result<(), Error> {
         if self.cfg.limits.keep.is_some() && self.last_retention.elapsed() >= RETRY {
             self.apply_retention();
         }
@@ -176,7 +176,7 @@ impl Output {
                 self.disk_full(batch.len() as u64 - reached, &e);
                 Ok(())
             }
-            Err(e) => Err(anyhow::Error::new(e).context("cannot write the log files")),
+            Err(e) => Err(Error::Write(e)),
         }
     }
 
@@ -293,13 +293,13 @@ impl Output {
     }
 
     /// Closes the current part's files, if any.
-    pub fn close_part(&mut self) -> anyhow::Result<()> {
+    pub fn close_part(&mut self) -> Result<(), Error> {
         match self.close_part_io() {
             Err(e) if disk_full::is_disk_full(&e) => {
                 self.disk_full(0, &e);
                 Ok(())
             }
-            r => r.context("cannot close the log files"),
+            r => r.map_err(Error::Close),
         }
     }
 

@@ -21,17 +21,35 @@ pub fn columns() -> Vec<String> {
     COLUMNS.iter().map(|c| c.to_string()).collect()
 }
 
+/// Why an MCAP file gave no samples.
+#[derive(Debug, thiserror::Error)]
+pub enum ReadError {
+    /// Reading stopped before the first sample (the reason is said in the message too,
+    /// for readers that show only the outermost error).
+    #[error("not a readable MCAP file: {0}")]
+    Unreadable(#[source] mcap::McapError),
+    /// The file has no `/arm/state` message.
+    #[error("no {TOPIC} messages")]
+    NoSamples,
+    /// The state channel is in an encoding this logger does not write.
+    #[error("{TOPIC} is in the message encoding `{0}`, which this arm-logger does not read")]
+    UnknownEncoding(String),
+    /// A state message does not decode in its channel's encoding.
+    #[error("a {TOPIC} message is not an armd state sample")]
+    NotASample,
+}
+
 /// The samples of an MCAP file's `/arm/state` channel, `(t, state)`, read front to back
 /// (a killed logger's file too: reading stops at its end, keeping what came before).
-/// Fails on a file with no sample, naming why.
-pub fn mcap_samples(source: impl Read) -> Result<Vec<(f64, State)>, String> {
+/// Fails on a file with no sample, saying why.
+pub fn mcap_samples(source: impl Read) -> Result<Vec<(f64, State)>, ReadError> {
     let mut out = Vec::new();
     let mut error = None;
     for message in MessageReader::new(source) {
         let m = match message {
             Ok(m) => m,
             Err(e) => {
-                error = Some(e.to_string());
+                error = Some(e);
                 break;
             }
         };
@@ -39,27 +57,20 @@ pub fn mcap_samples(source: impl Read) -> Result<Vec<(f64, State)>, String> {
             continue;
         }
         let Some(enc) = Encoding::from_message_encoding(&m.channel.message_encoding) else {
-            return Err(format!(
-                "{TOPIC} is in the message encoding `{}`, which this arm-logger does not read",
-                m.channel.message_encoding
+            return Err(ReadError::UnknownEncoding(
+                m.channel.message_encoding.clone(),
             ));
         };
-        match enc.decode(&m.data) {
-            Some(sample) => out.push(sample),
-            None => return Err(format!("a {TOPIC} message is not an armd state sample")),
-        }
+        out.push(enc.decode(&m.data).ok_or(ReadError::NotASample)?);
     }
     if out.is_empty() {
-        return Err(match error {
-            Some(e) => format!("not a readable MCAP file: {e}"),
-            None => format!("no {TOPIC} messages"),
-        });
+        return Err(error.map_or(ReadError::NoSamples, ReadError::Unreadable));
     }
     Ok(out)
 }
 
 /// [`mcap_samples`] as rows of numbers in the order of [`columns`].
-pub fn mcap_rows(source: impl Read) -> Result<Vec<Vec<f64>>, String> {
+pub fn mcap_rows(source: impl Read) -> Result<Vec<Vec<f64>>, ReadError> {
     Ok(mcap_samples(source)?
         .iter()
         .map(|(t, s)| row_values(*t, s))
@@ -132,6 +143,7 @@ mod tests {
         }
         assert!(mcap_rows(&b"x,y\n1,2\n"[..])
             .unwrap_err()
+            .to_string()
             .contains("not a readable MCAP"));
         std::fs::remove_dir_all(&dir).unwrap();
     }

@@ -13,12 +13,12 @@
 //! oldest dropped when it overflows, so that losses show as gaps the same way).
 
 use crate::cli::{CompressionArg, EncodingArg, RecordArgs};
+use crate::error::Error;
 use crate::format::Encoding;
 use crate::mcap_out;
 use crate::output::{self, ToWriter};
 use crate::retention::Limits;
 use crate::summary::{SegmentStats, Summary};
-use anyhow::{anyhow, bail, Context};
 use armd_client::{ConnectError, Connection, Link, StateFeed};
 use armd_ipc_types::{State, PROTOCOL_VERSION};
 use mcap::Compression;
@@ -81,24 +81,12 @@ impl Tracker {
     }
 }
 
-/// Options that do not fit together (exit code 2, like clap's own refusals).
-#[derive(Debug)]
-pub struct BadArguments(pub String);
-
-impl std::fmt::Display for BadArguments {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for BadArguments {}
-
 /// The writer's configuration from the arguments, or why they do not fit together.
 pub fn output_config(
     args: &RecordArgs,
     dir: std::path::PathBuf,
     base: String,
-) -> Result<output::Config, String> {
+) -> Result<output::Config, Error> {
     let max_bytes = args.max_total_mb.map(|mb| (mb * 1e6) as u64);
     let files_per_part = u64::from(args.format.csv()) + u64::from(args.format.mcap());
     let rotate_bytes = match (args.rotate_mb, max_bytes) {
@@ -108,19 +96,21 @@ pub fn output_config(
     };
     if let (Some(rotate), Some(max)) = (rotate_bytes, max_bytes) {
         if rotate * files_per_part > max / 2 {
-            return Err(format!(
+            return Err(Error::BadArguments(format!(
                 "--rotate-mb {} is too big for --max-total-mb {}: one part ({} file(s) of up \
                  to that size) must fit at most half the budget, or the open part alone could \
                  exceed it",
                 rotate as f64 / 1e6,
                 max as f64 / 1e6,
                 files_per_part
-            ));
+            )));
         }
     }
     if let Some(hz) = args.rate_hz {
         if hz > 1e9 {
-            return Err(format!("--rate-hz {hz} is above one sample per nanosecond"));
+            return Err(Error::BadArguments(format!(
+                "--rate-hz {hz} is above one sample per nanosecond"
+            )));
         }
     }
     Ok(output::Config {
@@ -178,17 +168,17 @@ fn place(args: &RecordArgs) -> String {
 /// is not one, an unreadable Zenoh configuration, exposed secrets. (Afterwards a failed
 /// session only means that no arm-zenoh answers yet, which `--wait` waits out.)
 #[cfg(feature = "remote")]
-fn check_remote(args: &RecordArgs) -> anyhow::Result<()> {
+fn check_remote(args: &RecordArgs) -> Result<(), Error> {
     use armd_remote::session::{self, Role};
     let Some(endpoint) = &args.remote.remote else {
         return Ok(());
     };
     if let Some(robot) = &args.remote.robot {
-        armd_remote::Keys::new(robot).map_err(|e| BadArguments(e.to_string()))?;
+        armd_remote::Keys::new(robot).map_err(|e| Error::BadArguments(e.to_string()))?;
     }
     let file = args.remote.zenoh_config.as_deref();
     // Bad input, exit 2, as for armctl and arm-traj.
-    let bad = |e: session::SessionError| BadArguments(e.to_string());
+    let bad = |e: session::SessionError| Error::BadArguments(e.to_string());
     let config =
         session::config(Role::Client, &[], std::slice::from_ref(endpoint), file).map_err(bad)?;
     session::check_secrets(&config, file).map_err(bad)?;
@@ -198,7 +188,7 @@ fn check_remote(args: &RecordArgs) -> anyhow::Result<()> {
 /// Why a connection attempt failed; `absent` when no daemon (or no arm-zenoh) is there to
 /// answer, which `--wait` and a daemon restart wait out.
 struct Refused {
-    error: anyhow::Error,
+    error: Error,
     absent: bool,
 }
 
@@ -246,26 +236,28 @@ impl Decimator {
 }
 
 /// Records until SIGINT/SIGTERM or `--duration`, then prints the summary.
-pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
+pub fn run(args: &RecordArgs) -> Result<(), Error> {
     let stop = Arc::new(AtomicBool::new(false));
     // The first signal ends the recording cleanly; a second one exits at once.
     for sig in [SIGINT, SIGTERM] {
         signal_hook::flag::register_conditional_shutdown(sig, 130, stop.clone())
             .and_then(|_| signal_hook::flag::register(sig, stop.clone()))
-            .context("cannot install the signal handlers")?;
+            .map_err(Error::Signals)?;
     }
     let dir = args.out.clone().expect("clap requires --out");
-    std::fs::create_dir_all(&dir)
-        .with_context(|| format!("cannot create the directory {}", dir.display()))?;
+    std::fs::create_dir_all(&dir).map_err(|source| Error::CreateDir {
+        path: dir.clone(),
+        source,
+    })?;
     let base = args
         .name
         .clone()
         .unwrap_or_else(|| format!("arm-{}", output::utc_stamp(SystemTime::now(), false)));
-    let cfg = output_config(args, dir.clone(), base).map_err(BadArguments)?;
+    let cfg = output_config(args, dir.clone(), base)?;
     #[cfg(feature = "remote")]
     check_remote(args)?;
     let (tx, rx) = sync_channel(output::QUEUE);
-    let writer = output::spawn(cfg, rx).context("cannot start the writer thread")?;
+    let writer = output::spawn(cfg, rx).map_err(Error::StartWriter)?;
     let mut rec = Recorder {
         args,
         place: place(args),
@@ -283,9 +275,7 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
     // Hand over the last samples and let the writer close the files.
     let sent = rec.send_batch();
     rec.tx = None;
-    let report = writer
-        .join()
-        .map_err(|_| anyhow!("the writer thread panicked"))?;
+    let report = writer.join().map_err(|_| Error::WriterPanicked)?;
     // A writer error explains a failed send: report it first.
     let report = report?;
     recorded?;
@@ -305,11 +295,11 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
     // The files are closed by now: a closed stdout loses only the summary (a quiet end,
     // see `armd_client::out`).
     if args.json {
-        armd_client::outln!("{}", summary.json())?;
+        armd_client::outln!("{}", summary.json())
     } else {
-        armd_client::out!("{}", summary.text())?;
+        armd_client::out!("{}", summary.text())
     }
-    Ok(())
+    .map_err(Error::Stdout)
 }
 
 enum Followed {
@@ -352,7 +342,7 @@ impl Recorder<'_> {
         }
     }
 
-    fn record(&mut self) -> anyhow::Result<()> {
+    fn record(&mut self) -> Result<(), Error> {
         while !self.stopping() {
             let Some((conn, sub)) = self.connect()? else {
                 return Ok(());
@@ -392,7 +382,7 @@ impl Recorder<'_> {
     /// Connects, retrying every [`RETRY`] while no daemon runs (at the start only with
     /// `--wait`). `None` when stopped while waiting.
     #[allow(clippy::type_complexity)]
-    fn connect(&mut self) -> anyhow::Result<Option<(Box<dyn Link>, Box<dyn StateFeed>)>> {
+    fn connect(&mut self) -> Result<Option<(Box<dyn Link>, Box<dyn StateFeed>)>, Error> {
         let first = self.segments.is_empty();
         let mut waiting_said = false;
         let mut last_error = String::new();
@@ -458,10 +448,7 @@ impl Recorder<'_> {
             // exits with its daemon and is restarted with the next one).
             if !sub.has_publisher() {
                 return Err(Refused {
-                    error: anyhow!(
-                        "no arm-zenoh serves {} (is it running, with this --robot?)",
-                        self.place
-                    ),
+                    error: Error::NoBridge(self.place.clone()),
                     absent: true,
                 });
             }
@@ -473,12 +460,9 @@ impl Recorder<'_> {
     }
 
     /// The daemon went away before its first sample (without `--wait`).
-    fn gone_unheard(&self) -> anyhow::Error {
+    fn gone_unheard(&self) -> Error {
         if remote(self.args) {
-            anyhow!(
-                "arm-zenoh serving {} went away before the first state",
-                self.place
-            )
+            Error::BridgeGone(self.place.clone())
         } else {
             ConnectError::NoDaemon {
                 prefix: self.args.prefix.clone(),
@@ -488,7 +472,7 @@ impl Recorder<'_> {
     }
 
     /// Drains the subscriber every poll until stopped or the daemon is gone.
-    fn follow(&mut self, sub: &dyn StateFeed) -> anyhow::Result<Followed> {
+    fn follow(&mut self, sub: &dyn StateFeed) -> Result<Followed, Error> {
         let poll = Duration::from_millis(self.args.poll_ms);
         // The most the daemon offers (armd: 256); a remote ring may hold more.
         let mut received: Vec<State> = Vec::with_capacity((self.args.buffer as usize).min(1024));
@@ -538,7 +522,7 @@ impl Recorder<'_> {
     }
 
     /// One received sample.
-    fn take(&mut self, s: &State) -> anyhow::Result<()> {
+    fn take(&mut self, s: &State) -> Result<(), Error> {
         let step = self.tracker.observe(s);
         if !self.in_segment || step == Step::Restart {
             self.begin_segment(s)?;
@@ -558,13 +542,12 @@ impl Recorder<'_> {
         Ok(())
     }
 
-    fn begin_segment(&mut self, s: &State) -> anyhow::Result<()> {
+    fn begin_segment(&mut self, s: &State) -> Result<(), Error> {
         if s.protocol_version != PROTOCOL_VERSION {
-            bail!(
-                "armd publishes IPC protocol version {}, this logger reads version \
-                 {PROTOCOL_VERSION}: update one of them",
-                s.protocol_version
-            );
+            return Err(Error::Protocol {
+                daemon: s.protocol_version,
+                logger: PROTOCOL_VERSION,
+            });
         }
         let n = self.segments.len() as u32 + 1;
         if n == 1 {
@@ -584,7 +567,7 @@ impl Recorder<'_> {
         Ok(())
     }
 
-    fn send_batch(&mut self) -> anyhow::Result<()> {
+    fn send_batch(&mut self) -> Result<(), Error> {
         if self.batch.is_empty() {
             return Ok(());
         }
@@ -592,11 +575,10 @@ impl Recorder<'_> {
         self.send(ToWriter::Samples(batch))
     }
 
-    fn send(&self, msg: ToWriter) -> anyhow::Result<()> {
+    fn send(&self, msg: ToWriter) -> Result<(), Error> {
         let tx = self.tx.as_ref().expect("the writer runs while recording");
         // Fails only when the writer thread ended on an error, which `run` reports.
-        tx.send(msg)
-            .map_err(|_| anyhow!("the writer thread stopped"))
+        tx.send(msg).map_err(|_| Error::WriterStopped)
     }
 }
 

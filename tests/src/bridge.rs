@@ -6,10 +6,15 @@ use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+/// A running `arm-zenoh` for one test.
 pub struct Bridge {
+    /// The process.
     pub child: Child,
+    /// Where it listens, `tcp/127.0.0.1:<port>`.
     pub endpoint: String,
+    /// The robot name of its keys (`armd/<robot>/…`), unique to this test process.
     pub robot: String,
+    /// The file its stderr goes to.
     pub log: PathBuf,
 }
 
@@ -84,19 +89,8 @@ impl Drop for Bridge {
     }
 }
 
-/// Whether python3 has the remote tests' packages (tests/python/requirements.txt). Without
-/// them a test is skipped, except under CI (`ARMD_REQUIRE_PYTHON`), where it fails.
+/// Whether python3 has the remote tests' packages (tests/python/requirements.txt), by
+/// [`crate::need`]'s policy: without them the test is skipped, or fails where required.
 pub fn python_has_zenoh() -> bool {
-    let ok = Command::new("python3")
-        .args(["-c", "import zenoh, rosbags, xxhash"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !ok {
-        assert!(
-            std::env::var_os("ARMD_REQUIRE_PYTHON").is_none(),
-            "python3 cannot import zenoh, rosbags, xxhash: pip install -r tests/python/requirements.txt"
-        );
-        eprintln!("skipped: pip install -r tests/python/requirements.txt");
-    }
-    ok
+    crate::need::require(crate::need::PY_REMOTE)
 }

@@ -11,15 +11,18 @@
 
 use crate::bin;
 use armd_client::Connection;
-use armd_ipc_types::State;
+use armd_ipc_types::{CommandCode, Reply, State};
 use std::os::unix::net::UnixDatagram;
 use std::path::PathBuf;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+/// A running `armd` for one test (see the module documentation); stopped when dropped.
 pub struct Armd {
+    /// The process.
     pub child: Child,
+    /// Its service prefix, `t_<test>_<pid>/`.
     pub prefix: String,
     notify_path: PathBuf,
     /// Every sd_notify datagram received so far, read by a background thread so that the
@@ -34,6 +37,7 @@ impl Armd {
         Self::start_on(&prefix, test, extra)
     }
 
+    /// As [`Armd::start`], on the service prefix `prefix`.
     pub fn start_on(prefix: &str, test: &str, extra: &[&str]) -> Armd {
         let notify_path =
             std::env::temp_dir().join(format!("armd-notify-{test}-{}", std::process::id()));
@@ -145,6 +149,7 @@ impl Armd {
         self.child.wait().expect("wait")
     }
 
+    /// Sends `sig` to the daemon.
     pub fn signal(&self, sig: libc::c_int) {
         crate::signal(self.child.id(), sig);
     }
@@ -188,4 +193,17 @@ pub fn wait_state(
         }
     }
     panic!("{what}: not reached within {timeout:?}; last state {last:?}");
+}
+
+/// What a refused command must leave as it was: the daemon's mode, controller, gains and
+/// control holder, asked of `conn` now, are those of `before`; `what` names the command.
+pub fn assert_settings_unchanged(conn: &Connection, before: &Reply, what: &str) {
+    let now = conn
+        .request(
+            armd_client::command(CommandCode::GetStatus),
+            Duration::from_secs(3),
+        )
+        .expect("status");
+    let settings = |r: &Reply| (r.mode, r.controller, r.gains, r.holder_pid);
+    assert_eq!(settings(&now), settings(before), "{what} changed the arm");
 }

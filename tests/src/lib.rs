@@ -4,14 +4,20 @@
 //! has an integration test of its own), so the binaries sit beside this crate's test
 //! executables in the target directory.
 
+#![deny(missing_docs)]
+
 pub mod bridge;
 pub mod daemon;
 pub mod logger;
+pub mod need;
 pub mod ros2;
+pub mod traj;
 pub mod vdev;
+pub mod workspace;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Child, Command, Output};
+use std::time::{Duration, Instant};
 
 /// Path of a workspace binary, e.g. `bin("armctl")`.
 pub fn bin(name: &str) -> PathBuf {
@@ -30,6 +36,25 @@ pub fn bin(name: &str) -> PathBuf {
 /// Runs a workspace binary to completion.
 pub fn run(name: &str, args: &[&str]) -> Output {
     Command::new(bin(name)).args(args).output().expect("spawn")
+}
+
+/// Waits for `child` (started with its output piped) and returns its output; kills it and
+/// fails, naming `what` and with what it printed, after `timeout`.
+pub fn finish(mut child: Child, timeout: Duration, what: &str) -> Output {
+    let deadline = Instant::now() + timeout;
+    while child.try_wait().expect("wait").is_none() {
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            let out = child.wait_with_output().unwrap();
+            panic!(
+                "{what} did not finish within {timeout:?}\nstdout: {}\nstderr: {}",
+                stdout(&out),
+                stderr(&out)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.wait_with_output().unwrap()
 }
 
 /// Standard output as text.

@@ -16,6 +16,7 @@ pub struct Logger {
 }
 
 impl Logger {
+    /// Starts `arm-logger <args…>`.
     pub fn spawn(args: &[&str]) -> Logger {
         Self::spawn_command(Command::new(bin("arm-logger")).args(args))
     }
@@ -42,6 +43,7 @@ impl Logger {
         }
     }
 
+    /// Its stderr so far.
     pub fn stderr_text(&self) -> String {
         self.lines.lock().unwrap().join("\n")
     }
@@ -64,6 +66,7 @@ impl Logger {
         panic!("no `{what}` within {timeout:?}:\n{}", self.stderr_text());
     }
 
+    /// Sends `sig` to the logger.
     pub fn signal(&self, sig: libc::c_int) {
         crate::signal(self.child.id(), sig);
     }

@@ -3,29 +3,28 @@
 //! its own ROS_DOMAIN_ID with discovery on this machine only.
 
 use crate::bin;
+use crate::need::{require, Need};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 
-/// The venv's python, or `$ARMD_ROS2_PYTHON`; `None` (the test is skipped) when neither
-/// has rclpy, except under CI (`ARMD_REQUIRE_PYTHON`), where that fails.
-pub fn ros2_python() -> Option<PathBuf> {
+/// The python that has ROS 2: `$ARMD_ROS2_PYTHON`, else the venv's.
+pub fn python_path() -> PathBuf {
     let venv = concat!(env!("CARGO_MANIFEST_DIR"), "/../.venv-ros2/bin/python");
-    let python =
-        std::env::var_os("ARMD_ROS2_PYTHON").map_or_else(|| PathBuf::from(venv), PathBuf::from);
+    std::env::var_os("ARMD_ROS2_PYTHON").map_or_else(|| PathBuf::from(venv), PathBuf::from)
+}
+
+/// Whether `python` imports rclpy and the interfaces the tests use.
+pub fn has_rclpy(python: &Path) -> bool {
     let import = "import rclpy, sensor_msgs.msg, std_srvs.srv, tf2_msgs.msg, control_msgs.action";
-    let ok = with_interfaces(Command::new(&python).args(["-c", import]), &python)
+    with_interfaces(Command::new(python).args(["-c", import]), python)
         .output()
-        .is_ok_and(|o| o.status.success());
-    if !ok {
-        assert!(
-            std::env::var_os("ARMD_REQUIRE_PYTHON").is_none(),
-            "{} cannot import rclpy: run tests/python/ros2-venv.sh",
-            python.display()
-        );
-        eprintln!("skipped: no ROS 2 Jazzy (run tests/python/ros2-venv.sh)");
-        return None;
-    }
-    Some(python)
+        .is_ok_and(|o| o.status.success())
+}
+
+/// The python with ROS 2 ([`python_path`]), or `None` when the test is to be skipped
+/// ([`crate::need`]'s policy for [`Need::Ros2`]).
+pub fn ros2_python() -> Option<PathBuf> {
+    require(Need::Ros2).then(python_path)
 }
 
 /// `cmd` with the generated interfaces (`<venv>/interfaces`, beside `python`'s `bin/`) on
@@ -55,6 +54,7 @@ pub struct Node {
 }
 
 impl Node {
+    /// Starts `arm-ros2` for the daemon on `prefix`, on ROS domain `domain`, loopback only.
     pub fn start(prefix: &str, domain: &str, extra: &[&str]) -> Node {
         let child = Command::new(bin("arm-ros2"))
             .args(["--prefix", prefix])
@@ -68,6 +68,7 @@ impl Node {
         Node { child }
     }
 
+    /// Whether it still runs.
     pub fn alive(&mut self) -> bool {
         self.child.try_wait().ok().flatten().is_none()
     }

@@ -28,14 +28,19 @@ pub fn one_at_a_time() -> MutexGuard<'static, ()> {
 /// of the link. Where real-time scheduling is not permitted both warn and run normally.
 pub const RT_PRIORITY: &str = "20";
 
+/// A running `arm-vdev` (the virtual motor board on a pty), its JSON events read as they
+/// come; killed when dropped.
 pub struct Vdev {
+    /// The process.
     pub child: Child,
+    /// The pseudo-terminal it serves, for armd's `--port`.
     pub path: String,
     lines: Receiver<String>,
     seen: Vec<Value>,
 }
 
 impl Vdev {
+    /// Starts `arm-vdev` at [`RT_PRIORITY`] with `args` and waits for its pty.
     pub fn start(args: &[&str]) -> Vdev {
         let mut child = Command::new(bin("arm-vdev"))
             .args(["--priority", RT_PRIORITY])
@@ -106,6 +111,7 @@ impl Vdev {
         self.event(name, timeout)["t_ns"].as_u64().expect("t_ns")
     }
 
+    /// Sends `sig` to the device.
     pub fn signal(&self, sig: libc::c_int) {
         crate::signal(self.child.id(), sig);
     }
@@ -130,7 +136,9 @@ impl Drop for Vdev {
 /// NOTIFY_SOCKET and waits for `armctl status` instead (the serial tests are not about
 /// sd_notify), and it collects the log as it comes, so tests can wait for a line.
 pub struct SerialArmd {
+    /// The process.
     pub child: Child,
+    /// Its service prefix.
     pub prefix: String,
     log: Arc<Mutex<String>>,
 }
@@ -174,10 +182,12 @@ impl SerialArmd {
         armd
     }
 
+    /// Starts armd on `vdev`'s pty.
     pub fn start(test: &str, vdev: &Vdev, extra: &[&str]) -> SerialArmd {
         Self::start_on(test, &vdev.path, extra)
     }
 
+    /// Runs `armctl <sub> --prefix P <args…>` against this daemon.
     pub fn armctl(&self, sub: &str, args: &[&str]) -> std::process::Output {
         Command::new(bin("armctl"))
             .arg(sub)
@@ -187,6 +197,7 @@ impl SerialArmd {
             .expect("spawn armctl")
     }
 
+    /// Everything armd logged so far.
     pub fn log(&self) -> String {
         self.log.lock().unwrap().clone()
     }
@@ -212,10 +223,12 @@ impl Drop for SerialArmd {
     }
 }
 
+/// armd on `vdev`'s pty with no extra arguments.
 pub fn serial_armd(test: &str, vdev: &Vdev) -> SerialArmd {
     SerialArmd::start(test, vdev, &[])
 }
 
+/// Fails, with its output, unless the command succeeded.
 pub fn ok(out: &std::process::Output) {
     assert!(
         out.status.success(),
@@ -326,6 +339,7 @@ pub fn diagnostics_until(
     );
 }
 
+/// The tip's distance from `p`, inches.
 pub fn dist_to(s: &State, p: [f64; 3]) -> f64 {
     (0..3)
         .map(|i| (s.tip_in[i] - p[i]).powi(2))

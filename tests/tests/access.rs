@@ -3,39 +3,19 @@
 //! publish setpoints, and the daemon sees nothing of it; the same helper run as the
 //! daemon's user gets through (the positive control, so the test can fail).
 //!
-//! Needs root (to start the daemon as one user and the client as another). Not root: the
-//! test fails and says so, unless ARMD_SKIP_ACCESS_TESTS=1 asks to skip it explicitly.
+//! Needs root (to start the daemon as one user and the client as another): not root, the
+//! tests are skipped, or fail where `ARMD_TEST_REQUIRE` requires root (`armd_tests::need`).
 
 use armd_client::Connection;
 use armd_ipc_types::{Diagnostics, Mode};
 use armd_tests::daemon::Armd;
+use armd_tests::need::{require, Need};
 use armd_tests::{bin, stderr, stdout};
 use std::os::unix::fs::{MetadataExt, PermissionsExt};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
 const NOBODY: u32 = 65534;
-
-fn is_root() -> bool {
-    // SAFETY: getuid has no preconditions.
-    unsafe { libc::geteuid() == 0 }
-}
-
-/// Whether this test can run here; panics (fails loudly) when it cannot and was not told
-/// to skip.
-fn can_switch_users() -> bool {
-    if is_root() {
-        return true;
-    }
-    if std::env::var_os("ARMD_SKIP_ACCESS_TESTS").is_some_and(|v| v == "1") {
-        eprintln!("SKIPPED: access tests need root (ARMD_SKIP_ACCESS_TESTS=1)");
-        return false;
-    }
-    panic!(
-        "the access tests must run as root: they start armd as root and a client as uid \
-         {NOBODY}; set ARMD_SKIP_ACCESS_TESTS=1 to skip them deliberately"
-    );
-}
 
 /// Diagnostics published after now (after the helper exited), so they count all it did.
 fn diagnostics(conn: &Connection) -> Diagnostics {
@@ -68,7 +48,7 @@ fn as_user(uid: u32, prefix: &str) -> String {
 
 #[test]
 fn a_client_of_another_user_can_neither_command_nor_stream_and_the_daemon_sees_nothing() {
-    if !can_switch_users() {
+    if !require(Need::Root) {
         return;
     }
     let armd = Armd::start("access", &[]);
@@ -127,7 +107,7 @@ fn a_client_of_another_user_can_neither_command_nor_stream_and_the_daemon_sees_n
 
 #[test]
 fn iceoryx2_files_and_directories_are_closed_to_other_users() {
-    if !can_switch_users() {
+    if !require(Need::Root) {
         return;
     }
     let armd = Armd::start("access_files", &[]);

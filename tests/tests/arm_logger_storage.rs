@@ -6,6 +6,7 @@
 
 use armd_tests::daemon::Armd;
 use armd_tests::logger::{run_logger, Logger};
+use armd_tests::need::{require, require_for, Need, PY_MCAP};
 use armd_tests::{bin, col, read_csv, scratch_dir, stderr, stdout};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -41,22 +42,11 @@ fn inspect(path: &Path, messages: bool) -> String {
     stdout(&out)
 }
 
-fn python_reads_mcap() -> bool {
-    Command::new("python3")
-        .args(["-c", "import mcap, mcap_ros2"])
-        .output()
-        .is_ok_and(|o| o.status.success())
-}
-
 /// Messages of an MCAP file as the MCAP project's Python reader yields them through its
 /// indexed path (`make_reader(f).iter_messages()`), which needs a footer; `None` without
-/// the package (outside CI, where it fails instead).
+/// the package (skipped by `armd_tests::need`'s policy).
 fn indexed_reader_messages(path: &Path) -> Option<usize> {
-    if !python_reads_mcap() {
-        assert!(
-            std::env::var_os("ARMD_REQUIRE_PYTHON").is_none(),
-            "the Python `mcap` package is missing (clients/python/requirements.txt)"
-        );
+    if !require_for(PY_MCAP, "the indexed MCAP reader") {
         return None;
     }
     let script = "import sys\nfrom mcap.reader import make_reader\n\
@@ -146,7 +136,7 @@ fn cdr_in_zstd_chunks_reads_back_in_every_reader() {
     assert!(moved, "the move is in the file");
 
     // The MCAP project's reader and ROS 2 decoder, from the schema in the file alone.
-    if python_reads_mcap() {
+    if require_for(PY_MCAP, "the Python reader's check") {
         let out = Command::new("python3")
             .arg("../clients/python/read_log.py")
             .arg(mcap_path)
@@ -174,12 +164,6 @@ fn cdr_in_zstd_chunks_reads_back_in_every_reader() {
                 c(row, "traj_buffered") as u64
             );
         }
-    } else {
-        assert!(
-            std::env::var_os("ARMD_REQUIRE_PYTHON").is_none(),
-            "python3 cannot import mcap, mcap_ros2: pip install -r clients/python/requirements.txt"
-        );
-        eprintln!("python part skipped: pip install -r clients/python/requirements.txt");
     }
 
     // armctl plot reads the MCAP file as it reads the CSV file.
@@ -313,11 +297,6 @@ fn decimation_keeps_one_sample_per_period_and_gaps_stay_exact() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-fn is_root() -> bool {
-    // SAFETY: geteuid has no preconditions.
-    unsafe { libc::geteuid() == 0 }
-}
-
 /// Fills the file system holding `dir` (as seen by another mount namespace through
 /// /proc/PID/root) with one file until it is full.
 fn fill(path: &Path) {
@@ -361,8 +340,8 @@ fn wait_csv_bytes(dir: &Path, min: u64) {
 
 #[test]
 fn a_full_disk_is_reported_once_counted_and_outlived() {
-    if !is_root() {
-        eprintln!("skipped: needs root for a tmpfs in a private mount namespace");
+    // Root: a tmpfs in a private mount namespace.
+    if !require(Need::Root) {
         return;
     }
     let armd = Armd::start("lgs_full", &[]);

@@ -5,11 +5,12 @@
 use armd_client::{check, release_control, take_control, Connection};
 use armd_ipc_types::{EventKind, Mode};
 use armd_tests::daemon::{wait_state, Armd};
+use armd_tests::traj::{self, finish};
 use armd_tests::{bin, scratch_dir, stderr, stdout};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Output, Stdio};
-use std::time::{Duration, Instant};
+use std::process::{Child, Command, ExitStatus, Output};
+use std::time::Duration;
 
 const T: Duration = Duration::from_secs(2);
 
@@ -40,39 +41,13 @@ fn start(test: &str) -> (Armd, PathBuf) {
     (armd, config)
 }
 
-/// `arm-traj --prefix P --config C --no-progress <args…>`.
-fn arm_traj(armd: &Armd, config: &Path, args: &[&str]) -> Command {
-    let mut c = Command::new(bin("arm-traj"));
-    c.args(["--prefix", &armd.prefix, "--no-progress", "--config"])
-        .arg(config)
-        .args(args);
-    c
-}
-
+/// `arm-traj --prefix P --no-progress --config C <args…>`, started with its output piped.
 fn spawn(armd: &Armd, config: &Path, args: &[&str]) -> Child {
-    arm_traj(armd, config, args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn arm-traj")
-}
-
-/// Waits for `child` (killing it after `timeout`) and returns its output.
-fn finish(mut child: Child, timeout: Duration) -> Output {
-    let deadline = Instant::now() + timeout;
-    while child.try_wait().expect("wait").is_none() {
-        if Instant::now() > deadline {
-            let _ = child.kill();
-            let out = child.wait_with_output().unwrap();
-            panic!(
-                "arm-traj did not finish within {timeout:?}\nstdout: {}\nstderr: {}",
-                stdout(&out),
-                stderr(&out)
-            );
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    child.wait_with_output().unwrap()
+    traj::spawn(&mut traj::command(
+        &["--prefix", &armd.prefix],
+        Some(config),
+        args,
+    ))
 }
 
 fn code(s: &ExitStatus) -> Option<i32> {

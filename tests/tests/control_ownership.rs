@@ -5,7 +5,7 @@
 
 use armd_client::{check, command, move_joint, set_gains, take_control, Connection, Gains};
 use armd_ipc_types::{CommandCode as C, ControllerCode, Mode, ReplyStatus};
-use armd_tests::daemon::Armd;
+use armd_tests::daemon::{assert_settings_unchanged, Armd};
 use armd_tests::stderr;
 use std::io::{BufRead, BufReader};
 use std::time::Duration;
@@ -51,17 +51,7 @@ fn while_a_client_holds_control_other_clients_cannot_change_the_arm_but_can_e_st
             err.contains(&named),
             "armctl {sub}: the refusal names the holder: {err}"
         );
-        let now = status(&holder);
-        assert_eq!(
-            (now.mode, now.controller, now.gains, now.holder_pid),
-            (
-                before.mode,
-                before.controller,
-                before.gains,
-                before.holder_pid
-            ),
-            "armctl {sub} changed the arm"
-        );
+        assert_settings_unchanged(&holder, &before, &format!("armctl {sub}"));
     }
     // Reads are never affected.
     let st = armd.armctl("status", &["--json"]);

@@ -3,30 +3,17 @@
 //! exist in the workspace as a `#[test]` function that is not `#[ignore]`d, so that
 //! `cargo test --workspace` (and so CI) runs it.
 
+use armd_tests::workspace::{files, root};
 use std::collections::HashMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("workspace root")
-        .to_path_buf()
-}
-
-/// Every `.rs` file of the workspace, leaving out build output and the fuzz crates (which
-/// CI does not build).
-fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
-    for entry in std::fs::read_dir(dir).expect("read_dir") {
-        let path = entry.expect("dir entry").path();
-        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
-        if path.is_dir() {
-            if !matches!(name, "target" | ".git" | "fuzz" | "node_modules") {
-                rust_files(&path, out);
-            }
-        } else if name.ends_with(".rs") {
-            out.push(path);
-        }
-    }
+/// Every `.rs` file of the workspace, leaving out build output and the fuzz crates (a
+/// workspace of their own, whose tests `cargo test --workspace` does not run).
+fn rust_files() -> Vec<PathBuf> {
+    files(&root(), ".rs")
+        .into_iter()
+        .filter(|f| !f.components().any(|c| c.as_os_str() == "fuzz"))
+        .collect()
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -37,10 +24,8 @@ enum Kind {
 
 /// Test functions by name: a `fn name(` whose attribute block holds `#[test]`.
 fn test_functions() -> HashMap<String, (PathBuf, Kind)> {
-    let mut files = Vec::new();
-    rust_files(&workspace_root(), &mut files);
     let mut tests = HashMap::new();
-    for file in files {
+    for file in rust_files() {
         let text = std::fs::read_to_string(&file).expect("read source");
         for (name, kind) in scan(&text) {
             tests.insert(name, (file.clone(), kind));
@@ -84,8 +69,7 @@ fn fn_name(line: &str) -> Option<&str> {
 /// The backticked names in the last column of each table row of docs/faults.md, with the
 /// row's first cell for messages.
 fn rows() -> Vec<(String, Vec<String>)> {
-    let text =
-        std::fs::read_to_string(workspace_root().join("docs/faults.md")).expect("docs/faults.md");
+    let text = std::fs::read_to_string(root().join("docs/faults.md")).expect("docs/faults.md");
     let mut rows = Vec::new();
     for line in text.lines().map(str::trim) {
         if !line.starts_with('|') || line.starts_with("|---") || line.starts_with("| ---") {

@@ -7,7 +7,8 @@
 use armd_client::{command, take_control, Connection};
 use armd_ipc_types::{flag, service, CommandCode, EventKind, Mode, ReplyStatus, State};
 use armd_tests::daemon::{wait_state, Armd};
-use armd_tests::{bin, scratch_dir, stderr, stdout};
+use armd_tests::need::{require, Need};
+use armd_tests::{bin, finish, scratch_dir, stderr, stdout, traj};
 use iceoryx2::prelude::*;
 use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
@@ -45,38 +46,11 @@ fn traj_daemon(test: &str, extra_config: &str) -> (Armd, PathBuf) {
 }
 
 fn spawn_traj(armd: &Armd, config: &std::path::Path) -> Child {
-    Command::new(bin("arm-traj"))
-        .args([
-            "--prefix",
-            &armd.prefix,
-            "--no-progress",
-            "--json",
-            "--config",
-        ])
-        .arg(config)
-        .arg("circle")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn arm-traj")
-}
-
-/// Waits for `child` to exit, killing it (and failing) after `timeout`.
-fn finish(mut child: Child, timeout: Duration, what: &str) -> Output {
-    let deadline = Instant::now() + timeout;
-    while child.try_wait().unwrap().is_none() {
-        if Instant::now() > deadline {
-            let _ = child.kill();
-            let out = child.wait_with_output().unwrap();
-            panic!(
-                "{what} did not finish within {timeout:?}\nstdout: {}\nstderr: {}",
-                stdout(&out),
-                stderr(&out)
-            );
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    child.wait_with_output().unwrap()
+    traj::spawn(&mut traj::command(
+        &["--prefix", &armd.prefix],
+        Some(config),
+        &["--json", "circle"],
+    ))
 }
 
 fn sigkill(child: &mut Child) {
@@ -528,7 +502,7 @@ fn killed_monitors_give_their_subscriber_ports_back() {
 }
 
 /// Sets the nice value of every thread of process `pid` (on Linux, nice is per thread).
-/// The test runs as root here; elsewhere it panics naming the reason.
+/// Negative values need root, which the caller asks for first (`armd_tests::need`).
 fn renice(pid: u32, nice: i32) {
     for task in std::fs::read_dir(format!("/proc/{pid}/task")).unwrap() {
         let tid: u32 = task.unwrap().file_name().to_string_lossy().parse().unwrap();
@@ -556,6 +530,10 @@ fn spawn_churner(prefix: &str) -> Child {
 
 #[test]
 fn fifty_clients_churning_during_a_setpoint_stream_leave_the_loop_and_tracking_alone() {
+    // Root: the daemon and the streamer are reniced below 0 (see below).
+    if !require(Need::Root) {
+        return;
+    }
     let _turn = crowd_turn();
     // A slow ±0.01 rad wobble (setpoint-stream), not arm-traj's circle: after a stall of
     // the daemon longer than 50 ms (this machine, at load 30-60 from other builds, gives

@@ -9,10 +9,9 @@
 
 use armd_tests::daemon::Armd;
 use armd_tests::logger::Logger;
-use armd_tests::{bin, check_config, floats, identify_json, scratch_dir, stderr, stdout};
+use armd_tests::{check_config, floats, identify_json, scratch_dir, stderr, stdout, traj};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::time::Duration;
 
 /// The nominal model's p (config/armd.toml).
@@ -42,10 +41,7 @@ fn ok(out: &std::process::Output, what: &str) {
 }
 
 fn arm_traj(armd: &Armd, config: &Path, args: &[&str]) -> std::process::Output {
-    Command::new(bin("arm-traj"))
-        .args(["--prefix", &armd.prefix, "--no-progress", "--config"])
-        .arg(config)
-        .args(args)
+    traj::command(&["--prefix", &armd.prefix], Some(config), args)
         .output()
         .expect("run arm-traj")
 }

@@ -1,31 +1,19 @@
 //! The Python examples read the live state and send a buffered trajectory with iceoryx2's
 //! own Python package, from the documented layout alone. CI installs the package
-//! (`.ci/run` sets ARMD_REQUIRE_PYTHON=1 so that a missing package fails there); elsewhere
-//! the tests say why they did nothing.
+//! (`.ci/run` sets ARMD_TEST_REQUIRE=all so that a missing package fails there); elsewhere
+//! the tests are skipped and say why (`armd_tests::need`).
 
 use armd_client::Connection;
 use armd_ipc_types::{flag, Mode};
 use armd_tests::daemon::{wait_state, Armd};
+use armd_tests::need::{require, PY_ICEORYX2};
 use armd_tests::{stderr, stdout};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-fn python_has_iceoryx2() -> bool {
-    Command::new("python3")
-        .args(["-c", "import iceoryx2"])
-        .output()
-        .map(|o| o.status.success())
-        .unwrap_or(false)
-}
-
 #[test]
 fn python_example_reads_contiguous_state() {
-    if !python_has_iceoryx2() {
-        assert!(
-            std::env::var_os("ARMD_REQUIRE_PYTHON").is_none(),
-            "python3 cannot import iceoryx2: pip install -r clients/python/requirements.txt"
-        );
-        eprintln!("skipped: python3 has no iceoryx2 package (pip install -r clients/python/requirements.txt)");
+    if !require(PY_ICEORYX2) {
         return;
     }
     let armd = Armd::start("python", &[]);
@@ -57,12 +45,7 @@ fn python_example_reads_contiguous_state() {
 /// completed, the arm moved by the size and came back to hold, nobody in control.
 #[test]
 fn python_example_sends_a_buffered_trajectory_and_releases_control() {
-    if !python_has_iceoryx2() {
-        assert!(
-            std::env::var_os("ARMD_REQUIRE_PYTHON").is_none(),
-            "python3 cannot import iceoryx2: pip install -r clients/python/requirements.txt"
-        );
-        eprintln!("skipped: python3 has no iceoryx2 package (pip install -r clients/python/requirements.txt)");
+    if !require(PY_ICEORYX2) {
         return;
     }
     let armd = Armd::start("python_traj", &[]);

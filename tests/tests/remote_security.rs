@@ -2,8 +2,9 @@
 //! and password, and the two roles of its access control. Certificates come from openssl,
 //! made for this test; every endpoint is on loopback.
 
-use armd_tests::bridge::{free_port, python_has_zenoh, Bridge};
+use armd_tests::bridge::{free_port, Bridge};
 use armd_tests::daemon::Armd;
+use armd_tests::need::{require_for, PY_REMOTE};
 use armd_tests::{bin, scratch_dir, stderr, stdout};
 use serde_json::Value;
 use std::os::unix::fs::PermissionsExt;
@@ -188,7 +189,7 @@ fn a_monitor_watches_and_may_e_stop_but_its_commands_and_points_never_reach_the_
     assert_eq!(s.local_status()["mode"], "hold");
     // A trajectory point (no token: the daemon refuses and counts it if it gets it): the
     // monitor's first, then the operator's; only the operator's is counted.
-    if python_has_zenoh() {
+    if require_for(PY_REMOTE, "the trajectory points put from Python") {
         let key = format!("armd/{}/trajectory", s.bridge.robot);
         let mut point = vec![0u8; 104]; // ipc-types/README.md: 104 bytes
         point[8] = 1; // seq 1

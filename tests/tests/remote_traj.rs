@@ -6,9 +6,10 @@ use armd_client::Connection;
 use armd_ipc_types::Mode;
 use armd_tests::bridge::Bridge;
 use armd_tests::daemon::{wait_state, Armd};
+use armd_tests::traj::{self, finish};
 use armd_tests::{bin, scratch_dir, stderr, stdout};
 use serde_json::Value;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
@@ -24,36 +25,14 @@ fn start(test: &str) -> (Armd, PathBuf, Bridge) {
     (armd, config, bridge)
 }
 
-/// `arm-traj --remote … --config C --no-progress <args…>` (or local with `bridge` None).
-fn arm_traj(armd: &Armd, config: &PathBuf, bridge: Option<&Bridge>, args: &[&str]) -> Child {
-    let mut c = Command::new(bin("arm-traj"));
-    match bridge {
-        Some(b) => c.args(b.remote_args()),
-        None => c.args(["--prefix", &armd.prefix]),
+/// `arm-traj --remote … --no-progress --config C <args…>` (or local with `bridge` None),
+/// started with its output piped.
+fn arm_traj(armd: &Armd, config: &Path, bridge: Option<&Bridge>, args: &[&str]) -> Child {
+    let target: Vec<&str> = match bridge {
+        Some(b) => b.remote_args().to_vec(),
+        None => vec!["--prefix", &armd.prefix],
     };
-    c.args(["--no-progress", "--config"])
-        .arg(config)
-        .args(args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn arm-traj")
-}
-
-fn finish(mut child: Child, timeout: Duration) -> Output {
-    let deadline = Instant::now() + timeout;
-    while child.try_wait().unwrap().is_none() {
-        if Instant::now() > deadline {
-            let _ = child.kill();
-            let out = child.wait_with_output().unwrap();
-            panic!(
-                "arm-traj did not finish within {timeout:?}: {}",
-                stderr(&out)
-            );
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    child.wait_with_output().unwrap()
+    traj::spawn(&mut traj::command(&target, Some(config), args))
 }
 
 fn report(out: &Output) -> Value {
@@ -179,14 +158,12 @@ fn a_stopped_remote_client_is_released_when_its_lease_runs_out_and_the_arm_holds
     // that long, as it would on a cut network.
     let lease = config.with_file_name("lease.json5");
     std::fs::write(&lease, "{ transport: { link: { tx: { lease: 1000 } } } }").unwrap();
-    let mut c = Command::new(bin("arm-traj"));
-    let mut child = c
-        .args(bridge.remote_args())
-        .arg("--zenoh-config")
-        .arg(&lease)
-        .args(["--no-progress", "--config"])
-        .arg(&config)
-        .arg("circle")
+    let target = [
+        &bridge.remote_args()[..],
+        &["--zenoh-config", lease.to_str().unwrap()],
+    ]
+    .concat();
+    let mut child = traj::command(&target, Some(&config), &["circle"])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()

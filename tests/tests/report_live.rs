@@ -9,7 +9,7 @@ use armd_core::metrics::{step_metrics, StepMetrics, TrackingAccumulator, Trackin
 use armd_core::model::Kinematics;
 use armd_core::Joints;
 use armd_ipc_types::{CommandCode as C, Reply, State};
-use armd_tests::daemon::Armd;
+use armd_tests::daemon::{assert_settings_unchanged, Armd};
 use armd_tests::{bin, col, read_csv, scratch_dir, stderr};
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
@@ -203,16 +203,7 @@ fn live_yes_gives_the_model_s_step_and_tracking_rows_skips_raised_ones_and_resto
 
 /// Nothing changed: the mode, controller, gains, holder and the commanded pose.
 fn unchanged(conn: &Connection, before: &Reply, pose: &State) {
-    let now = status(conn);
-    assert_eq!(
-        (now.mode, now.controller, now.gains, now.holder_pid),
-        (
-            before.mode,
-            before.controller,
-            before.gains,
-            before.holder_pid
-        )
-    );
+    assert_settings_unchanged(conn, before, "armctl report --live");
     assert_eq!(state(conn).q_des, pose.q_des, "the arm's setpoint moved");
 }
 
@@ -266,8 +257,7 @@ fn ctrl_c_during_a_live_row_gives_back_the_controller_the_gains_and_control() {
         assert!(std::time::Instant::now() < deadline, "row 3 never started");
         std::thread::sleep(Duration::from_millis(20));
     }
-    // SAFETY: signalling the child this test spawned.
-    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) };
+    armd_tests::signal(child.id(), libc::SIGINT);
     let out = child.wait_with_output().expect("armctl ends");
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "{err}");

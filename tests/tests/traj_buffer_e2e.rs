@@ -10,10 +10,11 @@
 use armd_client::Connection;
 use armd_ipc_types::{EventKind, Mode, State};
 use armd_tests::daemon::{wait_state, Armd};
+use armd_tests::traj::{self, finish};
 use armd_tests::vdev::diagnostics_until;
-use armd_tests::{bin, stderr, stdout};
+use armd_tests::{stderr, stdout};
 use serde_json::Value;
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Output};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -50,25 +51,8 @@ impl Recorder {
 }
 
 fn spawn_traj(armd: &Armd, args: &[&str]) -> Child {
-    Command::new(bin("arm-traj"))
-        .args(["--prefix", &armd.prefix, "--no-progress", "--json"])
-        .args(args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn arm-traj")
-}
-
-fn finish(mut child: Child, timeout: Duration) -> Output {
-    let deadline = Instant::now() + timeout;
-    while child.try_wait().unwrap().is_none() {
-        if Instant::now() > deadline {
-            let _ = child.kill();
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    child.wait_with_output().unwrap()
+    let args: Vec<&str> = ["--json"].iter().chain(args).copied().collect();
+    traj::spawn(&mut traj::command(&["--prefix", &armd.prefix], None, &args))
 }
 
 fn report(out: &Output) -> Value {

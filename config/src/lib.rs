@@ -10,6 +10,8 @@
 //! assert_eq!(cfg.controller.kp, [60.0; 3]);
 //! ```
 
+#![deny(missing_docs)]
+
 mod error;
 mod types;
 mod validate;

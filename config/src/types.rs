@@ -10,15 +10,24 @@ pub type PerJoint = [f64; 3];
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Config {
+    /// `[loop]`.
     #[serde(rename = "loop")]
     pub loop_: LoopConfig,
+    /// `[model]`.
     pub model: ModelConfig,
+    /// `[plant]`.
     pub plant: PlantConfig,
+    /// `[controller]`.
     pub controller: ControllerConfig,
+    /// `[trajectory]`.
     pub trajectory: TrajectoryConfig,
+    /// `[limits]`.
     pub limits: LimitsConfig,
+    /// `[daemon]`.
     pub daemon: DaemonConfig,
+    /// `[rt]`.
     pub rt: RtConfig,
+    /// `[serial]`.
     pub serial: SerialConfig,
 }
 
@@ -26,6 +35,7 @@ pub struct Config {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LoopConfig {
+    /// Control-loop rate, Hz; the simulated plant advances by exactly one period per cycle.
     pub rate_hz: u32,
 }
 
@@ -39,11 +49,17 @@ impl Default for LoopConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ModelConfig {
+    /// Length of both planar links (kinematics), inches.
     pub link_length_in: f64,
+    /// Gravity, m/s².
     pub g: f64,
+    /// The report's dynamic parameters p1..p5 (motor-angle form, SI units).
     pub p: [f64; 5],
+    /// Base-yaw inertia J1, kg·m² (joint 1 is decoupled).
     pub j1_kg_m2: f64,
+    /// Viscous friction per joint, N·m·s/rad.
     pub viscous_friction: PerJoint,
+    /// Coulomb friction per joint, N·m.
     pub coulomb_friction_nm: PerJoint,
 }
 
@@ -64,6 +80,7 @@ impl Default for ModelConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum PlantKind {
+    /// The in-process simulated plant.
     Sim,
     /// The motor board over the serial link (`[serial]`, docs/serial-protocol.md).
     Serial,
@@ -93,11 +110,17 @@ impl FromStr for PlantKind {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PlantConfig {
+    /// The simulated plant or the motor board over `[serial]`.
     pub kind: PlantKind,
+    /// RK4 substeps per control period; the commanded torque is held over the period.
     pub substeps: u32,
+    /// Initial joint angles, rad: hanging at rest is (0, π, π/2).
     pub initial_q_rad: PerJoint,
+    /// Encoder resolution, counts per revolution; 0 means exact angles.
     pub encoder_counts_per_rev: u32,
+    /// Standard deviation of additive angle noise, rad; 0 means none.
     pub sensor_noise_rad: f64,
+    /// Seed of the noise generator, so that a noisy run is reproducible.
     pub noise_seed: u64,
     /// Torque resolution of the actuators, N·m per joint: the applied torque is rounded to
     /// a multiple of it (halves away from zero, as the serial link's DAC counts are); 0
@@ -131,14 +154,19 @@ impl PlantConfig {
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TruthConfig {
+    /// Gravity, m/s².
     #[serde(skip_serializing_if = "Option::is_none")]
     pub g: Option<f64>,
+    /// The dynamic parameters p1..p5.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub p: Option<[f64; 5]>,
+    /// Base-yaw inertia J1, kg·m².
     #[serde(skip_serializing_if = "Option::is_none")]
     pub j1_kg_m2: Option<f64>,
+    /// Viscous friction per joint, N·m·s/rad.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub viscous_friction: Option<PerJoint>,
+    /// Coulomb friction per joint, N·m.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub coulomb_friction_nm: Option<PerJoint>,
 }
@@ -194,6 +222,7 @@ pub enum ControllerKind {
 }
 
 impl ControllerKind {
+    /// Every control law, in the order of their codes.
     pub const ALL: [ControllerKind; 6] = [
         ControllerKind::Off,
         ControllerKind::Pd,
@@ -252,15 +281,25 @@ pub enum VelocityFilterKind {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ControllerConfig {
+    /// The control law the daemon starts with.
     pub kind: ControllerKind,
+    /// Joint-space proportional gains (pd, pid, pid-ff, model-ff), N·m/rad.
     pub kp: PerJoint,
+    /// Joint-space derivative gains, N·m·s/rad.
     pub kd: PerJoint,
+    /// Joint-space integral gains, N·m/(rad·s).
     pub ki: PerJoint,
+    /// The integral is reset to zero while |error| is at or above this, rad.
     pub integral_threshold_rad: f64,
+    /// Torque saturation per joint, N·m.
     pub tau_max_nm: PerJoint,
+    /// Feed-forward inertias J for pid-ff (τ += J·θ̈d), kg·m².
     pub ff_inertia: PerJoint,
+    /// Computed torque's outer-loop proportional gains, 1/s².
     pub ctc_kp: PerJoint,
+    /// Computed torque's outer-loop derivative gains, 1/s.
     pub ctc_kd: PerJoint,
+    /// How the joint velocity is estimated.
     pub velocity_filter: VelocityFilterKind,
 }
 
@@ -285,7 +324,9 @@ impl Default for ControllerConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum DerivativeKind {
+    /// The trajectory's exact derivatives.
     Exact,
+    /// The report's three-point finite difference with step `delta_s`.
     ThreePoint,
 }
 
@@ -293,9 +334,13 @@ pub enum DerivativeKind {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TrajectoryConfig {
+    /// Exact derivatives or the report's three-point finite difference.
     pub derivatives: DerivativeKind,
+    /// The three-point finite difference's step, s.
     pub delta_s: f64,
+    /// Shortest lead-in from rest when a trajectory starts away from the arm, s.
     pub lead_in_min_s: f64,
+    /// Peak joint speed the lead-in may ask for, rad/s.
     pub lead_in_max_speed_rad_s: f64,
 }
 
@@ -314,7 +359,9 @@ impl Default for TrajectoryConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LimitsConfig {
+    /// Soft joint limits, lower, rad.
     pub q_min_rad: PerJoint,
+    /// Soft joint limits, upper, rad.
     pub q_max_rad: PerJoint,
     /// Joint speed limits, rad/s. The defaults are the peak speed of the fastest motion the
     /// torque limit allows over the largest accepted step (`daemon.max_step_rad`): a
@@ -324,7 +371,9 @@ pub struct LimitsConfig {
     /// Deceleration that brings the arm to rest when a trajectory's buffer runs dry (or its
     /// holder lets go mid-trajectory), rad/s².
     pub qdd_stop_rad_s2: PerJoint,
+    /// Cartesian safe volume for Cartesian targets (a box in the base frame), lower corner, inches.
     pub safe_min_in: PerJoint,
+    /// Cartesian safe volume, upper corner, inches.
     pub safe_max_in: PerJoint,
 }
 

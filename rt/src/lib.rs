@@ -18,6 +18,8 @@
 //!
 //! Linux only (`clock_nanosleep`, `sched_setaffinity`, `/proc`).
 
+#![deny(missing_docs)]
+
 pub mod clock;
 mod pm_qos;
 pub mod setup;

@@ -127,7 +127,12 @@ pub enum RtItemError {
         "pinning to CPU {cpu} failed: cannot read this thread's CPU affinity: {}",
         describe(*.errno)
     )]
-    AffinityUnreadable { cpu: usize, errno: Errno },
+    AffinityUnreadable {
+        /// The CPU asked for.
+        cpu: usize,
+        /// Why the affinity could not be read.
+        errno: Errno,
+    },
     /// `cpu` is not among the CPUs this process may run on (`allowed`), of the `online`
     /// ones (`None`: not known).
     #[error(
@@ -137,13 +142,21 @@ pub enum RtItemError {
         cpu_list(.allowed)
     )]
     CpuUnavailable {
+        /// The CPU asked for.
         cpu: usize,
+        /// The CPUs this process may run on.
         allowed: Vec<usize>,
+        /// How many CPUs are online, if known.
         online: Option<usize>,
     },
     /// Setting the affinity to `cpu` failed.
     #[error("pinning to CPU {cpu} failed: {}", describe(*.errno))]
-    PinFailed { cpu: usize, errno: Errno },
+    PinFailed {
+        /// The CPU asked for.
+        cpu: usize,
+        /// Why the kernel refused.
+        errno: Errno,
+    },
     /// `mlockall` was not attempted: without `CAP_IPC_LOCK`, `MCL_FUTURE` under a finite
     /// `RLIMIT_MEMLOCK` of `limit` bytes would make later allocations fail.
     #[error(
@@ -152,7 +165,10 @@ pub enum RtItemError {
          LimitMEMLOCK=infinity or grant CAP_IPC_LOCK",
         format_limit(Some(*.limit))
     )]
-    MemlockWouldFail { limit: u64 },
+    MemlockWouldFail {
+        /// `RLIMIT_MEMLOCK`, bytes.
+        limit: u64,
+    },
     /// `mlockall` failed with `errno`, under an `RLIMIT_MEMLOCK` of `limit` bytes (`None`:
     /// unlimited or unreadable).
     #[error(
@@ -160,10 +176,20 @@ pub enum RtItemError {
         describe(*.errno),
         mlock_hint(*.errno, *.limit)
     )]
-    MlockFailed { errno: Errno, limit: Option<u64> },
+    MlockFailed {
+        /// Why `mlockall` failed.
+        errno: Errno,
+        /// `RLIMIT_MEMLOCK`, bytes (`None`: unlimited or unreadable).
+        limit: Option<u64>,
+    },
     /// The thread-priority crate does not take `priority` as a priority value.
     #[error("SCHED_FIFO priority {priority} refused by the thread-priority crate: {reason}")]
-    PriorityRejected { priority: u8, reason: String },
+    PriorityRejected {
+        /// The priority asked for.
+        priority: u8,
+        /// The crate's reason.
+        reason: String,
+    },
     /// The kernel refused `SCHED_FIFO` at `priority` with `errno`; `root`: the process ran
     /// as root (so a missing capability or real-time budget is the cause of an `EPERM`).
     #[error(
@@ -172,8 +198,11 @@ pub enum RtItemError {
         fifo_hint(*.priority, *.errno, *.root)
     )]
     FifoRefused {
+        /// The priority asked for.
         priority: u8,
+        /// Why the kernel refused.
         errno: Errno,
+        /// Whether the process ran as root.
         root: bool,
     },
     /// `priority` is outside the range this system allows for `SCHED_FIFO`.
@@ -183,12 +212,19 @@ pub enum RtItemError {
         .allowed.end()
     )]
     FifoOutOfRange {
+        /// The priority asked for.
         priority: u8,
+        /// The priorities this system allows.
         allowed: RangeInclusive<i32>,
     },
     /// Any other failure of the thread-priority crate, as it describes it.
     #[error("SCHED_FIFO priority {priority} refused: {detail}")]
-    FifoOther { priority: u8, detail: String },
+    FifoOther {
+        /// The priority asked for.
+        priority: u8,
+        /// The crate's description.
+        detail: String,
+    },
 }
 
 /// Why [`apply`] refused to carry on.

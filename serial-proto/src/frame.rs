@@ -80,9 +80,11 @@ pub enum FrameError {
 pub struct DecodeCounters {
     /// Frames accepted.
     pub frames: u32,
+    /// Frames whose CRC-32 did not match.
     pub crc_errors: u32,
     /// Oversized, invalid COBS or too short.
     pub framing_errors: u32,
+    /// Frames whose CRC matched but whose type is unknown or length wrong for it.
     pub malformed: u32,
 }
 
@@ -113,6 +115,7 @@ impl Default for Decoder {
 }
 
 impl Decoder {
+    /// A decoder waiting for the first frame, its counters at zero.
     pub const fn new() -> Self {
         Self {
             buf: [0; MAX_RECEIVE],
@@ -127,6 +130,7 @@ impl Decoder {
         }
     }
 
+    /// The counters so far.
     pub fn counters(&self) -> DecodeCounters {
         self.counters
     }

@@ -13,6 +13,7 @@
 //! into a caller's buffer, and no input makes any of them panic (fuzzed and property-tested).
 
 #![no_std]
+#![deny(missing_docs)]
 
 pub mod frame;
 pub mod msg;

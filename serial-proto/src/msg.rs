@@ -23,9 +23,12 @@ pub const fn version(major: u8, minor: u8) -> u16 {
 pub struct Version(pub u16);
 
 impl Version {
+    /// The major version: a change of layout.
     pub fn major(self) -> u8 {
         self.0.to_le_bytes()[0]
     }
+
+    /// The minor version: fields added at the end.
     pub fn minor(self) -> u8 {
         self.0.to_le_bytes()[1]
     }
@@ -39,21 +42,29 @@ impl core::fmt::Display for Version {
 
 /// Message type codes: host → device have the high bit clear, device → host set.
 pub mod kind {
+    /// [`Hello`](super::Hello).
     pub const HELLO: u8 = 0x01;
+    /// [`Torque`](super::Torque).
     pub const TORQUE: u8 = 0x02;
+    /// [`Info`](super::Info).
     pub const INFO: u8 = 0x81;
+    /// [`Sensor`](super::Sensor).
     pub const SENSOR: u8 = 0x82;
 }
 
 /// Payload lengths (type byte included, CRC excluded).
 pub mod len {
+    /// [`Hello`](super::Hello).
     pub const HELLO: usize = 7;
+    /// [`Torque`](super::Torque).
     pub const TORQUE: usize = 10;
+    /// [`Info`](super::Info).
     pub const INFO: usize = 29;
-    /// 20 in version 1.0, which had no `t_us`.
+    /// [`Sensor`](super::Sensor); 20 in version 1.0, which had no `t_us`.
     pub const SENSOR: usize = 24;
     /// Type, version and nonce: the part of Hello and Info that every version keeps.
     pub const HANDSHAKE_HEADER: usize = 7;
+    /// The longest payload.
     pub const MAX: usize = INFO;
 }
 
@@ -81,6 +92,7 @@ pub mod torque_flags {
 /// Host → device: start (or restart) a session.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Hello {
+    /// The host's protocol version ([`version`]).
     pub protocol_version: u16,
     /// Echoed in [`Info::nonce`], so a stale Info from an earlier session is not taken.
     pub nonce: u32,
@@ -89,9 +101,13 @@ pub struct Hello {
 /// Device → host: the answer to a Hello.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Info {
+    /// The device's protocol version ([`version`]).
     pub protocol_version: u16,
+    /// The nonce of the Hello this answers.
     pub nonce: u32,
+    /// The board's identifier.
     pub device_id: u32,
+    /// The firmware's version ([`Version`]'s layout).
     pub firmware_version: u16,
     /// Encoder counts per joint revolution (at the joint, gearing included).
     pub counts_per_rev: [u32; 3],
@@ -104,20 +120,24 @@ pub struct Info {
 /// Host → device, once per control period.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Torque {
+    /// Sequence number, wrapping; echoed in [`Sensor::ack`].
     pub seq: u16,
     /// Joint torques in DAC counts (the N·m per count is the host's configuration).
     pub tau: [i16; 3],
+    /// [`torque_flags`] bits.
     pub flags: u8,
 }
 
 /// Device → host: the answer to each torque frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Sensor {
+    /// The device's own sequence number, wrapping.
     pub seq: u16,
     /// `seq` of the torque frame this answers (the one just applied).
     pub ack: u16,
     /// Joint positions in encoder counts.
     pub counts: [i32; 3],
+    /// [`status`] bits.
     pub status: u8,
     /// Frames the device rejected (framing, CRC, malformed), wrapping.
     pub rx_errors: u16,
@@ -130,15 +150,22 @@ pub struct Sensor {
 /// One decoded message.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Message {
+    /// [`Hello`].
     Hello(Hello),
+    /// [`Info`].
     Info(Info),
+    /// [`Torque`].
     Torque(Torque),
+    /// [`Sensor`].
     Sensor(Sensor),
     /// A Hello or Info of another protocol version (a layout this crate does not know):
     /// only the header every version keeps, so that the version can be reported.
     Foreign {
+        /// [`kind::HELLO`] or [`kind::INFO`].
         kind: u8,
+        /// The version it says it speaks.
         protocol_version: u16,
+        /// Its nonce.
         nonce: u32,
     },
 }

@@ -2,6 +2,8 @@
 //! inside [`counted`], with a per-thread count, so parallel tests and helper threads
 //! (iceoryx2, the serial helper, the test harness) never show up in a count.
 
+#![deny(missing_docs)]
+
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 

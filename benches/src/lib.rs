@@ -1,10 +1,15 @@
 //! What armd's benchmarks share: the serial codec's timed frames (the `codec` bench and the
-//! suite's codec section) and the hand-written COBS the codec used before the `cobs` crate,
-//! kept only to measure the crate against it.
+//! suite's codec section), the hand-written COBS the codec used before the `cobs` crate,
+//! kept only to measure the crate against it, and how the suite writes `BENCHMARKS.md`
+//! around the sections other benches made ([`document`]).
 //!
 //! The benchmarks are this workspace member's bench targets: `suite` (every figure of
-//! BENCHMARKS.md), `codec` and `steps` (criterion, for regressions). No other crate depends
-//! on this one.
+//! BENCHMARKS.md), `remote` (armd over Zenoh), `codec` and `steps` (criterion, for
+//! regressions). No other crate depends on this one.
+
+#![deny(missing_docs)]
+
+pub mod document;
 
 /// The serial codec's frames and their timing.
 pub mod codec {

@@ -304,10 +304,11 @@ impl Side {
                 .history_size(0)
                 .subscriber_max_buffer_size(1)
                 .enable_safe_overflow(true);
-            let r = if create {
-                b.create().map_err(|e| format!("{e:?}"))
+            // Two error types, one message: each boxed as the error it is.
+            let r: Result<_, Box<dyn std::error::Error>> = if create {
+                b.create().map_err(Into::into)
             } else {
-                b.open().map_err(|e| format!("{e:?}"))
+                b.open().map_err(Into::into)
             };
             match r {
                 Ok(s) => return s,

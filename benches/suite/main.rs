@@ -1,8 +1,10 @@
-//! armd's benchmark suite: every figure of `BENCHMARKS.md` in one run, each beside a
+//! armd's benchmark suite: the figures of `BENCHMARKS.md` in one run, each beside a
 //! reference measured in the same run, with its ratio and, where there is one, its target.
+//! The file's sections after Context come from benches of their own (remote, ROS 2,
+//! `armctl report`); a run keeps them (`armd_benches::document`).
 //!
-//! Run as root on Linux: `cargo bench -p armd-benches --bench suite` (about 18 minutes; writes
-//! `BENCHMARKS.md` at the repository root), `-- --quick` (a smoke run of about 5 minutes;
+//! Run as root on Linux: `cargo bench -p armd-benches --bench suite` (about 26 minutes on a
+//! 2-vCPU VM; writes `BENCHMARKS.md` at the repository root), `-- --quick` (a smoke run of about 5 minutes;
 //! writes `target/BENCHMARKS-quick.md`), `-- --only
 //! sim,cycle,codec,delivery,latency,serial,robustness,logger,identify` for some sections, `-- --out
 //! PATH` for another report path. Installs rt-tests (cyclictest) with apt-get if missing;
@@ -29,6 +31,7 @@ mod stats;
 use armd_alloc_count as alloc_count;
 // The serial codec bench's frames and timing.
 use armd_benches::codec::frames as codec;
+use armd_benches::document::keep_sections;
 
 use report::Row;
 use std::panic::{self, AssertUnwindSafe};
@@ -227,8 +230,10 @@ fn main() {
     for l in &ctx {
         println!("{l}");
     }
-    let md = misses::document(&command, &took, &rows, &ctx);
     let path = opts.out_path();
+    // The sections other benches wrote (Remote, ROS 2, …) stay; the suite's are replaced.
+    let before = std::fs::read_to_string(&path).unwrap_or_default();
+    let md = keep_sections(&misses::document(&command, &took, &rows, &ctx), &before);
     match std::fs::write(&path, md) {
         Ok(()) => println!("\nwritten to {}", path.display()),
         Err(e) => eprintln!("cannot write {}: {e}", path.display()),

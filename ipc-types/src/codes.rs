@@ -7,7 +7,7 @@ macro_rules! code_enum {
         #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
         #[repr(u32)]
         pub enum $name {
-            $($(#[$vm])* $variant = $value,)*
+            $($(#[$vm])* #[doc = ""] #[doc = concat!("Its text (`text()`): `", $text, "`.")] $variant = $value,)*
         }
 
         impl $name {

@@ -4,6 +4,8 @@
 //! so that a client can be built against it alone. Layouts are documented field by field in
 //! this crate's README.
 
+#![deny(missing_docs)]
+
 mod codes;
 mod payloads;
 mod torn;

@@ -37,11 +37,15 @@ pub struct State {
     pub seq: u64,
     /// The cycle's deadline, ns.
     pub t_ns: u64,
+    /// Measured joint angles, rad.
     pub q: [f64; 3],
     /// Estimated joint speeds (the velocity filter's output).
     pub qd: [f64; 3],
+    /// Desired joint angles, rad.
     pub q_des: [f64; 3],
+    /// Desired joint speeds, rad/s.
     pub qd_des: [f64; 3],
+    /// Desired joint accelerations, rad/s².
     pub qdd_des: [f64; 3],
     /// Commanded torque after saturation.
     pub tau: [f64; 3],
@@ -57,6 +61,7 @@ pub struct State {
     pub overruns: u64,
     /// Setpoints rejected since start.
     pub setpoints_rejected: u64,
+    /// [`crate::PROTOCOL_VERSION`] of the daemon.
     pub protocol_version: u32,
     /// [`crate::Mode`] code.
     pub mode: u32,
@@ -95,8 +100,11 @@ pub struct Setpoint {
     pub token: u64,
     /// Strictly increasing per stream.
     pub seq: u64,
+    /// Joint angles, rad.
     pub q: [f64; 3],
+    /// Joint speeds, rad/s.
     pub qd: [f64; 3],
+    /// Joint accelerations, rad/s².
     pub qdd: [f64; 3],
 }
 
@@ -120,11 +128,15 @@ pub struct TrajectoryPoint {
     /// When the arm is to be at this point, ns on the daemon's CLOCK_MONOTONIC (`State.t_ns`'s
     /// clock); strictly increasing and in the future when the daemon receives it.
     pub t_ns: u64,
+    /// Joint angles, rad.
     pub q: [f64; 3],
+    /// Joint speeds, rad/s.
     pub qd: [f64; 3],
+    /// Joint accelerations, rad/s².
     pub qdd: [f64; 3],
     /// [`crate::point_flag`] bits.
     pub flags: u32,
+    /// Zero (padding to 8 bytes).
     pub reserved: u32,
 }
 
@@ -144,6 +156,7 @@ pub struct Command {
     pub arg: u32,
     /// The client's process id.
     pub pid: u32,
+    /// [`crate::PROTOCOL_VERSION`] of the client; another version is refused.
     pub protocol_version: u32,
     /// The client's name, for `take-control` and for logs.
     pub name: Text<32>,
@@ -179,12 +192,17 @@ pub struct Reply {
     pub status: u32,
     /// The command's code, echoed.
     pub code: u32,
+    /// [`crate::Mode`] code after the command.
     pub mode: u32,
+    /// [`crate::ControllerCode`] of the active controller.
     pub controller: u32,
+    /// [`crate::fault`] bits, active when the command was handled.
     pub faults: u32,
     /// Process id of the control holder, 0 when none.
     pub holder_pid: u32,
+    /// [`crate::PROTOCOL_VERSION`] of the daemon.
     pub protocol_version: u32,
+    /// Zero (padding to 8 bytes).
     pub reserved: u32,
     /// Why a command was refused (empty on success).
     pub message: Text<96>,
@@ -219,7 +237,9 @@ impl Default for Reply {
 #[cfg_attr(feature = "bytes", derive(bytemuck::Pod, bytemuck::Zeroable))]
 #[repr(C)]
 pub struct Event {
+    /// Event counter, +1 per event; a gap means the subscriber lost events.
     pub seq: u64,
+    /// When it happened, ns on the daemon's clock (`State.t_ns`'s).
     pub t_ns: u64,
     /// [`crate::EventKind`].
     pub kind: u32,
@@ -282,28 +302,38 @@ pub const HIST_EDGES_US: [u32; HIST_BINS] = [
 #[cfg_attr(feature = "bytes", derive(bytemuck::Pod, bytemuck::Zeroable))]
 #[repr(C)]
 pub struct Diagnostics {
+    /// When these counters were taken, ns on the daemon's clock.
     pub t_ns: u64,
+    /// Cycles run since start.
     pub cycles: u64,
     /// Deadlines missed (skipped) since start.
     pub overruns: u64,
+    /// Setpoints accepted since start.
     pub setpoints_accepted: u64,
     /// Rejections by [`crate::SetpointRejection`] code.
     pub setpoints_rejected: [u64; crate::SetpointRejection::COUNT],
+    /// Times a setpoint stream timed out (the daemon held).
     pub setpoint_timeouts: u64,
+    /// Commands answered Ok.
     pub commands_ok: u64,
+    /// Commands refused (any other [`crate::ReplyStatus`]).
     pub commands_refused: u64,
+    /// Events that could not be published.
     pub events_dropped: u64,
     /// Wake-up latency, counts per bin of [`HIST_EDGES_US`].
     pub latency_hist: [u64; HIST_BINS],
     /// Cycle compute time, counts per bin of [`HIST_EDGES_US`].
     pub cycle_hist: [u64; HIST_BINS],
+    /// The largest wake-up latency since start, ns.
     pub latency_max_ns: u64,
+    /// The longest cycle compute time since start, ns.
     pub cycle_max_ns: u64,
     /// Plant link counters (serial plant; all 0 on the simulated plant).
     pub link: LinkCounters,
     /// Control-thread CPU time per cycle (CLOCK_THREAD_CPUTIME_ID), counts per bin of
     /// [`HIST_EDGES_US`].
     pub cycle_cpu_hist: [u64; HIST_BINS],
+    /// The most control-thread CPU time of one cycle since start, ns.
     pub cycle_cpu_max_ns: u64,
     /// Trajectory points accepted into the buffer since start.
     pub points_accepted: u64,
@@ -334,6 +364,7 @@ pub struct Diagnostics {
 pub struct Limits {
     /// Soft joint limits, rad (`limits.q_min_rad`, `limits.q_max_rad`).
     pub q_min_rad: [f64; 3],
+    /// Upper soft joint limits, rad (the lower ones are `q_min_rad`).
     pub q_max_rad: [f64; 3],
     /// Joint speed limits, rad/s (`limits.qd_max_rad_s`).
     pub qd_max_rad_s: [f64; 3],
@@ -343,6 +374,7 @@ pub struct Limits {
     pub tau_max_nm: [f64; 3],
     /// The Cartesian safe volume, inches (`limits.safe_min_in`, `limits.safe_max_in`).
     pub safe_min_in: [f64; 3],
+    /// The safe volume's upper corner, inches (the lower is `safe_min_in`).
     pub safe_max_in: [f64; 3],
     /// Slack beyond the soft limits before a measured angle faults, rad.
     pub joint_limit_margin_rad: f64,

@@ -7,6 +7,8 @@
 //! daemon reads exactly such a pattern from shared memory. Codes are plain `u32`s that the
 //! daemon decodes with `from_code`, so no enum or bool is ever read from client bytes.
 
+#![deny(missing_docs)]
+
 mod invariants;
 
 use armd_core::model::ArmModel;
@@ -17,7 +19,9 @@ use armd_config::Config;
 use armd_ipc_types::{text, Command, CommandCode, Mode, Reply, Setpoint};
 use invariants::Checker;
 
+/// The bytes of one `Setpoint` as a client writes it into shared memory.
 pub const SETPOINT_BYTES: usize = core::mem::size_of::<Setpoint>();
+/// The bytes of one `Command` as a client writes it into shared memory.
 pub const COMMAND_BYTES: usize = core::mem::size_of::<Command>();
 const _: () = assert!(SETPOINT_BYTES == 88 && COMMAND_BYTES == 128);
 

@@ -25,20 +25,51 @@ pub struct Filter {
     pub cutoff_hz: f64,
 }
 
+/// Why [`Filter::new`] cannot make a filter.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum FilterError {
+    /// The sampling rate is not a positive number.
+    #[error("the sampling rate must be positive, got {fs_hz} Hz")]
+    Rate {
+        /// The rate given, Hz.
+        fs_hz: f64,
+    },
+    /// The cut-off is not inside (0, 0.45 fs).
+    #[error(
+        "the filter's cut-off must be in (0, {:.1}) Hz (0.45 × the sampling rate {fs_hz:.1} Hz), \
+         got {cutoff_hz} Hz",
+        0.45 * fs_hz
+    )]
+    Cutoff {
+        /// The sampling rate, Hz.
+        fs_hz: f64,
+        /// The cut-off given, Hz.
+        cutoff_hz: f64,
+    },
+    /// The `biquad` crate refused the coefficients (its reason, in words).
+    #[error("cannot design the filter: {0}")]
+    Design(&'static str),
+}
+
+impl FilterError {
+    /// The `biquad` crate's reason in words (its error type has no `Display`).
+    fn design(e: biquad::Errors) -> Self {
+        Self::Design(match e {
+            biquad::Errors::OutsideNyquist => "the cut-off is above the Nyquist frequency",
+            biquad::Errors::NegativeQ => "the quality factor is negative",
+            biquad::Errors::NegativeFrequency => "a frequency is negative",
+        })
+    }
+}
+
 impl Filter {
     /// The filter for sampling rate `fs_hz` and cut-off `cutoff_hz` (0 < fc < 0.45 fs).
-    pub fn new(fs_hz: f64, cutoff_hz: f64) -> Result<Self, String> {
+    pub fn new(fs_hz: f64, cutoff_hz: f64) -> Result<Self, FilterError> {
         if !(fs_hz.is_finite() && fs_hz > 0.0) {
-            return Err(format!(
-                "the sampling rate must be positive, got {fs_hz} Hz"
-            ));
+            return Err(FilterError::Rate { fs_hz });
         }
         if !(cutoff_hz > 0.0 && cutoff_hz < 0.45 * fs_hz) {
-            return Err(format!(
-                "the filter's cut-off must be in (0, {:.1}) Hz (0.45 × the sampling rate \
-                 {fs_hz:.1} Hz), got {cutoff_hz} Hz",
-                0.45 * fs_hz
-            ));
+            return Err(FilterError::Cutoff { fs_hz, cutoff_hz });
         }
         let coeffs = Coefficients::<f64>::from_params(
             Type::LowPass,
@@ -46,7 +77,7 @@ impl Filter {
             cutoff_hz.hz(),
             Q_BUTTERWORTH_F64,
         )
-        .map_err(|e| format!("cannot design the filter: {e:?}"))?;
+        .map_err(FilterError::design)?;
         Ok(Self {
             coeffs,
             fs_hz,
@@ -190,6 +221,12 @@ mod tests {
         assert!(Filter::new(1000.0, 0.0).is_err());
         assert!(Filter::new(1000.0, 480.0).is_err());
         assert!(Filter::new(0.0, 10.0).is_err());
+        // The typed error says what the string did.
+        assert_eq!(
+            Filter::new(1000.0, 480.0).unwrap_err().to_string(),
+            "the filter's cut-off must be in (0, 450.0) Hz (0.45 × the sampling rate 1000.0 Hz), \
+             got 480 Hz"
+        );
         assert_eq!(Filter::new(1000.0, 20.0).unwrap().trim(), 100);
     }
 }

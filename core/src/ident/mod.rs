@@ -103,9 +103,8 @@ pub enum IdentError {
         /// What is wrong with the time.
         detail: String,
     },
-    /// [`filter::Filter::new`] refused the segment's sampling rate or the cut-off; its
-    /// message.
-    Filter(String),
+    /// [`filter::Filter::new`] refused the segment's sampling rate or the cut-off.
+    Filter(filter::FilterError),
     /// The data do not determine some parameters: a regressor column is zero, κ exceeds
     /// [`Options::max_condition`], or a mass or gravity parameter's standard deviation
     /// exceeds [`estimate::MAX_RELATIVE_STD`] of its value.
@@ -136,7 +135,7 @@ impl fmt::Display for IdentError {
                  {min} are needed"
             ),
             IdentError::BadTime { file, detail } => write!(f, "{file}: {detail}"),
-            IdentError::Filter(e) => f.write_str(e),
+            IdentError::Filter(e) => write!(f, "{e}"),
             IdentError::NotExcited { params, detail } => {
                 write!(f, "the data do not excite {}: {detail}", params.join(", "))
             }

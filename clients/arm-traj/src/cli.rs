@@ -2,7 +2,7 @@
 
 use armd_core::model::Kinematics;
 use armd_core::traj::ExciteParams;
-use armd_plan::build::{report_path, PathSpec, Source};
+use armd_plan::build::{report_path, PathSpec, Source, SourceError};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
@@ -137,7 +137,7 @@ pub enum Kind {
 impl Kind {
     /// What to build, read and validated (and the file parsed) before the daemon is asked
     /// anything.
-    pub fn source(&self, kin: Kinematics) -> Result<Source, String> {
+    pub fn source(&self, kin: Kinematics) -> Result<Source, SourceError> {
         Ok(match self {
             Kind::Step {
                 joint,

@@ -59,7 +59,7 @@ fn run(cli: &cli::Cli) -> anyhow::Result<ExitCode> {
         Some(path) => Config::from_file(path).map_err(input_error)?,
         None => Config::default(),
     };
-    let refused = |e: String| input_error(format!("trajectory refused: {e}"));
+    let refused = |e: armd_plan::PlanError| input_error(format!("trajectory refused: {e}"));
     let kin = armd_core::model::Kinematics::new(cfg.model.link_length_in);
     let source = cli.kind.source(kin).map_err(input_error)?;
     let timeout = Duration::from_millis(cli.timeout_ms);

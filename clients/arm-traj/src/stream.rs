@@ -148,7 +148,7 @@ impl Streamer<'_> {
             run.stats = stats;
             result
         });
-        run.failure = result.err();
+        run.failure = result.err().map(anyhow::Error::from);
         run
     }
 }

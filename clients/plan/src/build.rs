@@ -1,17 +1,48 @@
 //! Trajectories from what a user asks for ([`Source`]), as [`Plan`]s that start at rest
 //! at the pose the arm holds.
 
-use crate::file::{self, Columns};
-use crate::refusal::refusal_at;
+use crate::file::{self, Columns, ParseError};
+use crate::refusal::{refusal_at, PlanError};
 use armd_config::{Config, DerivativeKind};
 use armd_core::model::Kinematics;
-use armd_core::traj::excite::{Design, Envelope};
+use armd_core::traj::excite::{Design, Envelope, ExciteError};
 use armd_core::traj::{
     CartesianPath, Excitation, ExciteParams, LeadIn, PolySegments, Setpoint, ThreePoint, TrajError,
     Trajectory,
 };
 use armd_core::{Cartesian, Joints};
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// Why a [`Source`] (or a [`report_path`]) cannot be made from what the user gave: a value
+/// out of range, a waypoint file that cannot be read or parsed. Its text is the sentence
+/// the clients print (as one line), so it includes its source's.
+#[derive(Debug, thiserror::Error)]
+pub enum SourceError {
+    /// An excitation parameter out of range.
+    #[error("{0}")]
+    Excite(#[source] ExciteError),
+    /// A circle or figure-eight that defines no path.
+    #[error("{0}")]
+    Path(#[source] TrajError),
+    /// The waypoint file cannot be read.
+    #[error("cannot read {}: {source}", .path.display())]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// Why it cannot be read.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The waypoint file does not parse; the text names the file and the line.
+    #[error("{}: {source}", .path.display())]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, and on which line.
+        #[source]
+        source: ParseError,
+    },
+}
 
 /// A trajectory ready to stream: the lead-in from the held pose, then the motion proper.
 pub struct Plan {
@@ -79,17 +110,22 @@ impl Source {
     }
 
     /// An excitation, its parameters validated.
-    pub fn excite(params: ExciteParams) -> Result<Self, String> {
-        params.validate().map_err(|e| e.to_string())?;
+    pub fn excite(params: ExciteParams) -> Result<Self, SourceError> {
+        params.validate().map_err(SourceError::Excite)?;
         Ok(Source::Excite(params))
     }
 
     /// A waypoint file (`t,q1,q2,q3` or, with `cartesian` or its header, `t,x,y,z`), read
     /// and parsed; errors name the file and line.
-    pub fn file(path: &Path, cartesian: bool) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-        let rows = file::parse(&text, cartesian).map_err(|e| format!("{}: {e}", path.display()))?;
+    pub fn file(path: &Path, cartesian: bool) -> Result<Self, SourceError> {
+        let text = std::fs::read_to_string(path).map_err(|source| SourceError::Read {
+            path: path.to_owned(),
+            source,
+        })?;
+        let rows = file::parse(&text, cartesian).map_err(|source| SourceError::Parse {
+            path: path.to_owned(),
+            source,
+        })?;
         Ok(Source::File(rows))
     }
 }
@@ -109,7 +145,7 @@ pub fn report_path(
     infinity: bool,
     spec: &PathSpec,
     kin: Kinematics,
-) -> Result<CartesianPath, String> {
+) -> Result<CartesianPath, SourceError> {
     let mut path = if infinity {
         CartesianPath::report_infinity(kin)
     } else {
@@ -122,19 +158,19 @@ pub fn report_path(
     path.period_s = spec.period_s;
     path.repetitions = spec.repetitions;
     path.ramp_s = path.ramp_s.min(path.period_s);
-    path.validate().map_err(|e| e.to_string())?;
+    path.validate().map_err(SourceError::Path)?;
     Ok(path)
 }
 
 /// The plan for `source`, starting at rest at `from` (the pose the daemon holds).
-pub fn plan(source: &Source, cfg: &Config, from: Joints) -> Result<Plan, String> {
+pub fn plan(source: &Source, cfg: &Config, from: Joints) -> Result<Plan, PlanError> {
     let kin = Kinematics::new(cfg.model.link_length_in);
     let t = &cfg.trajectory;
-    let lead = |inner: Box<dyn Trajectory>| -> Result<(Box<dyn Trajectory>, f64), String> {
+    let lead = |inner: Box<dyn Trajectory>| -> Result<(Box<dyn Trajectory>, f64), PlanError> {
         // The start must be reachable before a lead-in can aim at it.
         inner.sample(0.0).map_err(|e| refusal_at(0.0, 0.0, &e))?;
         let led = LeadIn::new(from, inner, t.lead_in_min_s, t.lead_in_max_speed_rad_s)
-            .map_err(|e| e.to_string())?;
+            .map_err(PlanError::LeadIn)?;
         let lead_s = led.lead_s();
         Ok((Box::new(led), lead_s))
     };
@@ -174,12 +210,12 @@ pub fn plan(source: &Source, cfg: &Config, from: Joints) -> Result<Plan, String>
             // From rest at the held pose back to it: no lead-in. Checked here against its
             // envelope (the safe volume with the daemon's rule); `check` adds arm-traj's.
             let (excite, design) = Excitation::optimised(from, params, &Envelope::from_config(cfg))
-                .map_err(|e| e.to_string())?;
+                .map_err(PlanError::Excite)?;
             excitation = Some(design);
             (with_derivatives(excite, cfg), 0.0, false, None)
         }
         Source::File(rows) => {
-            let spline = file::spline(&rows.t, &rows.values).map_err(|e| e.to_string())?;
+            let spline = file::spline(&rows.t, &rows.values).map_err(PlanError::Spline)?;
             match rows.columns {
                 Columns::Joints => {
                     let (traj, lead_s) = lead(Box::new(spline))?;

@@ -2,7 +2,7 @@
 //! the offline simulator's prediction of how the arm follows it.
 
 use crate::build::Plan;
-use crate::refusal::{point, refusal_at, violation, when};
+use crate::refusal::{point, refusal_at, violation, when, PlanError};
 use armd_config::{Config, ControllerKind};
 use armd_core::metrics::{TrackingAccumulator, TrackingMetrics};
 use armd_core::model::Kinematics;
@@ -17,14 +17,14 @@ use armd_core::{Cartesian, Joints};
 /// sent every `every_ns` (the daemon's own check) and, for Cartesian paths, the safe volume. The lead-in may start outside the safe volume
 /// (the arm hanging at rest is), as the daemon's own Cartesian moves may, but once the tip
 /// is inside it must stay inside, and the path proper must lie inside entirely.
-pub fn check(plan: &Plan, cfg: &Config, every_ns: u64) -> Result<(), String> {
+pub fn check(plan: &Plan, cfg: &Config, every_ns: u64) -> Result<(), PlanError> {
     check_samples(plan, cfg)?;
     check_points(plan, cfg, every_ns)
 }
 
 /// The daemon's check of the path between consecutive points, on the points this client
 /// will send.
-fn check_points(plan: &Plan, cfg: &Config, every_ns: u64) -> Result<(), String> {
+fn check_points(plan: &Plan, cfg: &Config, every_ns: u64) -> Result<(), PlanError> {
     let limits = Limits::from_config(cfg);
     let n = (plan.duration() * 1e9 / every_ns as f64).ceil() as u64;
     let mut previous: Option<TrajPoint> = None;
@@ -42,13 +42,13 @@ fn check_points(plan: &Plan, cfg: &Config, every_ns: u64) -> Result<(), String> 
         };
         if let Some(a) = previous {
             if !path_within_limits(&limits, &a, &p) {
-                return Err(format!(
+                return Err(PlanError::Between(format!(
                     "{} the path between two points {:.1} ms apart leaves the soft joint or \
                      speed limits (the daemon would refuse the point): slow the trajectory \
                      down, or send points more often (--point-hz)",
                     when(t, plan.lead_s),
                     every_ns as f64 * 1e-6
-                ));
+                )));
             }
         }
         previous = Some(p);
@@ -58,7 +58,7 @@ fn check_points(plan: &Plan, cfg: &Config, every_ns: u64) -> Result<(), String> 
 
 /// Every control period of the plan through the daemon's own state checks
 /// ([`Limits::check_state`]), with the time, the joint and the tip named.
-fn check_samples(plan: &Plan, cfg: &Config) -> Result<(), String> {
+fn check_samples(plan: &Plan, cfg: &Config) -> Result<(), PlanError> {
     let kin = Kinematics::new(cfg.model.link_length_in);
     let limits = Limits::from_config(cfg);
     let l = &cfg.limits;
@@ -80,13 +80,13 @@ fn check_samples(plan: &Plan, cfg: &Config) -> Result<(), String> {
             let inside = limits.within_safe_volume(&tip);
             entered |= inside;
             if !inside && (entered || t >= plan.lead_s) {
-                return Err(format!(
+                return Err(PlanError::SafeVolume(format!(
                     "{at} the tip would be at {}, outside the safe volume {} .. {} \
                      (limits.safe_min_in, safe_max_in)",
                     point(&tip),
                     point(&Cartesian::from(l.safe_min_in)),
                     point(&Cartesian::from(l.safe_max_in))
-                ));
+                )));
             }
         }
     }
@@ -126,7 +126,7 @@ pub fn predict(
     controller: ControllerKind,
     gains: &[f64; 9],
     q0: Joints,
-) -> Result<Prediction, String> {
+) -> Result<Prediction, PlanError> {
     let mut cfg = cfg.clone();
     let three = |i: usize| [gains[i], gains[i + 1], gains[i + 2]];
     let c = &mut cfg.controller;
@@ -142,17 +142,17 @@ pub fn predict(
     let kin = Kinematics::new(cfg.model.link_length_in);
     let qd_max = cfg.limits.qd_max_rad_s;
     for _ in 0..n {
-        let s = sim.step().map_err(|e| e.to_string())?;
+        let s = sim.step().map_err(PlanError::Simulation)?;
         for (j, max) in qd_max.iter().enumerate() {
             let v = s.out.qd_est[j].abs();
             if v > *max {
-                return Err(format!(
+                return Err(PlanError::OverSpeed(format!(
                     "{} the offline simulator predicts joint {} moving at {v:.2} rad/s with \
                      {controller}, over its limit of {max} rad/s: armd would fault (over-speed); \
                      use a smaller or slower motion",
                     when(s.t_s, plan.lead_s),
                     j + 1,
-                ));
+                )));
             }
         }
         if s.t_s >= plan.lead_s {
@@ -165,7 +165,7 @@ pub fn predict(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::build::{plan, report_path, PathSpec, Source};
+    use crate::build::{plan, report_path, PathSpec, Source, SourceError};
     use armd_core::traj::ExciteParams;
     use std::f64::consts::{FRAC_PI_2, PI};
 
@@ -178,7 +178,7 @@ mod tests {
         let p = plan_of(path(true, None, None), HANGING).unwrap();
         match check(&p, &Config::default(), EVERY) {
             // Only while the shipped limits are this tight.
-            Err(e) => assert!(e.contains("joint 2 would be at -0.500"), "{e}"),
+            Err(e) => assert!(e.to_string().contains("joint 2 would be at -0.500"), "{e}"),
             Ok(()) => assert!(Config::default().limits.q_min_rad[1] < -0.5005),
         }
     }
@@ -193,7 +193,7 @@ mod tests {
         gains
     }
 
-    fn plan_of(source: Source, from: [f64; 3]) -> Result<Plan, String> {
+    fn plan_of(source: Source, from: [f64; 3]) -> Result<Plan, PlanError> {
         plan(&source, &Config::default(), Joints::from(from))
     }
 
@@ -218,7 +218,7 @@ mod tests {
         }
     }
 
-    fn excite(period_s: f64, periods: u32, amplitude: f64) -> Result<Source, String> {
+    fn excite(period_s: f64, periods: u32, amplitude: f64) -> Result<Source, SourceError> {
         Source::excite(ExciteParams::new(1, period_s, 5, periods, amplitude))
     }
 
@@ -242,6 +242,8 @@ mod tests {
     fn an_unreachable_circle_is_refused_with_time_and_point() {
         let p = plan_of(path(false, Some([14.0, 0.0, 8.0]), None), HANGING).unwrap();
         let e = check(&p, &Config::default(), EVERY).unwrap_err();
+        assert!(matches!(e, PlanError::Sample { .. }), "{e:?}");
+        let e = e.to_string();
         assert!(e.contains("at t = ") && e.contains("into the path"), "{e}");
         assert!(e.contains("beyond the reach"), "{e}");
     }
@@ -250,7 +252,9 @@ mod tests {
     fn a_circle_leaving_the_safe_volume_is_refused() {
         // Reachable (centre 8 in from the shoulder) but the bottom reaches z = -7 < -5.
         let p = plan_of(path(false, Some([8.0, 0.0, -1.0]), Some(6.0)), HANGING).unwrap();
-        let e = check(&p, &Config::default(), EVERY).unwrap_err();
+        let e = check(&p, &Config::default(), EVERY)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("outside the safe volume"), "{e}");
     }
 
@@ -272,6 +276,8 @@ mod tests {
         // π + 1 is beyond q_max = 4 rad.
         let p = plan_of(step(2, 1.0), HANGING).unwrap();
         let e = check(&p, &cfg, EVERY).unwrap_err();
+        assert!(matches!(e, PlanError::Limits { .. }), "{e:?}");
+        let e = e.to_string();
         assert!(
             e.contains("joint 2 would be at") && e.contains("soft limits"),
             "{e}"
@@ -311,6 +317,8 @@ mod tests {
         // The simulator runs the daemon's cycle: the steep step is a setpoint jump that
         // armd rejects before the arm could overshoot its speed limit.
         let e = predict(&steep, &cfg, ControllerKind::PidFf, &gains, from).unwrap_err();
+        assert!(matches!(e, PlanError::Simulation(_)), "{e:?}");
+        let e = e.to_string();
         assert!(
             e.contains("armd rejects the setpoint: position jump"),
             "{e}"
@@ -343,6 +351,8 @@ mod tests {
         let e = plan_of(excite(10.0, 3, 1.5).unwrap(), HANGING)
             .err()
             .unwrap();
+        assert!(matches!(e, PlanError::Excite(_)), "{e:?}");
+        let e = e.to_string();
         assert!(
             e.starts_with("at t = ") && e.contains("joint ") && e.contains("(limits."),
             "{e}"
@@ -383,12 +393,21 @@ mod tests {
             &Config::default(),
             EVERY,
         );
-        let e = e.unwrap_err();
+        let e = e.unwrap_err().to_string();
         // Near full stretch the joint speeds blow up before the reach runs out.
         assert!(e.contains("into the path") && e.contains("rad/s"), "{e}");
         std::fs::write(&f, "t,x,y,z\n0,10,0,12\n2,12,0\n").unwrap();
         let e = Source::file(&f, false).unwrap_err();
+        assert!(matches!(e, SourceError::Parse { .. }), "{e:?}");
+        let e = e.to_string();
         assert!(e.contains("xz.csv: line 3"), "{e}");
+        let e = Source::file(&dir.join("none.csv"), false).unwrap_err();
+        let read = std::error::Error::source(&e).and_then(|s| s.downcast_ref::<std::io::Error>());
+        assert_eq!(
+            read.map(std::io::Error::kind),
+            Some(std::io::ErrorKind::NotFound)
+        );
+        assert!(e.to_string().starts_with("cannot read "), "{e}");
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -19,11 +19,93 @@ pub struct Rows {
     pub values: Vec<[f64; 3]>,
 }
 
+/// What is wrong with a waypoint file; `line` is 1-based.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ParseError {
+    /// `--cartesian` given for a file whose header names joint angles.
+    #[error("line {line}: --cartesian, but the header `{header}` names joint angles (t,q1,q2,q3)")]
+    CartesianFlagOnJoints {
+        /// The header's line.
+        line: usize,
+        /// The header as written.
+        header: String,
+    },
+    /// A first line that is neither numbers nor a known header.
+    #[error(
+        "line {line}: the header must be `t,q1,q2,q3` (rad) or `t,x,y,z` (in), not `{header}`"
+    )]
+    Header {
+        /// The header's line.
+        line: usize,
+        /// The header as written.
+        header: String,
+    },
+    /// A row without exactly four fields.
+    #[error(
+        "line {line}: expected 4 comma-separated numbers (t and three values), found {found} \
+         field{}",
+        plural(*.found)
+    )]
+    Fields {
+        /// The row's line.
+        line: usize,
+        /// How many fields it has.
+        found: usize,
+    },
+    /// A field that is a number but not a finite one.
+    #[error("line {line}: `{field}` is not finite")]
+    NotFinite {
+        /// The row's line.
+        line: usize,
+        /// The field as written.
+        field: String,
+    },
+    /// A field that is not a number.
+    #[error("line {line}: `{field}` is not a number")]
+    NotANumber {
+        /// The row's line.
+        line: usize,
+        /// The field as written.
+        field: String,
+        /// Why it does not parse.
+        #[source]
+        source: std::num::ParseFloatError,
+    },
+    /// A row whose time is not after the previous row's.
+    #[error(
+        "line {line}: t = {t} s is not after the previous row's t = {previous} s (times must \
+         increase)"
+    )]
+    NotIncreasing {
+        /// The row's line.
+        line: usize,
+        /// Its time, s.
+        t: f64,
+        /// The previous row's time, s.
+        previous: f64,
+    },
+    /// Fewer than two rows.
+    #[error("{rows} waypoint row{}: at least two are needed", plural(*.rows))]
+    TooFewRows {
+        /// How many rows there are.
+        rows: usize,
+    },
+}
+
+/// "s" unless `n` is 1.
+fn plural(n: usize) -> &'static str {
+    if n == 1 {
+        ""
+    } else {
+        "s"
+    }
+}
+
 const JOINT_HEADER: [&str; 4] = ["t", "q1", "q2", "q3"];
 const CARTESIAN_HEADER: [&str; 4] = ["t", "x", "y", "z"];
 
 /// Parses a waypoint CSV. Errors name the line (1-based) and what is wrong with it.
-pub fn parse(text: &str, cartesian_flag: bool) -> Result<Rows, String> {
+pub fn parse(text: &str, cartesian_flag: bool) -> Result<Rows, ParseError> {
     let mut columns = None;
     let mut t: Vec<f64> = Vec::new();
     let mut values = Vec::new();
@@ -42,55 +124,62 @@ pub fn parse(text: &str, cartesian_flag: bool) -> Result<Rows, String> {
             let header: Vec<&str> = lower.iter().map(String::as_str).collect();
             columns = Some(if header == JOINT_HEADER {
                 if cartesian_flag {
-                    return Err(format!(
-                        "line {n}: --cartesian, but the header `{line}` names joint angles \
-                         (t,q1,q2,q3)"
-                    ));
+                    return Err(ParseError::CartesianFlagOnJoints {
+                        line: n,
+                        header: line.to_string(),
+                    });
                 }
                 Columns::Joints
             } else if header == CARTESIAN_HEADER {
                 Columns::Cartesian
             } else {
-                return Err(format!(
-                    "line {n}: the header must be `t,q1,q2,q3` (rad) or `t,x,y,z` (in), not `{line}`"
-                ));
+                return Err(ParseError::Header {
+                    line: n,
+                    header: line.to_string(),
+                });
             });
             continue;
         }
         if fields.len() != 4 {
-            return Err(format!(
-                "line {n}: expected 4 comma-separated numbers (t and three values), found {} \
-                 field{}",
-                fields.len(),
-                if fields.len() == 1 { "" } else { "s" }
-            ));
+            return Err(ParseError::Fields {
+                line: n,
+                found: fields.len(),
+            });
         }
         let mut row = [0.0; 4];
         for (v, f) in row.iter_mut().zip(&fields) {
+            let field = || f.to_string();
             *v = match f.parse::<f64>() {
                 Ok(v) if v.is_finite() => v,
-                Ok(_) => return Err(format!("line {n}: `{f}` is not finite")),
-                Err(_) => return Err(format!("line {n}: `{f}` is not a number")),
+                Ok(_) => {
+                    return Err(ParseError::NotFinite {
+                        line: n,
+                        field: field(),
+                    })
+                }
+                Err(source) => {
+                    return Err(ParseError::NotANumber {
+                        line: n,
+                        field: field(),
+                        source,
+                    })
+                }
             };
         }
         if let Some(&prev) = t.last() {
             if row[0] <= prev {
-                return Err(format!(
-                    "line {n}: t = {} s is not after the previous row's t = {prev} s (times must \
-                     increase)",
-                    row[0]
-                ));
+                return Err(ParseError::NotIncreasing {
+                    line: n,
+                    t: row[0],
+                    previous: prev,
+                });
             }
         }
         t.push(row[0]);
         values.push([row[1], row[2], row[3]]);
     }
     if t.len() < 2 {
-        return Err(format!(
-            "{} waypoint row{}: at least two are needed",
-            t.len(),
-            if t.len() == 1 { "" } else { "s" }
-        ));
+        return Err(ParseError::TooFewRows { rows: t.len() });
     }
     let t0 = t[0];
     for v in &mut t {
@@ -149,7 +238,7 @@ mod tests {
 
     #[test]
     fn bad_files_name_the_line() {
-        let e = |text, flag| parse(text, flag).unwrap_err();
+        let e = |text, flag| parse(text, flag).unwrap_err().to_string();
         assert!(e("t,a,b,c\n0,1,2,3\n", false).starts_with("line 1: the header"));
         assert!(e("t,q1,q2,q3\n0,1,2,3\n1,1,2\n", false).starts_with("line 3: expected 4"));
         assert!(e("t,q1,q2,q3\n0,1,2,3\n1,1,x,3\n", false).contains("line 3: `x` is not a number"));
@@ -157,6 +246,23 @@ mod tests {
         assert!(e("0,1,2,inf\n1,1,2,3\n", false).starts_with("line 1: `inf` is not finite"));
         assert!(e("t,q1,q2,q3\n0,1,2,3\n", false).contains("at least two"));
         assert!(e("t,q1,q2,q3\n0,1,2,3\n1,1,2,3\n", true).contains("--cartesian"));
+        assert!(e("0,1,2,3\n1,1,2\n2,1,2,3\n", false).ends_with("found 3 fields"));
+        assert_eq!(
+            e("0,1,2,3\n", false),
+            "1 waypoint row: at least two are needed"
+        );
+    }
+
+    #[test]
+    fn a_field_that_is_not_a_number_keeps_the_parse_error() {
+        use std::error::Error;
+        let e = parse("0,1,2,3\n1,1,x,3\n", false).unwrap_err();
+        assert!(matches!(e, ParseError::NotANumber { line: 2, .. }), "{e:?}");
+        let source = e.source().expect("the float's parse error");
+        assert_eq!(
+            source.to_string(),
+            "x".parse::<f64>().unwrap_err().to_string()
+        );
     }
 
     #[test]

@@ -16,5 +16,7 @@ mod refusal;
 pub mod ros;
 pub mod stream;
 
-pub use build::{plan, Plan, Source};
+pub use build::{plan, Plan, Source, SourceError};
 pub use check::{check, predict, Prediction};
+pub use refusal::PlanError;
+pub use stream::StreamError;

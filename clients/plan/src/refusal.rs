@@ -1,9 +1,64 @@
 //! How a refusal reads: the time (and where in a lead-in), the point, the joint and the
-//! configuration key, so that a user can mend the trajectory or the setting.
+//! configuration key, so that a user can mend the trajectory or the setting; and
+//! [`PlanError`], the one error of [`plan`](crate::plan), [`check`](crate::check) and
+//! [`predict`](crate::predict).
 
+use armd_core::sim::SimError;
 use armd_core::supervisor::Violation;
+use armd_core::traj::excite::ExciteError;
 use armd_core::traj::TrajError;
 use armd_core::Cartesian;
+
+/// Why a plan is refused before anything moves. Its text is the whole sentence the clients
+/// print after "trajectory refused: " (they show it as one line, never as a chain), so it
+/// includes the text of the error it keeps as its source.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlanError {
+    /// The trajectory cannot be sampled at `t` s of the plan (a point out of reach, a
+    /// trajectory that defines nothing).
+    #[error("{}", sample_text(*.t, *.lead_s, .source))]
+    Sample {
+        /// Time of the sample in the whole plan, s.
+        t: f64,
+        /// The plan's lead-in, s (0: none).
+        lead_s: f64,
+        /// Why the sample failed.
+        #[source]
+        source: TrajError,
+    },
+    /// No lead-in joins the held pose to the start of the motion.
+    #[error("{0}")]
+    LeadIn(#[source] TrajError),
+    /// The waypoints of a file define no spline.
+    #[error("{0}")]
+    Spline(#[source] TrajError),
+    /// An excitation that leaves its envelope (the limits, the safe volume) or has too
+    /// little room to excite a joint.
+    #[error("{0}")]
+    Excite(#[source] ExciteError),
+    /// A state the daemon's checks reject; `message` names the time, the joint, its limit
+    /// and the configuration key.
+    #[error("{message}")]
+    Limits {
+        /// The limit broken.
+        violation: Violation,
+        /// The sentence the user reads.
+        message: String,
+    },
+    /// The path between two points sent leaves the limits (the daemon would refuse the
+    /// later point).
+    #[error("{0}")]
+    Between(String),
+    /// The tip leaves the safe volume once inside it, or during the path proper.
+    #[error("{0}")]
+    SafeVolume(String),
+    /// The offline simulator stops: the daemon would refuse, reject a setpoint or fault.
+    #[error("{0}")]
+    Simulation(#[source] SimError),
+    /// The offline simulator predicts a speed over a joint's limit: the daemon would fault.
+    #[error("{0}")]
+    OverSpeed(String),
+}
 
 /// "at t = 1.234 s (0.123 s into the path)" for a time `t` of the whole trajectory.
 pub(crate) fn when(t: f64, lead_s: f64) -> String {
@@ -23,7 +78,16 @@ pub(crate) fn point(p: &Cartesian) -> String {
     format!("({:.3}, {:.3}, {:.3}) in", p[0], p[1], p[2])
 }
 
-pub(crate) fn refusal_at(t: f64, lead_s: f64, e: &TrajError) -> String {
+/// The refusal of a sample of the plan that failed at `t`.
+pub(crate) fn refusal_at(t: f64, lead_s: f64, e: &TrajError) -> PlanError {
+    PlanError::Sample {
+        t,
+        lead_s,
+        source: *e,
+    }
+}
+
+fn sample_text(t: f64, lead_s: f64, e: &TrajError) -> String {
     match e {
         TrajError::Unreachable {
             point: p, source, ..
@@ -44,7 +108,14 @@ pub(crate) fn violation(
     v: Violation,
     l: &armd_config::LimitsConfig,
     tip: &str,
-) -> String {
+) -> PlanError {
+    PlanError::Limits {
+        violation: v,
+        message: violation_text(at, v, l, tip),
+    }
+}
+
+fn violation_text(at: &str, v: Violation, l: &armd_config::LimitsConfig, tip: &str) -> String {
     match v {
         Violation::NonFinite { joint } => format!("{at} joint {} is not finite", joint + 1),
         Violation::OutsideJointLimits { joint, q } => format!(

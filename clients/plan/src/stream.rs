@@ -5,10 +5,9 @@
 //! keeps its own measurements, fed state by state through [`Stream::run`]'s callback.
 
 use crate::Plan;
-use anyhow::{anyhow, bail, Context};
-use armd_client::{fault_names, mode_text, EventFeed, Link, PointSink, StateFeed};
+use armd_client::{fault_names, mode_text, EventFeed, Link, PointSink, PublishError, StateFeed};
 use armd_config::Config;
-use armd_core::traj::Setpoint;
+use armd_core::traj::{Setpoint, TrajError};
 use armd_core::Joints;
 use armd_ipc_types::{flag, point_flag, EventKind, Mode, PointRejection, State, TrajectoryPoint};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -28,6 +27,86 @@ const START_AHEAD_NS: u64 = 250_000_000;
 const MAX_IN_FLIGHT: u64 = 512;
 /// The daemon must be tracking this long after the trajectory started.
 const START_GRACE_NS: u64 = 100_000_000;
+
+/// Why a stream ended before its end. The text is what the clients print first; the
+/// error kept as the source (a trajectory's, a publisher's) follows it in their chain.
+#[derive(Debug, thiserror::Error)]
+pub enum StreamError {
+    /// No state from cycle `seq` on within the wait.
+    #[error("armd published no state within {} ms (stalled?)", .waited.as_millis())]
+    NoState {
+        /// How long this client waited.
+        waited: Duration,
+    },
+    /// The plan's start cannot be sampled.
+    #[error(transparent)]
+    Start(#[from] TrajError),
+    /// The held pose moved between the plan and the stream's start.
+    #[error("the held pose moved by {moved_rad:.4} rad while the stream was starting: try again")]
+    Moved {
+        /// The largest change of a joint, rad.
+        moved_rad: f64,
+    },
+    /// The state's cycle counter went back.
+    #[error("armd's cycle counter went back from {from} to {to} (the daemon restarted?)")]
+    CounterBack {
+        /// The newest cycle seen before.
+        from: u64,
+        /// The cycle of the state just received.
+        to: u64,
+    },
+    /// The daemon stopped following the stream (faulted, e-stopped, disabled, back in hold,
+    /// moving); the text says what it is doing and why.
+    #[error("{0}")]
+    NotFollowing(String),
+    /// The daemon refused points of the stream.
+    #[error(
+        "armd refused {count} trajectory point(s){}; the arm holds where the accepted points end",
+        .reason.map_or(String::new(), |w| format!(" ({w})"))
+    )]
+    Refused {
+        /// Points refused during the run.
+        count: u64,
+        /// The reason of the newest refusal reported.
+        reason: Option<&'static str>,
+    },
+    /// The state stream went silent and its publisher is gone.
+    #[error("armd on {place} stopped publishing state (it has exited?)")]
+    Exited {
+        /// Where the daemon was ([`Link::place`]).
+        place: String,
+    },
+    /// The state stream went silent with its publisher still there.
+    #[error("no state from armd for {} ms (stalled?)", .silent.as_millis())]
+    Silent {
+        /// How long there was no state.
+        silent: Duration,
+    },
+    /// The buffer ran dry: the client did not keep its look-ahead.
+    #[error(
+        "the trajectory buffer ran dry at t = {at_s:.3} s: the client was descheduled for \
+         longer than its look-ahead of {lookahead_s:.3} s; armd brought the arm to rest along \
+         the path and holds it, no fault"
+    )]
+    Underrun {
+        /// Trajectory time of the newest sample, s.
+        at_s: f64,
+        /// The look-ahead, s.
+        lookahead_s: f64,
+    },
+    /// A point of the plan cannot be sampled.
+    #[error("the trajectory failed at t = {t_s:.3} s")]
+    Sample {
+        /// Trajectory time of the point, s.
+        t_s: f64,
+        /// Why the sample failed.
+        #[source]
+        source: TrajError,
+    },
+    /// A point cannot be published.
+    #[error(transparent)]
+    Publish(#[from] PublishError),
+}
 
 /// How points are spaced and how far ahead of the arm they are sent.
 #[derive(Debug, Clone, Copy)]
@@ -131,17 +210,18 @@ struct Window {
 }
 
 /// The newest state from cycle `seq` on (so it reflects the reply's cycle).
-pub fn fresh_state(states: &dyn StateFeed, seq: u64, timeout: Duration) -> anyhow::Result<State> {
+pub fn fresh_state(
+    states: &dyn StateFeed,
+    seq: u64,
+    timeout: Duration,
+) -> Result<State, StreamError> {
     let deadline = Instant::now() + timeout;
     loop {
         let left = deadline.saturating_duration_since(Instant::now());
         match states.fresh(left) {
             Some(s) if s.seq >= seq => return Ok(s),
             Some(_) if !left.is_zero() => {}
-            _ => bail!(
-                "armd published no state within {} ms (stalled?)",
-                timeout.as_millis()
-            ),
+            _ => return Err(StreamError::NoState { waited: timeout }),
         }
     }
 }
@@ -152,13 +232,17 @@ impl Stream<'_> {
     /// time 0 to the end plus `tail_ns`) with its trajectory time, s. Returns when the end
     /// has been reached, on `stop` (`stats.interrupted`), or on a failure; the caller
     /// releases control in every case.
-    pub fn run(&self, stats: &mut Stats, each: &mut dyn FnMut(&State, f64)) -> anyhow::Result<()> {
+    pub fn run(
+        &self,
+        stats: &mut Stats,
+        each: &mut dyn FnMut(&State, f64),
+    ) -> Result<(), StreamError> {
         let first = fresh_state(self.states, self.granted_seq, SILENCE)?;
         // The plan starts at the pose held before control was taken, which the daemon
         // joins from the held pose: it must not have moved meanwhile.
         let moved = (Joints::from(first.q_des) - self.plan.traj.sample(0.0)?.q).amax();
         if moved > 0.5 * self.cfg.daemon.max_setpoint_jump_rad {
-            bail!("the held pose moved by {moved:.4} rad while the stream was starting: try again");
+            return Err(StreamError::Moved { moved_rad: moved });
         }
         // Trajectory time 0, in daemon time: far enough ahead that the first points are
         // still in the future when the daemon reads them, even after a stall of this client.
@@ -183,7 +267,7 @@ impl Stream<'_> {
         w: Window,
         stats: &mut Stats,
         each: &mut dyn FnMut(&State, f64),
-    ) -> anyhow::Result<()> {
+    ) -> Result<(), StreamError> {
         let last = self.last_index();
         let (rejected0, overruns0) = (first.traj_rejected, first.overruns);
         let mut newest = first;
@@ -200,17 +284,16 @@ impl Stream<'_> {
             }
             self.top_up(&newest, w.t0_ns, &mut sent, stats)?;
             self.read_events(stats);
-            let mut bad: Option<anyhow::Error> = None;
+            let mut bad: Option<StreamError> = None;
             let received = self.states.drain(&mut |s| {
                 if bad.is_some() {
                     return;
                 }
                 if s.seq <= newest.seq {
-                    bad = Some(anyhow!(
-                        "armd's cycle counter went back from {} to {} (the daemon restarted?)",
-                        newest.seq,
-                        s.seq
-                    ));
+                    bad = Some(StreamError::CounterBack {
+                        from: newest.seq,
+                        to: s.seq,
+                    });
                     return;
                 }
                 stats.lost += s.seq - newest.seq - 1;
@@ -238,12 +321,10 @@ impl Stream<'_> {
                 return Err(self.explain(e, stats));
             }
             if stats.rejected > 0 {
-                bail!(
-                    "armd refused {} trajectory point(s){}; the arm holds where the accepted \
-                     points end",
-                    stats.rejected,
-                    stats.rejection.map_or(String::new(), |w| format!(" ({w})"))
-                );
+                return Err(StreamError::Refused {
+                    count: stats.rejected,
+                    reason: stats.rejection,
+                });
             }
             if received == 0 {
                 if last_rx.elapsed() >= SILENCE {
@@ -262,17 +343,13 @@ impl Stream<'_> {
     }
 
     /// No state for [`SILENCE`]: the daemon exited, or stalled.
-    fn silent(&self) -> anyhow::Error {
+    fn silent(&self) -> StreamError {
         if !self.states.has_publisher() {
-            return anyhow!(
-                "armd on {} stopped publishing state (it has exited?)",
-                self.conn.place()
-            );
+            return StreamError::Exited {
+                place: self.conn.place(),
+            };
         }
-        anyhow!(
-            "no state from armd for {} ms (stalled?)",
-            SILENCE.as_millis()
-        )
+        StreamError::Silent { silent: SILENCE }
     }
 
     /// Sends the points due within the look-ahead, as far as the daemon's queue and
@@ -283,7 +360,7 @@ impl Stream<'_> {
         t0_ns: u64,
         sent: &mut Sent,
         stats: &mut Stats,
-    ) -> anyhow::Result<()> {
+    ) -> Result<(), StreamError> {
         let last = self.last_index();
         let horizon = s.t_ns + self.pacing.lookahead_ns;
         while sent.next <= last {
@@ -298,7 +375,7 @@ impl Stream<'_> {
                 .plan
                 .traj
                 .sample(t.min(self.plan.duration()))
-                .with_context(|| format!("the trajectory failed at t = {t:.3} s"))?;
+                .map_err(|source| StreamError::Sample { t_s: t, source })?;
             let mut flags = 0;
             if sent.next == last && sp.qd.amax() < 1e-6 && sp.qdd.amax() < 1e-4 {
                 // The end at rest exactly: the daemon then holds it (and says so).
@@ -337,56 +414,60 @@ impl Stream<'_> {
     }
 
     /// A failure while following, with the underrun behind it when there was one.
-    fn explain(&self, e: anyhow::Error, stats: &mut Stats) -> anyhow::Error {
+    fn explain(&self, e: StreamError, stats: &mut Stats) -> StreamError {
         self.read_events(stats);
         if stats.underruns == 0 {
             return e;
         }
-        anyhow!(
-            "the trajectory buffer ran dry at t = {:.3} s: the client was descheduled for \
-             longer than its look-ahead of {:.3} s; armd brought the arm to rest along the \
-             path and holds it, no fault",
-            stats.reached_s,
-            self.pacing.lookahead_ns as f64 * 1e-9
-        )
+        StreamError::Underrun {
+            at_s: stats.reached_s,
+            lookahead_s: self.pacing.lookahead_ns as f64 * 1e-9,
+        }
     }
 }
 
 /// Fails when the daemon is not following the trajectory: faulted, e-stopped, disabled,
 /// back in hold before the end (another client's command, or the buffer ran dry), or
 /// moving; and when it has not started tracking by the time the trajectory starts.
-fn watch_mode(s: &State, w: Window, tracking: &mut bool) -> anyhow::Result<()> {
+fn watch_mode(s: &State, w: Window, tracking: &mut bool) -> Result<(), StreamError> {
+    let stop = |why: String| Err(StreamError::NotFollowing(why));
     let mode = Mode::from_code(s.mode);
     match mode {
         Some(Mode::Tracking) => *tracking = true,
-        Some(Mode::Faulted | Mode::EStopped) => bail!(
-            "armd is {} (faults: {}): the trajectory stopped (that cycle: q = [{:.4}, \
+        Some(Mode::Faulted | Mode::EStopped) => {
+            return stop(format!(
+                "armd is {} (faults: {}): the trajectory stopped (that cycle: q = [{:.4}, \
              {:.4}, {:.4}] rad, estimated speeds [{:.3}, {:.3}, {:.3}] rad/s{})",
-            mode_text(s.mode),
-            fault_names(s.faults).join(", "),
-            s.q[0],
-            s.q[1],
-            s.q[2],
-            s.qd[0],
-            s.qd[1],
-            s.qd[2],
-            if s.flags & flag::OVERRAN != 0 {
-                ", after skipped deadlines"
-            } else {
-                ""
-            }
-        ),
+                mode_text(s.mode),
+                fault_names(s.faults).join(", "),
+                s.q[0],
+                s.q[1],
+                s.q[2],
+                s.qd[0],
+                s.qd[1],
+                s.qd[2],
+                if s.flags & flag::OVERRAN != 0 {
+                    ", after skipped deadlines"
+                } else {
+                    ""
+                }
+            ))
+        }
         Some(Mode::Hold) if *tracking && s.t_ns >= w.end_ns => {}
         Some(Mode::Hold) if !*tracking && s.t_ns < w.t0_ns + START_GRACE_NS => {}
-        Some(Mode::Hold) if !*tracking => bail!(
-            "armd did not follow the streamed trajectory ({} points refused since the daemon \
-             started; `armctl status` and its diagnostics say why)",
-            s.traj_rejected
-        ),
-        _ => bail!(
-            "armd left tracking: it is now {} (another client's command?)",
-            mode_text(s.mode)
-        ),
+        Some(Mode::Hold) if !*tracking => {
+            return stop(format!(
+                "armd did not follow the streamed trajectory ({} points refused since the \
+                 daemon started; `armctl status` and its diagnostics say why)",
+                s.traj_rejected
+            ))
+        }
+        _ => {
+            return stop(format!(
+                "armd left tracking: it is now {} (another client's command?)",
+                mode_text(s.mode)
+            ))
+        }
     }
     Ok(())
 }

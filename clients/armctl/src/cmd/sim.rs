@@ -73,7 +73,7 @@ pub(crate) fn trajectory(
     args: &SimArgs,
     cfg: &Config,
 ) -> anyhow::Result<(Box<dyn Trajectory>, Joints)> {
-    let refused = |e: String| input_error(format!("trajectory refused: {e}"));
+    let refused = |e: armd_plan::PlanError| input_error(format!("trajectory refused: {e}"));
     let base = start_pose(args, cfg);
     let source = match args.traj {
         TrajKind::Hold => return Ok((Box::new(Hold(base)), base)),

@@ -4,9 +4,22 @@
 use crate::ros::msgs::JointTrajectory;
 use crate::ros::plan::{self, Refusal};
 use armd_client::TrajectoryPublisher;
-use armd_client::{check, mode_text, release_control, take_control, Connection};
+use armd_client::{
+    check, mode_text, release_control, take_control, Connection, Refused, RequestError,
+};
 use armd_ipc_types::{Limits, Mode, State, TrajectoryPoint};
 use std::time::Duration;
+
+/// Why control could not be taken for a trajectory (told to the ROS client as a goal refusal).
+#[derive(Debug, thiserror::Error)]
+enum TakeError {
+    /// The request went unanswered or could not be sent.
+    #[error(transparent)]
+    Request(#[from] RequestError),
+    /// The daemon refused it (another client holds control, the arm is not enabled, …).
+    #[error("take-control: {0}")]
+    Refused(#[source] Refused),
+}
 
 /// What a trajectory sent: how many points, and when it ends (daemon time).
 #[derive(Debug, Clone, Copy)]
@@ -60,7 +73,7 @@ impl<'a> Sender<'a> {
         }
         let plan = plan::plan(msg, now, offset_ns)?;
         plan::check(&plan, now, &self.limits)?;
-        let token = self.take().map_err(Refusal::Goal)?;
+        let token = self.take().map_err(|e| Refusal::Goal(e.to_string()))?;
         let goal = |e: String| Refusal::Goal(e);
         let points = match &self.points {
             Some(p) => p,
@@ -91,15 +104,12 @@ impl<'a> Sender<'a> {
     }
 
     /// Control of the arm, taken once.
-    fn take(&mut self) -> Result<u64, String> {
+    fn take(&mut self) -> Result<u64, TakeError> {
         if let Some(t) = self.token {
             return Ok(t);
         }
-        let reply = self
-            .conn
-            .request(take_control(), self.timeout)
-            .map_err(|e| e.to_string())?;
-        let r = check(&reply).map_err(|e| format!("take-control: {e}"))?;
+        let reply = self.conn.request(take_control(), self.timeout)?;
+        let r = check(&reply).map_err(TakeError::Refused)?;
         self.token = Some(r.token);
         Ok(r.token)
     }

@@ -57,8 +57,7 @@ impl Tracking {
         let source =
             sim::planned(&o.args, &cfg)?.context("a tracking experiment without a trajectory")?;
         let q0 = o.q0;
-        let plan = plan_on(&source, &cfg, q0)?;
-        if let Err(why) = plan {
+        if let Err(why) = plan_on(&source, &cfg, q0) {
             return Ok(Err(why));
         }
         let c = &cfg.controller;
@@ -109,17 +108,14 @@ fn on_daemon_limits(cfg: &mut Config, l: &Limits) {
     cfg.daemon.max_setpoint_jump_rad = l.max_setpoint_jump_rad;
 }
 
-/// The plan of `source` from `from`, or armd-plan's refusal of it as the reason.
-fn plan_on(source: &Source, cfg: &Config, from: Joints) -> anyhow::Result<Result<Plan, String>> {
-    let plan = match armd_plan::plan(source, cfg, from) {
-        Ok(p) => p,
-        Err(why) => return Ok(Err(format!("armd-plan refuses it: {why}"))),
-    };
-    Ok(armd_plan::check(&plan, cfg, Pacing::default().every_ns)
+/// The plan of `source` from `from`, or armd-plan's refusal of it as the reason the
+/// report gives for skipping the experiment.
+fn plan_on(source: &Source, cfg: &Config, from: Joints) -> Result<Plan, String> {
+    let plan =
+        armd_plan::plan(source, cfg, from).map_err(|why| format!("armd-plan refuses it: {why}"))?;
+    armd_plan::check(&plan, cfg, Pacing::default().every_ns)
         .map(|()| plan)
-        .map_err(|why| {
-            format!("armd-plan refuses it against the daemon's published limits: {why}")
-        }))
+        .map_err(|why| format!("armd-plan refuses it against the daemon's published limits: {why}"))
 }
 
 /// Runs `t` on the daemon: to its start pose with its gains, then the plan from the pose
@@ -130,7 +126,7 @@ pub(super) fn run(s: &Session, o: &Outcome, t: &Tracking) -> anyhow::Result<Live
     let seq = s.send("status", command(CommandCode::GetStatus))?.seq;
     let held = fresh_state(&*states, seq, FRESH)?;
     // From the held pose, as arm-traj plans: the lead-in absorbs the hold's sag.
-    let plan = match plan_on(&t.source, &t.cfg, Joints::from(held.q_des))? {
+    let plan = match plan_on(&t.source, &t.cfg, Joints::from(held.q_des)) {
         Ok(plan) => plan,
         Err(why) => return Ok(LiveRow::Skipped(why)),
     };

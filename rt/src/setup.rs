@@ -395,8 +395,8 @@ fn cap_eff_has(status: &str, cap: u32) -> Option<bool> {
 
 /// `SCHED_FIFO` at `priority` (1..=99) for the calling thread, for a helper thread of the
 /// loop's (the command relay); the reason, with its fix, when not permitted.
-pub fn set_thread_fifo(priority: u8) -> Result<(), String> {
-    set_fifo(priority).map_err(|e| e.to_string())
+pub fn set_thread_fifo(priority: u8) -> Result<(), RtItemError> {
+    set_fifo(priority)
 }
 
 /// `SCHED_FIFO` at `priority` (1..=99) for the calling thread.

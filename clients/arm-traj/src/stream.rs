@@ -203,7 +203,7 @@ impl Live {
 pub fn connect(cli: &crate::cli::Cli) -> anyhow::Result<Box<dyn Link>> {
     #[cfg(feature = "remote")]
     if cli.remote.remote.is_some() {
-        return armd_remote::connect_link(&cli.remote, CLIENT_NAME);
+        return Ok(armd_remote::connect_link(&cli.remote, CLIENT_NAME)?);
     }
     Ok(Box::new(Connection::connect(&cli.prefix, CLIENT_NAME)?))
 }

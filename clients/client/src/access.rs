@@ -4,21 +4,22 @@
 //! access control). Saying so, with the user to run as, is what the operator needs.
 
 use crate::ConnectError;
+use iceoryx2::node::NodeCreationFailure;
 use std::os::unix::fs::MetadataExt;
 
 /// The error for a failed node creation: [`ConnectError::OtherUser`] when iceoryx2's root
 /// directory belongs to another user, else the plain [`ConnectError::Node`].
-pub(crate) fn explain(detail: String) -> ConnectError {
+pub(crate) fn explain(failure: NodeCreationFailure) -> ConnectError {
     let root = iceoryx2::config::Config::global_config()
         .global
         .root_path()
         .to_string();
     let Ok(meta) = std::fs::metadata(&root) else {
-        return ConnectError::Node(detail);
+        return ConnectError::Node(failure.into());
     };
     let me = effective_uid();
     if me == Some(meta.uid()) || me == Some(0) {
-        return ConnectError::Node(detail);
+        return ConnectError::Node(failure.into());
     }
     ConnectError::OtherUser {
         root,

@@ -1,6 +1,7 @@
 //! Exit codes shared by the command-line clients: 2 for the user's input (a bad value, a
 //! refused plan), 1 for everything else (no daemon, a fault, a lost connection).
 
+use crate::ConnectError;
 use std::error::Error;
 
 /// An error caused by the user's input or a refusal; exits with code 2.
@@ -21,10 +22,14 @@ pub(crate) fn chain<'a>(
     std::iter::successors(Some(e), |&e| e.source())
 }
 
-/// 2 for bad input (an [`InputError`], or an error that wraps one, such as an
-/// `anyhow::Error` with context added), 1 otherwise.
+/// 2 for bad input (an [`InputError`] or a network configuration the clients cannot use,
+/// [`ConnectError::RemoteConfig`], or an error that wraps one, such as an `anyhow::Error`
+/// with context added), 1 otherwise.
 pub fn exit_code<E: AsRef<dyn Error + 'static>>(e: &E) -> u8 {
-    if chain(e.as_ref()).any(|c| c.is::<InputError>()) {
+    let input = |c: &(dyn Error + 'static)| {
+        c.is::<InputError>() || matches!(c.downcast_ref(), Some(ConnectError::RemoteConfig(_)))
+    };
+    if chain(e.as_ref()).any(input) {
         2
     } else {
         1
@@ -51,5 +56,11 @@ mod tests {
         assert_eq!(exit_code(&other), 1);
         let wrapped: Box<dyn Error> = Box::new(Context(Box::new(std::io::Error::other("x"))));
         assert_eq!(exit_code(&wrapped), 1);
+        let remote: Box<dyn Error> = Box::new(Context(Box::new(ConnectError::RemoteConfig(
+            "bad endpoint".into(),
+        ))));
+        assert_eq!(exit_code(&remote), 2);
+        let remote: Box<dyn Error> = Box::new(ConnectError::Remote("no bridge".into()));
+        assert_eq!(exit_code(&remote), 1);
     }
 }

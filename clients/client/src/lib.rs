@@ -53,6 +53,11 @@ pub fn default_prefix() -> String {
     }
 }
 
+/// The error of the transport underneath (iceoryx2's, or Zenoh's on the network path), kept
+/// as the source of a [`ConnectError`], [`RequestError`] or [`PublishError`] whose text
+/// includes it.
+pub type Cause = Box<dyn std::error::Error + Send + Sync + 'static>;
+
 /// Failure to reach the daemon or to open one of its services or ports.
 #[derive(Debug, thiserror::Error)]
 pub enum ConnectError {
@@ -61,7 +66,7 @@ pub enum ConnectError {
     #[error("`{name}` is not a valid iceoryx2 {what} name")]
     InvalidName { what: &'static str, name: String },
     #[error("cannot create the iceoryx2 node: {0}")]
-    Node(String),
+    Node(#[source] Cause),
     #[error(
         "cannot use iceoryx2's directory {root}: it belongs to {owner} and this client runs as \
          {me}. armd's services are open only to the daemon's user: run the client as {owner} \
@@ -73,10 +78,14 @@ pub enum ConnectError {
         me: String,
     },
     #[error(
-        "service `{service}` does not match this client ({detail}): armd and this client are \
+        "service `{service}` does not match this client ({source}): armd and this client are \
          probably from different versions"
     )]
-    Incompatible { service: String, detail: String },
+    Incompatible {
+        service: String,
+        #[source]
+        source: Cause,
+    },
     #[error(
         "no permission to open `{service}`: armd runs as another user (run the client as the \
          daemon's user)"
@@ -84,8 +93,12 @@ pub enum ConnectError {
     Permission { service: String },
     #[error("service `{service}` has no room for another {what} (too many clients are attached)")]
     Full { service: String, what: &'static str },
-    #[error("cannot open service `{service}`: {detail}")]
-    Open { service: String, detail: String },
+    #[error("cannot open service `{service}`: {source}")]
+    Open {
+        service: String,
+        #[source]
+        source: Cause,
+    },
     /// The network path (`armd-remote`): no session, no bridge, a refused declaration.
     #[error("{0}")]
     Remote(String),
@@ -93,11 +106,12 @@ pub enum ConnectError {
     /// Zenoh refuses, a secret others can read. Bad input: the clients exit 2.
     #[error("{0}")]
     RemoteConfig(String),
-    #[error("cannot create a {what} on `{service}`: {detail}")]
+    #[error("cannot create a {what} on `{service}`: {source}")]
     Port {
         service: String,
         what: &'static str,
-        detail: String,
+        #[source]
+        source: Cause,
     },
 }
 
@@ -112,12 +126,24 @@ pub enum RequestError {
     NoServer { prefix: String },
     #[error("armd dropped `{command}` without replying")]
     Unanswered { command: String },
-    #[error("cannot create a command client on `{service}`: {detail}")]
-    Port { service: String, detail: String },
-    #[error("cannot send `{command}`: {detail}")]
-    Send { command: String, detail: String },
-    #[error("cannot receive the reply to `{command}`: {detail}")]
-    Receive { command: String, detail: String },
+    #[error("cannot create a command client on `{service}`: {source}")]
+    Port {
+        service: String,
+        #[source]
+        source: Cause,
+    },
+    #[error("cannot send `{command}`: {source}")]
+    Send {
+        command: String,
+        #[source]
+        source: Cause,
+    },
+    #[error("cannot receive the reply to `{command}`: {source}")]
+    Receive {
+        command: String,
+        #[source]
+        source: Cause,
+    },
     /// The network path (`armd-remote`): no bridge answered, the reply was not armd's.
     #[error("{0}")]
     Remote(String),
@@ -173,7 +199,7 @@ impl Connection {
             .name(&node_name)
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<ipc::Service>()
-            .map_err(|e| access::explain(format!("{e:?}")))?;
+            .map_err(access::explain)?;
         let name = service_name(prefix, service::COMMAND)?;
         let command = node
             .service_builder(&name)
@@ -214,7 +240,7 @@ impl Connection {
         let client = self.client()?;
         let pending = client.send_copy(cmd).map_err(|e| RequestError::Send {
             command: command.clone(),
-            detail: format!("{e:?}"),
+            source: e.into(),
         })?;
         if pending.number_of_server_connections() == 0 {
             return Err(RequestError::NoServer {
@@ -227,7 +253,7 @@ impl Connection {
                 .map(|r| r.map(|r| *r.payload()))
                 .map_err(|e| RequestError::Receive {
                     command: command.clone(),
-                    detail: format!("{e:?}"),
+                    source: e.into(),
                 })
         };
         let deadline = Instant::now() + timeout;
@@ -352,7 +378,7 @@ impl Connection {
             .create()
             .map_err(|e| RequestError::Port {
                 service: self.command.name().to_string(),
-                detail: format!("{e:?}"),
+                source: e.into(),
             })?;
         Ok(self.client.get_or_init(|| c))
     }
@@ -380,10 +406,10 @@ fn service_name(prefix: &str, suffix: &str) -> Result<ServiceName, ConnectError>
 /// What went wrong opening a service, independent of its messaging pattern.
 enum OpenFailure {
     Missing,
-    Incompatible(String),
+    Incompatible(Cause),
     Permission,
     Full,
-    Other(String),
+    Other(Cause),
 }
 
 fn open_error(prefix: &str, name: &ServiceName, why: OpenFailure) -> ConnectError {
@@ -392,13 +418,13 @@ fn open_error(prefix: &str, name: &ServiceName, why: OpenFailure) -> ConnectErro
         OpenFailure::Missing => ConnectError::NoDaemon {
             prefix: prefix.to_string(),
         },
-        OpenFailure::Incompatible(detail) => ConnectError::Incompatible { service, detail },
+        OpenFailure::Incompatible(source) => ConnectError::Incompatible { service, source },
         OpenFailure::Permission => ConnectError::Permission { service },
         OpenFailure::Full => ConnectError::Full {
             service,
             what: "process",
         },
-        OpenFailure::Other(detail) => ConnectError::Open { service, detail },
+        OpenFailure::Other(source) => ConnectError::Open { service, source },
     }
 }
 
@@ -409,10 +435,10 @@ fn classify_request_response(e: RequestResponseOpenError) -> OpenFailure {
         E::IncompatibleRequestType
         | E::IncompatibleResponseType
         | E::IncompatibleAttributes
-        | E::IncompatibleMessagingPattern => OpenFailure::Incompatible(format!("{e:?}")),
+        | E::IncompatibleMessagingPattern => OpenFailure::Incompatible(e.into()),
         E::InsufficientPermissions => OpenFailure::Permission,
         E::ExceedsMaxNumberOfNodes => OpenFailure::Full,
-        _ => OpenFailure::Other(format!("{e:?}")),
+        _ => OpenFailure::Other(e.into()),
     }
 }
 
@@ -421,11 +447,11 @@ fn classify_pubsub(e: PublishSubscribeOpenError) -> OpenFailure {
     match e {
         E::DoesNotExist | E::IsMarkedForDestruction => OpenFailure::Missing,
         E::IncompatibleTypes | E::IncompatibleAttributes | E::IncompatibleMessagingPattern => {
-            OpenFailure::Incompatible(format!("{e:?}"))
+            OpenFailure::Incompatible(e.into())
         }
         E::InsufficientPermissions => OpenFailure::Permission,
         E::ExceedsMaxNumberOfNodes => OpenFailure::Full,
-        _ => OpenFailure::Other(format!("{e:?}")),
+        _ => OpenFailure::Other(e.into()),
     }
 }
 
@@ -434,10 +460,10 @@ fn classify_event(e: EventOpenError) -> OpenFailure {
     match e {
         E::DoesNotExist | E::IsMarkedForDestruction => OpenFailure::Missing,
         E::IncompatibleAttributes | E::IncompatibleMessagingPattern => {
-            OpenFailure::Incompatible(format!("{e:?}"))
+            OpenFailure::Incompatible(e.into())
         }
         E::InsufficientPermissions => OpenFailure::Permission,
         E::ExceedsMaxNumberOfNodes => OpenFailure::Full,
-        _ => OpenFailure::Other(format!("{e:?}")),
+        _ => OpenFailure::Other(e.into()),
     }
 }

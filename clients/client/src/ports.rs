@@ -1,7 +1,7 @@
 //! Wrappers around the iceoryx2 ports a client uses. Samples are copied out and released at
 //! once, so a client never holds more than one of the daemon's borrowed-sample slots.
 
-use crate::ConnectError;
+use crate::{Cause, ConnectError};
 use armd_ipc_types::{Diagnostics, Event, Limits, Setpoint, State, TrajectoryPoint};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::publisher::Publisher;
@@ -42,7 +42,7 @@ fn subscriber<T: std::fmt::Debug + ZeroCopySend>(
             e => ConnectError::Port {
                 service: service.to_string(),
                 what: "subscriber",
-                detail: format!("{e:?}"),
+                source: e.into(),
             },
         })
 }
@@ -59,6 +59,33 @@ fn drain<T: std::fmt::Debug + ZeroCopySend + Copy>(
         n += 1;
     }
     n
+}
+
+/// The newest unread sample of `sub`, discarding the older ones.
+fn latest<T: std::fmt::Debug + ZeroCopySend + Copy>(
+    sub: &Subscriber<ipc::Service, T, ()>,
+) -> Option<T> {
+    let mut last = None;
+    drain(sub, |s| last = Some(*s));
+    last
+}
+
+/// The oldest unread sample of `sub`, polling every `poll` up to `timeout` for one.
+fn next<T: std::fmt::Debug + ZeroCopySend + Copy>(
+    sub: &Subscriber<ipc::Service, T, ()>,
+    timeout: Duration,
+    poll: Duration,
+) -> Option<T> {
+    let deadline = Instant::now() + timeout;
+    loop {
+        if let Ok(Some(sample)) = sub.receive() {
+            return Some(*sample.payload());
+        }
+        if Instant::now() >= deadline {
+            return None;
+        }
+        std::thread::sleep(poll);
+    }
 }
 
 /// Subscriber to `<prefix>state`.
@@ -85,23 +112,12 @@ impl StateSubscriber {
 
     /// The newest unread sample, discarding the older ones.
     pub fn latest(&self) -> Option<State> {
-        let mut last = None;
-        drain(&self.sub, |s| last = Some(*s));
-        last
+        latest(&self.sub)
     }
 
     /// The oldest unread sample, waiting up to `timeout` for one.
     pub fn next(&self, timeout: Duration) -> Option<State> {
-        let deadline = Instant::now() + timeout;
-        loop {
-            if let Ok(Some(sample)) = self.sub.receive() {
-                return Some(*sample.payload());
-            }
-            if Instant::now() >= deadline {
-                return None;
-            }
-            std::thread::sleep(STATE_POLL);
-        }
+        next(&self.sub, timeout, STATE_POLL)
     }
 
     /// The newest sample, waiting up to `timeout` if none is unread.
@@ -142,8 +158,7 @@ pub(crate) fn receive_limits(
     let sub = subscriber(name.as_str(), service, 1)?;
     let deadline = Instant::now() + timeout;
     loop {
-        let mut last = None;
-        drain(&sub, |l| last = Some(*l));
+        let last = latest(&sub);
         if last.is_some() || Instant::now() >= deadline {
             return Ok(last);
         }
@@ -166,30 +181,19 @@ impl DiagnosticsSubscriber {
 
     /// The newest unread sample, discarding the older ones.
     pub fn latest(&self) -> Option<Diagnostics> {
-        let mut last = None;
-        drain(&self.sub, |d| last = Some(*d));
-        last
+        latest(&self.sub)
     }
 
     /// The oldest unread sample, waiting up to `timeout` for one.
     pub fn next(&self, timeout: Duration) -> Option<Diagnostics> {
-        let deadline = Instant::now() + timeout;
-        loop {
-            if let Ok(Some(sample)) = self.sub.receive() {
-                return Some(*sample.payload());
-            }
-            if Instant::now() >= deadline {
-                return None;
-            }
-            std::thread::sleep(DIAGNOSTICS_POLL);
-        }
+        next(&self.sub, timeout, DIAGNOSTICS_POLL)
     }
 }
 
-/// Failure to publish a setpoint or trajectory point.
+/// Failure to publish a setpoint or trajectory point: the transport's error.
 #[derive(Debug, thiserror::Error)]
 #[error("cannot publish: {0}")]
-pub struct PublishError(pub String);
+pub struct PublishError(#[source] pub Cause);
 
 /// Publisher on `<prefix>setpoint`.
 pub type SetpointPublisher = SamplePublisher<Setpoint>;
@@ -217,7 +221,7 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> SamplePublisher<T> {
                 e => ConnectError::Port {
                     service: name.to_string(),
                     what: "publisher",
-                    detail: format!("{e:?}"),
+                    source: e.into(),
                 },
             }
         })?;
@@ -228,7 +232,7 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> SamplePublisher<T> {
         self.publisher
             .send_copy(sp)
             .map(|_| ())
-            .map_err(|e| PublishError(format!("{e:?}")))
+            .map_err(|e| PublishError(e.into()))
     }
 
     /// Whether the daemon's subscriber is attached.
@@ -260,7 +264,7 @@ impl EventSubscriber {
                 e => ConnectError::Port {
                     service: name.to_string(),
                     what: "listener",
-                    detail: format!("{e:?}"),
+                    source: e.into(),
                 },
             }
         })?;

@@ -321,3 +321,20 @@ fn a_refusal_says_its_status_once() {
     assert_eq!(refused("wrong mode", "e-stopped"), "wrong mode: e-stopped");
     assert_eq!(refused("wrong mode", ""), "wrong mode");
 }
+
+#[test]
+fn transport_errors_keep_their_source_and_say_it() {
+    use iceoryx2::port::publisher::PublisherCreateError;
+    let e = ConnectError::Port {
+        service: "arm/trajectory".into(),
+        what: "publisher",
+        source: PublisherCreateError::UnableToCreateDataSegment.into(),
+    };
+    let source =
+        std::error::Error::source(&e).and_then(|s| s.downcast_ref::<PublisherCreateError>());
+    assert_eq!(
+        source,
+        Some(&PublisherCreateError::UnableToCreateDataSegment)
+    );
+    assert!(e.to_string().ends_with("UnableToCreateDataSegment"), "{e}");
+}

@@ -21,14 +21,11 @@ use zenoh::{Session, Wait};
 const ALIVE_QUERY: Duration = Duration::from_millis(500);
 
 /// [`Remote::connect`] as a boxed [`Link`], for a client's `--remote`: a bad configuration
-/// (unreadable, refused by Zenoh, a secret others can read) comes back as bad input, which
-/// the clients exit 2 for; the rest (nothing answers) as is, exit 1.
-pub fn connect_link(args: &RemoteArgs, client_name: &str) -> anyhow::Result<Box<dyn Link>> {
-    match Remote::connect(args, client_name) {
-        Ok(remote) => Ok(Box::new(remote)),
-        Err(ConnectError::RemoteConfig(m)) => Err(armd_client::exit::input_error(m).into()),
-        Err(e) => Err(e.into()),
-    }
+/// (unreadable, refused by Zenoh, a secret others can read) is
+/// [`ConnectError::RemoteConfig`], bad input, which the clients exit 2 for
+/// ([`armd_client::exit::exit_code`]); the rest (nothing answers) exit 1.
+pub fn connect_link(args: &RemoteArgs, client_name: &str) -> Result<Box<dyn Link>, ConnectError> {
+    Ok(Box::new(Remote::connect(args, client_name)?))
 }
 
 /// One daemon behind `arm-zenoh`, reached over Zenoh.
@@ -134,9 +131,9 @@ impl Link for Remote {
             .attachment(self.id())
             .timeout(timeout)
             .wait()
-            .map_err(|e| RequestError::Send {
+            .map_err(|source| RequestError::Send {
                 command: command.clone(),
-                detail: e.to_string(),
+                source,
             })?;
         let Ok(reply) = replies.recv() else {
             return Err(if self.bridge_alive() {
@@ -164,7 +161,7 @@ impl Link for Remote {
         let reply: Reply = wire::decode_sample(sample.encoding(), &sample.payload().to_bytes())
             .map_err(|e| RequestError::Receive {
                 command: command.clone(),
-                detail: e.to_string(),
+                source: e.into(),
             })?;
         if reply.protocol_version != PROTOCOL_VERSION {
             return Err(RequestError::ProtocolMismatch {
@@ -314,7 +311,7 @@ impl PointSink for Points {
             .put(wire::encode(&point))
             .attachment(self.id.clone())
             .wait()
-            .map_err(|e| PublishError(e.to_string()))
+            .map_err(PublishError)
     }
     fn has_subscriber(&self) -> bool {
         alive(&self.session, &self.alive)

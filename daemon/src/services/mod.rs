@@ -19,8 +19,14 @@ pub enum ServiceError {
     AlreadyRunning { prefix: String, service: String },
     #[error("invalid service name `{0}`")]
     BadName(String),
-    #[error("iceoryx2: cannot set up `{what}`: {detail}")]
-    Iceoryx { what: String, detail: String },
+    #[error("iceoryx2: cannot set up `{what}`: {source}")]
+    Iceoryx {
+        what: String,
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+    #[error("iceoryx2: cannot set up `{what}`: could not publish")]
+    NotPublished { what: &'static str },
 }
 
 /// Subscribers of the state service at most (monitors, loggers, trajectory clients): room
@@ -53,17 +59,20 @@ pub struct Services {
     /// history to a new subscriber only inside a later send, so a value sent once would
     /// never reach a client that connects afterwards.
     limits_value: Limits,
-    _instance: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
+    _instance: EventService,
     _node: Node<ipc::Service>,
 }
 
 mod relay;
 use relay::CommandRelay;
 
-fn iox(what: &str) -> impl Fn(&dyn std::fmt::Debug) -> ServiceError + '_ {
+/// The error of setting up `what`, keeping iceoryx2's (or the relay thread's) as its source.
+fn iox<E: std::error::Error + Send + Sync + 'static>(
+    what: &str,
+) -> impl Fn(E) -> ServiceError + '_ {
     move |e| ServiceError::Iceoryx {
         what: what.to_string(),
-        detail: format!("{e:?}"),
+        source: Box::new(e),
     }
 }
 
@@ -85,111 +94,20 @@ impl Services {
         // SIGKILLed mid-connection (iceoryx2 0.9.3; see `remove_torn_shared_memory`).
         armd_ipc_types::remove_torn_shared_memory();
         let node = NodeBuilder::new()
-            .name(&NodeName::new("armd").map_err(|e| iox("node name")(&e))?)
+            .name(&NodeName::new("armd").map_err(iox("node name"))?)
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<ipc::Service>()
-            .map_err(|e| iox("node")(&e))?;
-        // Only daemons create this one, so it exists exactly while a daemon lives (a
-        // SIGKILLed daemon's is cleaned up when the node above is created).
-        let instance_name = name(prefix, service::INSTANCE)?;
-        let instance = node
-            .service_builder(&instance_name)
-            .event()
-            .create()
-            .map_err(|e| match e {
-                iceoryx2::service::builder::event::EventCreateError::AlreadyExists => {
-                    ServiceError::AlreadyRunning {
-                        prefix: prefix.to_string(),
-                        service: instance_name.to_string(),
-                    }
-                }
-                other => iox("instance")(&other),
-            })?;
-        let state = node
-            .service_builder(&name(prefix, service::STATE)?)
-            .publish_subscribe::<State>()
-            .max_publishers(1)
-            .max_subscribers(MAX_STATE_SUBSCRIBERS)
-            .max_nodes(MAX_NODES)
-            .history_size(1)
-            .subscriber_max_buffer_size(STATE_BUFFER)
-            .enable_safe_overflow(true)
-            .open_or_create()
-            .map_err(|e| iox("state")(&e))?;
-        let setpoint = node
-            .service_builder(&name(prefix, service::SETPOINT)?)
-            .publish_subscribe::<Setpoint>()
-            .max_publishers(8)
-            .max_subscribers(2)
-            .max_nodes(MAX_NODES)
-            .history_size(0)
-            .subscriber_max_buffer_size(SETPOINT_QUEUE)
-            .enable_safe_overflow(true)
-            .open_or_create()
-            .map_err(|e| iox("setpoint")(&e))?;
-        let trajectory = node
-            .service_builder(&name(prefix, service::TRAJECTORY)?)
-            .publish_subscribe::<TrajectoryPoint>()
-            .max_publishers(8)
-            .max_subscribers(2)
-            .max_nodes(MAX_NODES)
-            .history_size(0)
-            .subscriber_max_buffer_size(TRAJECTORY_QUEUE)
-            .enable_safe_overflow(true)
-            .open_or_create()
-            .map_err(|e| iox("trajectory")(&e))?;
+            .map_err(iox("node"))?;
+        let instance = instance(&node, prefix)?;
+        let state = publish_subscribe::<State>(&node, prefix, &STATE_SETTINGS)?;
+        let setpoint = publish_subscribe::<Setpoint>(&node, prefix, &SETPOINT_SETTINGS)?;
+        let trajectory = publish_subscribe::<TrajectoryPoint>(&node, prefix, &TRAJECTORY_SETTINGS)?;
         let command_name = name(prefix, service::COMMAND)?;
-        let command = node
-            .service_builder(&command_name)
-            .request_response::<Command, Reply>()
-            .max_servers(1)
-            .max_clients(64)
-            .max_nodes(MAX_NODES)
-            .max_active_requests_per_client(4)
-            .max_response_buffer_size(2)
-            .open_or_create()
-            .map_err(|e| iox("command")(&e))?;
-        let events = node
-            .service_builder(&name(prefix, service::EVENTS)?)
-            .publish_subscribe::<Event>()
-            .max_publishers(1)
-            .max_subscribers(64)
-            .max_nodes(MAX_NODES)
-            .history_size(0)
-            .subscriber_max_buffer_size(64)
-            .enable_safe_overflow(true)
-            .open_or_create()
-            .map_err(|e| iox("events")(&e))?;
-        let wake = node
-            .service_builder(&name(prefix, service::EVENTS)?)
-            .event()
-            .max_listeners(64)
-            .max_notifiers(2)
-            .max_nodes(MAX_NODES)
-            .open_or_create()
-            .map_err(|e| iox("event wake-up")(&e))?;
-        let diagnostics = node
-            .service_builder(&name(prefix, service::DIAGNOSTICS)?)
-            .publish_subscribe::<Diagnostics>()
-            .max_publishers(1)
-            .max_subscribers(32)
-            .max_nodes(MAX_NODES)
-            .history_size(1)
-            .subscriber_max_buffer_size(8)
-            .enable_safe_overflow(true)
-            .open_or_create()
-            .map_err(|e| iox("diagnostics")(&e))?;
-        let limits = node
-            .service_builder(&name(prefix, service::LIMITS)?)
-            .publish_subscribe::<Limits>()
-            .max_publishers(1)
-            .max_subscribers(32)
-            .max_nodes(MAX_NODES)
-            .history_size(1)
-            .subscriber_max_buffer_size(1)
-            .enable_safe_overflow(true)
-            .open_or_create()
-            .map_err(|e| iox("limits")(&e))?;
+        let command = command(&node, &command_name)?;
+        let events = publish_subscribe::<Event>(&node, prefix, &EVENT_SETTINGS)?;
+        let wake = wake_up(&node, prefix)?;
+        let diagnostics = publish_subscribe::<Diagnostics>(&node, prefix, &DIAGNOSTICS_SETTINGS)?;
+        let limits = publish_subscribe::<Limits>(&node, prefix, &LIMITS_SETTINGS)?;
         // The service stays until the relay's server has opened it.
         let commands = CommandRelay::start(command_name, relay_priority)?;
         drop(command);
@@ -198,37 +116,175 @@ impl Services {
             state: state
                 .publisher_builder()
                 .create()
-                .map_err(|e| iox("state publisher")(&e))?,
+                .map_err(iox("state publisher"))?,
             setpoints: setpoint
                 .subscriber_builder()
                 .create()
-                .map_err(|e| iox("setpoint subscriber")(&e))?,
+                .map_err(iox("setpoint subscriber"))?,
             points: trajectory
                 .subscriber_builder()
                 .buffer_size(TRAJECTORY_QUEUE)
                 .create()
-                .map_err(|e| iox("trajectory subscriber")(&e))?,
+                .map_err(iox("trajectory subscriber"))?,
             events: events
                 .publisher_builder()
                 .create()
-                .map_err(|e| iox("event publisher")(&e))?,
+                .map_err(iox("event publisher"))?,
             event_notifier: wake
                 .notifier_builder()
                 .create()
-                .map_err(|e| iox("event notifier")(&e))?,
+                .map_err(iox("event notifier"))?,
             diagnostics: diagnostics
                 .publisher_builder()
                 .create()
-                .map_err(|e| iox("diagnostics publisher")(&e))?,
+                .map_err(iox("diagnostics publisher"))?,
             limits: limits
                 .publisher_builder()
                 .create()
-                .map_err(|e| iox("limits publisher")(&e))?,
+                .map_err(iox("limits publisher"))?,
             limits_value: Limits::default(),
             _instance: instance,
             _node: node,
         })
     }
+}
+
+/// How one publish-subscribe service is sized (ipc-types/README.md lists them); every one
+/// admits [`MAX_NODES`] nodes and overflows safely (a slow subscriber loses its oldest).
+struct PubSubSettings {
+    /// The service's name after the prefix, and what errors call it.
+    suffix: &'static str,
+    what: &'static str,
+    publishers: usize,
+    subscribers: usize,
+    history: usize,
+    buffer: usize,
+}
+
+const STATE_SETTINGS: PubSubSettings = PubSubSettings {
+    suffix: service::STATE,
+    what: "state",
+    publishers: 1,
+    subscribers: MAX_STATE_SUBSCRIBERS,
+    history: 1,
+    buffer: STATE_BUFFER,
+};
+const SETPOINT_SETTINGS: PubSubSettings = PubSubSettings {
+    suffix: service::SETPOINT,
+    what: "setpoint",
+    publishers: 8,
+    subscribers: 2,
+    history: 0,
+    buffer: SETPOINT_QUEUE,
+};
+const TRAJECTORY_SETTINGS: PubSubSettings = PubSubSettings {
+    suffix: service::TRAJECTORY,
+    what: "trajectory",
+    publishers: 8,
+    subscribers: 2,
+    history: 0,
+    buffer: TRAJECTORY_QUEUE,
+};
+const EVENT_SETTINGS: PubSubSettings = PubSubSettings {
+    suffix: service::EVENTS,
+    what: "events",
+    publishers: 1,
+    subscribers: 64,
+    history: 0,
+    buffer: 64,
+};
+const DIAGNOSTICS_SETTINGS: PubSubSettings = PubSubSettings {
+    suffix: service::DIAGNOSTICS,
+    what: "diagnostics",
+    publishers: 1,
+    subscribers: 32,
+    history: 1,
+    buffer: 8,
+};
+const LIMITS_SETTINGS: PubSubSettings = PubSubSettings {
+    suffix: service::LIMITS,
+    what: "limits",
+    publishers: 1,
+    subscribers: 32,
+    history: 1,
+    buffer: 1,
+};
+
+type PubSubService<T> =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
+type EventService = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
+
+/// Opens (or creates) the publish-subscribe service `s` under `prefix`.
+fn publish_subscribe<T: std::fmt::Debug + ZeroCopySend>(
+    node: &Node<ipc::Service>,
+    prefix: &str,
+    s: &PubSubSettings,
+) -> Result<PubSubService<T>, ServiceError> {
+    node.service_builder(&name(prefix, s.suffix)?)
+        .publish_subscribe::<T>()
+        .max_publishers(s.publishers)
+        .max_subscribers(s.subscribers)
+        .max_nodes(MAX_NODES)
+        .history_size(s.history)
+        .subscriber_max_buffer_size(s.buffer)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(iox(s.what))
+}
+
+/// The instance service: only daemons create it, so it exists exactly while a daemon
+/// lives (a SIGKILLed daemon's is cleaned up when the daemon's node is created); its
+/// existence refuses a second daemon on the prefix.
+fn instance(node: &Node<ipc::Service>, prefix: &str) -> Result<EventService, ServiceError> {
+    let instance_name = name(prefix, service::INSTANCE)?;
+    node.service_builder(&instance_name)
+        .event()
+        .create()
+        .map_err(|e| match e {
+            iceoryx2::service::builder::event::EventCreateError::AlreadyExists => {
+                ServiceError::AlreadyRunning {
+                    prefix: prefix.to_string(),
+                    service: instance_name.to_string(),
+                }
+            }
+            other => iox("instance")(other),
+        })
+}
+
+/// The command service, which the relay's server opens.
+fn command(
+    node: &Node<ipc::Service>,
+    name: &ServiceName,
+) -> Result<
+    iceoryx2::service::port_factory::request_response::PortFactory<
+        ipc::Service,
+        Command,
+        (),
+        Reply,
+        (),
+    >,
+    ServiceError,
+> {
+    node.service_builder(name)
+        .request_response::<Command, Reply>()
+        .max_servers(1)
+        .max_clients(64)
+        .max_nodes(MAX_NODES)
+        .max_active_requests_per_client(4)
+        .max_response_buffer_size(2)
+        .open_or_create()
+        .map_err(iox("command"))
+}
+
+/// The event service that wakes the clients waiting for events.
+fn wake_up(node: &Node<ipc::Service>, prefix: &str) -> Result<EventService, ServiceError> {
+    node.service_builder(&name(prefix, service::EVENTS)?)
+        .event()
+        .max_listeners(64)
+        .max_notifiers(2)
+        .max_nodes(MAX_NODES)
+        .open_or_create()
+        .map_err(iox("event wake-up"))
 }
 
 impl Services {
@@ -239,10 +295,7 @@ impl Services {
         if publish(&self.limits, l) {
             Ok(())
         } else {
-            Err(ServiceError::Iceoryx {
-                what: "limits".into(),
-                detail: "could not publish".into(),
-            })
+            Err(ServiceError::NotPublished { what: "limits" })
         }
     }
 }
@@ -307,5 +360,21 @@ fn publish<T: std::fmt::Debug + ZeroCopySend + Copy>(p: &Pub<T>, v: &T) -> bool 
     match p.loan_uninit() {
         Ok(sample) => sample.write_payload(*v).send().is_ok(),
         Err(_) => false,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::error::Error;
+
+    #[test]
+    fn setup_errors_keep_their_source() {
+        let e = super::iox("command relay thread")(std::io::Error::other("no threads"));
+        assert_eq!(
+            e.to_string(),
+            "iceoryx2: cannot set up `command relay thread`: no threads"
+        );
+        let io = e.source().and_then(|s| s.downcast_ref::<std::io::Error>());
+        assert_eq!(io.map(ToString::to_string).as_deref(), Some("no threads"));
     }
 }

@@ -58,7 +58,7 @@ impl CommandRelay {
                 }
                 relay(&name, &req_tx, &rep_rx, &flag, &ready_tx)
             })
-            .map_err(|e| iox("command relay thread")(&e))?;
+            .map_err(iox("command relay thread"))?;
         match ready.recv() {
             Ok(Ok(())) => Ok(Self {
                 requests,
@@ -67,7 +67,7 @@ impl CommandRelay {
                 thread: Some(thread),
             }),
             Ok(Err(e)) => Err(e),
-            Err(e) => Err(iox("command relay thread")(&e)),
+            Err(e) => Err(iox("command relay thread")(e)),
         }
     }
 
@@ -144,18 +144,18 @@ type CommandServer = iceoryx2::port::server::Server<ipc::Service, Command, (), R
 
 fn open_server(name: &ServiceName) -> Result<(Node<ipc::Service>, CommandServer), ServiceError> {
     let node = NodeBuilder::new()
-        .name(&NodeName::new("armd-commands").map_err(|e| iox("node name")(&e))?)
+        .name(&NodeName::new("armd-commands").map_err(iox("node name"))?)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()
-        .map_err(|e| iox("command relay node")(&e))?;
+        .map_err(iox("command relay node"))?;
     let service = node
         .service_builder(name)
         .request_response::<Command, Reply>()
         .open()
-        .map_err(|e| iox("command")(&e))?;
+        .map_err(iox("command"))?;
     let server = service
         .server_builder()
         .create()
-        .map_err(|e| iox("command server")(&e))?;
+        .map_err(iox("command server"))?;
     Ok((node, server))
 }

@@ -32,7 +32,7 @@ pub(super) static REMOTE: std::sync::OnceLock<armd_remote::RemoteArgs> = std::sy
 pub(super) fn connect(d: &DaemonArgs) -> anyhow::Result<Box<dyn Link>> {
     #[cfg(feature = "remote")]
     if let Some(r) = REMOTE.get().filter(|r| r.remote.is_some()) {
-        return armd_remote::connect_link(r, CLIENT_NAME);
+        return Ok(armd_remote::connect_link(r, CLIENT_NAME)?);
     }
     Ok(Box::new(Connection::connect(&d.prefix, CLIENT_NAME)?))
 }

@@ -2,7 +2,7 @@
 //! sensor frame (the initial pose). Blocking, with a deadline: it runs before the loop
 //! starts and on the helper thread when reconnecting, never in the control cycle.
 
-use super::port::Port;
+use super::port::{Port, PortError};
 use armd_config::SerialConfig;
 use armd_serial_proto::msg::kind;
 use armd_serial_proto::{
@@ -11,10 +11,10 @@ use armd_serial_proto::{
 use std::time::{Duration, Instant};
 
 /// Why a connection could not be made.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, thiserror::Error)]
 pub enum LinkError {
     #[error("{0}")]
-    Open(String),
+    Open(#[source] PortError),
     #[error(
         "serial device on {port}: no {what} within {ms} ms (is the device on and at {baud} baud?)"
     )]

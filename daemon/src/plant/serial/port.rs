@@ -23,6 +23,23 @@ impl std::fmt::Display for PortGone {
     }
 }
 
+/// Why the device could not be opened and made non-blocking.
+#[derive(Debug, thiserror::Error)]
+pub enum PortError {
+    #[error("cannot open {path}: {source}")]
+    Open {
+        path: String,
+        #[source]
+        source: serialport::Error,
+    },
+    #[error("cannot make {path} non-blocking: {source}")]
+    NonBlocking {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
 pub struct Port {
     tty: serialport::TTYPort,
 }
@@ -33,10 +50,13 @@ fn errno() -> i32 {
 
 impl Port {
     /// Opens `path` at `baud`, exclusively, and makes reads and writes non-blocking.
-    pub fn open(path: &str, baud: u32) -> Result<Port, String> {
+    pub fn open(path: &str, baud: u32) -> Result<Port, PortError> {
         let tty = serialport::new(path, baud)
             .open_native()
-            .map_err(|e| format!("cannot open {path}: {e}"))?;
+            .map_err(|source| PortError::Open {
+                path: path.to_string(),
+                source,
+            })?;
         let fd = tty.as_raw_fd();
         // SAFETY: fcntl on a descriptor we own; no memory is passed.
         let ok = unsafe {
@@ -44,10 +64,10 @@ impl Port {
             flags >= 0 && libc::fcntl(fd, libc::F_SETFL, flags | libc::O_NONBLOCK) == 0
         };
         if !ok {
-            return Err(format!(
-                "cannot make {path} non-blocking: {}",
-                std::io::Error::last_os_error()
-            ));
+            return Err(PortError::NonBlocking {
+                path: path.to_string(),
+                source: std::io::Error::last_os_error(),
+            });
         }
         if let Err(e) = set_low_latency(fd) {
             // Once per process: a reconnection reopens the same port.
@@ -164,4 +184,23 @@ pub fn low_latency_warning(path: &str, e: &std::io::Error) -> String {
          `setserial {path} low_latency`, or install systemd/99-armd-serial.rules (FTDI latency \
          timer 1 ms, /dev/armd-arm) in /etc/udev/rules.d/"
     )
+}
+
+#[cfg(test)]
+mod open_tests {
+    use super::{Port, PortError};
+
+    #[test]
+    fn a_missing_device_is_named_and_keeps_serialports_error() {
+        let e = Port::open("/dev/armd-no-such-tty", 115_200).err().unwrap();
+        assert!(matches!(e, PortError::Open { .. }), "{e:?}");
+        assert!(
+            e.to_string()
+                .starts_with("cannot open /dev/armd-no-such-tty: "),
+            "{e}"
+        );
+        let source =
+            std::error::Error::source(&e).and_then(|s| s.downcast_ref::<serialport::Error>());
+        assert!(source.is_some(), "{e:?}");
+    }
 }

@@ -6,6 +6,8 @@
 //! is `armd-core`, and the loop's real-time setup and clock `armd-rt`; the daemon's code
 //! names them so (no re-exports: one name for each thing).
 
+#![deny(missing_docs)]
+
 pub mod app;
 pub mod plant;
 pub mod rt;

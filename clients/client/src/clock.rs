@@ -49,8 +49,10 @@ impl Default for WallClock {
 }
 
 impl WallClock {
+    /// How often the offset is measured again.
     pub const EVERY: Duration = Duration::from_secs(1);
 
+    /// A clock with its offset measured now.
     pub fn new() -> Self {
         Self {
             offset_ns: measure_offset_ns(),

@@ -38,6 +38,7 @@ pub fn move_cartesian(p: [f64; 3], duration_s: f64) -> Command {
     )
 }
 
+/// `select-controller`: the control law the daemon runs from the next cycle.
 pub fn select_controller(controller: ControllerCode) -> Command {
     Command {
         arg: controller.code(),
@@ -45,14 +46,17 @@ pub fn select_controller(controller: ControllerCode) -> Command {
     }
 }
 
+/// `set-gains`: Kp, Kd, Ki per joint for the running law.
 pub fn set_gains(gains: &Gains) -> Command {
     with_values(command(CommandCode::SetGains), &gains.to_values())
 }
 
+/// `take-control`: the reply's token makes this client the holder of the arm.
 pub fn take_control() -> Command {
     command(CommandCode::TakeControl)
 }
 
+/// `release-control` by the holder of `token`.
 pub fn release_control(token: u64) -> Command {
     Command {
         token,
@@ -63,12 +67,16 @@ pub fn release_control(token: u64) -> Command {
 /// Per-joint gains, in the order `SetGains` and `Reply::gains` carry them.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Gains {
+    /// Proportional gains.
     pub kp: [f64; 3],
+    /// Derivative gains.
     pub kd: [f64; 3],
+    /// Integral gains.
     pub ki: [f64; 3],
 }
 
 impl Gains {
+    /// From the nine values Kp, Kd, Ki a reply carries.
     pub fn from_values(v: &[f64; 9]) -> Self {
         let three = |i: usize| [v[i], v[i + 1], v[i + 2]];
         Self {
@@ -78,6 +86,7 @@ impl Gains {
         }
     }
 
+    /// The nine values Kp, Kd, Ki a command carries.
     pub fn to_values(&self) -> [f64; 9] {
         let (p, d, i) = (self.kp, self.kd, self.ki);
         [p[0], p[1], p[2], d[0], d[1], d[2], i[0], i[1], i[2]]
@@ -134,10 +143,12 @@ fn code_text(name: Option<&'static str>, what: &str, code: u32) -> String {
     name.map_or_else(|| format!("{what} {code}"), str::to_string)
 }
 
+/// The name of a mode code.
 pub fn mode_text(code: u32) -> String {
     code_text(Mode::from_code(code).map(Mode::text), "mode", code)
 }
 
+/// The name of a controller code.
 pub fn controller_text(code: u32) -> String {
     code_text(
         ControllerCode::from_code(code).map(ControllerCode::text),
@@ -146,6 +157,7 @@ pub fn controller_text(code: u32) -> String {
     )
 }
 
+/// The name of a reply status code.
 pub fn status_text(code: u32) -> String {
     code_text(
         ReplyStatus::from_code(code).map(ReplyStatus::text),
@@ -154,6 +166,7 @@ pub fn status_text(code: u32) -> String {
     )
 }
 
+/// The name of a command code.
 pub fn command_text(code: u32) -> String {
     code_text(
         CommandCode::from_code(code).map(CommandCode::text),
@@ -162,6 +175,7 @@ pub fn command_text(code: u32) -> String {
     )
 }
 
+/// The name of an event code.
 pub fn event_text(code: u32) -> String {
     code_text(
         EventKind::from_code(code).map(EventKind::text),

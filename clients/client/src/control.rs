@@ -10,12 +10,21 @@ use std::time::Duration;
 pub enum ControlError {
     /// Another client holds the arm: named, so the operator knows what to stop.
     #[error("control is held by {name} (pid {pid}): wait for it to finish, or stop it")]
-    Held { name: String, pid: u32 },
+    Held {
+        /// The holder's name.
+        name: String,
+        /// The holder's process id.
+        pid: u32,
+    },
+    /// The daemon refused the command.
     #[error("{what} refused: {refused}")]
     Refused {
+        /// The command.
         what: &'static str,
+        /// The daemon's refusal.
         refused: Refused,
     },
+    /// The request failed.
     #[error(transparent)]
     Request(#[from] RequestError),
 }

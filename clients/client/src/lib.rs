@@ -10,6 +10,8 @@
 //! iceoryx2's ports (`ipc::Service`) are not `Send`, so neither are [`Connection`] and the
 //! port wrappers: keep each client on one thread.
 
+#![deny(missing_docs)]
+
 mod access;
 pub mod args;
 pub mod clock;
@@ -61,10 +63,21 @@ pub type Cause = Box<dyn std::error::Error + Send + Sync + 'static>;
 /// Failure to reach the daemon or to open one of its services or ports.
 #[derive(Debug, thiserror::Error)]
 pub enum ConnectError {
+    /// No daemon serves the prefix (its command service is missing or has no server).
     #[error("no armd is running on prefix `{prefix}` (start it with `armd`, or pass --prefix)")]
-    NoDaemon { prefix: String },
+    NoDaemon {
+        /// The service prefix.
+        prefix: String,
+    },
+    /// A node or service name iceoryx2 does not accept.
     #[error("`{name}` is not a valid iceoryx2 {what} name")]
-    InvalidName { what: &'static str, name: String },
+    InvalidName {
+        /// "node" or "service".
+        what: &'static str,
+        /// The name.
+        name: String,
+    },
+    /// iceoryx2 could not create this client's node.
     #[error("cannot create the iceoryx2 node: {0}")]
     Node(#[source] Cause),
     #[error(
@@ -72,17 +85,24 @@ pub enum ConnectError {
          {me}. armd's services are open only to the daemon's user: run the client as {owner} \
          (e.g. `sudo -u {owner} armctl status`)"
     )]
+    /// iceoryx2's directory belongs to another user (the daemon's).
     OtherUser {
+        /// iceoryx2's root directory.
         root: String,
+        /// The user it belongs to (the daemon's).
         owner: String,
+        /// The user this client runs as.
         me: String,
     },
     #[error(
         "service `{service}` does not match this client ({source}): armd and this client are \
          probably from different versions"
     )]
+    /// The service exists with other types or settings than this client's.
     Incompatible {
+        /// The service's name.
         service: String,
+        /// iceoryx2's reason.
         #[source]
         source: Cause,
     },
@@ -90,12 +110,25 @@ pub enum ConnectError {
         "no permission to open `{service}`: armd runs as another user (run the client as the \
          daemon's user)"
     )]
-    Permission { service: String },
+    /// The service belongs to another user.
+    Permission {
+        /// The service's name.
+        service: String,
+    },
+    /// The service admits no more nodes or ports of this kind.
     #[error("service `{service}` has no room for another {what} (too many clients are attached)")]
-    Full { service: String, what: &'static str },
+    Full {
+        /// The service's name.
+        service: String,
+        /// "process", "subscriber", "publisher" or "listener".
+        what: &'static str,
+    },
+    /// The service cannot be opened for another reason.
     #[error("cannot open service `{service}`: {source}")]
     Open {
+        /// The service's name.
         service: String,
+        /// iceoryx2's reason.
         #[source]
         source: Cause,
     },
@@ -106,10 +139,14 @@ pub enum ConnectError {
     /// Zenoh refuses, a secret others can read. Bad input: the clients exit 2.
     #[error("{0}")]
     RemoteConfig(String),
+    /// A port on an opened service cannot be created.
     #[error("cannot create a {what} on `{service}`: {source}")]
     Port {
+        /// The service's name.
         service: String,
+        /// The kind of port.
         what: &'static str,
+        /// iceoryx2's reason.
         #[source]
         source: Cause,
     },
@@ -118,29 +155,58 @@ pub enum ConnectError {
 /// Failure of [`Connection::request`].
 #[derive(Debug, thiserror::Error)]
 pub enum RequestError {
+    /// No reply within the timeout.
     #[error("no reply to `{command}` within {} ms (is armd stalled?)", .timeout.as_millis())]
-    Timeout { command: String, timeout: Duration },
+    Timeout {
+        /// The command's name.
+        command: String,
+        /// How long this client waited.
+        timeout: Duration,
+    },
+    /// The daemon speaks another IPC protocol version.
     #[error("armd speaks IPC protocol version {daemon}, this client version {client}: update one of them")]
-    ProtocolMismatch { daemon: u32, client: u32 },
+    ProtocolMismatch {
+        /// The daemon's version.
+        daemon: u32,
+        /// This client's ([`PROTOCOL_VERSION`]).
+        client: u32,
+    },
+    /// The command service has no server: the daemon has exited.
     #[error("armd on prefix `{prefix}` is not serving commands (it has exited?)")]
-    NoServer { prefix: String },
+    NoServer {
+        /// The service prefix.
+        prefix: String,
+    },
+    /// The daemon took the request and let it go unanswered.
     #[error("armd dropped `{command}` without replying")]
-    Unanswered { command: String },
+    Unanswered {
+        /// The command's name.
+        command: String,
+    },
+    /// The command client port cannot be created.
     #[error("cannot create a command client on `{service}`: {source}")]
     Port {
+        /// The service's name.
         service: String,
+        /// iceoryx2's reason.
         #[source]
         source: Cause,
     },
+    /// The request cannot be sent.
     #[error("cannot send `{command}`: {source}")]
     Send {
+        /// The command's name.
         command: String,
+        /// The transport's reason.
         #[source]
         source: Cause,
     },
+    /// The reply cannot be received (or decoded, on the network path).
     #[error("cannot receive the reply to `{command}`: {source}")]
     Receive {
+        /// The command's name.
         command: String,
+        /// The transport's reason.
         #[source]
         source: Cause,
     },
@@ -222,10 +288,12 @@ impl Connection {
         })
     }
 
+    /// The service prefix this connection opened.
     pub fn prefix(&self) -> &str {
         &self.prefix
     }
 
+    /// The name this client registers under (its node, and the holder name others see).
     pub fn client_name(&self) -> &str {
         &self.client_name
     }

@@ -146,7 +146,6 @@ impl StateSubscriber {
     }
 }
 
-/// Subscriber to `<prefix>diagnostics` (published at `daemon.diagnostics_hz`).
 /// The limits the daemon runs with (its `limits` service): published with history 1 and
 /// again with every diagnostics sample, so one arrives within a diagnostics period of
 /// connecting. `None` after `timeout` without one.
@@ -166,6 +165,7 @@ pub(crate) fn receive_limits(
     }
 }
 
+/// Subscriber to `<prefix>diagnostics` (published at `daemon.diagnostics_hz`).
 pub struct DiagnosticsSubscriber {
     sub: Subscriber<ipc::Service, Diagnostics, ()>,
 }
@@ -228,6 +228,7 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> SamplePublisher<T> {
         Ok(Self { publisher, service })
     }
 
+    /// Publishes one sample (a copy); the daemon takes it within a cycle.
     pub fn send(&self, sp: T) -> Result<(), PublishError> {
         self.publisher
             .send_copy(sp)

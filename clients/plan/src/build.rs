@@ -46,7 +46,9 @@ pub enum SourceError {
 
 /// A trajectory ready to stream: the lead-in from the held pose, then the motion proper.
 pub struct Plan {
+    /// The name printed in progress and reports ([`Source::name`]).
     pub name: &'static str,
+    /// The whole trajectory, lead-in included, from t = 0.
     pub traj: Box<dyn Trajectory>,
     /// Seconds of lead-in before the motion proper (0: none).
     pub lead_s: f64,
@@ -58,14 +60,19 @@ pub struct Plan {
     pub excitation: Option<Design>,
 }
 
+/// What a step moves: the pose before, the joints stepped and the target.
 #[derive(Debug, Clone, Copy)]
 pub struct StepInfo {
+    /// The pose held before the step.
     pub from: Joints,
+    /// The target.
     pub to: Joints,
+    /// The joints stepped.
     pub joints: [bool; 3],
 }
 
 impl Plan {
+    /// Seconds from the start to the end of the plan.
     pub fn duration(&self) -> f64 {
         self.traj.duration()
     }
@@ -77,20 +84,28 @@ impl Plan {
 pub enum Source {
     /// `size` rad on each joint marked in `joints`, held until `duration` s.
     Step {
+        /// The joints stepped.
         joints: [bool; 3],
+        /// The step, rad.
         size: f64,
+        /// Seconds the target is held, from the start.
         duration: f64,
     },
     /// The report's cubic (Fig. 3.1): `amplitude` rad on every joint and back.
     Cubic {
+        /// Rad on every joint.
         amplitude: f64,
     },
     /// A Cartesian path (the report's circle or figure-eight, see [`report_path`]).
     Path {
+        /// The figure-eight rather than the circle.
         infinity: bool,
+        /// The path, validated.
         path: CartesianPath,
     },
+    /// An excitation for identification, its parameters validated.
     Excite(ExciteParams),
+    /// A waypoint file, parsed.
     File(file::Rows),
 }
 
@@ -134,9 +149,13 @@ impl Source {
 /// keeps the report's centre and radius.
 #[derive(Debug, Clone, Copy)]
 pub struct PathSpec {
+    /// Centre, inches.
     pub center: Option<[f64; 3]>,
+    /// Radius, inches.
     pub radius: Option<f64>,
+    /// Seconds per lap.
     pub period_s: f64,
+    /// Laps.
     pub repetitions: f64,
 }
 
@@ -264,6 +283,7 @@ pub struct Step {
 }
 
 impl Step {
+    /// The step from `from` to `to`, held until `duration_s`, by `cfg`'s speed limits.
     pub fn new(from: Joints, to: Joints, duration_s: f64, cfg: &Config) -> Self {
         // Each joint's own limit: the slowest joint to reach 80 % of it sets the ramp.
         let ramp_s = (0..3)

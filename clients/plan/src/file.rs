@@ -7,15 +7,20 @@ use armd_core::Joints;
 /// What the three value columns hold.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Columns {
+    /// `t,q1,q2,q3`: joint angles, rad.
     Joints,
+    /// `t,x,y,z`: the tip's position, inches.
     Cartesian,
 }
 
 /// Parsed rows: times shifted so that the first row is at t = 0, strictly increasing.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Rows {
+    /// What the values are.
     pub columns: Columns,
+    /// Times, s, from 0.
     pub t: Vec<f64>,
+    /// The three values of each row.
     pub values: Vec<[f64; 3]>,
 }
 

@@ -9,6 +9,8 @@
 //! offline simulator; [`ros`] does the same for ROS 2 messages by joint_trajectory_controller's
 //! rules; [`stream`] sends a plan ahead into the daemon's trajectory buffer and follows it.
 
+#![deny(missing_docs)]
+
 pub mod build;
 pub mod check;
 pub mod file;

@@ -131,16 +131,25 @@ impl Default for Pacing {
 
 /// Everything the sending loop needs.
 pub struct Stream<'a> {
+    /// The daemon's commands.
     pub conn: &'a dyn Link,
+    /// Its state stream.
     pub states: &'a dyn StateFeed,
+    /// Its events (refused points, underruns).
     pub events: &'a dyn EventFeed,
+    /// Where the points go.
     pub publisher: &'a dyn PointSink,
+    /// The control token the points carry.
     pub token: u64,
     /// The cycle that granted control: the trajectory starts from a state at least this new.
     pub granted_seq: u64,
+    /// What is streamed.
     pub plan: &'a Plan,
+    /// The configuration the plan was checked by.
     pub cfg: &'a Config,
+    /// Point spacing and look-ahead.
     pub pacing: Pacing,
+    /// Set to stop the stream (Ctrl-C).
     pub stop: &'a AtomicBool,
     /// After the plan's end, how long the held end is still followed and passed on, ns
     /// (the report records as long as its offline run, which holds 1 s past the end).
@@ -160,6 +169,7 @@ pub struct Stats {
     /// Points the daemon refused during the run (`State.traj_rejected` delta), and the
     /// reason of the newest refusal reported.
     pub rejected: u64,
+    /// The reason of the newest refusal reported.
     pub rejection: Option<&'static str>,
     /// Times the daemon's buffer ran dry during the run.
     pub underruns: u64,

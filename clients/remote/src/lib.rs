@@ -8,6 +8,8 @@
 //! byte), so the bridge copies and never converts, and a client in another language decodes
 //! with the same table.
 
+#![deny(missing_docs)]
+
 mod client;
 pub mod keys;
 pub mod session;

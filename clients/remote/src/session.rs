@@ -23,29 +23,53 @@ pub struct RemoteArgs {
 /// A session that could not be configured or opened.
 #[derive(Debug, thiserror::Error)]
 pub enum SessionError {
+    /// The Zenoh configuration file cannot be read or parsed.
     #[error("cannot read the Zenoh configuration {path}: {detail}")]
-    ConfigFile { path: String, detail: String },
-    #[error("`{value}` is not a valid {what}: {detail}")]
-    Value {
-        what: &'static str,
-        value: String,
+    ConfigFile {
+        /// The file.
+        path: String,
+        /// Why it cannot be read or parsed.
         detail: String,
     },
+    /// A value Zenoh does not accept.
+    #[error("`{value}` is not a valid {what}: {detail}")]
+    Value {
+        /// What the value is for.
+        what: &'static str,
+        /// The value.
+        value: String,
+        /// Zenoh's reason.
+        detail: String,
+    },
+    /// Zenoh cannot open the session.
     #[error("cannot open a Zenoh session {how}: {detail}")]
-    Open { how: String, detail: String },
+    Open {
+        /// Where to, or as what.
+        how: String,
+        /// Zenoh's reason.
+        detail: String,
+    },
     #[error(
         "{path} ({what}) is readable by other users (mode {mode:04o}): a secret must be \
          mode 0600 or 0400 (chmod 600 {path})"
     )]
+    /// A secret file other users may read.
     Exposed {
+        /// The file.
         path: String,
+        /// What it holds.
         what: &'static str,
+        /// Its mode bits.
         mode: u32,
     },
+    /// A file named in the configuration that cannot be read.
     #[error("cannot read {path} ({what}): {detail}")]
     Missing {
+        /// The file.
         path: String,
+        /// What it should hold.
         what: &'static str,
+        /// Why it cannot be read.
         detail: String,
     },
 }

@@ -55,14 +55,24 @@ pub fn encode<T: Payload>(value: &T) -> Vec<u8> {
 /// A payload that is not the expected struct.
 #[derive(Debug, thiserror::Error)]
 pub enum WireError {
+    /// A payload of the wrong size.
     #[error("a {name} is {want} bytes, this payload {got} (another protocol version?)")]
     Size {
+        /// The struct expected.
         name: &'static str,
+        /// Its size, bytes.
         want: usize,
+        /// The payload's size, bytes.
         got: usize,
     },
+    /// A sample of another encoding.
     #[error("expected encoding `{want}`, got `{got}`")]
-    Encoding { want: String, got: String },
+    Encoding {
+        /// The encoding of the struct expected.
+        want: String,
+        /// The sample's.
+        got: String,
+    },
 }
 
 /// Reads `T` from `bytes` (any alignment), checking the size.

@@ -20,8 +20,11 @@ use std::process::ExitCode;
 /// Why the daemon stopped, with its exit code.
 #[derive(Debug)]
 pub enum Failure {
+    /// A configuration that cannot be used (exit 2).
     Config(String),
+    /// Another daemon runs on the prefix (exit 3).
     AlreadyRunning(String),
+    /// Anything else (exit 1).
     Runtime(String),
 }
 
@@ -43,6 +46,7 @@ impl std::fmt::Display for Failure {
     }
 }
 
+/// The `armd` binary: parses the arguments, runs the daemon and says why it stopped.
 pub fn main() -> ExitCode {
     let args = Args::parse();
     init_logging();

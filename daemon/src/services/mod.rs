@@ -15,18 +15,32 @@ use thiserror::Error;
 /// Why the services could not be set up.
 #[derive(Debug, Error)]
 pub enum ServiceError {
+    /// Another daemon runs on the prefix.
     #[error("another armd is already running on prefix `{prefix}` (service `{service}` exists); stop it or choose another daemon.service_prefix")]
-    AlreadyRunning { prefix: String, service: String },
+    AlreadyRunning {
+        /// The service prefix.
+        prefix: String,
+        /// The instance service found.
+        service: String,
+    },
+    /// A service name iceoryx2 does not accept.
     #[error("invalid service name `{0}`")]
     BadName(String),
+    /// iceoryx2 (or the relay thread) could not set up `what`.
     #[error("iceoryx2: cannot set up `{what}`: {source}")]
     Iceoryx {
+        /// What was being set up.
         what: String,
+        /// Why not.
         #[source]
         source: Box<dyn std::error::Error + Send + Sync>,
     },
+    /// A first sample could not be published.
     #[error("iceoryx2: cannot set up `{what}`: could not publish")]
-    NotPublished { what: &'static str },
+    NotPublished {
+        /// The service.
+        what: &'static str,
+    },
 }
 
 /// Subscribers of the state service at most (monitors, loggers, trajectory clients): room

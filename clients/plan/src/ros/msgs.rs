@@ -7,7 +7,9 @@ use serde::{Deserialize, Serialize};
 /// builtin_interfaces/Time.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Time {
+    /// Seconds.
     pub sec: i32,
+    /// Nanoseconds within the second.
     pub nanosec: u32,
 }
 
@@ -17,6 +19,7 @@ impl Time {
         i64::from(self.sec) * 1_000_000_000 + i64::from(self.nanosec)
     }
 
+    /// The time `ns` nanoseconds since the epoch.
     pub fn from_nanos(ns: i64) -> Self {
         Self {
             sec: ns.div_euclid(1_000_000_000) as i32,
@@ -28,32 +31,44 @@ impl Time {
 /// std_msgs/Header.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct Header {
+    /// When (0: now).
     pub stamp: Time,
+    /// The frame (unused by armd).
     pub frame_id: String,
 }
 
 /// builtin_interfaces/Duration.
 #[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
 pub struct RosDuration {
+    /// Seconds.
     pub sec: i32,
+    /// Nanoseconds within the second.
     pub nanosec: u32,
 }
 
 /// trajectory_msgs/JointTrajectoryPoint.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct JointTrajectoryPoint {
+    /// Joint angles, rad, in `joint_names`' order.
     pub positions: Vec<f64>,
+    /// Joint speeds, rad/s (empty: none given).
     pub velocities: Vec<f64>,
+    /// Joint accelerations, rad/s² (empty: none given).
     pub accelerations: Vec<f64>,
+    /// Efforts (armd ignores them).
     pub effort: Vec<f64>,
+    /// Time from the trajectory's start.
     pub time_from_start: RosDuration,
 }
 
 /// trajectory_msgs/JointTrajectory.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct JointTrajectory {
+    /// The start time (0: on receipt).
     pub header: Header,
+    /// The joints the points' values are for, in their order.
     pub joint_names: Vec<String>,
+    /// The points, in time order.
     pub points: Vec<JointTrajectoryPoint>,
 }
 

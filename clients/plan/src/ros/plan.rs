@@ -48,10 +48,15 @@ impl From<Refusal> for String {
 /// One point for the daemon (token and seq are the sender's).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Point {
+    /// When it is due, daemon time, ns.
     pub t_ns: u64,
+    /// Joint angles, rad.
     pub q: [f64; 3],
+    /// Joint speeds, rad/s.
     pub qd: [f64; 3],
+    /// Joint accelerations, rad/s².
     pub qdd: [f64; 3],
+    /// `point_flag` bits (`REPLACE` on the first point, `LAST` on the last).
     pub flags: u32,
 }
 

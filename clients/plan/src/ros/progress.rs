@@ -8,6 +8,7 @@ use armd_ipc_types::{Mode, State};
 /// How long the daemon may take to start following a trajectory sent.
 const START_NS: u64 = 200_000_000;
 
+/// Where a trajectory sent stands, from the state stream.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Progress {
     /// Not started yet, or under way (or tracking past its end, settling).
@@ -18,6 +19,7 @@ pub enum Progress {
     Left(String),
 }
 
+/// Follows one trajectory sent in the state stream ([`Following::step`]).
 #[derive(Debug, Clone)]
 pub struct Following {
     sent_ns: u64,
@@ -45,6 +47,7 @@ impl Following {
         self.end_ns
     }
 
+    /// Where the trajectory stands after the state `s`.
     pub fn step(&mut self, s: &State) -> Progress {
         let tracking = s.mode == Mode::Tracking as u32;
         let holding = s.mode == Mode::Hold as u32;

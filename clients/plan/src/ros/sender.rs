@@ -24,10 +24,13 @@ enum TakeError {
 /// What a trajectory sent: how many points, and when it ends (daemon time).
 #[derive(Debug, Clone, Copy)]
 pub struct Sent {
+    /// Points sent.
     pub points: usize,
+    /// When the last one is due, daemon time, ns.
     pub end_ns: u64,
 }
 
+/// Sends planned trajectories into one daemon's buffer, holding control between them.
 pub struct Sender<'a> {
     conn: &'a Connection,
     timeout: Duration,

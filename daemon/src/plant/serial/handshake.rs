@@ -13,17 +13,24 @@ use std::time::{Duration, Instant};
 /// Why a connection could not be made.
 #[derive(Debug, thiserror::Error)]
 pub enum LinkError {
+    /// The port cannot be opened.
     #[error("{0}")]
     Open(#[source] PortError),
+    /// The device sent no valid answer in time.
     #[error(
         "serial device on {port}: no {what} within {ms} ms (is the device on and at {baud} baud?)"
     )]
     NoAnswer {
+        /// The port.
         port: String,
+        /// The frame awaited.
         what: &'static str,
+        /// How long armd waited, ms.
         ms: f64,
+        /// The baud rate.
         baud: u32,
     },
+    /// The device speaks another protocol version.
     #[error(
         "serial device on {port} speaks protocol version {}, armd speaks version {}: update \
          the firmware or armd so that they match{}",
@@ -32,38 +39,67 @@ pub enum LinkError {
         version_hint(*.device, *.host)
     )]
     Version {
+        /// The port.
         port: String,
+        /// The device's version.
         device: u16,
+        /// armd's version.
         host: u16,
     },
+    /// The device's encoders differ from the configuration.
     #[error("serial device on {port}: joint {joint} has {device} encoder counts per revolution, the configuration says {config} (serial.encoder_counts_per_rev)")]
     Encoder {
+        /// The port.
         port: String,
+        /// The joint, 1-based.
         joint: usize,
+        /// The device's counts per revolution.
         device: u32,
+        /// The configuration's.
         config: u32,
     },
+    /// The device expects another loop rate.
     #[error(
         "serial device on {port} expects torque frames at {device} Hz (its Info rate_hz), \
          armd's loop runs at {host} Hz (loop.rate_hz): they must be equal"
     )]
     Rate {
+        /// The port.
         port: String,
+        /// The device's rate, Hz.
         device: u16,
+        /// armd's, Hz.
         host: u32,
     },
+    /// The device's watchdog is shorter than the host's timing allows.
     #[error(
         "serial device on {port} has a command watchdog of {device} ms (its Info \
          watchdog_ms), shorter than the minimum of {min} ms ({MIN_WATCHDOG_PERIODS} control \
          periods): it would trip on the host's ordinary timing"
     )]
-    WatchdogShort { port: String, device: u16, min: u32 },
+    WatchdogShort {
+        /// The port.
+        port: String,
+        /// The device's watchdog, ms.
+        device: u16,
+        /// The shortest allowed, ms.
+        min: u32,
+    },
+    /// The device's watchdog is longer than the configuration allows.
     #[error(
         "serial device on {port} has a command watchdog of {device} ms (its Info \
          watchdog_ms), longer than the maximum of {max} ms (serial.device_watchdog_max_ms): \
          it would keep applying the last torque that long after armd stopped"
     )]
-    WatchdogLong { port: String, device: u16, max: u32 },
+    WatchdogLong {
+        /// The port.
+        port: String,
+        /// The device's watchdog, ms.
+        device: u16,
+        /// The longest allowed, ms.
+        max: u32,
+    },
+    /// The device answered only with frames this protocol does not have.
     #[error(
         "serial device on {port} answered with {frames} malformed frame(s) but no valid {what} \
          within {ms} ms: frames with a good CRC whose type or length protocol {} does not \
@@ -74,13 +110,23 @@ pub enum LinkError {
         armd_serial_proto::msg::len::SENSOR
     )]
     Malformed {
+        /// The port.
         port: String,
+        /// The frame awaited.
         what: &'static str,
+        /// Malformed frames received.
         frames: u32,
+        /// How long armd waited, ms.
         ms: f64,
     },
+    /// The port failed during the handshake.
     #[error("serial device on {port}: {reason}")]
-    Io { port: String, reason: String },
+    Io {
+        /// The port.
+        port: String,
+        /// What failed.
+        reason: String,
+    },
 }
 
 impl LinkError {

@@ -10,6 +10,7 @@ use std::sync::atomic::{AtomicBool, AtomicI32, AtomicU64, AtomicU8, Ordering::Re
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u8)]
 pub enum LinkState {
+    /// Measurements arrive.
     Up = 0,
     /// No new measurement for `link_timeout_periods` cycles.
     TimedOut = 1,
@@ -39,6 +40,7 @@ macro_rules! counters {
         #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
         pub struct Snapshot { $(#[doc = $doc] pub $name: u64,)* }
         impl Counters {
+            /// The counters now.
             pub fn snapshot(&self) -> Snapshot {
                 Snapshot { $($name: self.$name.load(Relaxed),)* }
             }
@@ -76,6 +78,7 @@ counters! {
 /// Shared between the control thread and the helper thread.
 #[derive(Debug, Default)]
 pub struct Shared {
+    /// The link's counters.
     pub counters: Counters,
     state: AtomicU8,
     /// The errno of the last port failure (0: end of file).
@@ -95,10 +98,12 @@ pub struct Shared {
 }
 
 impl Shared {
+    /// Where the link stands.
     pub fn state(&self) -> LinkState {
         LinkState::from_u8(self.state.load(Relaxed))
     }
 
+    /// Sets where the link stands (the control thread).
     pub fn set_state(&self, s: LinkState) {
         self.state.store(s as u8, Relaxed);
     }

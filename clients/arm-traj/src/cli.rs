@@ -1,7 +1,7 @@
 //! The command-line interface. Names and flags here are arm-traj's public interface.
 
 use armd_core::model::Kinematics;
-use armd_plan::build::{report_path, Source};
+use armd_plan::build::{report_path, Source, SourceError};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
@@ -136,7 +136,7 @@ pub enum Kind {
 impl Kind {
     /// What to build, read and validated (and the file parsed) before the daemon is asked
     /// anything.
-    pub fn source(&self, kin: Kinematics) -> Result<Source, String> {
+    pub fn source(&self, kin: Kinematics) -> Result<Source, SourceError> {
         Ok(match self {
             Kind::Step {
                 joint,

@@ -10,6 +10,8 @@
 //! iceoryx2's ports (`ipc::Service`) are not `Send`, so neither are [`Connection`] and the
 //! port wrappers: keep each client on one thread.
 
+#![deny(missing_docs)]
+
 mod access;
 pub mod args;
 pub mod clock;
@@ -53,39 +55,83 @@ pub fn default_prefix() -> String {
     }
 }
 
+/// The error of the transport underneath (iceoryx2's, or Zenoh's on the network path), kept
+/// as the source of a [`ConnectError`], [`RequestError`] or [`PublishError`] whose text
+/// includes it.
+pub type Cause = Box<dyn std::error::Error + Send + Sync + 'static>;
+
 /// Failure to reach the daemon or to open one of its services or ports.
 #[derive(Debug, thiserror::Error)]
 pub enum ConnectError {
+    /// No daemon serves the prefix (its command service is missing or has no server).
     #[error("no armd is running on prefix `{prefix}` (start it with `armd`, or pass --prefix)")]
-    NoDaemon { prefix: String },
+    NoDaemon {
+        /// The service prefix.
+        prefix: String,
+    },
+    /// A node or service name iceoryx2 does not accept.
     #[error("`{name}` is not a valid iceoryx2 {what} name")]
-    InvalidName { what: &'static str, name: String },
+    InvalidName {
+        /// "node" or "service".
+        what: &'static str,
+        /// The name.
+        name: String,
+    },
+    /// iceoryx2 could not create this client's node.
     #[error("cannot create the iceoryx2 node: {0}")]
-    Node(String),
+    Node(#[source] Cause),
     #[error(
         "cannot use iceoryx2's directory {root}: it belongs to {owner} and this client runs as \
          {me}. armd's services are open only to the daemon's user: run the client as {owner} \
          (e.g. `sudo -u {owner} armctl status`)"
     )]
+    /// iceoryx2's directory belongs to another user (the daemon's).
     OtherUser {
+        /// iceoryx2's root directory.
         root: String,
+        /// The user it belongs to (the daemon's).
         owner: String,
+        /// The user this client runs as.
         me: String,
     },
     #[error(
-        "service `{service}` does not match this client ({detail}): armd and this client are \
+        "service `{service}` does not match this client ({source}): armd and this client are \
          probably from different versions"
     )]
-    Incompatible { service: String, detail: String },
+    /// The service exists with other types or settings than this client's.
+    Incompatible {
+        /// The service's name.
+        service: String,
+        /// iceoryx2's reason.
+        #[source]
+        source: Cause,
+    },
     #[error(
         "no permission to open `{service}`: armd runs as another user (run the client as the \
          daemon's user)"
     )]
-    Permission { service: String },
+    /// The service belongs to another user.
+    Permission {
+        /// The service's name.
+        service: String,
+    },
+    /// The service admits no more nodes or ports of this kind.
     #[error("service `{service}` has no room for another {what} (too many clients are attached)")]
-    Full { service: String, what: &'static str },
-    #[error("cannot open service `{service}`: {detail}")]
-    Open { service: String, detail: String },
+    Full {
+        /// The service's name.
+        service: String,
+        /// "process", "subscriber", "publisher" or "listener".
+        what: &'static str,
+    },
+    /// The service cannot be opened for another reason.
+    #[error("cannot open service `{service}`: {source}")]
+    Open {
+        /// The service's name.
+        service: String,
+        /// iceoryx2's reason.
+        #[source]
+        source: Cause,
+    },
     /// The network path (`armd-remote`): no session, no bridge, a refused declaration.
     #[error("{0}")]
     Remote(String),
@@ -93,31 +139,77 @@ pub enum ConnectError {
     /// Zenoh refuses, a secret others can read. Bad input: the clients exit 2.
     #[error("{0}")]
     RemoteConfig(String),
-    #[error("cannot create a {what} on `{service}`: {detail}")]
+    /// A port on an opened service cannot be created.
+    #[error("cannot create a {what} on `{service}`: {source}")]
     Port {
+        /// The service's name.
         service: String,
+        /// The kind of port.
         what: &'static str,
-        detail: String,
+        /// iceoryx2's reason.
+        #[source]
+        source: Cause,
     },
 }
 
 /// Failure of [`Connection::request`].
 #[derive(Debug, thiserror::Error)]
 pub enum RequestError {
+    /// No reply within the timeout.
     #[error("no reply to `{command}` within {} ms (is armd stalled?)", .timeout.as_millis())]
-    Timeout { command: String, timeout: Duration },
+    Timeout {
+        /// The command's name.
+        command: String,
+        /// How long this client waited.
+        timeout: Duration,
+    },
+    /// The daemon speaks another IPC protocol version.
     #[error("armd speaks IPC protocol version {daemon}, this client version {client}: update one of them")]
-    ProtocolMismatch { daemon: u32, client: u32 },
+    ProtocolMismatch {
+        /// The daemon's version.
+        daemon: u32,
+        /// This client's ([`PROTOCOL_VERSION`]).
+        client: u32,
+    },
+    /// The command service has no server: the daemon has exited.
     #[error("armd on prefix `{prefix}` is not serving commands (it has exited?)")]
-    NoServer { prefix: String },
+    NoServer {
+        /// The service prefix.
+        prefix: String,
+    },
+    /// The daemon took the request and let it go unanswered.
     #[error("armd dropped `{command}` without replying")]
-    Unanswered { command: String },
-    #[error("cannot create a command client on `{service}`: {detail}")]
-    Port { service: String, detail: String },
-    #[error("cannot send `{command}`: {detail}")]
-    Send { command: String, detail: String },
-    #[error("cannot receive the reply to `{command}`: {detail}")]
-    Receive { command: String, detail: String },
+    Unanswered {
+        /// The command's name.
+        command: String,
+    },
+    /// The command client port cannot be created.
+    #[error("cannot create a command client on `{service}`: {source}")]
+    Port {
+        /// The service's name.
+        service: String,
+        /// iceoryx2's reason.
+        #[source]
+        source: Cause,
+    },
+    /// The request cannot be sent.
+    #[error("cannot send `{command}`: {source}")]
+    Send {
+        /// The command's name.
+        command: String,
+        /// The transport's reason.
+        #[source]
+        source: Cause,
+    },
+    /// The reply cannot be received (or decoded, on the network path).
+    #[error("cannot receive the reply to `{command}`: {source}")]
+    Receive {
+        /// The command's name.
+        command: String,
+        /// The transport's reason.
+        #[source]
+        source: Cause,
+    },
     /// The network path (`armd-remote`): no bridge answered, the reply was not armd's.
     #[error("{0}")]
     Remote(String),
@@ -173,7 +265,7 @@ impl Connection {
             .name(&node_name)
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<ipc::Service>()
-            .map_err(|e| access::explain(format!("{e:?}")))?;
+            .map_err(access::explain)?;
         let name = service_name(prefix, service::COMMAND)?;
         let command = node
             .service_builder(&name)
@@ -196,10 +288,12 @@ impl Connection {
         })
     }
 
+    /// The service prefix this connection opened.
     pub fn prefix(&self) -> &str {
         &self.prefix
     }
 
+    /// The name this client registers under (its node, and the holder name others see).
     pub fn client_name(&self) -> &str {
         &self.client_name
     }
@@ -214,7 +308,7 @@ impl Connection {
         let client = self.client()?;
         let pending = client.send_copy(cmd).map_err(|e| RequestError::Send {
             command: command.clone(),
-            detail: format!("{e:?}"),
+            source: e.into(),
         })?;
         if pending.number_of_server_connections() == 0 {
             return Err(RequestError::NoServer {
@@ -227,7 +321,7 @@ impl Connection {
                 .map(|r| r.map(|r| *r.payload()))
                 .map_err(|e| RequestError::Receive {
                     command: command.clone(),
-                    detail: format!("{e:?}"),
+                    source: e.into(),
                 })
         };
         let deadline = Instant::now() + timeout;
@@ -352,7 +446,7 @@ impl Connection {
             .create()
             .map_err(|e| RequestError::Port {
                 service: self.command.name().to_string(),
-                detail: format!("{e:?}"),
+                source: e.into(),
             })?;
         Ok(self.client.get_or_init(|| c))
     }
@@ -380,10 +474,10 @@ fn service_name(prefix: &str, suffix: &str) -> Result<ServiceName, ConnectError>
 /// What went wrong opening a service, independent of its messaging pattern.
 enum OpenFailure {
     Missing,
-    Incompatible(String),
+    Incompatible(Cause),
     Permission,
     Full,
-    Other(String),
+    Other(Cause),
 }
 
 fn open_error(prefix: &str, name: &ServiceName, why: OpenFailure) -> ConnectError {
@@ -392,13 +486,13 @@ fn open_error(prefix: &str, name: &ServiceName, why: OpenFailure) -> ConnectErro
         OpenFailure::Missing => ConnectError::NoDaemon {
             prefix: prefix.to_string(),
         },
-        OpenFailure::Incompatible(detail) => ConnectError::Incompatible { service, detail },
+        OpenFailure::Incompatible(source) => ConnectError::Incompatible { service, source },
         OpenFailure::Permission => ConnectError::Permission { service },
         OpenFailure::Full => ConnectError::Full {
             service,
             what: "process",
         },
-        OpenFailure::Other(detail) => ConnectError::Open { service, detail },
+        OpenFailure::Other(source) => ConnectError::Open { service, source },
     }
 }
 
@@ -409,10 +503,10 @@ fn classify_request_response(e: RequestResponseOpenError) -> OpenFailure {
         E::IncompatibleRequestType
         | E::IncompatibleResponseType
         | E::IncompatibleAttributes
-        | E::IncompatibleMessagingPattern => OpenFailure::Incompatible(format!("{e:?}")),
+        | E::IncompatibleMessagingPattern => OpenFailure::Incompatible(e.into()),
         E::InsufficientPermissions => OpenFailure::Permission,
         E::ExceedsMaxNumberOfNodes => OpenFailure::Full,
-        _ => OpenFailure::Other(format!("{e:?}")),
+        _ => OpenFailure::Other(e.into()),
     }
 }
 
@@ -421,11 +515,11 @@ fn classify_pubsub(e: PublishSubscribeOpenError) -> OpenFailure {
     match e {
         E::DoesNotExist | E::IsMarkedForDestruction => OpenFailure::Missing,
         E::IncompatibleTypes | E::IncompatibleAttributes | E::IncompatibleMessagingPattern => {
-            OpenFailure::Incompatible(format!("{e:?}"))
+            OpenFailure::Incompatible(e.into())
         }
         E::InsufficientPermissions => OpenFailure::Permission,
         E::ExceedsMaxNumberOfNodes => OpenFailure::Full,
-        _ => OpenFailure::Other(format!("{e:?}")),
+        _ => OpenFailure::Other(e.into()),
     }
 }
 
@@ -434,10 +528,10 @@ fn classify_event(e: EventOpenError) -> OpenFailure {
     match e {
         E::DoesNotExist | E::IsMarkedForDestruction => OpenFailure::Missing,
         E::IncompatibleAttributes | E::IncompatibleMessagingPattern => {
-            OpenFailure::Incompatible(format!("{e:?}"))
+            OpenFailure::Incompatible(e.into())
         }
         E::InsufficientPermissions => OpenFailure::Permission,
         E::ExceedsMaxNumberOfNodes => OpenFailure::Full,
-        _ => OpenFailure::Other(format!("{e:?}")),
+        _ => OpenFailure::Other(e.into()),
     }
 }

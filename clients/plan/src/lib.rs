@@ -11,6 +11,8 @@
 //! With the `clap` feature, `args` holds the flags of the plans that both `arm-traj` and
 //! `armctl sim` build.
 
+#![deny(missing_docs)]
+
 #[cfg(any(feature = "clap", test))]
 pub mod args;
 pub mod build;
@@ -20,5 +22,14 @@ mod refusal;
 pub mod ros;
 pub mod stream;
 
-pub use build::{plan, Plan, Source};
+pub use build::{plan, Plan, Source, SourceError};
 pub use check::{check, predict, Prediction};
+pub use refusal::PlanError;
+pub use stream::StreamError;
+
+#[cfg(test)]
+#[test]
+fn typed_errors_only() {
+    // A library returns typed errors; anyhow stays at the binaries' edge (#27).
+    assert!(!include_str!("../Cargo.toml").contains("anyhow"));
+}

@@ -8,6 +8,8 @@
 //! byte), so the bridge copies and never converts, and a client in another language decodes
 //! with the same table.
 
+#![deny(missing_docs)]
+
 mod client;
 pub mod keys;
 pub mod session;
@@ -16,3 +18,10 @@ pub mod wire;
 pub use client::{connect_link, Remote};
 pub use keys::Keys;
 pub use session::{RemoteArgs, SessionError};
+
+#[cfg(test)]
+#[test]
+fn typed_errors_only() {
+    // A library returns typed errors; anyhow stays at the binaries' edge (#27).
+    assert!(!include_str!("../Cargo.toml").contains("anyhow"));
+}

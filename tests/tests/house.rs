@@ -133,12 +133,17 @@ fn non_test_lines(text: &str) -> Vec<(usize, &str)> {
 }
 
 /// Where `text` (one file's source, its test modules left out) formats an error's Debug
-/// form into a String: a `format!` of `{e:?}`, `{err:?}`, `{error:?}`, or of the
-/// parameter of a `map_err` closure (`map_err(|x| format!("{x:?}"))`).
+/// form into a String: a `format!` (or an `anyhow!`/`bail!`, whose error is only a string) of
+/// `{e:?}`, `{err:?}`, `{error:?}`, or of the parameter of a `map_err` closure
+/// (`map_err(|x| format!("{x:?}"))`).
 fn debug_into_string(text: &str) -> Vec<(usize, String)> {
     let mut found = Vec::new();
     for (n, line) in non_test_lines(text) {
-        let Some(at) = line.find("format!(") else {
+        let Some(at) = ["format!(", "anyhow!(", "bail!("]
+            .iter()
+            .filter_map(|m| line.find(m))
+            .min()
+        else {
             continue;
         };
         let mut names = vec!["e", "err", "error"];
@@ -186,9 +191,10 @@ fn the_debug_scanner_finds_what_it_must() {
                 }\n\
                 #[cfg(test)]\n\
                 mod tests_elsewhere;\n\
-                let c = format!(\"{err:?}\");\n";
+                let c = format!(\"{err:?}\");\n\
+                x.map_err(|e| anyhow!(\"cannot: {e:?}\"))?;\n";
     let lines: Vec<usize> = debug_into_string(text).iter().map(|f| f.0).collect();
-    assert_eq!(lines, [1, 2, 12]);
+    assert_eq!(lines, [1, 2, 12, 13]);
 }
 
 #[test]

@@ -19,7 +19,7 @@ fn main() -> ExitCode {
         // Bad arguments say all in one sentence, as clap's own refusals do.
         eprintln!("arm-logger: {e}");
     } else {
-        eprintln!("arm-logger: {e:#}");
+        eprintln!("arm-logger: {}", armd_client::exit::describe(&e));
     }
     ExitCode::from(code)
 }

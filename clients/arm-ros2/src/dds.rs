@@ -1,6 +1,7 @@
 //! The DDS participant, configured as ROS 2's own environment variables say: ros2-client
 //! reads none of them itself (its `Context::new()` is domain 0 on every network).
 
+use anyhow::Context as _;
 use ros2_client::Context;
 use rustdds::DomainParticipantBuilder;
 use std::net::{IpAddr, Ipv4Addr};
@@ -59,11 +60,8 @@ impl Env {
         if self.localhost_only {
             b = b.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
         }
-        let participant = b
-            .build()
-            .map_err(|e| anyhow::anyhow!("cannot create the DDS participant: {e:?}"))?;
-        Context::from_domain_participant(participant)
-            .map_err(|e| anyhow::anyhow!("cannot create the ROS 2 context: {e:?}"))
+        let participant = b.build().context("cannot create the DDS participant")?;
+        Context::from_domain_participant(participant).context("cannot create the ROS 2 context")
     }
 }
 

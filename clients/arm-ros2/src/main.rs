@@ -28,7 +28,7 @@ fn main() -> ExitCode {
     match run(&cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("arm-ros2: {e:#}");
+            eprintln!("arm-ros2: {}", armd_client::exit::describe(&e));
             ExitCode::from(exit_code(&e))
         }
     }

@@ -46,8 +46,10 @@ const TRIGGERS: [(&str, CommandCode, bool); 4] = [
 
 type Trigger = Server<TriggerRequest, TriggerResponse>;
 
-fn ros<E: std::fmt::Debug>(what: &str) -> impl Fn(E) -> anyhow::Error + '_ {
-    move |e| anyhow!("ROS 2: cannot create {what}: {e:?}")
+fn ros<E: std::error::Error + Send + Sync + 'static>(
+    what: &str,
+) -> impl Fn(E) -> anyhow::Error + '_ {
+    move |e| anyhow::Error::new(e).context(format!("ROS 2: cannot create {what}"))
 }
 
 pub fn run(cli: &Cli, cfg: &Config, env: &Env, stop: &AtomicBool) -> anyhow::Result<()> {
@@ -62,13 +64,8 @@ pub fn run(cli: &Cli, cfg: &Config, env: &Env, stop: &AtomicBool) -> anyhow::Res
     let states = conn.state_subscriber()?;
 
     let context = env.context()?;
-    let name = NodeName::new(&cli.namespace, &cli.node_name).map_err(|e| {
-        anyhow!(
-            "bad node name {:?} in {:?}: {e:?}",
-            cli.node_name,
-            cli.namespace
-        )
-    })?;
+    let name = NodeName::new(&cli.namespace, &cli.node_name)
+        .with_context(|| format!("bad node name {:?} in {:?}", cli.node_name, cli.namespace))?;
     let mut node = context
         .new_node(name, NodeOptions::new().enable_rosout(false))
         .map_err(ros("the node"))?;
@@ -81,7 +78,7 @@ pub fn run(cli: &Cli, cfg: &Config, env: &Env, stop: &AtomicBool) -> anyhow::Res
     let description = latched(&mut node, "robot_description", "std_msgs", "String")?;
     description
         .publish(urdf::urdf(cfg.model.link_length_in, &limits))
-        .map_err(|e| anyhow!("cannot publish /robot_description: {e:?}"))?;
+        .context("cannot publish /robot_description")?;
     let joint_states = joint_states(&mut node)?;
     let tf = if cli.no_tf {
         None

@@ -39,7 +39,7 @@ fn main() -> ExitCode {
         // Not reached from the report (see `run`); any other write to a closed stdout.
         Err(e) if armd_client::out::closed(&e) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("arm-traj: {e:#}");
+            eprintln!("arm-traj: {}", armd_client::exit::describe(&e));
             ExitCode::from(exit_code(&e))
         }
     }

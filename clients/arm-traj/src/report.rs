@@ -128,7 +128,7 @@ pub fn json(plan: &Plan, run: &Run, predicted: Option<&Prediction>) -> Value {
         v["condition_number"] = json!(d.condition);
     }
     if let Some(e) = &run.failure {
-        v["error"] = json!(format!("{e:#}"));
+        v["error"] = json!(armd_client::exit::describe(e));
     }
     v
 }

@@ -68,7 +68,7 @@ fn main() -> ExitCode {
     match run(&args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("arm-zenoh: {e:#}");
+            eprintln!("arm-zenoh: {}", armd_client::exit::describe(&e));
             ExitCode::from(armd_client::exit::exit_code(&e))
         }
     }

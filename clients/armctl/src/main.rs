@@ -15,7 +15,7 @@ fn main() -> ExitCode {
         // everything on the way out was dropped or released (see `armd_client::out`).
         Err(e) if armd_client::out::closed(&e) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("armctl: {e:#}");
+            eprintln!("armctl: {}", armd_client::exit::describe(&e));
             ExitCode::from(cmd::exit_code(&e))
         }
     }

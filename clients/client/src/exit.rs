@@ -22,6 +22,26 @@ pub(crate) fn chain<'a>(
     std::iter::successors(Some(e), |&e| e.source())
 }
 
+/// The error and its causes in one line, outermost first, as `anyhow`'s `{:#}` prints a
+/// chain, but without a cause whose text the line already holds. The libraries' errors put
+/// their cause's words into their own message (so a caller that shows only the message, as
+/// a ROS goal's error string or a JSON report does, still says why) *and* keep the cause as
+/// their `source()`; printed as a chain that would say it twice.
+pub fn describe<E: AsRef<dyn Error + 'static>>(e: &E) -> String {
+    let mut line = String::new();
+    for cause in chain(e.as_ref()) {
+        let text = cause.to_string();
+        if text.is_empty() || line.contains(&text) {
+            continue;
+        }
+        if !line.is_empty() {
+            line.push_str(": ");
+        }
+        line.push_str(&text);
+    }
+    line
+}
+
 /// 2 for bad input (an [`InputError`] or a network configuration the clients cannot use,
 /// [`ConnectError::RemoteConfig`], or an error that wraps one, such as an `anyhow::Error`
 /// with context added), 1 otherwise.
@@ -38,6 +58,30 @@ pub fn exit_code<E: AsRef<dyn Error + 'static>>(e: &E) -> u8 {
 
 #[cfg(test)]
 mod tests {
+    #[derive(Debug, thiserror::Error)]
+    #[error("cannot open service `arm/state`: {0}")]
+    struct Outer(#[source] std::io::Error);
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("the daemon is gone")]
+    struct Wrapper(#[source] Outer);
+
+    #[test]
+    fn describe_says_each_cause_once() {
+        let io = || std::io::Error::other("no such service");
+        let e: Box<dyn std::error::Error> = Box::new(Wrapper(Outer(io())));
+        assert_eq!(
+            super::describe(&e),
+            "the daemon is gone: cannot open service `arm/state`: no such service"
+        );
+        // A cause the message does not hold is added, as a chain prints it.
+        #[derive(Debug, thiserror::Error)]
+        #[error("cannot start")]
+        struct Bare(#[source] std::io::Error);
+        let e: Box<dyn std::error::Error> = Box::new(Bare(io()));
+        assert_eq!(super::describe(&e), "cannot start: no such service");
+    }
+
     use super::*;
 
     /// An error with context on top, as `anyhow::Context` adds it.

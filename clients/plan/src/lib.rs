@@ -26,10 +26,3 @@ pub use build::{plan, Plan, Source, SourceError};
 pub use check::{check, predict, Prediction};
 pub use refusal::PlanError;
 pub use stream::StreamError;
-
-#[cfg(test)]
-#[test]
-fn typed_errors_only() {
-    // A library returns typed errors; anyhow stays at the binaries' edge (#27).
-    assert!(!include_str!("../Cargo.toml").contains("anyhow"));
-}

@@ -18,10 +18,3 @@ pub mod wire;
 pub use client::{connect_link, Remote};
 pub use keys::Keys;
 pub use session::{RemoteArgs, SessionError};
-
-#[cfg(test)]
-#[test]
-fn typed_errors_only() {
-    // A library returns typed errors; anyhow stays at the binaries' edge (#27).
-    assert!(!include_str!("../Cargo.toml").contains("anyhow"));
-}

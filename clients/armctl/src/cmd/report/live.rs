@@ -162,8 +162,9 @@ impl Drop for Session {
         let released = control::release(&*self.conn, self.token, timeout(&self.d));
         if let Err(e) = restored {
             eprintln!(
-                "armctl report: could not restore the controller ({}) and gains: {e:#}",
-                controller_text(self.before.controller)
+                "armctl report: could not restore the controller ({}) and gains: {}",
+                controller_text(self.before.controller),
+                armd_client::exit::describe(&e)
             );
         }
         if let Err(e) = released {

@@ -6,6 +6,7 @@
 
 #![deny(missing_docs)]
 
+pub mod clock;
 mod codes;
 mod payloads;
 mod torn;

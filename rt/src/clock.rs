@@ -14,22 +14,9 @@ use armd_core::cycle::Tick;
 /// Nanoseconds per second.
 const NS_PER_S: u64 = 1_000_000_000;
 
-/// The current `CLOCK_MONOTONIC` time in nanoseconds (since an unspecified point, usually
-/// boot; never goes backwards, unaffected by wall-clock changes).
-///
-/// Real-time safe: `clock_gettime` through the vDSO, no allocation.
-#[inline]
-pub fn now_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec. CLOCK_MONOTONIC always exists on Linux,
-    // so the call cannot fail (and `ts` would stay zero if it somehow did).
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    // Monotonic time is non-negative; the casts cannot lose anything.
-    ts.tv_sec as u64 * NS_PER_S + ts.tv_nsec as u64
-}
+/// The current `CLOCK_MONOTONIC` time in nanoseconds: the wire's clock, defined once in
+/// `armd_ipc_types::clock` (real-time safe: the vDSO, no allocation).
+pub use armd_ipc_types::clock::monotonic_ns as now_ns;
 
 /// CPU time this thread has used, ns (`CLOCK_THREAD_CPUTIME_ID`): what the thread itself
 /// costs, apart from the time it was preempted. Real-time safe (no allocation, never

@@ -3,31 +3,27 @@
 //! the system clock. [`WallClock`] maps one to the other by an offset it measures and keeps
 //! current, so a stamp is the system-clock instant of the sample.
 
-use std::time::{Duration, Instant};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-fn read(clock: libc::clockid_t) -> i128 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec; both clocks exist on every Linux.
-    unsafe { libc::clock_gettime(clock, &mut ts) };
-    i128::from(ts.tv_sec) * 1_000_000_000 + i128::from(ts.tv_nsec)
+/// CLOCK_REALTIME, ns since the epoch (std reads that clock for `SystemTime`).
+fn realtime_ns() -> i128 {
+    match SystemTime::now().duration_since(UNIX_EPOCH) {
+        Ok(d) => d.as_nanos() as i128,
+        Err(before) => -(before.duration().as_nanos() as i128),
+    }
 }
 
-/// CLOCK_MONOTONIC, ns: the clock of the daemon's `State.t_ns`.
-pub fn monotonic_ns() -> u64 {
-    read(libc::CLOCK_MONOTONIC) as u64
-}
+/// CLOCK_MONOTONIC, ns: the clock of the daemon's `State.t_ns` (defined once, in ipc-types).
+pub use armd_ipc_types::clock::monotonic_ns;
 
 /// CLOCK_REALTIME − CLOCK_MONOTONIC, ns: the reading of the system clock between the two
 /// monotonic readings that lie closest together (a preemption between them would skew it).
 pub fn measure_offset_ns() -> i128 {
     let mut best = (i128::MAX, 0i128);
     for _ in 0..5 {
-        let a = read(libc::CLOCK_MONOTONIC);
-        let r = read(libc::CLOCK_REALTIME);
-        let b = read(libc::CLOCK_MONOTONIC);
+        let a = i128::from(monotonic_ns());
+        let r = realtime_ns();
+        let b = i128::from(monotonic_ns());
         if b - a < best.0 {
             best = (b - a, r - (a + b) / 2);
         }
@@ -82,8 +78,8 @@ mod tests {
     #[test]
     fn a_monotonic_instant_maps_to_the_system_clock_now() {
         let mut c = WallClock::new();
-        let mono = read(libc::CLOCK_MONOTONIC) as u64;
-        let real = read(libc::CLOCK_REALTIME) as i64;
+        let mono = monotonic_ns();
+        let real = realtime_ns() as i64;
         let stamp = c.stamp_ns(mono);
         // Both readings were taken within a few µs; allow a descheduled test 50 ms.
         assert!((stamp - real).abs() < 50_000_000, "{stamp} vs {real}");

@@ -8,10 +8,12 @@
 
 pub mod clock;
 mod codes;
+mod gains;
 mod payloads;
 mod torn;
 
 pub use codes::*;
+pub use gains::Gains;
 pub use payloads::*;
 pub use torn::remove_torn_shared_memory;
 

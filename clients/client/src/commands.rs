@@ -64,34 +64,9 @@ pub fn release_control(token: u64) -> Command {
     }
 }
 
-/// Per-joint gains, in the order `SetGains` and `Reply::gains` carry them.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Gains {
-    /// Proportional gains.
-    pub kp: [f64; 3],
-    /// Derivative gains.
-    pub kd: [f64; 3],
-    /// Integral gains.
-    pub ki: [f64; 3],
-}
-
-impl Gains {
-    /// From the nine values Kp, Kd, Ki a reply carries.
-    pub fn from_values(v: &[f64; 9]) -> Self {
-        let three = |i: usize| [v[i], v[i + 1], v[i + 2]];
-        Self {
-            kp: three(0),
-            kd: three(3),
-            ki: three(6),
-        }
-    }
-
-    /// The nine values Kp, Kd, Ki a command carries.
-    pub fn to_values(&self) -> [f64; 9] {
-        let (p, d, i) = (self.kp, self.kd, self.ki);
-        [p[0], p[1], p[2], d[0], d[1], d[2], i[0], i[1], i[2]]
-    }
-}
+/// Per-joint gains, in the order `SetGains` and `Reply::gains` carry them (the wire's
+/// layout, defined in ipc-types).
+pub use armd_ipc_types::Gains;
 
 /// A command the daemon refused; the state is unchanged.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]

@@ -6,6 +6,7 @@
 use super::PidGains;
 use crate::Joints;
 use armd_config::{ControllerConfig, ControllerKind};
+use armd_ipc_types::Gains;
 
 /// Where a law's Kp, Kd, Ki live in the configuration.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -83,17 +84,21 @@ impl PidGains {
     /// The gains in the order `SetGains` and `Reply::gains` carry them: Kp, Kd, Ki of
     /// joints 1 to 3.
     pub fn to_values(&self) -> [f64; 9] {
-        let (p, d, i) = (self.kp, self.kd, self.ki);
-        [p[0], p[1], p[2], d[0], d[1], d[2], i[0], i[1], i[2]]
+        Gains {
+            kp: self.kp.into(),
+            kd: self.kd.into(),
+            ki: self.ki.into(),
+        }
+        .to_values()
     }
 
     /// `to_values`' inverse.
     pub fn from_values(v: &[f64; 9]) -> Self {
-        let three = |i: usize| Joints::new(v[i], v[i + 1], v[i + 2]);
+        let g = Gains::from_values(v);
         Self {
-            kp: three(0),
-            kd: three(3),
-            ki: three(6),
+            kp: g.kp.into(),
+            kd: g.kd.into(),
+            ki: g.ki.into(),
         }
     }
 }

@@ -217,13 +217,14 @@ pub enum RtItemError {
         /// The priorities this system allows.
         allowed: RangeInclusive<i32>,
     },
-    /// Any other failure of the thread-priority crate, as it describes it.
-    #[error("SCHED_FIFO priority {priority} refused: {detail}")]
+    /// Any other failure of the thread-priority crate, kept as the source.
+    #[error("SCHED_FIFO priority {priority} refused: {source}")]
     FifoOther {
         /// The priority asked for.
         priority: u8,
-        /// The crate's description.
-        detail: String,
+        /// The crate's error.
+        #[source]
+        source: thread_priority::Error,
     },
 }
 
@@ -468,7 +469,7 @@ fn fifo_failure_reason(priority: u8, err: &thread_priority::Error, root: bool) -
         },
         other => RtItemError::FifoOther {
             priority,
-            detail: format!("{other:?}"),
+            source: other.clone(),
         },
     }
 }
@@ -749,7 +750,7 @@ mod tests {
     fn required_turns_failures_into_errors() {
         let nope = RtItemError::FifoOther {
             priority: 80,
-            detail: "nope".into(),
+            source: thread_priority::Error::Ffi("nope"),
         };
         let fail: Result<u8, RtItemError> = Err(nope.clone());
         assert_eq!(settle(false, RtItem::Fifo, fail.clone()), Ok(Err(nope)));
@@ -757,7 +758,7 @@ mod tests {
         assert_eq!(
             err.to_string(),
             "real-time setup is required but SCHED_FIFO failed: SCHED_FIFO priority 80 \
-             refused: nope"
+             refused: FFI error: nope"
         );
         assert_eq!(
             settle(true, RtItem::Fifo, Ok::<u8, RtItemError>(80)),
@@ -792,7 +793,7 @@ mod tests {
         let report = RtReport {
             fifo: Err(RtItemError::FifoOther {
                 priority: 80,
-                detail: "x".into(),
+                source: thread_priority::Error::Ffi("x"),
             }),
             pinned: Ok(Some(1)),
             locked: Err(RtItemError::MlockFailed {

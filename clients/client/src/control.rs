@@ -22,6 +22,7 @@ pub enum ControlError {
         /// The command.
         what: &'static str,
         /// The daemon's refusal.
+        #[source]
         refused: Refused,
     },
     /// The request failed.

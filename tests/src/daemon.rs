@@ -156,12 +156,7 @@ impl Armd {
 
     /// Runs `armctl` against this daemon: `armctl <sub> --prefix P <args…>`.
     pub fn armctl(&self, sub: &str, args: &[&str]) -> std::process::Output {
-        Command::new(bin("armctl"))
-            .arg(sub)
-            .args(["--prefix", &self.prefix])
-            .args(args)
-            .output()
-            .expect("spawn armctl")
+        crate::armctl_on(&self.prefix, sub, args)
     }
 }
 

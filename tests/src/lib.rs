@@ -149,6 +149,16 @@ pub fn clock_offset_ns() -> i128 {
     r - a
 }
 
+/// Runs `armctl <sub> --prefix PREFIX <args…>` (the daemon a test started on that prefix).
+pub fn armctl_on(prefix: &str, sub: &str, args: &[&str]) -> Output {
+    Command::new(bin("armctl"))
+        .arg(sub)
+        .args(["--prefix", prefix])
+        .args(args)
+        .output()
+        .expect("spawn armctl")
+}
+
 /// Sends `sig` to the process `pid`, a child this test started (and has not reaped).
 pub fn signal(pid: u32, sig: libc::c_int) {
     // SAFETY: kill(2) takes any pid and signal; our own child's pid is still its own.

@@ -182,6 +182,24 @@ impl SerialArmd {
         armd
     }
 
+    /// armd on `port` with a link watchdog of `periods` cycles (the default is 20) and
+    /// device watchdogs allowed up to 1000 ms (the tests' devices use up to that; the
+    /// default bound is 100 ms). Tests about what the daemon counts and how it recovers
+    /// relax the watchdog: on a machine busy with builds even a real-time process waits for
+    /// the kernel's (normal priority) worker that moves bytes across a pseudo-terminal,
+    /// which 20 cycles would rightly call a dead link (measured on the 2-vCPU VM with four
+    /// CPU-bound processes and builds beside the tests: gaps of 100 to 500 ms).
+    pub fn with_link_timeout(test: &str, port: &str, periods: u32) -> SerialArmd {
+        let dir = crate::scratch_dir(&format!("{test}_cfg"));
+        let cfg = dir.join("armd.toml");
+        std::fs::write(
+            &cfg,
+            format!("[serial]\nlink_timeout_periods = {periods}\ndevice_watchdog_max_ms = 1000\n"),
+        )
+        .unwrap();
+        Self::start_on(test, port, &["--config", cfg.to_str().unwrap()])
+    }
+
     /// Starts armd on `vdev`'s pty.
     pub fn start(test: &str, vdev: &Vdev, extra: &[&str]) -> SerialArmd {
         Self::start_on(test, &vdev.path, extra)
@@ -189,12 +207,7 @@ impl SerialArmd {
 
     /// Runs `armctl <sub> --prefix P <args…>` against this daemon.
     pub fn armctl(&self, sub: &str, args: &[&str]) -> std::process::Output {
-        Command::new(bin("armctl"))
-            .arg(sub)
-            .args(["--prefix", &self.prefix])
-            .args(args)
-            .output()
-            .expect("spawn armctl")
+        crate::armctl_on(&self.prefix, sub, args)
     }
 
     /// Everything armd logged so far.

@@ -20,20 +20,6 @@ use serde_json::Value;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-/// armd on `vdev` with a link watchdog of `periods` cycles (the default is 20).
-fn armd_with_timeout(test: &str, vdev: &Vdev, periods: u32) -> SerialArmd {
-    let dir = armd_tests::scratch_dir(&format!("{test}_cfg"));
-    let cfg = dir.join("armd.toml");
-    std::fs::write(
-        &cfg,
-        // The tests' device watchdogs of up to 1000 ms (see each test) are above the
-        // default bound of 100 ms.
-        format!("[serial]\nlink_timeout_periods = {periods}\ndevice_watchdog_max_ms = 1000\n"),
-    )
-    .unwrap();
-    SerialArmd::start(test, vdev, &["--config", cfg.to_str().unwrap()])
-}
-
 #[test]
 fn move_xyz_over_the_serial_link_reaches_the_target() {
     let _one = one_at_a_time();
@@ -43,7 +29,7 @@ fn move_xyz_over_the_serial_link_reaches_the_target() {
     // link timeout or a 50 ms device watchdog would rightly call a dead link. Both get
     // room for that here.
     let mut vdev = Vdev::start(&["--watchdog-ms", "1000"]);
-    let armd = armd_with_timeout("ser_move", &vdev, 1000);
+    let armd = SerialArmd::with_link_timeout("ser_move", &vdev.path, 1000);
     ok(&armd.armctl("enable", &[]));
     ok(&armd.armctl("controller", &["model-ff"]));
     ok(&armd.armctl("move", &["--xyz", "13.5,0,8", "--duration", "2", "--wait"]));
@@ -87,7 +73,7 @@ fn corrupted_frames_are_counted_never_applied_and_never_fault_the_daemon() {
     // (Measured: stalls of the pty path up to 500 ms with four CPU-bound processes and
     // builds beside the tests on this 2-vCPU VM.)
     let mut vdev = Vdev::start(&["--corrupt", "0.01", "--seed", "7", "--watchdog-ms", "1000"]);
-    let armd = armd_with_timeout("ser_corrupt", &vdev, 1000);
+    let armd = SerialArmd::with_link_timeout("ser_corrupt", &vdev.path, 1000);
     ok(&armd.armctl("enable", &[]));
     ok(&armd.armctl("controller", &["model-ff"]));
     // Held away from the hanging pose, so that every torque frame carries real torque.
@@ -172,7 +158,7 @@ impl Stall {
             "--watchdog-ms",
             self.watchdog_ms,
         ]);
-        let armd = armd_with_timeout(test, &vdev, self.timeout_periods);
+        let armd = SerialArmd::with_link_timeout(test, &vdev.path, self.timeout_periods);
         ok(&armd.armctl("enable", &[]));
         ok(&armd.armctl(
             "move",

@@ -22,25 +22,6 @@ use armd_tests::vdev::{
 use serde_json::Value;
 use std::time::{Duration, Instant};
 
-/// armd on `port` with a link watchdog of `periods` cycles (the default is 20). These
-/// tests are about what the daemon counts and how it recovers, not about the watchdog's
-/// timing (serial_e2e's stall test is): on a machine busy with builds, even real-time
-/// processes wait for the kernel's own (normal priority) worker that moves bytes across a
-/// pseudo-terminal, which 20 cycles would rightly call a dead link. Measured on this 2-vCPU
-/// VM with four CPU-bound processes and builds beside the tests: gaps of 100 to 500 ms.
-fn armd_with_timeout(test: &str, port: &str, periods: u32) -> SerialArmd {
-    let dir = armd_tests::scratch_dir(&format!("{test}_cfg"));
-    let cfg = dir.join("armd.toml");
-    std::fs::write(
-        &cfg,
-        // The tests' device watchdogs of up to 1000 ms (see each test) are above the
-        // default bound of 100 ms.
-        format!("[serial]\nlink_timeout_periods = {periods}\ndevice_watchdog_max_ms = 1000\n"),
-    )
-    .unwrap();
-    SerialArmd::start_on(test, port, &["--config", cfg.to_str().unwrap()])
-}
-
 /// The device's own command watchdog, relaxed for the same reason (the stall test checks
 /// it).
 const DEVICE_WATCHDOG: [&str; 2] = ["--watchdog-ms", "1000"];
@@ -171,7 +152,7 @@ fn dropped_frames_are_counted_as_sequence_gaps_in_diagnostics_and_the_arm_holds(
         DEVICE_WATCHDOG[0],
         DEVICE_WATCHDOG[1],
     ]);
-    let armd = armd_with_timeout("ser_drop", &vdev.path, RELAXED_TIMEOUT);
+    let armd = SerialArmd::with_link_timeout("ser_drop", &vdev.path, RELAXED_TIMEOUT);
     hold(&armd);
     let conn = Connection::connect(&armd.prefix, "ser-drop").unwrap();
     let (end, w) = hold_through_faults(&mut vdev, &conn);
@@ -218,7 +199,7 @@ fn garbage_between_frames_is_rejected_and_counted_exactly_and_the_decoder_resync
         DEVICE_WATCHDOG[0],
         DEVICE_WATCHDOG[1],
     ]);
-    let armd = armd_with_timeout("ser_garbage", &vdev.path, RELAXED_TIMEOUT);
+    let armd = SerialArmd::with_link_timeout("ser_garbage", &vdev.path, RELAXED_TIMEOUT);
     hold(&armd);
     let conn = Connection::connect(&armd.prefix, "ser-garbage").unwrap();
     let (end, w) = hold_through_faults(&mut vdev, &conn);
@@ -274,7 +255,7 @@ fn a_device_flooding_bytes_without_a_delimiter_faults_the_link_and_recovers_afte
 
 /// 800 ms of nothing but random bytes at 200 kB/s (twice what 921 600 baud carries), no
 /// answer to anything, against a link watchdog of 300 cycles (longer than the pty's stalls
-/// on this machine when busy, see `armd_with_timeout`): the link faults with zero torque,
+/// on this machine when busy, see `SerialArmd::with_link_timeout`): the link faults with zero torque,
 /// the loop runs on, and after the flood the daemon reconnects, stays faulted until reset,
 /// and then moves the arm again.
 fn flood_faults_the_link_and_recovers(test: &str, nonzero: bool) {
@@ -292,7 +273,7 @@ fn flood_faults_the_link_and_recovers(test: &str, nonzero: bool) {
         args.push("--flood-nonzero");
     }
     let mut vdev = Vdev::start(&args);
-    let armd = armd_with_timeout(test, &vdev.path, 300);
+    let armd = SerialArmd::with_link_timeout(test, &vdev.path, 300);
     hold(&armd);
     let conn = Connection::connect(&armd.prefix, "ser-flood").unwrap();
     let before = diagnostics_after(&conn, 0, 0);
@@ -381,7 +362,7 @@ fn an_unplugged_device_plugged_back_at_the_same_path_reconnects_and_works_after_
     let link = dir.join("ttyARM");
     let link_s = link.to_str().unwrap();
     let mut first = Vdev::start(&["--link", link_s, DEVICE_WATCHDOG[0], DEVICE_WATCHDOG[1]]);
-    let armd = armd_with_timeout("ser_replug", link_s, RELAXED_TIMEOUT);
+    let armd = SerialArmd::with_link_timeout("ser_replug", link_s, RELAXED_TIMEOUT);
     hold(&armd);
     let conn = Connection::connect(&armd.prefix, "ser-replug").unwrap();
     // Unplugged: the device and its link go.
@@ -476,7 +457,7 @@ fn late_and_bursty_sensor_frames_are_not_motion_no_over_speed_and_the_estimate_s
     // The holds (40 cycles without an answer, more when this machine also delays the pty)
     // must not be a dead link here: this test is about the speed the daemon infers, not
     // about the watchdog.
-    let armd = armd_with_timeout("ser_late", &vdev.path, RELAXED_TIMEOUT);
+    let armd = SerialArmd::with_link_timeout("ser_late", &vdev.path, RELAXED_TIMEOUT);
     hold(&armd);
     // Soft gains: for 40 ms in every 250 the controller acts on old angles, and the
     // default ones (Kp 60 on a joint with ω ≈ 68 rad/s) shake the arm then, so that its
@@ -609,7 +590,7 @@ fn disabled_since(stats: &Value, off: &Value) -> u64 {
 fn a_disabled_then_e_stopped_daemon_sends_zero_torque_with_enable_clear_every_cycle() {
     let _one = one_at_a_time();
     let mut vdev = Vdev::start(&[DEVICE_WATCHDOG[0], DEVICE_WATCHDOG[1]]);
-    let armd = armd_with_timeout("ser_disabled", &vdev.path, RELAXED_TIMEOUT);
+    let armd = SerialArmd::with_link_timeout("ser_disabled", &vdev.path, RELAXED_TIMEOUT);
     hold(&armd);
     let conn = Connection::connect(&armd.prefix, "ser-disabled").unwrap();
     let sub = conn.state_subscriber().unwrap();
@@ -671,7 +652,7 @@ fn after_a_device_fault_the_device_gets_zero_torque_with_enable_clear_every_cycl
         "0",
         "--after-usr1",
     ]);
-    let armd = armd_with_timeout("ser_dev_fault", &vdev.path, 5000);
+    let armd = SerialArmd::with_link_timeout("ser_dev_fault", &vdev.path, 5000);
     hold(&armd);
     let conn = Connection::connect(&armd.prefix, "ser-dev-fault").unwrap();
     let sub = conn.state_subscriber().unwrap();

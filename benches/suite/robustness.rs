@@ -52,7 +52,7 @@ const RADIUS_IN: f64 = 4.0;
 const ON_CIRCLE_IN: f64 = 1e-6;
 /// The target on the RMS with 2 busy processes against none.
 const RMS_LIMIT: f64 = 1.1;
-/// Margin over `limits.qdd_stop_rad_s2` allowed to the stop's deceleration.
+/// Margin over `limits.qdd_max_rad_s2` allowed to the stop's deceleration.
 const STOP_MARGIN: f64 = 1.05;
 /// Load cases: CPU-bound processes beside the daemon.
 const LOADS: [usize; 3] = [0, 1, 2];
@@ -453,7 +453,7 @@ fn underruns(b: &mut Bench, runs: usize, ctx: &mut Vec<String>) -> Vec<Row> {
         format!("robustness, arm-traj stopped until underrun (look-ahead {SHORT_LOOKAHEAD} s)");
     let limit = armd_config::Config::default()
         .limits
-        .qdd_stop_rad_s2
+        .qdd_max_rad_s2
         .iter()
         .copied()
         .fold(0.0, f64::max);
@@ -493,7 +493,7 @@ fn underruns(b: &mut Bench, runs: usize, ctx: &mut Vec<String>) -> Vec<Row> {
     }
     ctx.push(format!("{name}: {}", notes.join("; ")));
     let mut r = plain(&name, "max Δq̇d/Δt, any joint", format!("{worst:.2} rad/s²"));
-    r.reference = format!("{limit:.0} rad/s² (limits.qdd_stop_rad_s2)");
+    r.reference = format!("{limit:.0} rad/s² (limits.qdd_max_rad_s2)");
     r.ratio = report::ratio(worst, limit);
     let bound = STOP_MARGIN * limit;
     r.target = format!("≤ {bound:.0} rad/s² {}", report::verdict(worst <= bound));

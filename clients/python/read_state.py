@@ -19,7 +19,7 @@ import time
 import iceoryx2 as iox2
 
 MODES = ["disabled", "hold", "tracking", "moving", "faulted", "e-stopped"]
-PROTOCOL_VERSION = 4
+PROTOCOL_VERSION = 5
 
 
 class State(ctypes.Structure):

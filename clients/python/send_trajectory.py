@@ -24,7 +24,7 @@ import time
 
 import iceoryx2 as iox2
 
-PROTOCOL_VERSION = 4
+PROTOCOL_VERSION = 5
 
 # Codes of ipc-types/README.md.
 MODES = ["disabled", "hold", "tracking", "moving", "faulted", "e-stopped"]

@@ -368,14 +368,25 @@ pub struct LimitsConfig {
     /// bang-bang move at the model's worst-case acceleration, rounded up (docs/daemon.md,
     /// "Speed limits"). A controller working as designed stays below them; a runaway does not.
     pub qd_max_rad_s: PerJoint,
-    /// Deceleration that brings the arm to rest when a trajectory's buffer runs dry (or its
-    /// holder lets go mid-trajectory), rad/s².
-    pub qdd_stop_rad_s2: PerJoint,
+    /// Share of `qd_max_rad_s` the daemon's own motion (moves, stops, jogging) plans to at
+    /// most, in (0, 1]: `qd_max_rad_s` faults on the *measured* speed, so a planned motion
+    /// keeps a margin below it for the tracking error (docs/daemon.md, "Motion limits").
+    pub plan_speed_fraction: f64,
+    /// Acceleration limits of the daemon's own motion, rad/s²: what half the torque limit
+    /// gives at the worst pose within the soft limits, the joints accelerating together,
+    /// rounded down (docs/daemon.md, "Motion limits").
+    pub qdd_max_rad_s2: PerJoint,
+    /// Jerk limits of the daemon's own motion, rad/s³: each joint's acceleration limit
+    /// reached in 50 ms (docs/daemon.md, "Motion limits").
+    pub qddd_max_rad_s3: PerJoint,
     /// Cartesian safe volume for Cartesian targets (a box in the base frame), lower corner, inches.
     pub safe_min_in: PerJoint,
     /// Cartesian safe volume, upper corner, inches.
     pub safe_max_in: PerJoint,
 }
+
+/// The shipped acceleration limits (`LimitsConfig::qdd_max_rad_s2`), rad/s².
+const QDD_MAX: PerJoint = [85.0, 33.0, 98.0];
 
 impl Default for LimitsConfig {
     fn default() -> Self {
@@ -383,7 +394,9 @@ impl Default for LimitsConfig {
             q_min_rad: [-3.0, -1.0, -2.5],
             q_max_rad: [3.0, 4.0, 2.5],
             qd_max_rad_s: [14.0, 15.0, 19.0],
-            qdd_stop_rad_s2: [20.0; 3],
+            plan_speed_fraction: 0.75,
+            qdd_max_rad_s2: QDD_MAX,
+            qddd_max_rad_s3: [QDD_MAX[0] * 20.0, QDD_MAX[1] * 20.0, QDD_MAX[2] * 20.0],
             safe_min_in: [0.0, -20.0, -5.0],
             safe_max_in: [20.0, 20.0, 20.0],
         }

@@ -312,7 +312,15 @@ impl LimitsConfig {
             &self.q_max_rad,
         )?;
         each("limits.qd_max_rad_s", &self.qd_max_rad_s, positive)?;
-        each("limits.qdd_stop_rad_s2", &self.qdd_stop_rad_s2, positive)?;
+        each("limits.qdd_max_rad_s2", &self.qdd_max_rad_s2, positive)?;
+        each("limits.qddd_max_rad_s3", &self.qddd_max_rad_s3, positive)?;
+        let f = self.plan_speed_fraction;
+        if !(f.is_finite() && f > 0.0 && f <= 1.0) {
+            return Err(bad(
+                "limits.plan_speed_fraction",
+                format!("must be in (0, 1], got {f}"),
+            ));
+        }
         ordered(
             "limits.safe_min_in",
             &self.safe_min_in,

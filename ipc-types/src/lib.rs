@@ -45,7 +45,7 @@ pub mod service {
 }
 
 /// Version of the IPC protocol; a client refuses to talk to a daemon with another one.
-pub const PROTOCOL_VERSION: u32 = 4;
+pub const PROTOCOL_VERSION: u32 = 5;
 
 /// Default prefix of every armd service name.
 pub const DEFAULT_SERVICE_PREFIX: &str = "arm/";

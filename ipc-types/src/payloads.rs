@@ -368,8 +368,9 @@ pub struct Limits {
     pub q_max_rad: [f64; 3],
     /// Joint speed limits, rad/s (`limits.qd_max_rad_s`).
     pub qd_max_rad_s: [f64; 3],
-    /// Deceleration of a buffer's stop, rad/s² (`limits.qdd_stop_rad_s2`).
-    pub qdd_stop_rad_s2: [f64; 3],
+    /// Acceleration limits of the daemon's own motion (moves, stops, jogging), rad/s²
+    /// (`limits.qdd_max_rad_s2`).
+    pub qdd_max_rad_s2: [f64; 3],
     /// Torque saturation, N·m (`controller.tau_max_nm`).
     pub tau_max_nm: [f64; 3],
     /// The Cartesian safe volume, inches (`limits.safe_min_in`, `limits.safe_max_in`).
@@ -386,6 +387,10 @@ pub struct Limits {
     pub max_move_s: f64,
     /// Silence after which a setpoint stream falls back to hold, ms.
     pub setpoint_timeout_ms: f64,
+    /// Jerk limits of the daemon's own motion, rad/s³ (`limits.qddd_max_rad_s3`).
+    pub qddd_max_rad_s3: [f64; 3],
+    /// Share of `qd_max_rad_s` the daemon's own motion plans to (`limits.plan_speed_fraction`).
+    pub plan_speed_fraction: f64,
     /// The control rate, Hz.
     pub rate_hz: u32,
     /// [`crate::PROTOCOL_VERSION`].
@@ -514,10 +519,11 @@ mod tests {
         assert_eq!(offset_of!(Diagnostics, publish_failed), 1112);
         assert_eq!(offset_of!(Diagnostics, link_detail), 1120);
         assert_eq!(size_of::<LinkDetail>(), 72);
-        assert_eq!((size_of::<Limits>(), align_of::<Limits>()), (216, 8));
+        assert_eq!((size_of::<Limits>(), align_of::<Limits>()), (248, 8));
         assert_eq!(offset_of!(Limits, joint_limit_margin_rad), 168);
-        assert_eq!(offset_of!(Limits, rate_hz), 208);
-        assert_eq!(offset_of!(Limits, protocol_version), 212);
+        assert_eq!(offset_of!(Limits, qddd_max_rad_s3), 208);
+        assert_eq!(offset_of!(Limits, rate_hz), 240);
+        assert_eq!(offset_of!(Limits, protocol_version), 244);
         assert_eq!(crate::PointRejection::COUNT, 12);
         assert_eq!(crate::SetpointRejection::COUNT, 7);
     }

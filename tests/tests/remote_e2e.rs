@@ -153,7 +153,7 @@ fn zenohs_python_binding_decodes_the_state_and_ros2s_joint_states_independently(
         states[0]["encoding"]
             .as_str()
             .unwrap()
-            .ends_with(";armd.State.v4"),
+            .ends_with(";armd.State.v5"),
         "{}",
         states[0]["encoding"]
     );

@@ -124,7 +124,7 @@ impl Secure {
                 key,
                 &hex,
                 wait_s,
-                "application/octet-stream;armd.TrajectoryPoint.v4",
+                "application/octet-stream;armd.TrajectoryPoint.v5",
             ])
             .output()
             .unwrap();

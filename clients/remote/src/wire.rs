@@ -1,6 +1,6 @@
 //! Payload bytes and their Zenoh encodings. Every payload is the shared-memory struct's own
 //! bytes, little-endian, the layout of ipc-types/README.md; the encoding names the struct
-//! and the protocol version (`application/octet-stream;armd.State.v4`) so a receiver can
+//! and the protocol version (`application/octet-stream;armd.State.v5`) so a receiver can
 //! tell a payload it cannot read before reading it.
 
 use armd_ipc_types::{Command, Diagnostics, Event, Reply, State, TrajectoryPoint};
@@ -37,7 +37,7 @@ impl Payload for TrajectoryPoint {
     const NAME: &'static str = "TrajectoryPoint";
 }
 
-/// The schema part of `T`'s encoding, e.g. `armd.State.v4`.
+/// The schema part of `T`'s encoding, e.g. `armd.State.v5`.
 pub fn schema<T: Payload>() -> String {
     format!("armd.{}.v{}", T::NAME, armd_ipc_types::PROTOCOL_VERSION)
 }

@@ -4,7 +4,7 @@
 use super::{ControlLoop, Host};
 use crate::control::{GainLayout, PidGains};
 use crate::plant::Plant;
-use crate::supervisor::Refusal;
+use crate::supervisor::{Pace, Refusal};
 use crate::traj::Setpoint;
 use crate::{Cartesian, Joints};
 use armd_config::ControllerKind;
@@ -32,6 +32,10 @@ pub(super) fn changes_the_arm(code: CommandCode) -> bool {
         | CommandCode::TakeControl
         | CommandCode::ReleaseControl => false,
     }
+}
+
+fn nanos(s: f64) -> u64 {
+    (s * 1e9).round() as u64
 }
 
 fn triple(v: &[f64]) -> Joints {
@@ -78,14 +82,16 @@ impl<P: Plant> ControlLoop<P> {
                 Ok(0)
             }
             CommandCode::Reset => self.sup.reset(t).map(|_| 0),
-            CommandCode::Hold => self.sup.hold(t, &from.q).map(|_| 0),
+            CommandCode::Hold => self.sup.hold(t, &from).map(|_| 0),
+            // The reply's `token` carries the move's duration (ns).
             CommandCode::MoveJoint => self
                 .sup
-                .move_joint(t, &from, &triple(&v[0..3]), v[3])
-                .map(|_| 0),
+                .move_joint(t, &from, &triple(&v[0..3]), Pace::from_wire(v[3], v[4]))
+                .map(nanos),
             CommandCode::MoveCartesian => {
                 let target = Cartesian::new(v[0], v[1], v[2]);
-                self.sup.move_cartesian(t, &from, &target, v[3]).map(|_| 0)
+                let pace = Pace::from_wire(v[3], v[4]);
+                self.sup.move_cartesian(t, &from, &target, pace).map(nanos)
             }
             CommandCode::SelectController => {
                 self.sup.refuse_if_latched()?;
@@ -135,6 +141,10 @@ impl<P: Plant> ControlLoop<P> {
         let holder = self.sup.holder();
         let (status, message, token) = match result {
             Ok(token) => (ReplyStatus::Ok, "", token),
+            // A duration below the optimum: the optimum (ns), for the client to name it.
+            Err(why @ Refusal::ShorterThanOptimum) => {
+                (why.status(), why.reason(), nanos(self.sup.optimum_s()))
+            }
             Err(why) => (why.status(), why.reason(), 0),
         };
         Reply {

@@ -284,4 +284,74 @@ mod tests {
             );
         }
     }
+
+    /// The acceleration each joint may be asked for at once, everywhere within the soft
+    /// limits, leaving half the torque limit to feedback, friction and Coriolis terms: the
+    /// largest box |θ̈i| ≤ ai such that |τ| = |D(θ)θ̈ + G(θ)| ≤ τmax/2 for every pose and
+    /// every corner of the box, the box's shape that of each joint alone (J1, and D's
+    /// diagonal against the gravity it must also hold), scaled down until the coupled joints
+    /// fit together.
+    fn planning_accelerations(cfg: &armd_config::Config) -> Joints {
+        let m = ArmModel::from_config(&cfg.model);
+        let budget = Joints::from(cfg.controller.tau_max_nm) * 0.5;
+        let l = &cfg.limits;
+        let n = 120;
+        let poses = (0..=n).flat_map(move |i| {
+            (0..=n).map(move |k| {
+                let f = |j: usize, s: usize| {
+                    l.q_min_rad[j] + (l.q_max_rad[j] - l.q_min_rad[j]) * s as f64 / n as f64
+                };
+                Joints::new(0.0, f(1, i), f(2, k))
+            })
+        });
+        let poses: Vec<Joints> = poses.collect();
+        let mut alone = Joints::new(budget[0] / m.j1, f64::MAX, f64::MAX);
+        for q in &poses {
+            let (d, g) = (m.mass(q), m.gravity(q));
+            for j in 0..2 {
+                alone[j + 1] = alone[j + 1].min((budget[j + 1] - g[j].abs()) / d[(j, j)]);
+            }
+        }
+        let fits = |a: &Joints| {
+            poses.iter().all(|q| {
+                (0..4).all(|signs| {
+                    let sign = |b: u32| if signs & (1 << b) != 0 { 1.0 } else { -1.0 };
+                    let qdd = Joints::new(a[0], sign(0) * a[1], sign(1) * a[2]);
+                    let tau = m.inverse(q, &Joints::zeros(), &qdd) - m.friction(&Joints::zeros());
+                    (0..3).all(|i| tau[i].abs() <= budget[i] + 1e-12)
+                })
+            })
+        };
+        let (mut lo, mut hi) = (0.0, 1.0);
+        for _ in 0..40 {
+            let mid = 0.5 * (lo + hi);
+            if fits(&(alone * mid)) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        alone * lo
+    }
+
+    #[test]
+    fn the_shipped_acceleration_and_jerk_limits_are_half_the_torque_at_the_worst_pose() {
+        // docs/daemon.md, "Motion limits": the box of accelerations the three joints can
+        // be asked for at once, everywhere within the soft limits, on half the torque
+        // limit, rounded down; jerk reaches each in 50 ms.
+        let cfg = armd_config::Config::default();
+        let a = planning_accelerations(&cfg);
+        for j in 0..3 {
+            assert_eq!(
+                cfg.limits.qdd_max_rad_s2[j],
+                a[j].floor(),
+                "joint {}: {a:?}",
+                j + 1
+            );
+            assert_eq!(
+                cfg.limits.qddd_max_rad_s3[j],
+                cfg.limits.qdd_max_rad_s2[j] / 0.05
+            );
+        }
+    }
 }

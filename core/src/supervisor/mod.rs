@@ -15,6 +15,7 @@ mod volume;
 pub use buffer::Point as TrajPoint;
 pub use buffer::CAPACITY as TRAJ_CAPACITY;
 pub use events::{EventQueue, PendingEvent};
+pub use motion::Pace;
 pub use refusal::Refusal;
 pub use setpoints::SetpointIn;
 pub use trajectory::{path_within_limits, TrajCounters, TrajStatus};
@@ -22,9 +23,10 @@ pub(crate) use volume::in_box;
 pub use volume::{SafeVolumeWatch, TipInVolume};
 
 use buffer::TrajBuffer;
+use motion::MotionKind;
 
 use crate::model::Kinematics;
-use crate::traj::{Segment, Setpoint};
+use crate::traj::{Generator, Motion, MotionLimits, Setpoint};
 use crate::{Cartesian, Joints};
 use armd_config::Config;
 use armd_ipc_types::{fault, EventKind, Mode, PointRejection, SetpointRejection};
@@ -38,8 +40,9 @@ pub struct Limits {
     pub q_max: Joints,
     /// Joint speed limits (on |q̇|), rad/s.
     pub qd_max: Joints,
-    /// Deceleration of the stop when a trajectory's buffer runs dry, rad/s².
-    pub qdd_stop: Joints,
+    /// The limits of the daemon's own motion (moves, stops, jogging): speed (a share of
+    /// `qd_max`), acceleration and jerk.
+    pub motion: MotionLimits,
     /// The control period, s.
     pub period_s: f64,
     /// Slack beyond the soft joint limits before a measured angle faults, rad.
@@ -67,7 +70,11 @@ impl Limits {
             q_min: l.q_min_rad.into(),
             q_max: l.q_max_rad.into(),
             qd_max: l.qd_max_rad_s.into(),
-            qdd_stop: l.qdd_stop_rad_s2.into(),
+            motion: MotionLimits {
+                qd: Joints::from(l.qd_max_rad_s) * l.plan_speed_fraction,
+                qdd: l.qdd_max_rad_s2.into(),
+                qddd: l.qddd_max_rad_s3.into(),
+            },
             period_s: cfg.period_s(),
             margin_rad: cfg.daemon.joint_limit_margin_rad,
             safe_min_in: l.safe_min_in.into(),
@@ -92,7 +99,9 @@ impl Limits {
             q_min_rad: l.q_min.into(),
             q_max_rad: l.q_max.into(),
             qd_max_rad_s: l.qd_max.into(),
-            qdd_stop_rad_s2: l.qdd_stop.into(),
+            qdd_max_rad_s2: l.motion.qdd.into(),
+            qddd_max_rad_s3: l.motion.qddd.into(),
+            plan_speed_fraction: cfg.limits.plan_speed_fraction,
             tau_max_nm: cfg.controller.tau_max_nm,
             safe_min_in: l.safe_min_in.into(),
             safe_max_in: l.safe_max_in.into(),
@@ -114,7 +123,11 @@ impl Limits {
             q_min: l.q_min_rad.into(),
             q_max: l.q_max_rad.into(),
             qd_max: l.qd_max_rad_s.into(),
-            qdd_stop: l.qdd_stop_rad_s2.into(),
+            motion: MotionLimits {
+                qd: Joints::from(l.qd_max_rad_s) * l.plan_speed_fraction,
+                qdd: l.qdd_max_rad_s2.into(),
+                qddd: l.qddd_max_rad_s3.into(),
+            },
             period_s: 1.0 / rate,
             margin_rad: l.joint_limit_margin_rad,
             safe_min_in: l.safe_min_in.into(),
@@ -234,7 +247,15 @@ pub struct Supervisor {
     faults: u32,
     /// Pose held in `Hold` (and the fallback of `Tracking` and `Moving`).
     hold: Joints,
-    motion: Option<Segment>,
+    /// The daemon's own motion (Moving), when one is under way, and its plan.
+    motion_kind: Option<MotionKind>,
+    motion: Motion,
+    /// The generator, and where it plans before a plan is accepted (so a refused plan
+    /// never changes the motion under way); storage made once, reused by every plan.
+    gen: Generator,
+    scratch: Motion,
+    /// The optimum of the last move refused as shorter than it, s.
+    optimum_s: f64,
     /// The newest accepted setpoint and how many cycles ago it arrived.
     last_setpoint: Option<(SetpointIn, u64)>,
     holder: Option<Holder>,
@@ -243,7 +264,8 @@ pub struct Supervisor {
     rejection_reported_ns: [Option<u64>; SetpointRejection::COUNT],
     /// The buffered trajectory of the holder, and the stop when it ran dry.
     buffer: TrajBuffer,
-    stopping: Option<Segment>,
+    stopping: bool,
+    stop: Motion,
     /// Seq of the newest trajectory point from the holder, and of the newest accepted.
     point_seq_seen: u64,
     point_seq_accepted: u64,
@@ -266,14 +288,19 @@ impl Supervisor {
             mode: Mode::Disabled,
             faults: 0,
             hold,
-            motion: None,
+            motion_kind: None,
+            motion: Motion::default(),
+            gen: Generator::new(limits.period_s),
+            scratch: Motion::default(),
+            optimum_s: 0.0,
             last_setpoint: None,
             holder: None,
             // Tokens differ between daemon runs so a stale client cannot reuse an old one.
             next_token: token_seed | 1,
             rejection_reported_ns: [None; SetpointRejection::COUNT],
             buffer: TrajBuffer::default(),
-            stopping: None,
+            stopping: false,
+            stop: Motion::default(),
             point_seq_seen: 0,
             point_seq_accepted: 0,
             point_rejection_reported_ns: [None; PointRejection::COUNT],
@@ -322,7 +349,7 @@ impl Supervisor {
         if mode != Mode::Tracking {
             // Whatever ends tracking ends the buffered trajectory with it.
             self.buffer.clear();
-            self.stopping = None;
+            self.stopping = false;
         }
         if mode != self.mode {
             self.mode = mode;
@@ -337,7 +364,7 @@ impl Supervisor {
             return;
         }
         self.faults |= bits;
-        self.motion = None;
+        self.motion_kind = None;
         // Before the mode change, carrying the mode the fault was raised in: a client learns
         // what the arm was doing, then (`mode changed`) what it does now.
         self.events
@@ -402,7 +429,7 @@ impl Supervisor {
         if self.buffer.active() {
             let from = self.last_des;
             self.begin_stop(now_ns, &from);
-        } else if self.stopping.is_none() {
+        } else if !self.stopping {
             self.hold = self.last_des.q;
             self.set_mode(now_ns, Mode::Hold);
         }
@@ -458,7 +485,7 @@ impl Supervisor {
         match self.mode {
             Mode::Faulted | Mode::EStopped => Err(Refusal::Latched),
             _ => {
-                self.motion = None;
+                self.motion_kind = None;
                 self.set_mode(now_ns, Mode::Disabled);
                 Ok(())
             }
@@ -467,7 +494,7 @@ impl Supervisor {
 
     /// Latched emergency stop: zero torque from this cycle on. Always accepted.
     pub fn estop(&mut self, now_ns: u64) {
-        self.motion = None;
+        self.motion_kind = None;
         self.faults |= fault::ESTOP;
         // As for a fault: the event carries the mode it was raised in, `mode changed` follows.
         self.events.push(
@@ -492,15 +519,19 @@ impl Supervisor {
         }
     }
 
-    /// Hold `q_des_now` (the pose being commanded, so holding causes no torque jump).
-    pub fn hold(&mut self, now_ns: u64, q_des_now: &Joints) -> Result<(), Refusal> {
+    /// Hold where the commanded state `from` comes to rest: at once when it is at rest,
+    /// else after a jerk-limited stop along its motion (a move, a buffered trajectory or a
+    /// servo stream cancelled), so holding causes no torque jump.
+    pub fn hold(&mut self, now_ns: u64, from: &Setpoint) -> Result<(), Refusal> {
         self.refuse_if_latched()?;
         if !self.enabled() {
             return Err(Refusal::NotEnabled);
         }
-        self.motion = None;
-        self.hold = *q_des_now;
-        self.set_mode(now_ns, Mode::Hold);
+        self.motion_kind = None;
+        if !self.stop_motion(now_ns, from) {
+            self.hold = from.q;
+            self.set_mode(now_ns, Mode::Hold);
+        }
         Ok(())
     }
 

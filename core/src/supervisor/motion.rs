@@ -1,26 +1,82 @@
-//! Move-to: the daemon interpolates from the current desired state to a target at rest.
+//! The daemon's own motion: moves to a target, and the jerk-limited stop of `hold` while
+//! moving. Each is planned once, when commanded, by the generator (traj::otg): time-optimal
+//! within the motion limits, or stretched to a given duration, from whatever state the
+//! arm is commanded in, so a move or a stop is always bumpless.
 
 use super::{Refusal, Supervisor};
-use crate::traj::{Segment, Setpoint};
+use crate::traj::Setpoint;
 use crate::{Cartesian, Joints};
 use armd_ipc_types::{EventKind, Mode};
 
 /// Samples of a joint move checked against the Cartesian safe volume.
 const SAFE_VOLUME_SAMPLES: usize = 64;
+/// A commanded state counts as at rest (so `hold` needs no stop) below these.
+const REST_QD: f64 = 1e-9;
+const REST_QDD: f64 = 1e-9;
+
+/// How fast a move goes: time-optimal within the limits scaled by `speed_scale`, or
+/// stretched to `duration_s` when that is given (refused when shorter than the optimum).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pace {
+    /// The move's duration, s; `None` for the time-optimal move.
+    pub duration_s: Option<f64>,
+    /// Speed × s, acceleration × s², jerk × s³ (the same path in 1/s the time), in (0, 1].
+    pub speed_scale: f64,
+}
+
+impl Pace {
+    /// The time-optimal move within the motion limits.
+    pub fn optimal() -> Self {
+        Self {
+            duration_s: None,
+            speed_scale: 1.0,
+        }
+    }
+
+    /// The move stretched to `duration_s`.
+    pub fn lasting(duration_s: f64) -> Self {
+        Self {
+            duration_s: Some(duration_s),
+            ..Self::optimal()
+        }
+    }
+
+    /// From a command's values: duration (0 for time-optimal) and speed scale (0 for 1).
+    pub fn from_wire(duration_s: f64, speed_scale: f64) -> Self {
+        Self {
+            duration_s: (duration_s != 0.0).then_some(duration_s),
+            speed_scale: if speed_scale == 0.0 { 1.0 } else { speed_scale },
+        }
+    }
+}
+
+impl From<f64> for Pace {
+    fn from(duration_s: f64) -> Self {
+        Self::lasting(duration_s)
+    }
+}
+
+/// What the daemon's own motion is doing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum MotionKind {
+    /// A move to a target at rest: `MoveDone` at its end.
+    Move,
+    /// Coming to rest where the motion takes it (`hold` while moving).
+    Stop,
+}
 
 impl Supervisor {
-    /// Starts a quintic move from `from` (the state being commanded now, so the move is
-    /// bumpless) to rest at `target` over `duration_s`.
+    /// Starts the move from `from` (the state being commanded now, so the move is bumpless)
+    /// to rest at `target`; returns its duration, s.
     pub fn move_joint(
         &mut self,
         now_ns: u64,
         from: &Setpoint,
         target: &Joints,
-        duration_s: f64,
-    ) -> Result<(), Refusal> {
-        let seg = self.plan(now_ns, from, target, duration_s)?;
-        self.start(now_ns, seg, target);
-        Ok(())
+        pace: impl Into<Pace>,
+    ) -> Result<f64, Refusal> {
+        self.plan(now_ns, from, target, pace.into())?;
+        Ok(self.start(now_ns, target))
     }
 
     /// As `move_joint` to the IK solution of `target_in`, refused unless the target and the
@@ -30,8 +86,8 @@ impl Supervisor {
         now_ns: u64,
         from: &Setpoint,
         target_in: &Cartesian,
-        duration_s: f64,
-    ) -> Result<(), Refusal> {
+        pace: impl Into<Pace>,
+    ) -> Result<f64, Refusal> {
         self.refuse_if_latched()?;
         if !target_in.iter().all(|v| v.is_finite()) {
             return Err(Refusal::TargetNotFinite);
@@ -43,28 +99,33 @@ impl Supervisor {
         if !self.limits.within_safe_volume(target_in) {
             return Err(Refusal::TargetOutsideSafeVolume);
         }
-        let seg = self.plan(now_ns, from, &q, duration_s)?;
+        self.plan(now_ns, from, &q, pace.into())?;
         // The safe-volume rule on the tip's path: the move may start outside (the arm
         // hanging at rest does) and enter.
-        let t0 = now_ns as f64 * 1e-9;
+        let (t0, t1) = (self.scratch.t0(), self.scratch.t1());
         let tips = (0..=SAFE_VOLUME_SAMPLES).map(|k| {
-            let t = t0 + duration_s * k as f64 / SAFE_VOLUME_SAMPLES as f64;
-            self.kinematics.fk(&seg.eval(t).q)
+            let t = t0 + (t1 - t0) * k as f64 / SAFE_VOLUME_SAMPLES as f64;
+            self.kinematics.fk(&self.scratch.eval(t).q)
         });
         if self.limits.first_exit_from_safe_volume(tips).is_some() {
             return Err(Refusal::PathLeavesSafeVolume);
         }
-        self.start(now_ns, seg, &q);
-        Ok(())
+        Ok(self.start(now_ns, &q))
     }
 
+    /// The duration of the time-optimal move of the last move refused as shorter than it, s.
+    pub fn optimum_s(&self) -> f64 {
+        self.optimum_s
+    }
+
+    /// Plans into `scratch`, leaving the motion under way untouched until it is accepted.
     fn plan(
-        &self,
+        &mut self,
         now_ns: u64,
         from: &Setpoint,
         target: &Joints,
-        duration_s: f64,
-    ) -> Result<Segment, Refusal> {
+        pace: Pace,
+    ) -> Result<(), Refusal> {
         self.refuse_if_latched()?;
         if !self.enabled() {
             return Err(Refusal::NotEnabled);
@@ -72,70 +133,113 @@ impl Supervisor {
         if !target.iter().all(|v| v.is_finite()) {
             return Err(Refusal::TargetNotFinite);
         }
-        if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= self.limits.max_move_s) {
+        let max = self.limits.max_move_s;
+        if pace
+            .duration_s
+            .is_some_and(|d| !(d.is_finite() && d > 0.0 && d <= max))
+        {
             return Err(Refusal::BadDuration);
+        }
+        let scale = pace.speed_scale;
+        if !(scale.is_finite() && scale > 0.0 && scale <= 1.0) {
+            return Err(Refusal::BadSpeedScale);
         }
         if !self.limits.within_joint_limits(target) {
             return Err(Refusal::TargetOutsideJointLimits);
         }
-        // A rest-to-rest quintic peaks at 1.875·Δq/T.
-        if (0..3)
-            .any(|i| 1.875 * (target[i] - from.q[i]).abs() / duration_s > self.limits.qd_max[i])
-        {
-            return Err(Refusal::TooFast);
+        let limits = self.limits.motion.scaled(scale);
+        let t0 = now_ns as f64 * 1e-9;
+        self.gen
+            .to_rest(
+                t0,
+                from,
+                target,
+                &limits,
+                pace.duration_s,
+                &mut self.scratch,
+            )
+            .map_err(|_| Refusal::CannotPlan)?;
+        let took = self.scratch.duration();
+        if let Some(d) = pace.duration_s {
+            // The generator stretches to at least `d`; longer means `d` is below the optimum.
+            if took > d * (1.0 + 1e-9) + 1e-9 {
+                self.optimum_s = took;
+                return Err(Refusal::ShorterThanOptimum);
+            }
         }
-        self.path_within_limits(from, target, duration_s)?;
-        Ok(Segment::to_rest(
-            now_ns as f64 * 1e-9,
-            from,
-            *target,
-            duration_s,
-        ))
-    }
-
-    /// A move that starts in motion (from a stream or another move) can overshoot its
-    /// target and run faster than the same move from rest. The quintic is the rest-to-rest move plus
-    /// h(t) with h(0) = 0, ḣ(0) = q̇, ḧ(0) = q̈ and h = ḣ = ḧ = 0 at the end. Bernstein control
-    /// points bound both: the path lies in the hull of q, q + c1, q + c2 and the target
-    /// (c1 = q̇·T/5, c2 = 2q̇·T/5 + q̈·T²/20), and ḣ in the hull of q̇, q̇ + q̈·T/4 and
-    /// −(2q̇ + q̈·T/4). From rest c1 = c2 = 0 and the checks above are already exact.
-    fn path_within_limits(&self, from: &Setpoint, target: &Joints, t: f64) -> Result<(), Refusal> {
+        if took > max {
+            return Err(Refusal::MoveTooLong);
+        }
+        // Started in motion toward a limit, the move may have to pass its target.
+        let range = self.scratch.position_range();
         let l = &self.limits;
-        for i in 0..3 {
-            let (q, qd, qdd) = (from.q[i], from.qd[i], from.qdd[i]);
-            if qd == 0.0 && qdd == 0.0 {
-                continue;
-            }
-            let (c1, c2) = (qd * t / 5.0, 2.0 * qd * t / 5.0 + qdd * t * t / 20.0);
-            let hull = [q, q + c1, q + c2, target[i]];
-            if hull.iter().any(|&p| !(p >= l.q_min[i] && p <= l.q_max[i])) {
-                return Err(Refusal::WouldOvershoot);
-            }
-            let extra = [qd, qd + qdd * t / 4.0, 2.0 * qd + qdd * t / 4.0];
-            let peak =
-                1.875 * (target[i] - q).abs() / t + extra.iter().fold(0.0, |m, v| v.abs().max(m));
-            if peak.is_nan() || peak > l.qd_max[i] {
-                return Err(Refusal::WouldOverspeed);
-            }
+        if (0..3).any(|i| range[i].0 < l.q_min[i] || range[i].1 > l.q_max[i]) {
+            return Err(Refusal::WouldOvershoot);
         }
         Ok(())
     }
 
-    fn start(&mut self, now_ns: u64, seg: Segment, target: &Joints) {
-        self.motion = Some(seg);
+    /// Makes the planned move the motion under way; returns its duration, s.
+    fn start(&mut self, now_ns: u64, target: &Joints) -> f64 {
+        std::mem::swap(&mut self.motion, &mut self.scratch);
+        self.motion_kind = Some(MotionKind::Move);
         self.hold = *target;
         self.set_mode(now_ns, Mode::Moving);
+        self.motion.duration()
     }
 
-    /// The move's setpoint now; at its end, the arm holds the target.
+    /// `hold` while the commanded state moves: a jerk-limited stop from `from`, then Hold
+    /// where it ends. False when the generator cannot plan it (the caller holds at once).
+    pub(super) fn stop_motion(&mut self, now_ns: u64, from: &Setpoint) -> bool {
+        if from.qd.amax() <= REST_QD && from.qdd.amax() <= REST_QDD {
+            return false;
+        }
+        if !self.plan_stop(now_ns, from) {
+            return false;
+        }
+        std::mem::swap(&mut self.motion, &mut self.scratch);
+        self.motion_kind = Some(MotionKind::Stop);
+        self.hold = self.motion.eval(self.motion.t1()).q;
+        self.set_mode(now_ns, Mode::Moving);
+        true
+    }
+
+    /// The jerk-limited stop from `from` into `scratch`: along the motion, at the motion
+    /// limits; one that would cross a soft limit ends on it instead (the generator's
+    /// fastest way to rest there).
+    pub(super) fn plan_stop(&mut self, now_ns: u64, from: &Setpoint) -> bool {
+        let t0 = now_ns as f64 * 1e-9;
+        let l = self.limits.motion;
+        if self
+            .gen
+            .to_velocity(t0, from, &Joints::zeros(), &l, &mut self.scratch)
+            .is_err()
+        {
+            return false;
+        }
+        let range = self.scratch.position_range();
+        let (lo, hi) = (self.limits.q_min, self.limits.q_max);
+        if (0..3).all(|i| range[i].0 >= lo[i] && range[i].1 <= hi[i]) {
+            return true;
+        }
+        let end = self.scratch.eval(self.scratch.t1()).q;
+        let target = Joints::from_fn(|i, _| end[i].clamp(lo[i], hi[i]));
+        self.gen
+            .to_rest(t0, from, &target, &l, None, &mut self.scratch)
+            .is_ok()
+    }
+
+    /// The motion's setpoint now; at its end, the arm holds where it ends.
     pub(super) fn motion_setpoint(&mut self, now_ns: u64) -> Setpoint {
         let t = now_ns as f64 * 1e-9;
-        match self.motion {
-            Some(seg) if t < seg.t1() => seg.eval(t),
-            _ => {
-                self.motion = None;
-                self.events
-                    .push(now_ns, EventKind::MoveDone, Mode::Hold, self.faults, 0);
+        match self.motion_kind {
+            Some(_) if t < self.motion.t1() => self.motion.eval(t),
+            kind => {
+                if kind == Some(MotionKind::Move) {
+                    self.events
+                        .push(now_ns, EventKind::MoveDone, Mode::Hold, self.faults, 0);
+                }
+                self.motion_kind = None;
                 self.set_mode(now_ns, Mode::Hold);
                 Setpoint::rest(self.hold)
             }
@@ -176,7 +280,6 @@ mod tests {
     use super::*;
     use crate::model::Kinematics;
     use crate::supervisor::Limits;
-    use crate::traj::{Order, Waypoint};
     use armd_config::Config;
     use armd_ipc_types::ReplyStatus;
 
@@ -189,42 +292,38 @@ mod tests {
 
     /// Found with the fuzz invariant "the reference never leaves the soft limits"
     /// (core/fuzz): a second move, requested while the first still runs fast toward
-    /// joint 1's limit (3 rad), was planned from that speed and overshot to 3.002 rad.
+    /// joint 1's limit (3 rad), would have to pass the limit to come back to its target.
     #[test]
     fn a_move_started_in_motion_is_refused_when_it_would_overshoot_the_limits() {
         let q0 = Joints::new(0.0, 3.0, 1.5);
         let target = Joints::new(2.99, 3.0, 1.5);
         let mut s = enabled_at(q0);
-        s.move_joint(0, &Setpoint::rest(q0), &target, 0.6).unwrap();
-        let t_ns = 420_000_000;
+        s.move_joint(0, &Setpoint::rest(q0), &target, Pace::optimal())
+            .unwrap();
+        let t1 = s.motion.t1();
+        // Half way, at full speed toward 3 rad. The first move itself stops in time; a
+        // second one at half the speed scale (a quarter of the acceleration) cannot.
+        let t_ns = (t1 * 0.5 * 1e9) as u64;
         let from = s.desired(t_ns).unwrap();
-        assert!(from.qd[0] > 2.0, "still moving fast: {from:?}");
-        // Independently: the quintic from this state reaches beyond the limit.
-        let t0 = t_ns as f64 * 1e-9;
-        let a = Waypoint {
-            t_s: t0,
-            state: from,
+        let slow = Pace {
+            speed_scale: 0.5,
+            ..Pace::optimal()
         };
-        let b = Waypoint {
-            t_s: t0 + 1.0,
-            state: Setpoint::rest(target),
-        };
-        let seg = Segment::new(Order::Quintic, &a, &b);
-        let peak = (0..=1000)
-            .map(|k| seg.eval(t0 + k as f64 * 1e-3).q[0])
-            .fold(f64::MIN, f64::max);
-        assert!(peak > 3.0, "peak {peak}");
-        let r = s.move_joint(t_ns, &from, &target, 1.0);
+        // Independently: v²/2a is the shortest stopping distance within acceleration a,
+        // whatever the jerk, and it ends past the limit.
+        let a = Limits::from_config(&Config::default()).motion.qdd[0] * 0.25;
+        let nearest_stop = from.q[0] + from.qd[0].powi(2) / (2.0 * a);
+        assert!(nearest_stop > 3.0 && from.qd[0] > 0.0, "{from:?}");
+        let r = s.move_joint(t_ns, &from, &target, slow);
         assert_eq!(r.unwrap_err().status(), ReplyStatus::OutsideLimits);
         // Refused, so the first move carries on.
         assert_eq!(s.mode(), Mode::Moving);
-        assert_eq!(s.desired(t_ns + 1_000_000).unwrap().q[0], {
-            let mut again = enabled_at(q0);
-            again
-                .move_joint(0, &Setpoint::rest(q0), &target, 0.6)
-                .unwrap();
-            again.desired(t_ns + 1_000_000).unwrap().q[0]
-        });
+        let mut again = enabled_at(q0);
+        again
+            .move_joint(0, &Setpoint::rest(q0), &target, Pace::optimal())
+            .unwrap();
+        let later = t_ns + 1_000_000;
+        assert_eq!(s.desired(later), again.desired(later));
     }
 
     #[test]
@@ -239,5 +338,76 @@ mod tests {
         s.move_joint(0, &from, &(q0 + Joints::new(0.5, 0.0, 0.0)), 1.0)
             .unwrap();
         assert_eq!(s.mode(), Mode::Moving);
+    }
+
+    #[test]
+    fn a_duration_below_the_optimum_is_refused_naming_the_optimum() {
+        let q0 = Joints::new(0.0, 3.0, 1.5);
+        let target = q0 + Joints::new(2.0, -1.0, 0.5);
+        let mut s = enabled_at(q0);
+        let from = Setpoint::rest(q0);
+        let mut probe = enabled_at(q0);
+        let optimum = probe
+            .move_joint(0, &from, &target, Pace::optimal())
+            .unwrap();
+        let r = s.move_joint(0, &from, &target, optimum * 0.9);
+        assert_eq!(r, Err(Refusal::ShorterThanOptimum));
+        assert!((s.optimum_s() - optimum).abs() < 1e-9);
+        assert_eq!(s.mode(), Mode::Hold);
+        // At the optimum and longer it is accepted; a speed scale of s takes 1/s the time.
+        assert_eq!(
+            s.move_joint(0, &from, &target, optimum * 1.5),
+            Ok(optimum * 1.5)
+        );
+        let mut half = enabled_at(q0);
+        let pace = Pace {
+            speed_scale: 0.5,
+            ..Pace::optimal()
+        };
+        let took = half.move_joint(0, &from, &target, pace).unwrap();
+        assert!((took - 2.0 * optimum).abs() < 1e-9);
+        for bad in [0.0, -0.5, 1.5, f64::NAN] {
+            let pace = Pace {
+                speed_scale: bad,
+                ..Pace::optimal()
+            };
+            let r = enabled_at(q0).move_joint(0, &from, &target, pace);
+            assert_eq!(r, Err(Refusal::BadSpeedScale), "{bad}");
+        }
+    }
+
+    #[test]
+    fn hold_while_moving_stops_jerk_limited_then_holds_where_the_stop_ends() {
+        let q0 = Joints::new(0.0, 3.0, 1.5);
+        let mut s = enabled_at(q0);
+        let target = q0 + Joints::new(2.0, -1.0, 0.5);
+        s.move_joint(0, &Setpoint::rest(q0), &target, Pace::optimal())
+            .unwrap();
+        let t_ns = (s.motion.t1() * 0.5 * 1e9) as u64;
+        let from = s.desired(t_ns).unwrap();
+        s.hold(t_ns, &from).unwrap();
+        assert_eq!(s.mode(), Mode::Moving, "stopping");
+        let l = s.limits().motion;
+        let (mut prev, mut ms) = (from, 1);
+        while s.mode() == Mode::Moving {
+            let d = s.desired(t_ns + ms * 1_000_000).unwrap();
+            for i in 0..3 {
+                let jerk = (d.qdd[i] - prev.qdd[i]) / 1e-3;
+                assert!(jerk.abs() <= l.qddd[i] * 1.001, "joint {i} jerk {jerk}");
+                assert!(d.qdd[i].abs() <= l.qdd[i] * 1.001);
+                // Along the motion: no joint reverses.
+                assert!(d.qd[i] * from.qd[i] >= -1e-12, "joint {i} reversed");
+            }
+            prev = d;
+            ms += 1;
+            assert!(ms < 5000, "never stopped");
+        }
+        assert_eq!(s.mode(), Mode::Hold);
+        let held = s.desired(t_ns + (ms + 1) * 1_000_000).unwrap();
+        assert_eq!(held, Setpoint::rest(prev.q));
+        assert!(
+            (held.q - target).amax() > 0.01,
+            "stopped short of the target"
+        );
     }
 }

@@ -59,11 +59,13 @@ refusals! {
     Unreachable => Unreachable, "target is out of the arm's reach";
     TargetOutsideSafeVolume => OutsideLimits, "target is outside the Cartesian safe volume";
     PathLeavesSafeVolume => OutsideLimits, "the move's path leaves the Cartesian safe volume";
-    BadDuration => BadValue, "duration must be > 0 s and at most daemon.max_move_s";
+    BadDuration => BadValue, "duration must be > 0 s and at most daemon.max_move_s (0 or none: time-optimal)";
+    BadSpeedScale => BadValue, "speed scale must be in (0, 1]";
+    ShorterThanOptimum => OutsideLimits, "duration shorter than the time-optimal move within the motion limits";
+    MoveTooLong => BadValue, "at this speed scale the move takes longer than daemon.max_move_s";
+    CannotPlan => BadValue, "the trajectory generator found no motion from this state";
     TargetOutsideJointLimits => OutsideLimits, "target is outside the soft joint limits";
-    TooFast => OutsideLimits, "too fast for the joint speed limits: give a longer duration";
     WouldOvershoot => OutsideLimits, "started in motion, the move would overshoot the soft joint limits";
-    WouldOverspeed => OutsideLimits, "started in motion, the move would exceed the joint speed limits";
     StepNeedsHold => WrongMode, "a step needs the daemon in hold";
     BadJoint => BadValue, "joint must be 1, 2 or 3";
     StepNotFinite => BadValue, "step size is not finite";

@@ -63,7 +63,7 @@ impl Supervisor {
 
     fn validate_setpoint(&self, sp: &SetpointIn) -> Result<(), SetpointRejection> {
         // A buffered trajectory (or its stop) is not interrupted by a servo stream.
-        let buffered = self.buffer.active() || self.stopping.is_some();
+        let buffered = self.buffer.active() || self.stopping;
         if !matches!(self.mode, Mode::Hold | Mode::Tracking) || buffered {
             return Err(SetpointRejection::WrongMode);
         }

@@ -316,11 +316,14 @@ fn a_latched_e_stop_refuses_everything_that_would_change_the_arm() {
     s.estop(10);
     let from = Setpoint::rest(pose());
     let latched = Err(Refusal::Latched);
-    assert_eq!(s.hold(11, &pose()), latched);
+    assert_eq!(s.hold(11, &from), latched);
     assert_eq!(s.step(2.0, 0.1), latched);
-    assert_eq!(s.move_joint(11, &from, &pose(), 2.0), latched);
+    assert_eq!(s.move_joint(11, &from, &pose(), 2.0), Err(Refusal::Latched));
     let target = Cartesian::new(13.5, 0.0, 8.0);
-    assert_eq!(s.move_cartesian(11, &from, &target, 2.0), latched);
+    assert_eq!(
+        s.move_cartesian(11, &from, &target, 2.0),
+        Err(Refusal::Latched)
+    );
     assert_eq!(s.refuse_if_latched(), latched);
     assert_eq!(s.mode(), Mode::EStopped);
     s.reset(12).unwrap();
@@ -412,6 +415,6 @@ fn a_cartesian_move_whose_path_leaves_the_safe_volume_is_refused() {
     assert_eq!(r, Err(Refusal::PathLeavesSafeVolume));
     assert_eq!(
         s.move_cartesian(0, &Setpoint::rest(from), &at(-0.46), 3.0),
-        Ok(())
+        Ok(3.0)
     );
 }

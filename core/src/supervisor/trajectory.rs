@@ -5,7 +5,8 @@
 
 use super::buffer::{Point, Sample, CAPACITY};
 use super::{Limits, Supervisor, Violation};
-use crate::traj::{Segment, Setpoint};
+use crate::traj::Setpoint;
+use crate::Joints;
 use armd_ipc_types::{point_flag, EventKind, Mode, PointRejection, TrajectoryPoint};
 
 /// Shortest interval between two `PointRejected` events of the same reason.
@@ -70,12 +71,14 @@ impl Supervisor {
             last: p.flags & point_flag::LAST != 0,
         };
         let replace = p.flags & point_flag::REPLACE != 0;
-        let r = self.validate_point(now_ns, p.token, &point, replace);
+        let r = self
+            .validate_point(now_ns, p.token, &point, replace)
+            .and_then(|anchor| self.check_stop_from(&point).map(|_| anchor));
         match r {
             Ok(anchor) => {
                 if let Some(a) = anchor {
                     self.buffer.start(a);
-                    self.stopping = None;
+                    self.stopping = false;
                 }
                 self.buffer.push(point);
                 self.point_seq_accepted = point.seq;
@@ -106,7 +109,7 @@ impl Supervisor {
             state,
             last: false,
         };
-        let tracking = self.buffer.active() && self.stopping.is_none();
+        let tracking = self.buffer.active() && !self.stopping;
         let anchor = match self.mode {
             Mode::Hold => Some(at_now(Setpoint::rest(self.hold))),
             // A replacement starts where the trajectory stands now: its points not yet
@@ -116,9 +119,9 @@ impl Supervisor {
             // A stop under way (an underrun, a holder that let go) is a trajectory too: a
             // replacement takes over from where the stop stands, as a new goal takes over
             // a decelerating one in joint_trajectory_controller.
-            Mode::Tracking if replace => self
-                .stopping
-                .map(|stop| at_now(stop.eval(now_ns as f64 * 1e-9))),
+            Mode::Tracking if replace && self.stopping => {
+                Some(at_now(self.stop.eval(now_ns as f64 * 1e-9)))
+            }
             _ => return Err(PointRejection::WrongMode),
         };
         if self.holder.map(|h| h.token) != Some(token) {
@@ -186,7 +189,8 @@ impl Supervisor {
     /// Real-time: the buffered trajectory's setpoint at `now_ns`, or `None` when none is
     /// under way (the servo stream is followed then).
     pub(super) fn buffered_setpoint(&mut self, now_ns: u64) -> Option<Setpoint> {
-        if let Some(stop) = self.stopping {
+        if self.stopping {
+            let stop = &self.stop;
             if now_ns as f64 * 1e-9 < stop.t1() {
                 return Some(stop.eval(now_ns as f64 * 1e-9));
             }
@@ -226,10 +230,37 @@ impl Supervisor {
     }
 
     /// Drops the points ahead and brings the arm to rest from `from` (the state commanded
-    /// at `t_ns`), along its direction of motion; `Hold` follows at rest.
+    /// at `t_ns`), along its direction of motion, jerk-limited at the motion limits
+    /// (`plan_stop`); `Hold` follows at rest. Should the generator find no stop (it is
+    /// given only finite states within the limits), the arm holds `from`'s pose at once.
     pub(super) fn begin_stop(&mut self, t_ns: u64, from: &Setpoint) {
         self.buffer.clear();
-        self.stopping = Some(stop_segment(&self.limits, t_ns, from));
+        if self.plan_stop(t_ns, from) {
+            std::mem::swap(&mut self.stop, &mut self.scratch);
+            self.stopping = true;
+        } else {
+            self.hold = from.q;
+            self.set_mode(t_ns, Mode::Hold);
+        }
+    }
+
+    /// The look-ahead check: should the buffer run dry at `p`, the stop from its state must
+    /// stay within the soft joint limits.
+    fn check_stop_from(&mut self, p: &Point) -> Result<(), PointRejection> {
+        let (lo, hi) = (self.limits.q_min, self.limits.q_max);
+        let l = self.limits.motion;
+        let ok = self
+            .gen
+            .to_velocity(0.0, &p.state, &Joints::zeros(), &l, &mut self.scratch)
+            .is_ok_and(|_| {
+                let r = self.scratch.position_range();
+                (0..3).all(|i| r[i].0 >= lo[i] && r[i].1 <= hi[i])
+            });
+        if ok {
+            Ok(())
+        } else {
+            Err(PointRejection::OutsideJointLimits)
+        }
     }
 
     /// Counters of the trajectory buffer since start.
@@ -271,26 +302,6 @@ pub fn path_within_limits(l: &Limits, a: &Point, b: &Point) -> bool {
             .all(|w| (5.0 * (w[1] - w[0]) / t).abs() <= l.qd_max[i]);
         inside && slow
     })
-}
-
-/// The stop from `from` at `t_ns`: a quintic to rest over T, displaced by q̇·T/2 + q̈·T²/12
-/// along the motion. It is linear in (q̇, q̈): the q̇ part's speed falls monotonically to 0
-/// with its deceleration peaking at 1.5·|q̇|/T, so T = 1.5·|q̇|/`qdd_stop` keeps within the
-/// configured deceleration; the q̈ part's acceleration is q̈·(1 − s)(1 − 3s) (s = τ/T), the
-/// path's own at the start and never more, its speed q̈·T·s(1 − s)² never reverses, and
-/// T ≥ |q̈|/`qdd_stop` bounds its jerk. A stop that would cross a soft limit ends on it.
-pub(super) fn stop_segment(l: &Limits, t_ns: u64, from: &Setpoint) -> Segment {
-    let mut t = l.period_s;
-    for i in 0..3 {
-        let (v, a, d) = (from.qd[i].abs(), from.qdd[i].abs(), l.qdd_stop[i]);
-        t = t.max(1.5 * v / d).max(a / d);
-    }
-    let mut target = from.q;
-    for i in 0..3 {
-        let h = from.qd[i] * t / 2.0 + from.qdd[i] * t * t / 12.0;
-        target[i] = (from.q[i] + h).clamp(l.q_min[i], l.q_max[i]);
-    }
-    Segment::to_rest(t_ns as f64 * 1e-9, from, target, t)
 }
 
 #[cfg(test)]

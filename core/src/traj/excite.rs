@@ -29,7 +29,7 @@
 //! anything moves, a refusal naming the first violated limit, joint and time:
 //! - the soft joint limits less [`JOINT_MARGIN_RAD`];
 //! - [`SPEED_FRACTION`] of `limits.qd_max_rad_s`;
-//! - [`ACCEL_FRACTION`] of `limits.qdd_stop_rad_s2` (the deceleration of the daemon's stop);
+//! - [`ACCEL_FRACTION`] of `limits.qdd_max_rad_s2` (the acceleration limit of the daemon's own motion and its stops);
 //! - [`TORQUE_FRACTION`] of `controller.tau_max_nm`, the torque from the model's inverse
 //!   dynamics (friction included), leaving the rest for the feedback;
 //! - the Cartesian safe volume, with the daemon's rule for buffered points (once the tip is
@@ -57,7 +57,7 @@ pub const JOINT_MARGIN_RAD: f64 = 0.1;
 /// The speed bound, a fraction of `limits.qd_max_rad_s` (the daemon faults on the measured
 /// speed, which carries the tracking error and the velocity filter's lag).
 pub const SPEED_FRACTION: f64 = 0.5;
-/// The acceleration bound, a fraction of `limits.qdd_stop_rad_s2`.
+/// The acceleration bound, a fraction of `limits.qdd_max_rad_s2`.
 pub const ACCEL_FRACTION: f64 = 1.0;
 /// The torque bound, a fraction of `controller.tau_max_nm`.
 pub const TORQUE_FRACTION: f64 = 0.8;
@@ -161,7 +161,7 @@ pub struct Envelope {
     /// Speed limits (the bound is [`SPEED_FRACTION`] of them), rad/s.
     pub qd_max: Joints,
     /// The stop deceleration (the bound is [`ACCEL_FRACTION`] of it), rad/s².
-    pub qdd_stop: Joints,
+    pub qdd_max: Joints,
     /// Torque saturation (the bound is [`TORQUE_FRACTION`] of it), N·m.
     pub tau_max: Joints,
     /// Lower corner (x, y, z) of the Cartesian safe volume, inches.
@@ -197,7 +197,7 @@ impl Limit {
         match self {
             Limit::Joint => "limits.q_min_rad, q_max_rad",
             Limit::Speed => "limits.qd_max_rad_s",
-            Limit::Acceleration => "limits.qdd_stop_rad_s2",
+            Limit::Acceleration => "limits.qdd_max_rad_s2",
             Limit::Torque => "controller.tau_max_nm",
             Limit::SafeVolume => "limits.safe_min_in, safe_max_in",
         }
@@ -244,7 +244,7 @@ impl Envelope {
             q_min: l.q_min,
             q_max: l.q_max,
             qd_max: l.qd_max,
-            qdd_stop: l.qdd_stop,
+            qdd_max: l.motion.qdd,
             tau_max: cfg.controller.tau_max_nm.into(),
             safe_min_in: l.safe_min_in,
             safe_max_in: l.safe_max_in,
@@ -267,7 +267,7 @@ impl Envelope {
     }
     /// The acceleration bound of joint `j` (0-based), rad/s².
     pub fn qdd_bound(&self, j: usize) -> f64 {
-        ACCEL_FRACTION * self.qdd_stop[j]
+        ACCEL_FRACTION * self.qdd_max[j]
     }
     /// The torque bound of joint `j` (0-based), N·m.
     pub fn tau_bound(&self, j: usize) -> f64 {
@@ -1079,7 +1079,7 @@ mod tests {
             for j in 0..3 {
                 assert!(s.q[j] >= l.q_min_rad[j] + 0.1 && s.q[j] <= l.q_max_rad[j] - 0.1);
                 assert!(s.qd[j].abs() <= 0.5 * l.qd_max_rad_s[j]);
-                assert!(s.qdd[j].abs() <= l.qdd_stop_rad_s2[j]);
+                assert!(s.qdd[j].abs() <= l.qdd_max_rad_s2[j]);
                 assert!(tau[j].abs() <= 0.8 * cfg.controller.tau_max_nm[j]);
                 peak_qd[j] = peak_qd[j].max(s.qd[j].abs());
             }
@@ -1179,7 +1179,7 @@ mod tests {
             "{msg}"
         );
         assert!(
-            msg.contains("limits.qdd_stop_rad_s2") && msg.contains("period is too short"),
+            msg.contains("limits.qdd_max_rad_s2") && msg.contains("period is too short"),
             "{msg}"
         );
     }

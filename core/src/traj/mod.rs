@@ -6,6 +6,7 @@ mod cartesian;
 pub mod excite;
 mod jet;
 mod lead_in;
+pub mod otg;
 mod poly;
 mod three_point;
 
@@ -13,6 +14,7 @@ pub use cartesian::{CartesianPath, Shape};
 pub use excite::{Excitation, ExciteParams};
 pub use jet::Jet;
 pub use lead_in::LeadIn;
+pub use otg::{Generator, Motion, MotionLimits};
 pub use poly::{Order, PolySegments, Segment, Waypoint};
 pub use three_point::ThreePoint;
 

@@ -1,5 +1,5 @@
 use super::super::*;
-use crate::traj::Waypoint;
+use crate::traj::{Segment, Waypoint};
 use armd_ipc_types::{point_flag, PointRejection as Why, TrajectoryPoint};
 use std::f64::consts::{FRAC_PI_2, PI};
 
@@ -110,7 +110,7 @@ fn before_its_first_point_the_trajectory_joins_the_held_pose_smoothly() {
 }
 
 #[test]
-fn a_dry_buffer_stops_the_arm_smoothly_along_its_path_within_the_deceleration_limit() {
+fn a_dry_buffer_stops_the_arm_smoothly_along_its_path_within_the_motion_limits() {
     let (mut s, token) = enabled_with_control();
     // Half a period of the wave: it runs dry at full speed (2 rad/s).
     for p in &wave_points(token, 10, 51) {
@@ -135,22 +135,46 @@ fn a_dry_buffer_stops_the_arm_smoothly_along_its_path_within_the_deceleration_li
     // Speed: continuous where the buffer ran dry, then falls to zero monotonically.
     for w in q[dry_at..].windows(2) {
         assert!(w[1].qd[0] <= w[0].qd[0] + 1e-9 && w[1].qd[0] >= -1e-9);
-        assert!((w[1].qd[0] - w[0].qd[0]).abs() < 0.03, "speed jump {w:?}");
+        let a = Config::default().limits.qdd_max_rad_s2[0];
+        assert!(
+            (w[1].qd[0] - w[0].qd[0]).abs() <= a * 1e-3 * 1.01,
+            "speed jump {w:?}"
+        );
     }
-    // Deceleration measured by differencing the positions, independently of the segment.
-    let limit = Config::default().limits.qdd_stop_rad_s2[0];
-    let peak = q[dry_at..]
-        .windows(3)
-        .map(|w| ((w[2].q[0] - 2.0 * w[1].q[0] + w[0].q[0]) / (dt * dt)).abs())
-        .fold(0.0, f64::max);
-    assert!(peak <= limit * 1.02, "peak deceleration {peak} > {limit}");
-    // It went on in the direction of motion: by v0²/(2·a) at a constant deceleration a,
-    // and the quintic's stop (v0·T/2 with T = 1.5·v0/a) is 1.5 times that.
+    let dt: f64 = dt;
+    // Deceleration and jerk by differencing the positions, independently of the generator.
+    let l = Config::default().limits;
+    let (a, j) = (l.qdd_max_rad_s2[0], l.qddd_max_rad_s3[0]);
+    let peak = |order: usize| {
+        q[dry_at..]
+            .windows(order + 1)
+            .map(|w| match order {
+                2 => (w[2].q[0] - 2.0 * w[1].q[0] + w[0].q[0]) / dt.powi(2),
+                _ => (w[3].q[0] - 3.0 * w[2].q[0] + 3.0 * w[1].q[0] - w[0].q[0]) / dt.powi(3),
+            })
+            .fold(0.0, |m: f64, x| m.max(x.abs()))
+    };
+    assert!(peak(2) <= a * 1.02, "peak deceleration {} > {a}", peak(2));
+    assert!(peak(3) <= j * 1.02, "peak jerk {} > {j}", peak(3));
+    // It went on in the direction of motion. The time-optimal stop from v0 (at zero
+    // acceleration) ramps the deceleration up at the jerk limit, holds it at a, ramps it
+    // down: T = v0/a + a/j; below v0 = a²/j it never reaches a: T = 2·√(v0/j). Either way
+    // its speed is symmetric about T/2, so it travels v0·T/2.
+    let t = if v0 >= a * a / j {
+        v0 / a + a / j
+    } else {
+        2.0 * (v0 / j).sqrt()
+    };
     let travel = s.desired(ms * MS).unwrap().q[0] - q[dry_at].q[0];
-    let expected = 1.5 * v0 * v0 / (2.0 * limit);
+    let expected = v0 * t / 2.0;
     assert!(
         (travel - expected).abs() < 0.01 * expected,
         "{travel} vs {expected}"
+    );
+    let took = (q.len() - dry_at) as f64 * dt;
+    assert!(
+        (took - t).abs() <= 2.0 * dt,
+        "took {took} s, expected {t} s"
     );
     assert_eq!(s.desired((ms + 1) * MS).unwrap().qd, Joints::zeros());
 }

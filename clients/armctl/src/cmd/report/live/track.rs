@@ -101,7 +101,9 @@ fn on_daemon_limits(cfg: &mut Config, l: &Limits) {
     cfg.limits.q_min_rad = l.q_min_rad;
     cfg.limits.q_max_rad = l.q_max_rad;
     cfg.limits.qd_max_rad_s = l.qd_max_rad_s;
-    cfg.limits.qdd_stop_rad_s2 = l.qdd_stop_rad_s2;
+    cfg.limits.qdd_max_rad_s2 = l.qdd_max_rad_s2;
+    cfg.limits.qddd_max_rad_s3 = l.qddd_max_rad_s3;
+    cfg.limits.plan_speed_fraction = l.plan_speed_fraction;
     cfg.limits.safe_min_in = l.safe_min_in;
     cfg.limits.safe_max_in = l.safe_max_in;
     cfg.daemon.joint_limit_margin_rad = l.joint_limit_margin_rad;

@@ -10,6 +10,14 @@ use armd_core::Joints;
 
 use armd_alloc_count::counted;
 
+/// The lead-in's limits as armd-plan gives them: the shipped motion limits, capped at the
+/// lead-in's speed.
+fn lead_limits() -> armd_core::traj::MotionLimits {
+    armd_core::supervisor::Limits::from_config(&Config::default())
+        .motion
+        .capped(1.0)
+}
+
 fn trajectories() -> Vec<(&'static str, Box<dyn Trajectory>)> {
     let k = Kinematics::default();
     let hang = Joints::new(0.0, std::f64::consts::PI, std::f64::consts::FRAC_PI_2);
@@ -18,7 +26,9 @@ fn trajectories() -> Vec<(&'static str, Box<dyn Trajectory>)> {
         ("cubic", Box::new(PolySegments::report_cubic(hang, 0.5))),
         (
             "circle",
-            Box::new(LeadIn::new(hang, CartesianPath::report_circle(k), 1.0, 1.0).unwrap()),
+            Box::new(
+                LeadIn::new(hang, CartesianPath::report_circle(k), 1.0, &lead_limits()).unwrap(),
+            ),
         ),
         (
             "infinity-3pt",

@@ -88,9 +88,11 @@ code_enum! {
         Reset = 4 => "reset",
         /// Hold the current desired pose.
         Hold = 5 => "hold",
-        /// values[0..3] = target q (rad), values[3] = duration (s).
+        /// values[0..3] = target q (rad), values[3] = duration (s, 0: time-optimal),
+        /// values[4] = speed scale (0: 1).
         MoveJoint = 6 => "move-joint",
-        /// values[0..3] = target x, y, z (in), values[3] = duration (s).
+        /// values[0..3] = target x, y, z (in), values[3] = duration (s, 0: time-optimal),
+        /// values[4] = speed scale (0: 1).
         MoveCartesian = 7 => "move-cartesian",
         /// arg = ControllerCode.
         SelectController = 8 => "select-controller",

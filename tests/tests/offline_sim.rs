@@ -428,7 +428,7 @@ fn an_excitation_beyond_the_limits_is_refused_naming_the_limit() {
     );
     let msg = refused("--period-s", "0.3");
     assert!(
-        msg.contains("limits.qdd_stop_rad_s2") && msg.contains("period is too short"),
+        msg.contains("limits.qdd_max_rad_s2") && msg.contains("period is too short"),
         "{msg}"
     );
 }

@@ -107,7 +107,7 @@ pub enum Kind {
     /// rest there, its coefficients searched (deterministically for --seed) for the lowest
     /// condition number of the dynamics regressor (columns scaled to unit norm), each
     /// joint's motion as large as the limits allow (soft joint limits less 0.1 rad, half the
-    /// speed limits, limits.qdd_stop_rad_s2, 80 % of controller.tau_max_nm by the model's
+    /// speed limits, limits.qdd_max_rad_s2, 80 % of controller.tau_max_nm by the model's
     /// inverse dynamics, the safe volume), times --amplitude. Everything is checked before
     /// control is taken; the condition number is printed on stderr (and in --json). See
     /// docs/identification.md.

@@ -47,7 +47,8 @@ pub const EXAMPLES: &[(&str, &str, &str)] = &[
     ("hold", "armctl hold", "hold the current desired pose"),
     (
         "move",
-        "armctl move --xyz 13.5,0,8 --duration 2 --wait",
+        "armctl move --xyz 13.5,0,8 --wait",
+        "armctl move --joint 0,1.2,-0.4 --speed-scale 0.5",
         "move the tip, wait for the end",
     ),
     (
@@ -504,11 +505,16 @@ pub struct MoveArgs {
     /// Target tip position, inches.
     #[arg(long, value_name = "X,Y,Z", value_parser = args::triple, allow_hyphen_values = true)]
     pub xyz: Option<[f64; 3]>,
-    /// Duration of the move, s.
+    /// Duration of the move, s: the time-optimal move stretched to it (refused, naming the
+    /// optimum, when shorter). Default: the time-optimal move within the motion limits.
     #[arg(long, value_name = "S", value_parser = args::positive)]
-    pub duration: f64,
-    /// Return only when the move has finished (or failed); times out after the duration
-    /// plus 2 s.
+    pub duration: Option<f64>,
+    /// Scale of the motion limits, (0, 1]: speed × S, acceleration × S², jerk × S³ (the
+    /// same path in 1/S the time).
+    #[arg(long, value_name = "S", value_parser = args::speed_scale, default_value_t = 1.0)]
+    pub speed_scale: f64,
+    /// Return only when the move has finished (or failed); times out after the move's
+    /// duration plus 2 s.
     #[arg(long)]
     pub wait: bool,
 }

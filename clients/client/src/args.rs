@@ -24,6 +24,16 @@ pub fn positive(s: &str) -> Result<f64, String> {
     }
 }
 
+/// A speed scale: a number in (0, 1].
+pub fn speed_scale(s: &str) -> Result<f64, String> {
+    let v = finite(s)?;
+    if v > 0.0 && v <= 1.0 {
+        Ok(v)
+    } else {
+        Err(format!("`{s}` must be in (0, 1]"))
+    }
+}
+
 /// A finite number ≥ 0.
 pub fn non_negative(s: &str) -> Result<f64, String> {
     let v = finite(s)?;

@@ -22,7 +22,8 @@ pub fn with_values(mut cmd: Command, values: &[f64]) -> Command {
     cmd
 }
 
-/// Move the joints to `q` (rad) in `duration_s`.
+/// Move the joints to `q` (rad) in `duration_s` (0: the time-optimal move within the
+/// daemon's motion limits). The reply's `token` is the move's duration, ns.
 pub fn move_joint(q: [f64; 3], duration_s: f64) -> Command {
     with_values(
         command(CommandCode::MoveJoint),
@@ -30,12 +31,24 @@ pub fn move_joint(q: [f64; 3], duration_s: f64) -> Command {
     )
 }
 
-/// Move the tip to `p` (inches) in `duration_s`.
+/// Move the tip to `p` (inches) in `duration_s` (0: time-optimal), joint-interpolated.
 pub fn move_cartesian(p: [f64; 3], duration_s: f64) -> Command {
     with_values(
         command(CommandCode::MoveCartesian),
         &[p[0], p[1], p[2], duration_s],
     )
+}
+
+/// A move command at `speed_scale` (0, 1] of the motion limits: speed × s, acceleration ×
+/// s², jerk × s³, the same path in 1/s the time.
+pub fn at_speed_scale(mut move_cmd: Command, speed_scale: f64) -> Command {
+    move_cmd.values[4] = speed_scale;
+    move_cmd
+}
+
+/// The duration of a move the daemon accepted, s (its reply's `token`).
+pub fn move_duration_s(reply: &Reply) -> f64 {
+    reply.token as f64 * 1e-9
 }
 
 /// `select-controller`: the control law the daemon runs from the next cycle.
@@ -102,6 +115,11 @@ pub fn check(reply: &Reply) -> Result<&Reply, Refused> {
             text_str(&reply.holder_name),
             reply.holder_pid
         );
+    }
+    if reply.token != 0 {
+        // Only a move refused as shorter than the optimum carries a value: the optimum, ns.
+        let optimum = reply.token as f64 * 1e-9;
+        message = format!("{message}: the time-optimal move takes {optimum:.3} s");
     }
     Err(Refused {
         status: status_text(reply.status),

@@ -5,6 +5,7 @@ use crate::file::{self, Columns, ParseError};
 use crate::refusal::{refusal_at, PlanError};
 use armd_config::{Config, DerivativeKind};
 use armd_core::model::Kinematics;
+use armd_core::supervisor::Limits;
 use armd_core::traj::excite::{Design, Envelope, ExciteError};
 use armd_core::traj::{
     CartesianPath, Excitation, ExciteParams, LeadIn, PolySegments, Setpoint, ThreePoint, TrajError,
@@ -188,8 +189,10 @@ pub fn plan(source: &Source, cfg: &Config, from: Joints) -> Result<Plan, PlanErr
     let lead = |inner: Box<dyn Trajectory>| -> Result<(Box<dyn Trajectory>, f64), PlanError> {
         // The start must be reachable before a lead-in can aim at it.
         inner.sample(0.0).map_err(|e| refusal_at(0.0, 0.0, &e))?;
-        let led = LeadIn::new(from, inner, t.lead_in_min_s, t.lead_in_max_speed_rad_s)
-            .map_err(PlanError::LeadIn)?;
+        let motion = Limits::from_config(cfg)
+            .motion
+            .capped(t.lead_in_max_speed_rad_s);
+        let led = LeadIn::new(from, inner, t.lead_in_min_s, &motion).map_err(PlanError::LeadIn)?;
         let lead_s = led.lead_s();
         Ok((Box::new(led), lead_s))
     };

@@ -99,6 +99,7 @@ fn sample_text(t: f64, lead_s: f64, e: &TrajError) -> String {
             )
         }
         TrajError::Invalid(why) => format!("{}: {why}", when(t, lead_s)),
+        TrajError::LeadIn(why) => format!("{}: {e}: {why}", when(t, lead_s)),
     }
 }
 

@@ -1,27 +1,31 @@
 //! A smooth lead-in from rest, so that a trajectory that starts away from the arm never
 //! asks for a jump.
 
-use super::{Order, PolySegments, Setpoint, TrajError, Trajectory, Waypoint};
+use super::otg::{Generator, Motion, MotionLimits};
+use super::{Setpoint, TrajError, Trajectory};
 use crate::Joints;
 
-/// A quintic from rest at the arm's pose to the inner trajectory's initial state (position,
-/// velocity and acceleration all continuous), then the inner trajectory, shifted in time.
+/// The generator's time-optimal, jerk-limited motion from rest at the arm's pose to the
+/// inner trajectory's initial state (position, velocity and acceleration all continuous),
+/// then the inner trajectory, shifted in time.
 #[derive(Debug, Clone)]
 pub struct LeadIn<T> {
-    lead: Option<PolySegments>,
+    lead: Option<Motion>,
     lead_s: f64,
     inner: T,
 }
 
 impl<T: Trajectory> LeadIn<T> {
-    /// Lead-in from rest at `from` taking at least `min_s` seconds and as long as needed to
-    /// keep the quintic's peak speed (1.875·Δq/T for a rest-to-rest move) under
-    /// `max_speed_rad_s`. No lead-in when the arm is already at the start.
+    /// Lead-in from rest at `from` taking at least `min_s` seconds, within `limits` (the
+    /// daemon's motion limits, the speed capped by `trajectory.lead_in_max_speed_rad_s`).
+    /// A start moving faster than the limits allow raises them to its own speed and
+    /// acceleration: the lead-in must arrive at it. No lead-in when the arm is already at
+    /// the start.
     pub fn new(
         from: Joints,
         inner: T,
         min_s: f64,
-        max_speed_rad_s: f64,
+        limits: &MotionLimits,
     ) -> Result<Self, TrajError> {
         let start = inner.sample(0.0)?;
         let gap = (start.q - from).amax();
@@ -32,23 +36,26 @@ impl<T: Trajectory> LeadIn<T> {
                 inner,
             });
         }
-        let lead_s = min_s.max(1.875 * gap / max_speed_rad_s).max(1e-3);
-        let lead = PolySegments::through(
-            Order::Quintic,
-            &[
-                Waypoint {
-                    t_s: 0.0,
-                    state: Setpoint::rest(from),
-                },
-                Waypoint {
-                    t_s: lead_s,
-                    state: start,
-                },
-            ],
-        )?;
+        let room = 1.0 + 1e-6;
+        let limits = MotionLimits {
+            qd: limits.qd.zip_map(&start.qd, |l, v| l.max(v.abs() * room)),
+            qdd: limits.qdd.zip_map(&start.qdd, |l, a| l.max(a.abs() * room)),
+            qddd: limits.qddd,
+        };
+        let mut lead = Motion::default();
+        Generator::new(1e-3)
+            .to_rest_at(
+                0.0,
+                &Setpoint::rest(from),
+                &start,
+                &limits,
+                Some(min_s),
+                &mut lead,
+            )
+            .map_err(TrajError::LeadIn)?;
         Ok(Self {
+            lead_s: lead.duration(),
             lead: Some(lead),
-            lead_s,
             inner,
         })
     }
@@ -62,7 +69,7 @@ impl<T: Trajectory> LeadIn<T> {
 impl<T: Trajectory> Trajectory for LeadIn<T> {
     fn sample(&self, t_s: f64) -> Result<Setpoint, TrajError> {
         match &self.lead {
-            Some(lead) if t_s < self.lead_s => lead.sample(t_s),
+            Some(lead) if t_s < self.lead_s => Ok(lead.eval(t_s)),
             _ => self.inner.sample(t_s - self.lead_s),
         }
     }
@@ -85,7 +92,10 @@ mod tests {
             ..CartesianPath::report_circle(Kinematics::default())
         };
         let from = Joints::new(0.0, std::f64::consts::PI, std::f64::consts::FRAC_PI_2);
-        let t = LeadIn::new(from, path, 1.0, 1.0).unwrap();
+        let limits = crate::supervisor::Limits::from_config(&armd_config::Config::default())
+            .motion
+            .capped(1.0);
+        let t = LeadIn::new(from, path, 1.0, &limits).unwrap();
         let s0 = t.sample(0.0).unwrap();
         assert!((s0.q - from).norm() < 1e-12 && s0.qd.norm() < 1e-12);
         let (a, b) = (
@@ -97,7 +107,14 @@ mod tests {
                 && (a.qd - b.qd).norm() < 1e-5
                 && (a.qdd - b.qdd).norm() < 1e-3
         );
-        // Peak speed respects the limit on the joint that moves furthest.
-        assert!(t.lead_s() >= 1.875 * (b.q - from).amax() / 1.0 - 1e-12);
+        // Within the limits all the way, and not shorter than asked.
+        assert!(t.lead_s() >= 1.0);
+        for k in 0..=1000 {
+            let s = t.sample(t.lead_s() * k as f64 / 1000.0).unwrap();
+            for i in 0..3 {
+                assert!(s.qd[i].abs() <= 1.0 + 1e-9, "{s:?}");
+                assert!(s.qdd[i].abs() <= limits.qdd[i] * (1.0 + 1e-9), "{s:?}");
+            }
+        }
     }
 }

@@ -60,6 +60,9 @@ pub enum TrajError {
     /// Parameters that define no trajectory; the text names the rule they break.
     #[error("{0}")]
     Invalid(&'static str),
+    /// The generator found no lead-in from the arm's pose to the trajectory's start.
+    #[error("no lead-in to the trajectory's start")]
+    LeadIn(#[source] otg::PlanError),
 }
 
 /// A desired motion over `[0, duration]`; it holds its last setpoint afterwards.

@@ -10,7 +10,8 @@
 use super::Setpoint;
 use crate::Joints;
 use rsruckig::prelude::{
-    ControlInterface, DataArrayOrVec, InputParameter, Ruckig, ThrowErrorHandler, Trajectory,
+    ControlInterface, DataArrayOrVec, InputParameter, Ruckig, RuckigError, ThrowErrorHandler,
+    Trajectory,
 };
 use thiserror::Error;
 
@@ -36,6 +37,14 @@ impl MotionLimits {
         }
     }
 
+    /// These limits with every joint's speed at most `qd_max` (rad/s).
+    pub fn capped(&self, qd_max: f64) -> Self {
+        Self {
+            qd: self.qd.map(|v| v.min(qd_max)),
+            ..*self
+        }
+    }
+
     /// Whether every bound is finite and positive (the generator needs that).
     pub fn valid(&self) -> bool {
         [self.qd, self.qdd, self.qddd]
@@ -45,14 +54,19 @@ impl MotionLimits {
 }
 
 /// Why a motion could not be planned.
-#[derive(Debug, Error, Clone, PartialEq)]
+#[derive(Debug, Error, Clone, Copy, PartialEq, Eq)]
 pub enum PlanError {
     /// A state, target or limit is not finite, or a limit is not positive.
     #[error("the start state, target or limits are not finite and positive")]
     BadInput,
-    /// The generator found no trajectory (its own words).
-    #[error("the trajectory generator found no motion: {0}")]
-    Generator(String),
+    /// The generator refused the input (a state it cannot bring within the limits).
+    #[error(
+        "the trajectory generator refused the input (a state it cannot bring within the limits)"
+    )]
+    Refused,
+    /// The generator found no trajectory for a valid input.
+    #[error("the trajectory generator found no motion")]
+    NotFound,
 }
 
 /// A planned motion: the generator's trajectory and the time it starts.
@@ -151,18 +165,34 @@ impl Generator {
         min_duration_s: Option<f64>,
         out: &mut Motion,
     ) -> Result<(), PlanError> {
-        if !target.iter().all(|x| x.is_finite())
-            || min_duration_s.is_some_and(|d| !(d.is_finite() && d >= 0.0))
-        {
+        let at = Setpoint::rest(*target);
+        self.to_rest_at(t0_s, from, &at, limits, min_duration_s, out)
+    }
+
+    /// As [`Generator::to_rest`] to the state `target` (which may be moving: the start of a
+    /// trajectory a lead-in joins).
+    pub fn to_rest_at(
+        &mut self,
+        t0_s: f64,
+        from: &Setpoint,
+        target: &Setpoint,
+        limits: &MotionLimits,
+        min_duration_s: Option<f64>,
+        out: &mut Motion,
+    ) -> Result<(), PlanError> {
+        let finite = [target.q, target.qd, target.qdd]
+            .iter()
+            .all(|v| v.iter().all(|x| x.is_finite()));
+        if !finite || min_duration_s.is_some_and(|d| !(d.is_finite() && d >= 0.0)) {
             return Err(PlanError::BadInput);
         }
         self.set_common(from, limits)?;
         let inp = &mut self.input;
         inp.control_interface = ControlInterface::Position;
         for i in 0..3 {
-            inp.target_position[i] = target[i];
-            inp.target_velocity[i] = 0.0;
-            inp.target_acceleration[i] = 0.0;
+            inp.target_position[i] = target.q[i];
+            inp.target_velocity[i] = target.qd[i];
+            inp.target_acceleration[i] = target.qdd[i];
         }
         inp.minimum_duration = min_duration_s;
         self.calculate(t0_s, out)
@@ -212,11 +242,15 @@ impl Generator {
     }
 
     fn calculate(&mut self, t0_s: f64, out: &mut Motion) -> Result<(), PlanError> {
-        // Only the error path allocates (the generator formats its message); the inputs are
-        // checked above so that it is not taken for anything a client can send.
+        // Only the error path allocates (the generator formats its message, dropped here:
+        // a Copy error crosses the cycle); the inputs are checked above so that it is not
+        // taken for anything a client can send.
         self.otg
             .calculate(&self.input, &mut out.traj)
-            .map_err(|e| PlanError::Generator(e.to_string()))?;
+            .map_err(|e| match e {
+                RuckigError::ValidationError(_) => PlanError::Refused,
+                RuckigError::CalculatorError(_) => PlanError::NotFound,
+            })?;
         out.t0_s = t0_s;
         Ok(())
     }

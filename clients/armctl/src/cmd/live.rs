@@ -6,8 +6,8 @@ use super::input_error;
 use crate::cli::{DaemonArgs, GainsArgs, MoveArgs};
 use anyhow::{anyhow, bail};
 use armd_client::{
-    check, command, event_text, fault_names, mode_text, move_cartesian, move_joint, outln,
-    select_controller, set_gains, Connection, Gains, Link,
+    at_speed_scale, check, command, event_text, fault_names, mode_text, move_cartesian,
+    move_duration_s, move_joint, outln, select_controller, set_gains, Connection, Gains, Link,
 };
 use armd_config::ControllerKind;
 use armd_ipc_types::{Command, CommandCode, ControllerCode, EventKind, Mode, Reply};
@@ -56,15 +56,18 @@ pub fn simple(d: &DaemonArgs, code: CommandCode) -> anyhow::Result<()> {
 
 pub fn move_to(args: &MoveArgs) -> anyhow::Result<()> {
     let d = &args.daemon;
+    // Duration 0 asks for the time-optimal move.
+    let duration = args.duration.unwrap_or(0.0);
     let cmd = match (args.joint, args.xyz) {
-        (Some(q), None) => move_joint(q, args.duration),
-        (None, Some(p)) => move_cartesian(p, args.duration),
+        (Some(q), None) => move_joint(q, duration),
+        (None, Some(p)) => move_cartesian(p, duration),
         _ => unreachable!("clap requires exactly one of --joint and --xyz"),
     };
+    let cmd = at_speed_scale(cmd, args.speed_scale);
     let conn = connect(d)?;
     if !args.wait {
-        request(&*conn, d, "move", cmd)?;
-        outln!("ok")?;
+        let reply = request(&*conn, d, "move", cmd)?;
+        outln!("ok: the move takes {:.3} s", move_duration_s(&reply))?;
         return Ok(());
     }
     let events = conn.events()?;
@@ -77,9 +80,10 @@ pub fn move_to(args: &MoveArgs) -> anyhow::Result<()> {
         .t_ns;
     drop(states);
     let t0 = Instant::now();
-    request(&*conn, d, "move", cmd)?;
-    outln!("ok")?;
-    let limit = Duration::from_secs_f64(args.duration + 2.0);
+    let reply = request(&*conn, d, "move", cmd)?;
+    let took = move_duration_s(&reply);
+    outln!("ok: the move takes {took:.3} s")?;
+    let limit = Duration::from_secs_f64(took + 2.0);
     let deadline = t0 + limit;
     loop {
         let left = deadline.saturating_duration_since(Instant::now());

@@ -118,7 +118,7 @@ impl<'a> Sender<'a> {
     }
 
     /// Brings the arm to rest from the state commanded now, as the daemon stops a
-    /// trajectory whose holder lets go (within `limits.qdd_stop_rad_s2`, on the soft limits
+    /// trajectory whose holder lets go (jerk-limited within `limits.qdd_max_rad_s2`, on the soft limits
     /// at the furthest), by giving control back; the next trajectory takes it again and
     /// may take over the stop under way.
     pub fn stop(&mut self) {

@@ -10,6 +10,7 @@ pub mod bridge;
 pub mod daemon;
 pub mod logger;
 pub mod need;
+pub mod reference;
 pub mod ros2;
 pub mod traj;
 pub mod vdev;

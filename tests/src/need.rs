@@ -36,6 +36,13 @@ pub const PY_REMOTE: Need = Need::Python {
     install: "pip install -r tests/python/requirements.txt",
 };
 
+/// The reference trajectory generator, Ruckig's own Python binding
+/// (tests/python/requirements.txt), that the core's generator is checked against.
+pub const PY_RUCKIG: Need = Need::Python {
+    modules: "ruckig",
+    install: "pip install -r tests/python/requirements.txt",
+};
+
 /// iceoryx2's Python package, for the Python examples (clients/python/requirements.txt).
 pub const PY_ICEORYX2: Need = Need::Python {
     modules: "iceoryx2",

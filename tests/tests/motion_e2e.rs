@@ -201,10 +201,11 @@ fn a_time_optimal_move_and_a_hold_while_moving_are_the_reference_ruckigs() {
     // Time-optimal (duration 0, speed scale 0 = 1); the reply's token is its duration, ns.
     let moved = request(&conn, move_joint(TARGET, 0.0), token);
     let started = wait_state(&conn, T, "moving", |s| s.seq > moved.seq);
-    // Hold a fifth of the way, speeding up: from the velocity peak on, a time-optimal move
-    // is itself the fastest stop, and the hold would end where the move does.
-    let fifth_ns = moved.token / 5;
-    wait_state(&conn, T, "under way", |s| s.t_ns > started.t_ns + fifth_ns);
+    // Hold a tenth of the way, speeding up: from the slowest joint's velocity peak on (near
+    // half way), a time-optimal move is itself the fastest stop, and the hold would end
+    // where the move does. The test may be some 0.25 s late before that happens.
+    let tenth_ns = moved.token / 10;
+    wait_state(&conn, T, "under way", |s| s.t_ns > started.t_ns + tenth_ns);
     let held = request(&conn, command(C::Hold), token);
     let rest = wait_state(&conn, Duration::from_secs(10), "stopped", |s| {
         s.mode == Mode::Hold.code() && s.seq > held.seq

@@ -214,11 +214,12 @@ fn a_time_optimal_move_and_a_hold_while_moving_are_the_reference_ruckigs() {
     let states = rec.finish();
 
     // The move: from the state commanded the cycle before its command, started at the
-    // command's cycle; likewise the stop.
+    // command's cycle (from rest); the stop from the state commanded the cycle before the
+    // hold, continuing from that cycle (core's `Supervisor::start_ns`).
     let move_from = at_seq(&states, moved.seq - 1, "the cycle before the move");
     let t_move = at_seq(&states, moved.seq, "the move's cycle").t_ns;
     let hold_from = at_seq(&states, held.seq - 1, "the cycle before the hold");
-    let t_hold = at_seq(&states, held.seq, "the hold's cycle").t_ns;
+    let t_hold = hold_from.t_ns;
     let moving: Vec<&State> = states
         .iter()
         .filter(|s| s.seq >= moved.seq && s.seq < held.seq)
@@ -303,13 +304,24 @@ fn a_time_optimal_move_and_a_hold_while_moving_are_the_reference_ruckigs() {
         .iter()
         .flat_map(|s| (0..3).map(|i| s.qd[i].abs() / limits.qd_max_rad_s[i]))
         .fold(0.0, f64::max);
-    // The stop starts from the previous cycle's desired state at the hold's cycle: the
-    // desired position stands still for that one cycle (recorded, not asserted).
+    // The stop continues the motion from the cycle before the hold: over the hold's cycle
+    // the desired position moves on (by about q̇·Δt), it does not stand still.
     let hold_cycle = at_seq(&states, held.seq, "the hold's cycle");
-    let stall = (joints(hold_cycle.q_des) - joints(hold_from.q_des)).amax();
-    eprintln!(
-        "desired position change over the hold's cycle {stall:e} rad at q̇d {:?}",
-        hold_from.qd_des
+    let dt = since(hold_cycle.t_ns, hold_from.t_ns);
+    let (moved_on, fastest) = (0..3)
+        .map(|i| {
+            (
+                hold_cycle.q_des[i] - hold_from.q_des[i],
+                hold_from.qd_des[i],
+            )
+        })
+        .fold(
+            (0.0, 0.0),
+            |m: (f64, f64), (dq, v)| if v.abs() > m.1.abs() { (dq, v) } else { m },
+        );
+    assert!(
+        moved_on * fastest > 0.0 && moved_on.abs() > 0.5 * fastest.abs() * dt,
+        "over the hold's cycle ({dt} s) the fastest joint moved {moved_on} rad at {fastest} rad/s"
     );
     eprintln!(
         "move {d_move} s (reference {}), stop {} s over {stop_cycles} cycles ({missed} \

@@ -223,10 +223,24 @@ fn the_generator_plans_every_case_as_the_reference_ruckig_does() {
     let answers = reference::compute(&only);
     let mut worst = Worst::default();
     let mut differ = Vec::new();
+    let mut joint_by_joint = 0;
     for (i, ((case, ours), theirs)) in cases.iter().zip(&answers).enumerate() {
         let theirs = theirs
             .as_ref()
             .unwrap_or_else(|e| panic!("case {i}: the reference refused it ({e}): {case:?}"));
+        if !ours.synchronised() {
+            // rsruckig's synchronised velocity change broke the jerk limit (core's otg.rs
+            // says how): planned joint by joint, the slowest joint's time is the same, the
+            // others arrive earlier than the reference's. Only velocity changes do this.
+            joint_by_joint += 1;
+            let (a, b) = (ours.duration(), theirs.duration);
+            if !matches!(case.interface, Interface::Velocity)
+                || (a - b).abs() > DURATION_REL * b + DURATION_ABS
+            {
+                differ.push(format!("case {i}: planned joint by joint, {a} s vs {b} s"));
+            }
+            continue;
+        }
         if let Err(e) = compare(case, ours, theirs, &mut worst) {
             differ.push(format!("case {i} ({:?}): {e}: {case:?}", case.interface));
         }
@@ -238,8 +252,14 @@ fn the_generator_plans_every_case_as_the_reference_ruckig_does() {
     );
     // The measured differences, for the record (docs: the tolerances above).
     eprintln!(
-        "{} cases ({shipped_cases} at the shipped limits): worst {worst:?}",
+        "{} cases ({shipped_cases} at the shipped limits, {joint_by_joint} planned joint by \
+         joint): worst {worst:?}",
         cases.len()
+    );
+    // The fallback stays the exception it was measured to be (15 of 730).
+    assert!(
+        joint_by_joint * 20 <= cases.len(),
+        "{joint_by_joint} cases planned joint by joint"
     );
     assert!(
         differ.is_empty(),
@@ -302,6 +322,9 @@ fn a_synchronised_stop_keeps_every_joints_jerk_limit() {
     Generator::new(1e-3)
         .to_velocity(0.0, &from, &Joints::zeros(), &l, &mut m)
         .unwrap();
+    // rsruckig's synchronised plan broke the jerk limit here: the core planned it again
+    // joint by joint.
+    assert!(!m.synchronised());
     for k in 0..=1000 {
         let t = m.duration() * k as f64 / 1000.0;
         let (s, jerk) = m.eval_with_jerk(t);

@@ -270,8 +270,9 @@ pub struct Supervisor {
     point_seq_seen: u64,
     point_seq_accepted: u64,
     point_rejection_reported_ns: [Option<u64>; PointRejection::COUNT],
-    /// What `desired` returned last (where a takeover's stop starts).
+    /// What `desired` returned last (where a takeover's stop starts), and for which cycle.
     last_des: Setpoint,
+    last_des_ns: u64,
     traj: TrajCounters,
     /// Setpoint counters since start, published in diagnostics.
     pub counters: Counters,
@@ -305,6 +306,7 @@ impl Supervisor {
             point_seq_accepted: 0,
             point_rejection_reported_ns: [None; PointRejection::COUNT],
             last_des: Setpoint::rest(hold),
+            last_des_ns: 0,
             traj: TrajCounters::default(),
             counters: Counters::default(),
             events: EventQueue::default(),
@@ -416,8 +418,22 @@ impl Supervisor {
         };
         if let Some(d) = des {
             self.last_des = d;
+            self.last_des_ns = now_ns;
         }
         des
+    }
+
+    /// When a motion from `from` starts: a state moving as commanded last continues from
+    /// the cycle that commanded it (planned from it at this cycle's time instead, the arm
+    /// would stand still on it for one cycle and fall behind by q̇·period); any other state
+    /// starts now.
+    fn start_ns(&self, now_ns: u64, from: &Setpoint) -> u64 {
+        let moving = from.qd.amax() > 0.0 || from.qdd.amax() > 0.0;
+        if moving && *from == self.last_des && self.last_des_ns <= now_ns {
+            self.last_des_ns
+        } else {
+            now_ns
+        }
     }
 
     /// Control changes hands while tracking: a buffered trajectory comes to rest along its

@@ -148,7 +148,7 @@ impl Supervisor {
             return Err(Refusal::TargetOutsideJointLimits);
         }
         let limits = self.limits.motion.scaled(scale);
-        let t0 = now_ns as f64 * 1e-9;
+        let t0 = self.start_ns(now_ns, from) as f64 * 1e-9;
         self.gen
             .to_rest(
                 t0,
@@ -208,7 +208,7 @@ impl Supervisor {
     /// limits; one that would cross a soft limit ends on it instead (the generator's
     /// fastest way to rest there).
     pub(super) fn plan_stop(&mut self, now_ns: u64, from: &Setpoint) -> bool {
-        let t0 = now_ns as f64 * 1e-9;
+        let t0 = self.start_ns(now_ns, from) as f64 * 1e-9;
         let l = self.limits.motion;
         if self
             .gen

@@ -10,8 +10,8 @@
 use super::Setpoint;
 use crate::Joints;
 use rsruckig::prelude::{
-    ControlInterface, DataArrayOrVec, InputParameter, Ruckig, RuckigError, ThrowErrorHandler,
-    Trajectory,
+    ControlInterface, DataArrayOrVec, InputParameter, Ruckig, RuckigError, Synchronization,
+    ThrowErrorHandler, Trajectory,
 };
 use thiserror::Error;
 
@@ -74,6 +74,7 @@ pub enum PlanError {
 pub struct Motion {
     traj: Trajectory<3>,
     t0_s: f64,
+    synchronised: bool,
 }
 
 impl Default for Motion {
@@ -81,11 +82,32 @@ impl Default for Motion {
         Self {
             traj: Trajectory::new(None),
             t0_s: 0.0,
+            synchronised: true,
         }
     }
 }
 
 impl Motion {
+    /// Whether the joints start and arrive together (see [`Generator`]: false only for
+    /// the velocity changes rsruckig 3.0.1 gets wrong, planned joint by joint instead).
+    pub fn synchronised(&self) -> bool {
+        self.synchronised
+    }
+
+    /// Whether every joint's profile keeps `jerk` (rad/s³), read off the profile's
+    /// pieces: each is a constant jerk over its time.
+    fn keeps_jerk(&self, jerk: &Joints) -> bool {
+        self.traj.get_profiles().iter().all(|section| {
+            (0..3).all(|i| {
+                let (p, limit) = (&section[i], jerk[i] * (1.0 + 1e-9) + 1e-12);
+                let ok = |t: &[f64], j: &[f64]| {
+                    t.iter().zip(j).all(|(t, j)| *t <= 0.0 || j.abs() <= limit)
+                };
+                ok(&p.t, &p.j) && ok(&p.brake.t, &p.brake.j)
+            })
+        })
+    }
+
     /// When the motion starts, s.
     pub fn t0(&self) -> f64 {
         self.t0_s
@@ -241,18 +263,45 @@ impl Generator {
         Ok(())
     }
 
+    /// rsruckig 3.0.1 accepts, for a velocity change synchronised to a longer joint's time,
+    /// a profile whose jerk exceeds the limit (its `VelocityThirdOrderStep2::time_none`
+    /// skips the reference's `|jf| < |jMax|` check: up to 574× the limit in 15 of 260
+    /// random stops, tests/tests/motion_reference.rs). Such a plan is made again joint by
+    /// joint (each joint's own time-optimal change, the slowest joint's time unchanged):
+    /// within the limits, though the other joints then arrive earlier.
     fn calculate(&mut self, t0_s: f64, out: &mut Motion) -> Result<(), PlanError> {
+        self.run(out)?;
+        out.synchronised = true;
+        let jerk = Joints::new(
+            self.input.max_jerk[0],
+            self.input.max_jerk[1],
+            self.input.max_jerk[2],
+        );
+        if !out.keeps_jerk(&jerk) {
+            self.input.synchronization = Synchronization::None;
+            let again = self.run(out);
+            self.input.synchronization = Synchronization::Time;
+            again?;
+            out.synchronised = false;
+            if !out.keeps_jerk(&jerk) {
+                return Err(PlanError::NotFound);
+            }
+        }
+        out.t0_s = t0_s;
+        Ok(())
+    }
+
+    fn run(&mut self, out: &mut Motion) -> Result<(), PlanError> {
         // Only the error path allocates (the generator formats its message, dropped here:
         // a Copy error crosses the cycle); the inputs are checked above so that it is not
         // taken for anything a client can send.
         self.otg
             .calculate(&self.input, &mut out.traj)
+            .map(|_| ())
             .map_err(|e| match e {
                 RuckigError::ValidationError(_) => PlanError::Refused,
                 RuckigError::CalculatorError(_) => PlanError::NotFound,
-            })?;
-        out.t0_s = t0_s;
-        Ok(())
+            })
     }
 }
 

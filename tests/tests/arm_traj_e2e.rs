@@ -91,8 +91,17 @@ fn circle_completes_with_the_offline_simulators_tracking_metrics() {
     assert_eq!(live["rejected"].as_u64(), Some(0), "{live}");
     // 16.85 s at arm-traj's 100 points/s.
     assert!(live["points"].as_u64().unwrap() > 1_600, "{live}");
-    // From the hanging pose the lead-in to the circle's top takes 1.875·Δθ2 / 1 rad/s.
-    assert!((num(&live, "lead_in_s") - 5.85).abs() < 0.05, "{live}");
+    // From the hanging pose the lead-in to the circle's top is the generator's time-optimal
+    // move at `trajectory.lead_in_max_speed_rad_s` (1 rad/s): led by joint 2, whose jerk
+    // limit reaches 1 rad/s before its acceleration limit (a²/j = 1.65 > 1), so
+    // T = Δθ/v + 2·√(v/j).
+    let kin = armd_core::model::Kinematics::default();
+    let top = armd_core::traj::CartesianPath::report_circle(kin);
+    let start = armd_core::traj::Trajectory::sample(&top, 0.0).unwrap().q;
+    let hanging = std::f64::consts::PI;
+    let j = armd_config::Config::default().limits.qddd_max_rad_s3[1];
+    let lead = (start[1] - hanging).abs() / 1.0 + 2.0 * (1.0 / j).sqrt();
+    assert!((num(&live, "lead_in_s") - lead).abs() < 0.01, "{live} vs {lead} s");
 
     // The offline simulator on the circle alone: 11 s, the path's length (10 s period plus
     // the 1 s of speed ramps), as arm-traj's top-level metrics cover the path after the

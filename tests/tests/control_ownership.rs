@@ -5,7 +5,7 @@
 
 use armd_client::{check, command, move_joint, set_gains, take_control, Connection, Gains};
 use armd_ipc_types::{CommandCode as C, ControllerCode, Mode, ReplyStatus};
-use armd_tests::daemon::{assert_settings_unchanged, Armd};
+use armd_tests::daemon::{assert_settings_unchanged, wait_state, Armd};
 use armd_tests::stderr;
 use std::io::{BufRead, BufReader};
 use std::time::Duration;
@@ -83,6 +83,10 @@ fn while_a_client_holds_control_other_clients_cannot_change_the_arm_but_can_e_st
     pd.arg = ControllerCode::Pd.code();
     assert_eq!(with_token(pd).status, ReplyStatus::Ok.code());
     assert_eq!(with_token(command(C::Hold)).status, ReplyStatus::Ok.code());
+    // Held mid-move, the arm first stops (jerk-limited, mode moving), then holds.
+    wait_state(&holder, T, "held after the stop", |s| {
+        s.mode == Mode::Hold.code()
+    });
     let gains = set_gains(&Gains::from_values(&status(&holder).gains));
     assert_eq!(with_token(gains).status, ReplyStatus::Ok.code());
     let step = armd_client::with_values(command(C::Step), &[2.0, 0.05]);

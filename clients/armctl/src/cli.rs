@@ -48,7 +48,6 @@ pub const EXAMPLES: &[(&str, &str, &str)] = &[
     (
         "move",
         "armctl move --xyz 13.5,0,8 --wait",
-        "armctl move --joint 0,1.2,-0.4 --speed-scale 0.5",
         "move the tip, wait for the end",
     ),
     (

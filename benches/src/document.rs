@@ -1,7 +1,8 @@
 //! `BENCHMARKS.md` is the suite's, but some of its sections come from benches of their
 //! own (the remote bench, the ROS 2 scripts, `benches/report.sh`), each naming the command
 //! that made it. A suite run rewrites the file; [`keep_sections`] carries those sections
-//! over, so that a full run does not drop them.
+//! over, so that a full run does not drop them. A bench that writes one section of its own
+//! (the motion bench) puts it in with [`replace_section`].
 
 /// `new` (the suite's document), then every `## ` section of `old` (the file it replaces)
 /// whose heading `new` does not have, in `old`'s order.
@@ -19,6 +20,27 @@ pub fn keep_sections(new: &str, old: &str) -> String {
         out.push('\n');
     }
     out
+}
+
+/// `md` with its `## ` section of `section`'s heading replaced by `section`, in place, or
+/// `section` added at the end when `md` has none; every other byte of `md` is kept.
+pub fn replace_section(md: &str, section: &str) -> String {
+    let section = format!("{}\n", section.trim_end());
+    let ours = heading(&section);
+    let Some(old) = sections(md).into_iter().find(|s| heading(s) == ours) else {
+        let mut out = md.trim_end().to_string();
+        if !out.is_empty() {
+            out.push_str("\n\n");
+        }
+        out.push_str(&section);
+        return out;
+    };
+    // `old` is a slice of `md`: its offset locates it.
+    let start = old.as_ptr() as usize - md.as_ptr() as usize;
+    let end = start + old.len();
+    // The blank line before the next heading stays.
+    let gap = if end < md.len() { "\n" } else { "" };
+    format!("{}{section}{gap}{}", &md[..start], &md[end..])
 }
 
 /// The `## ` sections of `md`, each from its heading to the next (the text before the
@@ -63,6 +85,24 @@ mod tests {
         assert!(!md.contains("old"), "{md}");
         assert_eq!(keep_sections(NEW, ""), NEW);
         assert_eq!(keep_sections(NEW, NEW), NEW);
+    }
+
+    #[test]
+    fn a_replaced_section_changes_in_place_and_nothing_else() {
+        let md = replace_section(OLD, "## Context\n\nnew context\n\n");
+        assert_eq!(md, OLD.replace("old context", "new context"));
+        assert_eq!(replace_section(&md, "## Context\n\nnew context\n"), md);
+        let last = replace_section(OLD, "## ROS 2: arm-ros2 on DDS\n\nnew ros\n");
+        assert_eq!(last, OLD.replace("ros table", "new ros"));
+    }
+
+    #[test]
+    fn a_new_section_goes_at_the_end() {
+        let md = replace_section(OLD, "## Motion\n\nmotion table");
+        assert_eq!(md, format!("{OLD}\n## Motion\n\nmotion table\n"));
+        assert_eq!(replace_section("", "## Motion\n\nx\n"), "## Motion\n\nx\n");
+        // A suite run keeps it.
+        assert!(keep_sections(NEW, &md).ends_with("## Motion\n\nmotion table\n"));
     }
 
     #[test]

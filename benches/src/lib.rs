@@ -4,8 +4,8 @@
 //! around the sections other benches made ([`document`]).
 //!
 //! The benchmarks are this workspace member's bench targets: `suite` (every figure of
-//! BENCHMARKS.md), `remote` (armd over Zenoh), `codec` and `steps` (criterion, for
-//! regressions). No other crate depends on this one.
+//! BENCHMARKS.md), `remote` (armd over Zenoh), `codec`, `steps` (criterion, for
+//! regressions) and `motion` (the jerk-limited generator). No other crate depends on this one.
 
 #![deny(missing_docs)]
 

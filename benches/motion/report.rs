@@ -262,7 +262,7 @@ fn stops_table(s: &mut String, stops: &[StopCase]) {
             s,
             "Medians over the {} stops {what}, after ÷ before: time {:.2}×, distance \
              {:.2}×, peak \\|q̈\\| {:.2}×, peak \\|q⃛\\| {:.2}× (analytic/commanded), {:.2}× \
-             (1 kHz).",
+             (1 kHz).\n",
             set.len(),
             med(&|c| c.after.time_s / c.before.time_s),
             med(&|c| c.after.distance_rad / c.before.distance_rad),
@@ -273,7 +273,7 @@ fn stops_table(s: &mut String, stops: &[StopCase]) {
     }
     let _ = writeln!(
         s,
-        "\nBefore: the quintic of `stop_segment` (ef299fe^), re-implemented in \
+        "Before: the quintic of `stop_segment` (ef299fe^), re-implemented in \
          benches/motion/before.rs, peaks analytic (q̈ a cubic, q⃛ a quadratic in time); \
          after: `Generator::to_velocity` to zero, what `plan_stop` runs, its commanded jerk \
          sampled every 10 µs. Both without the soft-limit clamp (each ends on a limit it \

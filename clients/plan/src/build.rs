@@ -2,6 +2,7 @@
 //! at the pose the arm holds.
 
 use crate::file::{self, Columns, ParseError};
+use crate::line::{Line, PathLimits};
 use crate::refusal::{refusal_at, PlanError};
 use armd_config::{Config, DerivativeKind};
 use armd_core::model::Kinematics;
@@ -58,6 +59,11 @@ pub struct Plan {
     pub step: Option<StepInfo>,
     /// For an excitation: its condition number and sizing.
     pub excitation: Option<Design>,
+    /// The plan keeps the daemon's own motion limits along its whole path (speed ×
+    /// limits.plan_speed_fraction, limits.qdd_max_rad_s2, qddd_max_rad_s3) and the stop
+    /// from each point sent keeps the soft limits: [`check`](crate::check) holds it to
+    /// them (a straight line, [`Source::Line`]).
+    pub motion_limited: bool,
 }
 
 /// What a step moves: the pose before, the joints stepped and the target.
@@ -107,6 +113,15 @@ pub enum Source {
     Excite(ExciteParams),
     /// A waypoint file, parsed.
     File(file::Rows),
+    /// A straight line of the tip from where it is to `to` ([`crate::line`]).
+    Line {
+        /// The target, inches.
+        to: [f64; 3],
+        /// The limits along the line (speed scale applied).
+        limits: PathLimits,
+        /// Stretched to this many seconds (refused when shorter than the optimum).
+        duration: Option<f64>,
+    },
 }
 
 impl Source {
@@ -121,6 +136,7 @@ impl Source {
             Source::Path { infinity: true, .. } => "infinity",
             Source::Excite(_) => "excite",
             Source::File(_) => "file",
+            Source::Line { .. } => "line",
         }
     }
 
@@ -247,6 +263,16 @@ pub fn plan(source: &Source, cfg: &Config, from: Joints) -> Result<Plan, PlanErr
                 }
             }
         }
+        Source::Line {
+            to,
+            limits,
+            duration,
+        } => {
+            // From rest at the held pose: no lead-in, the whole line in the safe volume.
+            let line = Line::new(kin, from, Cartesian::from(*to), limits, *duration)
+                .map_err(PlanError::Line)?;
+            (Box::new(line) as Box<dyn Trajectory>, 0.0, true, None)
+        }
     };
     Ok(Plan {
         name: source.name(),
@@ -255,6 +281,7 @@ pub fn plan(source: &Source, cfg: &Config, from: Joints) -> Result<Plan, PlanErr
         cartesian,
         step,
         excitation,
+        motion_limited: matches!(source, Source::Line { .. }),
     })
 }
 

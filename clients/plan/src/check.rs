@@ -2,6 +2,7 @@
 //! the offline simulator's prediction of how the arm follows it.
 
 use crate::build::Plan;
+use crate::motion::{self, StopCheck};
 use crate::refusal::{point, refusal_at, violation, when, PlanError};
 use armd_config::{Config, ControllerKind};
 use armd_core::control::{GainLayout, PidGains};
@@ -17,7 +18,10 @@ use armd_core::{Cartesian, Joints};
 /// reach (inverse kinematics), soft joint limits, speed limits, the path between the points
 /// sent every `every_ns` (the daemon's own check) and, for Cartesian paths, the safe volume. The lead-in may start outside the safe volume
 /// (the arm hanging at rest is), as the daemon's own Cartesian moves may, but once the tip
-/// is inside it must stay inside, and the path proper must lie inside entirely.
+/// is inside it must stay inside, and the path proper must lie inside entirely. A plan that
+/// keeps the daemon's own motion limits ([`Plan::motion_limited`]) is held to them at every
+/// period, and the stop from each of its points to the soft limits (the daemon's look-ahead
+/// rule).
 pub fn check(plan: &Plan, cfg: &Config, every_ns: u64) -> Result<(), PlanError> {
     check_samples(plan, cfg)?;
     check_points(plan, cfg, every_ns)
@@ -29,12 +33,16 @@ fn check_points(plan: &Plan, cfg: &Config, every_ns: u64) -> Result<(), PlanErro
     let limits = Limits::from_config(cfg);
     let n = (plan.duration() * 1e9 / every_ns as f64).ceil() as u64;
     let mut previous: Option<TrajPoint> = None;
+    let mut stop = plan.motion_limited.then(|| StopCheck::new(&limits));
     for k in 0..=n {
         let t = ((k * every_ns) as f64 * 1e-9).min(plan.duration());
         let state = plan
             .traj
             .sample(t)
             .map_err(|e| refusal_at(t, plan.lead_s, &e))?;
+        if let Some(stop) = stop.as_mut() {
+            stop.point(plan, &limits, t, &state)?;
+        }
         let p = TrajPoint {
             t_ns: k * every_ns,
             seq: k,
@@ -77,6 +85,9 @@ fn check_samples(plan: &Plan, cfg: &Config) -> Result<(), PlanError> {
         limits
             .check_state(&s)
             .map_err(|v| violation(&at, v, l, &point(&tip)))?;
+        if plan.motion_limited {
+            motion::check_state(plan, &limits, t, &s, &tip)?;
+        }
         if plan.cartesian {
             // The daemon's rule lets the lead-in enter the volume; the path proper must
             // lie inside entirely.
@@ -313,6 +324,7 @@ mod tests {
             cartesian: false,
             step: None,
             excitation: None,
+            motion_limited: false,
         };
         // The simulator runs the daemon's cycle: the steep step is a setpoint jump that
         // armd rejects before the arm could overshoot its speed limit.

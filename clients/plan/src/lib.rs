@@ -3,7 +3,7 @@
 //! ROS 2 node (`arm-ros2`) and the bridge (`arm-zenoh`) make of a JointTrajectory.
 //!
 //! [`build`] turns a [`Source`] (a step, the report's cubic and Cartesian paths, an
-//! excitation, a waypoint [`file`]) into a [`Plan`] from the pose the arm holds; [`check`]
+//! excitation, a waypoint [`file`], a straight [`line`] of the tip) into a [`Plan`] from the pose the arm holds; [`check`]
 //! refuses a plan the daemon would refuse part-way (reach, soft limits, speed, the path
 //! between the points sent, the safe volume) and [`check::predict`] runs it through the
 //! offline simulator; [`ros`] does the same for ROS 2 messages by joint_trajectory_controller's
@@ -18,6 +18,8 @@ pub mod args;
 pub mod build;
 pub mod check;
 pub mod file;
+pub mod line;
+mod motion;
 mod refusal;
 pub mod ros;
 pub mod stream;

@@ -3,6 +3,7 @@
 //! [`PlanError`], the one error of [`plan`](crate::plan), [`check`](crate::check) and
 //! [`predict`](crate::predict).
 
+use crate::line::LineError;
 use armd_core::sim::SimError;
 use armd_core::supervisor::Violation;
 use armd_core::traj::excite::ExciteError;
@@ -58,6 +59,22 @@ pub enum PlanError {
     /// The offline simulator predicts a speed over a joint's limit: the daemon would fault.
     #[error("{0}")]
     OverSpeed(String),
+    /// No straight line can be planned ([`crate::line`]).
+    #[error("{0}")]
+    Line(#[source] LineError),
+    /// A plan that keeps the daemon's own motion limits ([`crate::Plan::motion_limited`])
+    /// breaks one (a joint too fast, accelerating or jerking too hard, or the stop from a
+    /// point leaving the soft limits); `message` names the time, the tip, the joint and the
+    /// configuration key.
+    #[error("{message}")]
+    Motion {
+        /// The joint, 0-based.
+        joint: usize,
+        /// The configuration key of the limit broken.
+        key: &'static str,
+        /// The sentence the user reads.
+        message: String,
+    },
 }
 
 /// "at t = 1.234 s (0.123 s into the path)" for a time `t` of the whole trajectory.

@@ -51,6 +51,11 @@ pub const EXAMPLES: &[(&str, &str, &str)] = &[
         "move the tip, wait for the end",
     ),
     (
+        "move",
+        "armctl move --xyz 13.5,0,8 --linear",
+        "move the tip along the straight line",
+    ),
+    (
         "controller",
         "armctl controller pid-ff",
         "select PID + feed-forward",
@@ -504,13 +509,34 @@ pub struct MoveArgs {
     /// Target tip position, inches.
     #[arg(long, value_name = "X,Y,Z", value_parser = args::triple, allow_hyphen_values = true)]
     pub xyz: Option<[f64; 3]>,
-    /// Duration of the move, s.
-    #[arg(long, value_name = "S", value_parser = args::positive)]
-    pub duration: f64,
+    /// Duration of the move, s (with --linear: optional, the line stretched to it; refused
+    /// when shorter than the time-optimal line).
+    #[arg(long, value_name = "S", value_parser = args::positive, required_unless_present = "linear")]
+    pub duration: Option<f64>,
     /// Return only when the move has finished (or failed); times out after the duration
-    /// plus 2 s.
+    /// plus 2 s. A --linear move always waits.
     #[arg(long)]
     pub wait: bool,
+    /// Move the tip along the straight line to --xyz, jerk-limited along it, every point
+    /// checked against the daemon's limits before anything moves; planned here and
+    /// streamed through the daemon's trajectory buffer.
+    #[arg(long, requires = "xyz", conflicts_with = "joint")]
+    pub linear: bool,
+    /// With --linear: the path limits (10 in/s, 50 in/s², 500 in/s³) scaled as the
+    /// daemon scales its moves: speed × S, acceleration × S², jerk × S³.
+    #[arg(long, value_name = "S", value_parser = speed_scale, requires = "linear")]
+    pub speed_scale: Option<f64>,
+}
+
+/// A speed scale in (0, 1].
+fn speed_scale(s: &str) -> Result<f64, String> {
+    let v = args::positive(s)?;
+    if v > 1.0 {
+        return Err(format!(
+            "{v} is over 1 (the path limits are scaled down only)"
+        ));
+    }
+    Ok(v)
 }
 
 #[derive(Debug, clap::Args)]

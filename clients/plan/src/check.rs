@@ -110,6 +110,23 @@ fn check_samples(plan: &Plan, cfg: &Config) -> Result<(), PlanError> {
     Ok(())
 }
 
+/// The daemon's published limits (its `limits` service) in place of the configuration's,
+/// so that [`check`] refuses what that daemon would refuse, whatever configuration the
+/// client has (a safety setting is never changed on the daemon). The rate is not among
+/// them: a client compares it, or takes it, itself.
+pub fn on_daemon_limits(cfg: &mut Config, l: &armd_ipc_types::Limits) {
+    cfg.limits.q_min_rad = l.q_min_rad;
+    cfg.limits.q_max_rad = l.q_max_rad;
+    cfg.limits.qd_max_rad_s = l.qd_max_rad_s;
+    cfg.limits.qdd_max_rad_s2 = l.qdd_max_rad_s2;
+    cfg.limits.qddd_max_rad_s3 = l.qddd_max_rad_s3;
+    cfg.limits.plan_speed_fraction = l.plan_speed_fraction;
+    cfg.limits.safe_min_in = l.safe_min_in;
+    cfg.limits.safe_max_in = l.safe_max_in;
+    cfg.daemon.joint_limit_margin_rad = l.joint_limit_margin_rad;
+    cfg.daemon.max_setpoint_jump_rad = l.max_setpoint_jump_rad;
+}
+
 /// What the offline simulator predicts for a plan.
 #[derive(Debug, Clone, Copy)]
 pub struct Prediction {

@@ -56,9 +56,15 @@ pub fn simple(d: &DaemonArgs, code: CommandCode) -> anyhow::Result<()> {
 
 pub fn move_to(args: &MoveArgs) -> anyhow::Result<()> {
     let d = &args.daemon;
+    if let (true, Some(p)) = (args.linear, args.xyz) {
+        return super::linear::run(args, p);
+    }
+    let duration = args
+        .duration
+        .ok_or_else(|| input_error("--duration is required without --linear"))?;
     let cmd = match (args.joint, args.xyz) {
-        (Some(q), None) => move_joint(q, args.duration),
-        (None, Some(p)) => move_cartesian(p, args.duration),
+        (Some(q), None) => move_joint(q, duration),
+        (None, Some(p)) => move_cartesian(p, duration),
         _ => unreachable!("clap requires exactly one of --joint and --xyz"),
     };
     let conn = connect(d)?;
@@ -79,7 +85,7 @@ pub fn move_to(args: &MoveArgs) -> anyhow::Result<()> {
     let t0 = Instant::now();
     request(&*conn, d, "move", cmd)?;
     outln!("ok")?;
-    let limit = Duration::from_secs_f64(args.duration + 2.0);
+    let limit = Duration::from_secs_f64(duration + 2.0);
     let deadline = t0 + limit;
     loop {
         let left = deadline.saturating_duration_since(Instant::now());

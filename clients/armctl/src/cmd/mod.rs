@@ -4,6 +4,7 @@
 mod demo;
 mod identify;
 mod kin;
+mod linear;
 mod live;
 mod plot_csv;
 mod report;

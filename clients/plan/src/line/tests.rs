@@ -109,6 +109,8 @@ fn typical_lines_at_the_default_limits_pass_the_daemons_checks() {
         ([10.0, 0.0, 8.0], [13.5, 0.0, 8.0]),
         ([10.0, 0.0, 8.0], [8.0, 5.0, 12.0]),
         ([12.0, -4.0, 2.0], [6.0, 4.0, 10.0]),
+        // tests/tests/linear_move_e2e.rs's line.
+        ([10.0, -2.0, 8.0], [13.0, 3.0, 11.0]),
     ] {
         let p = plan(&line_source(b, PathLimits::default(), None), &cfg, at(a)).unwrap();
         assert!(p.motion_limited && p.cartesian && p.lead_s == 0.0);

@@ -53,7 +53,7 @@ impl Tracking {
                 limits.rate_hz, cfg.loop_.rate_hz
             )));
         }
-        on_daemon_limits(&mut cfg, limits);
+        armd_plan::check::on_daemon_limits(&mut cfg, limits);
         let source =
             sim::planned(&o.args, &cfg)?.context("a tracking experiment without a trajectory")?;
         let q0 = o.q0;
@@ -92,22 +92,6 @@ impl Tracking {
             self.periods as f64 * self.cfg.period_s()
         )
     }
-}
-
-/// The daemon's published limits in place of the configuration's, so that armd-plan's
-/// check refuses what this daemon would refuse (the configuration's are what the offline
-/// run used; a safety setting is never changed on the daemon).
-fn on_daemon_limits(cfg: &mut Config, l: &Limits) {
-    cfg.limits.q_min_rad = l.q_min_rad;
-    cfg.limits.q_max_rad = l.q_max_rad;
-    cfg.limits.qd_max_rad_s = l.qd_max_rad_s;
-    cfg.limits.qdd_max_rad_s2 = l.qdd_max_rad_s2;
-    cfg.limits.qddd_max_rad_s3 = l.qddd_max_rad_s3;
-    cfg.limits.plan_speed_fraction = l.plan_speed_fraction;
-    cfg.limits.safe_min_in = l.safe_min_in;
-    cfg.limits.safe_max_in = l.safe_max_in;
-    cfg.daemon.joint_limit_margin_rad = l.joint_limit_margin_rad;
-    cfg.daemon.max_setpoint_jump_rad = l.max_setpoint_jump_rad;
 }
 
 /// The plan of `source` from `from`, or armd-plan's refusal of it as the reason the

@@ -101,7 +101,10 @@ fn circle_completes_with_the_offline_simulators_tracking_metrics() {
     let hanging = std::f64::consts::PI;
     let j = armd_config::Config::default().limits.qddd_max_rad_s3[1];
     let lead = (start[1] - hanging).abs() / 1.0 + 2.0 * (1.0 / j).sqrt();
-    assert!((num(&live, "lead_in_s") - lead).abs() < 0.01, "{live} vs {lead} s");
+    assert!(
+        (num(&live, "lead_in_s") - lead).abs() < 0.01,
+        "{live} vs {lead} s"
+    );
 
     // The offline simulator on the circle alone: 11 s, the path's length (10 s period plus
     // the 1 s of speed ramps), as arm-traj's top-level metrics cover the path after the

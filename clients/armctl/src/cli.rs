@@ -51,6 +51,11 @@ pub const EXAMPLES: &[(&str, &str, &str)] = &[
         "move the tip, wait for the end",
     ),
     (
+        "move",
+        "armctl move --xyz 13.5,0,8 --linear",
+        "move the tip along the straight line",
+    ),
+    (
         "controller",
         "armctl controller pid-ff",
         "select PID + feed-forward",
@@ -504,18 +509,25 @@ pub struct MoveArgs {
     /// Target tip position, inches.
     #[arg(long, value_name = "X,Y,Z", value_parser = args::triple, allow_hyphen_values = true)]
     pub xyz: Option<[f64; 3]>,
-    /// Duration of the move, s: the time-optimal move stretched to it (refused, naming the
-    /// optimum, when shorter). Default: the time-optimal move within the motion limits.
+    /// Duration of the move, s: the time-optimal move (with --linear, the time-optimal
+    /// line) stretched to it; refused, naming the optimum, when shorter. Default: the
+    /// time-optimal move within the motion limits.
     #[arg(long, value_name = "S", value_parser = args::positive)]
     pub duration: Option<f64>,
-    /// Scale of the motion limits, (0, 1]: speed × S, acceleration × S², jerk × S³ (the
-    /// same path in 1/S the time).
-    #[arg(long, value_name = "S", value_parser = args::speed_scale, default_value_t = 1.0)]
-    pub speed_scale: f64,
     /// Return only when the move has finished (or failed); times out after the move's
-    /// duration plus 2 s.
+    /// duration plus 2 s. A --linear move always waits.
     #[arg(long)]
     pub wait: bool,
+    /// Move the tip along the straight line to --xyz, jerk-limited along it, every point
+    /// checked against the daemon's limits before anything moves; planned here and
+    /// streamed through the daemon's trajectory buffer.
+    #[arg(long, requires = "xyz", conflicts_with = "joint")]
+    pub linear: bool,
+    /// Scale of the motion limits, (0, 1]: speed × S, acceleration × S², jerk × S³, the
+    /// same path in 1/S the time (with --linear, of the path limits 10 in/s, 50 in/s²,
+    /// 500 in/s³).
+    #[arg(long, value_name = "S", value_parser = args::speed_scale, default_value_t = 1.0)]
+    pub speed_scale: f64,
 }
 
 #[derive(Debug, clap::Args)]

@@ -2,6 +2,7 @@
 //! the offline simulator's prediction of how the arm follows it.
 
 use crate::build::Plan;
+use crate::motion::{self, StopCheck};
 use crate::refusal::{point, refusal_at, violation, when, PlanError};
 use armd_config::{Config, ControllerKind};
 use armd_core::control::{GainLayout, PidGains};
@@ -17,7 +18,10 @@ use armd_core::{Cartesian, Joints};
 /// reach (inverse kinematics), soft joint limits, speed limits, the path between the points
 /// sent every `every_ns` (the daemon's own check) and, for Cartesian paths, the safe volume. The lead-in may start outside the safe volume
 /// (the arm hanging at rest is), as the daemon's own Cartesian moves may, but once the tip
-/// is inside it must stay inside, and the path proper must lie inside entirely.
+/// is inside it must stay inside, and the path proper must lie inside entirely. A plan that
+/// keeps the daemon's own motion limits ([`Plan::motion_limited`]) is held to them at every
+/// period, and the stop from each of its points to the soft limits (the daemon's look-ahead
+/// rule).
 pub fn check(plan: &Plan, cfg: &Config, every_ns: u64) -> Result<(), PlanError> {
     check_samples(plan, cfg)?;
     check_points(plan, cfg, every_ns)
@@ -29,12 +33,16 @@ fn check_points(plan: &Plan, cfg: &Config, every_ns: u64) -> Result<(), PlanErro
     let limits = Limits::from_config(cfg);
     let n = (plan.duration() * 1e9 / every_ns as f64).ceil() as u64;
     let mut previous: Option<TrajPoint> = None;
+    let mut stop = plan.motion_limited.then(|| StopCheck::new(&limits));
     for k in 0..=n {
         let t = ((k * every_ns) as f64 * 1e-9).min(plan.duration());
         let state = plan
             .traj
             .sample(t)
             .map_err(|e| refusal_at(t, plan.lead_s, &e))?;
+        if let Some(stop) = stop.as_mut() {
+            stop.point(plan, &limits, t, &state)?;
+        }
         let p = TrajPoint {
             t_ns: k * every_ns,
             seq: k,
@@ -77,6 +85,9 @@ fn check_samples(plan: &Plan, cfg: &Config) -> Result<(), PlanError> {
         limits
             .check_state(&s)
             .map_err(|v| violation(&at, v, l, &point(&tip)))?;
+        if plan.motion_limited {
+            motion::check_state(plan, &limits, t, &s, &tip)?;
+        }
         if plan.cartesian {
             // The daemon's rule lets the lead-in enter the volume; the path proper must
             // lie inside entirely.
@@ -97,6 +108,23 @@ fn check_samples(plan: &Plan, cfg: &Config) -> Result<(), PlanError> {
         }
     }
     Ok(())
+}
+
+/// The daemon's published limits (its `limits` service) in place of the configuration's,
+/// so that [`check`] refuses what that daemon would refuse, whatever configuration the
+/// client has (a safety setting is never changed on the daemon). The rate is not among
+/// them: a client compares it, or takes it, itself.
+pub fn on_daemon_limits(cfg: &mut Config, l: &armd_ipc_types::Limits) {
+    cfg.limits.q_min_rad = l.q_min_rad;
+    cfg.limits.q_max_rad = l.q_max_rad;
+    cfg.limits.qd_max_rad_s = l.qd_max_rad_s;
+    cfg.limits.qdd_max_rad_s2 = l.qdd_max_rad_s2;
+    cfg.limits.qddd_max_rad_s3 = l.qddd_max_rad_s3;
+    cfg.limits.plan_speed_fraction = l.plan_speed_fraction;
+    cfg.limits.safe_min_in = l.safe_min_in;
+    cfg.limits.safe_max_in = l.safe_max_in;
+    cfg.daemon.joint_limit_margin_rad = l.joint_limit_margin_rad;
+    cfg.daemon.max_setpoint_jump_rad = l.max_setpoint_jump_rad;
 }
 
 /// What the offline simulator predicts for a plan.
@@ -313,6 +341,7 @@ mod tests {
             cartesian: false,
             step: None,
             excitation: None,
+            motion_limited: false,
         };
         // The simulator runs the daemon's cycle: the steep step is a setpoint jump that
         // armd rejects before the arm could overshoot its speed limit.

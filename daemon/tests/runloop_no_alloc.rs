@@ -273,3 +273,88 @@ fn command_cycles_allocate_nothing() {
         );
     }
 }
+
+/// Sends `cmd` and counts the allocations of every cycle until its reply.
+fn counted_command(h: &mut Harness, client: &Client, cmd: Command) -> (Reply, usize) {
+    let pending = client.send_copy(cmd).unwrap();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(5);
+    let mut allocations = 0;
+    loop {
+        assert!(std::time::Instant::now() < deadline, "no reply");
+        let (_, n) = counted(|| h.cycle());
+        allocations += n;
+        if let Some(r) = pending.receive().unwrap() {
+            return (*r.payload(), allocations);
+        }
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
+}
+
+/// The generator in the real cycle: planning a time-optimal move (and refusing one shorter
+/// than the optimum), following it, a `hold` mid-move that plans the jerk-limited stop,
+/// following the stop into Hold. None of it allocates.
+#[test]
+fn moves_and_their_stops_allocate_nothing() {
+    let (mut h, q0, prefix) = Harness::start("t_noalloc_move");
+    let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+    let name = ServiceName::new(&service::name(&prefix, service::COMMAND)).unwrap();
+    let client = command_client(&node, &name);
+    assert_eq!(
+        h.command(&client, command(CommandCode::Enable)).status,
+        ReplyStatus::Ok.code()
+    );
+    let token = h.command(&client, command(CommandCode::TakeControl)).token;
+    let with = |code: CommandCode, values: &[f64]| {
+        let mut c = command(code);
+        c.token = token;
+        c.values[..values.len()].copy_from_slice(values);
+        c
+    };
+    let target = q0 + Joints::new(1.0, -0.8, 0.6);
+    let move_to = |d: f64| {
+        with(
+            CommandCode::MoveJoint,
+            &[target[0], target[1], target[2], d],
+        )
+    };
+    let mut worst = 0;
+    for round in 0..2 {
+        // A duration far below the optimum: refused, naming it, without allocating.
+        let (r, n) = counted_command(&mut h, &client, move_to(1e-3));
+        assert_eq!(r.status, ReplyStatus::OutsideLimits.code(), "{r:?}");
+        assert!(
+            r.token > 1_000_000,
+            "the optimum in the reply: {} ns",
+            r.token
+        );
+        worst = worst.max(n);
+        let (r, n) = counted_command(&mut h, &client, move_to(0.0));
+        assert_eq!(r.status, ReplyStatus::Ok.code(), "{r:?}");
+        worst = worst.max(n);
+        // A tenth of the way, then hold: the stop is planned in the cycle.
+        for _ in 0..r.token / 10_000_000 {
+            let (_, n) = counted(|| h.cycle());
+            worst = worst.max(n);
+        }
+        assert_eq!(h.daemon.supervisor().mode(), Mode::Moving);
+        let (r, n) = counted_command(&mut h, &client, with(CommandCode::Hold, &[]));
+        assert_eq!(r.status, ReplyStatus::Ok.code(), "{r:?}");
+        worst = worst.max(n);
+        let mut cycles = 0;
+        while h.daemon.supervisor().mode() == Mode::Moving {
+            let (_, n) = counted(|| h.cycle());
+            worst = worst.max(n);
+            cycles += 1;
+            assert!(cycles < 5000, "round {round}: never stopped");
+        }
+        assert_eq!(h.daemon.supervisor().mode(), Mode::Hold, "round {round}");
+        assert!(cycles > 1, "round {round}: the stop took {cycles} cycles");
+        // Back to the start for the next round (uncounted: the rounds are alike).
+        let back = with(CommandCode::MoveJoint, &[q0[0], q0[1], q0[2], 0.0]);
+        assert_eq!(h.command(&client, back).status, ReplyStatus::Ok.code());
+        while h.daemon.supervisor().mode() == Mode::Moving {
+            h.cycle();
+        }
+    }
+    assert_eq!(worst, 0, "a cycle of a move or its stop allocated");
+}

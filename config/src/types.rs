@@ -423,6 +423,9 @@ pub struct DaemonConfig {
     pub max_move_s: f64,
     /// Largest step input accepted by the `step` command, rad.
     pub max_step_rad: f64,
+    /// A jog with no keep-alive (a new `jog` command) for this long stops (jerk-limited)
+    /// and holds, ms; counted in whole cycles, as the setpoint timeout is.
+    pub jog_timeout_ms: f64,
 }
 
 impl Default for DaemonConfig {
@@ -436,6 +439,7 @@ impl Default for DaemonConfig {
             bumpless_ms: 100.0,
             max_move_s: 60.0,
             max_step_rad: 0.6,
+            jog_timeout_ms: 100.0,
         }
     }
 }

@@ -175,7 +175,17 @@ impl DaemonConfig {
         positive("daemon.diagnostics_hz", self.diagnostics_hz)?;
         non_negative("daemon.bumpless_ms", self.bumpless_ms)?;
         positive("daemon.max_move_s", self.max_move_s)?;
-        positive("daemon.max_step_rad", self.max_step_rad)
+        positive("daemon.max_step_rad", self.max_step_rad)?;
+        // armctl sends a keep-alive every 50 ms; beyond a second, a jogging client that died
+        // would drive the arm on for that long.
+        let j = self.jog_timeout_ms;
+        if !(j.is_finite() && (60.0..=1000.0).contains(&j)) {
+            return Err(bad(
+                "daemon.jog_timeout_ms",
+                format!("must be 60 to 1000 ms (armctl jog sends one every 50 ms), got {j}"),
+            ));
+        }
+        Ok(())
     }
 }
 

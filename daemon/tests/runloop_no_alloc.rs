@@ -273,3 +273,63 @@ fn command_cycles_allocate_nothing() {
         );
     }
 }
+
+/// A jog's whole life inside the real cycle, its commands handled in the counted cycles:
+/// the start and its ramp, keep-alives re-planning it, the keep-alive lapsing into a
+/// jerk-limited stop, and a jog at full speed toward joint 1's soft limit that the
+/// daemon's look-ahead stops on the limit (the keep-alives after it refused). None of it
+/// allocates.
+#[test]
+fn jogging_allocates_nothing() {
+    let (mut h, _q0, prefix) = Harness::start("t_noalloc_jog");
+    let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+    let name = ServiceName::new(&service::name(&prefix, service::COMMAND)).unwrap();
+    let client = command_client(&node, &name);
+    assert_eq!(
+        h.command(&client, command(CommandCode::Enable)).status,
+        ReplyStatus::Ok.code()
+    );
+    let token = h.command(&client, command(CommandCode::TakeControl)).token;
+    let limits = *h.daemon.supervisor().limits();
+    let jog = |v: f64| {
+        let mut c = command(CommandCode::Jog);
+        c.token = token;
+        c.values[0] = v;
+        c
+    };
+    let mut statuses = Vec::with_capacity(1000);
+    let mut worst = 0;
+    // (joint 1's speed, cycles, a keep-alive every so many cycles; 0: none).
+    let phases = [
+        (1.0, 500, 50),
+        (0.0, 400, 0),
+        (limits.motion.qd[0], 2500, 20),
+    ];
+    let mut modes = Vec::new();
+    for (v, cycles, every) in phases {
+        let mut pending = None;
+        for c in 0..cycles {
+            if every > 0 && c % every == 0 && pending.is_none() {
+                pending = Some(client.send_copy(jog(v)).unwrap());
+            }
+            let (_, n) = counted(|| h.cycle());
+            worst = worst.max(n);
+            if let Some(r) = pending.as_ref().and_then(|p| p.receive().unwrap()) {
+                statuses.push(r.payload().status);
+                pending = None;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+        modes.push(h.daemon.supervisor().mode());
+    }
+    assert_eq!(modes, [Mode::Moving, Mode::Hold, Mode::Hold]);
+    let q1 = h.daemon.desired().q[0];
+    assert!((q1 - limits.q_max[0]).abs() < 1e-9, "stopped at {q1}");
+    let ok = statuses.iter().filter(|s| **s == ReplyStatus::Ok.code()).count();
+    let at_limit = statuses.len() - ok;
+    assert!(ok >= 10 && at_limit >= 1, "{statuses:?}");
+    assert!(statuses
+        .iter()
+        .all(|s| [ReplyStatus::Ok.code(), ReplyStatus::OutsideLimits.code()].contains(s)));
+    assert_eq!(worst, 0, "a jogging cycle allocated");
+}

@@ -107,6 +107,10 @@ code_enum! {
         /// size (rad). Only in hold; the held pose jumps by the size, at most
         /// `daemon.max_step_rad`.
         Step = 13 => "step",
+        /// Jog at a joint velocity: values[0..3] = q̇ (rad/s, each |q̇| at most the motion
+        /// speed limit), values[3] = speed scale (0 = 1). Ramps jerk-limited; each `jog` is
+        /// the keep-alive: none for `daemon.jog_timeout_ms` stops the arm (jerk-limited).
+        Jog = 14 => "jog",
     }
 }
 
@@ -160,6 +164,9 @@ code_enum! {
         /// A trajectory point was refused (detail = its PointRejection code); at most once a
         /// second per reason, the counters count every one.
         PointRejected = 11 => "trajectory point rejected",
+        /// A jog's keep-alive lapsed (no `jog` for `daemon.jog_timeout_ms`): the arm stops,
+        /// jerk-limited, then holds.
+        JogTimeout = 12 => "jog keep-alive lapsed",
     }
 }
 

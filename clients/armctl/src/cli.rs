@@ -71,6 +71,16 @@ pub const EXAMPLES: &[(&str, &str, &str)] = &[
         "step response on the live arm",
     ),
     (
+        "jog",
+        "armctl jog --joint 1 --speed 0.3 --for 2",
+        "turn joint 1 at 0.3 rad/s for 2 s",
+    ),
+    (
+        "jog",
+        "armctl jog --xyz 0,0,1",
+        "raise the tip at 1 in/s until Ctrl-C",
+    ),
+    (
         "plot",
         "armctl plot run.csv --kind xz -o xz.png",
         "draw a recorded x–z path",
@@ -242,6 +252,9 @@ pub enum Command {
     Watch(WatchArgs),
     /// Step response on the live daemon: rise time, overshoot, steady-state error.
     Step(StepArgs),
+    /// Jog a joint at a speed, or the tip at a velocity, until Ctrl-C (or --for): the
+    /// daemon ramps up and down jerk-limited and stops by itself if armctl stops sending.
+    Jog(JogArgs),
     /// Plot a recorded or simulated CSV (arm-logger or `armctl sim --out`).
     Plot(PlotArgs),
     /// Record the state stream (shorthand for `arm-logger`; arguments pass through).
@@ -446,6 +459,7 @@ impl Command {
             Command::Gains(_) => "gains",
             Command::Watch(_) => "watch",
             Command::Step(_) => "step",
+            Command::Jog(_) => "jog",
             Command::Plot(_) => "plot",
             Command::Record { .. } => "record",
             Command::Completions { .. } => "completions",
@@ -486,11 +500,38 @@ impl Command {
             Command::Gains(a) => Some(&mut a.daemon),
             Command::Watch(a) => Some(&mut a.daemon),
             Command::Step(a) => Some(&mut a.daemon),
+            Command::Jog(a) => Some(&mut a.daemon),
             Command::Demo(a) => Some(&mut a.daemon),
             Command::Report(a) if a.live => Some(&mut a.daemon),
             _ => None,
         }
     }
+}
+
+#[derive(Debug, clap::Args)]
+#[command(group(clap::ArgGroup::new("what").required(true).args(["joint", "xyz"])))]
+pub struct JogArgs {
+    #[arg(skip)]
+    pub daemon: DaemonArgs,
+    /// Joint to jog, 1 to 3 (with --speed).
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=3), value_name = "N", requires = "speed")]
+    pub joint: Option<u8>,
+    /// The joint's speed, rad/s (negative: the other way); at most the motion speed limit.
+    #[arg(long, value_name = "RAD_S", value_parser = args::finite, allow_hyphen_values = true, requires = "joint")]
+    pub speed: Option<f64>,
+    /// The tip's velocity, inches/s, in the base frame (turned into joint speeds with the
+    /// arm's Jacobian at the commanded pose, refreshed with every keep-alive).
+    #[arg(long, value_name = "DX,DY,DZ", value_parser = args::triple, allow_hyphen_values = true)]
+    pub xyz: Option<[f64; 3]>,
+    /// Stop after this many seconds (default: at Ctrl-C).
+    #[arg(long = "for", value_name = "S", value_parser = args::positive)]
+    pub for_s: Option<f64>,
+    /// Scales the ramps' limits (speed × s, acceleration × s², jerk × s³), in (0, 1].
+    #[arg(long, value_name = "S", value_parser = args::positive, default_value_t = 1.0)]
+    pub speed_scale: f64,
+    /// Print where the arm stopped as one JSON object.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, clap::Args)]

@@ -38,6 +38,13 @@ pub fn move_cartesian(p: [f64; 3], duration_s: f64) -> Command {
     )
 }
 
+/// `jog`: move at joint velocity `v` (rad/s) with the ramps' limits scaled by
+/// `speed_scale` (0 for 1); send it again at least every `daemon.jog_timeout_ms` (the
+/// keep-alive), or the daemon stops the arm.
+pub fn jog(v: [f64; 3], speed_scale: f64) -> Command {
+    with_values(command(CommandCode::Jog), &[v[0], v[1], v[2], speed_scale])
+}
+
 /// `select-controller`: the control law the daemon runs from the next cycle.
 pub fn select_controller(controller: ControllerCode) -> Command {
     Command {
@@ -198,6 +205,9 @@ mod tests {
         assert_eq!(c.values, [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]);
         assert_eq!(Gains::from_values(&c.values), g);
         assert_eq!(release_control(42).token, 42);
+        let c = jog([0.1, -0.2, 0.3], 0.5);
+        assert_eq!(c.code, CommandCode::Jog.code());
+        assert_eq!(&c.values[..5], &[0.1, -0.2, 0.3, 0.5, 0.0]);
     }
 
     #[test]

@@ -26,7 +26,8 @@ pub(super) fn changes_the_arm(code: CommandCode) -> bool {
         | CommandCode::MoveCartesian
         | CommandCode::SelectController
         | CommandCode::SetGains
-        | CommandCode::Step => true,
+        | CommandCode::Step
+        | CommandCode::Jog => true,
         CommandCode::EStop
         | CommandCode::GetStatus
         | CommandCode::TakeControl
@@ -106,6 +107,7 @@ impl<P: Plant> ControlLoop<P> {
             CommandCode::TakeControl => self.sup.take_control(t, cmd.name, cmd.pid, alive),
             CommandCode::ReleaseControl => self.sup.release_control(t, cmd.token).map(|_| 0),
             CommandCode::Step => self.sup.step(v[0], v[1]).map(|_| 0),
+            CommandCode::Jog => self.sup.jog(t, &from, &triple(&v[0..3]), v[3]).map(|_| 0),
         }
     }
 

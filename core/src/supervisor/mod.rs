@@ -6,6 +6,7 @@
 
 mod buffer;
 mod events;
+mod jog;
 mod motion;
 mod refusal;
 mod setpoints;
@@ -60,6 +61,8 @@ pub struct Limits {
     pub max_move_s: f64,
     /// Largest step input accepted by `step`, rad.
     pub max_step_rad: f64,
+    /// Cycles without a `jog` after which a jog stops.
+    pub jog_timeout_cycles: u64,
 }
 
 impl Limits {
@@ -86,6 +89,8 @@ impl Limits {
             max_jump_rad: cfg.daemon.max_setpoint_jump_rad,
             max_move_s: cfg.daemon.max_move_s,
             max_step_rad: cfg.daemon.max_step_rad,
+            jog_timeout_cycles: (cfg.daemon.jog_timeout_ms * 1e-3 * f64::from(cfg.loop_.rate_hz))
+                .ceil() as u64,
         }
     }
 
@@ -136,6 +141,9 @@ impl Limits {
             max_jump_rad: l.max_setpoint_jump_rad,
             max_move_s: l.max_move_s,
             max_step_rad: l.max_step_rad,
+            // Not published (the Limits payload is protocol 5's): the default's cycles.
+            jog_timeout_cycles: (armd_config::DaemonConfig::default().jog_timeout_ms * 1e-3 * rate)
+                .ceil() as u64,
         }
     }
 
@@ -254,6 +262,11 @@ pub struct Supervisor {
     /// never changes the motion under way); storage made once, reused by every plan.
     gen: Generator,
     scratch: Motion,
+    /// Where a jog's look-ahead plans its stop each cycle (jog.rs).
+    probe: Motion,
+    /// Cycles since the last `jog`, and whether the jog's tip has entered the safe volume.
+    jog_age: u64,
+    jog_entered: bool,
     /// The optimum of the last move refused as shorter than it, s.
     optimum_s: f64,
     /// The newest accepted setpoint and how many cycles ago it arrived.
@@ -292,6 +305,9 @@ impl Supervisor {
             motion: Motion::default(),
             gen: Generator::new(limits.period_s),
             scratch: Motion::default(),
+            probe: Motion::default(),
+            jog_age: 0,
+            jog_entered: false,
             optimum_s: 0.0,
             last_setpoint: None,
             holder: None,

@@ -61,8 +61,10 @@ impl From<f64> for Pace {
 pub(super) enum MotionKind {
     /// A move to a target at rest: `MoveDone` at its end.
     Move,
-    /// Coming to rest where the motion takes it (`hold` while moving).
+    /// Coming to rest where the motion takes it (`hold` while moving, a jog's end).
     Stop,
+    /// Moving at a velocity while the keep-alive lasts (jog.rs).
+    Jog,
 }
 
 impl Supervisor {
@@ -233,6 +235,8 @@ impl Supervisor {
     pub(super) fn motion_setpoint(&mut self, now_ns: u64) -> Setpoint {
         let t = now_ns as f64 * 1e-9;
         match self.motion_kind {
+            // A jog goes on at its velocity past the end of its ramp.
+            Some(MotionKind::Jog) => self.jog_setpoint(now_ns),
             Some(_) if t < self.motion.t1() => self.motion.eval(t),
             kind => {
                 if kind == Some(MotionKind::Move) {

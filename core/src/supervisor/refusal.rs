@@ -71,6 +71,11 @@ refusals! {
     StepNotFinite => BadValue, "step size is not finite";
     StepTooLarge => OutsideLimits, "step size beyond daemon.max_step_rad";
     StepLeavesLimits => OutsideLimits, "the step leaves the soft joint limits";
+    JogNeedsHoldOrMoving => WrongMode, "a jog needs the daemon in hold or moving: end the trajectory or stream first";
+    JogNotFinite => BadValue, "jog velocity is not finite";
+    JogTooFast => OutsideLimits, "jog velocity over qd_max_rad_s x plan_speed_fraction x speed scale";
+    JogAtLimit => OutsideLimits, "the jog would carry a joint past its soft limit";
+    JogLeavesSafeVolume => OutsideLimits, "the jog would carry the tip out of the Cartesian safe volume";
 }
 
 impl std::fmt::Display for Refusal {

@@ -126,6 +126,7 @@ impl Supervisor {
         self.holder = Some(Holder { token, pid, name });
         // The new holder starts from the pose the old one left.
         self.end_tracking(now_ns);
+        self.end_jog(now_ns);
         self.last_setpoint = None;
         self.point_seq_seen = 0;
         self.point_seq_accepted = 0;
@@ -169,6 +170,7 @@ impl Supervisor {
             Some(h) if h.token == token => {
                 self.holder = None;
                 self.end_tracking(now_ns);
+        self.end_jog(now_ns);
                 self.last_setpoint = None;
                 self.events.push(
                     now_ns,

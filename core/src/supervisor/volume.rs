@@ -55,6 +55,15 @@ impl Limits {
         }
     }
 
+    /// A watch that goes on from a path's earlier tips: `entered` when one was inside (a
+    /// jog keeps only that between cycles).
+    pub fn safe_volume_watch_after(&self, entered: bool) -> SafeVolumeWatch<'_> {
+        SafeVolumeWatch {
+            limits: self,
+            entered,
+        }
+    }
+
     /// The index of the first of `tips` (a path's, in order) that leaves the safe volume
     /// after an earlier one was inside; `None` when the path keeps the rule.
     pub fn first_exit_from_safe_volume(

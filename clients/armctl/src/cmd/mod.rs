@@ -3,6 +3,7 @@
 
 mod demo;
 mod identify;
+mod jog;
 mod kin;
 mod live;
 mod plot_csv;
@@ -44,6 +45,7 @@ pub fn run(mut cli: Cli) -> anyhow::Result<()> {
         Command::Gains(args) => live::gains(&args),
         Command::Watch(args) => watch::run(&args),
         Command::Step(args) => step::run(&args),
+        Command::Jog(args) => jog::run(&args),
         Command::Plot(args) => plot_csv::run(&args),
         Command::Record { args } => tools::record(&args),
         Command::Completions { shell } => tools::completions(shell),

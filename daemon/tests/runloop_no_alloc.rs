@@ -325,7 +325,10 @@ fn jogging_allocates_nothing() {
     assert_eq!(modes, [Mode::Moving, Mode::Hold, Mode::Hold]);
     let q1 = h.daemon.desired().q[0];
     assert!((q1 - limits.q_max[0]).abs() < 1e-9, "stopped at {q1}");
-    let ok = statuses.iter().filter(|s| **s == ReplyStatus::Ok.code()).count();
+    let ok = statuses
+        .iter()
+        .filter(|s| **s == ReplyStatus::Ok.code())
+        .count();
     let at_limit = statuses.len() - ok;
     assert!(ok >= 10 && at_limit >= 1, "{statuses:?}");
     assert!(statuses

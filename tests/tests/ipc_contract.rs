@@ -108,7 +108,11 @@ fn every_code_table_lists_exactly_the_codes_and_names_of_the_code() {
         .filter(|r| r.last().unwrap().contains("Holder only."))
         .map(|r| r[0].parse().unwrap())
         .collect();
-    assert_eq!(marked, [1, 2, 4, 5, 6, 7, 8, 9, 13], "holder-only commands");
+    assert_eq!(
+        marked,
+        [1, 2, 4, 5, 6, 7, 8, 9, 13, 14],
+        "holder-only commands"
+    );
 }
 
 #[test]

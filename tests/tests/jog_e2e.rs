@@ -56,7 +56,7 @@ fn wait_cruising(conn: &Connection, speed: f64) -> State {
         s.mode == Mode::Moving.code()
             && (s.qd_des[0] - speed).abs() < 1e-9
             && s.qdd_des[0].abs() < 1e-9
-            && (s.qd[0] - speed).abs() < 0.1 * speed
+            && (s.qd[0] - speed).abs() < 0.1 * speed.abs()
     })
 }
 
@@ -84,7 +84,11 @@ fn armctl_jog_moves_the_joint_at_the_asked_speed_and_sigint_stops_it_smoothly_in
     let stop = record(&conn, |s| s.mode == Mode::Hold.code());
     let out = finish(child, T, "armctl jog");
     assert!(out.status.success(), "{}", stderr(&out));
-    assert!(stdout(&out).contains("stopped (interrupted) at q = "), "{}", stdout(&out));
+    assert!(
+        stdout(&out).contains("stopped (interrupted) at q = "),
+        "{}",
+        stdout(&out)
+    );
     // Smoothly: the desired speed falls from the jog's to 0 without reversing, the
     // acceleration within the motion limit, and the arm holds where the stop ended.
     let l = Config::default().limits;

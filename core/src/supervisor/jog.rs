@@ -74,9 +74,7 @@ impl Supervisor {
         self.gen
             .to_velocity(t0, &from, velocity, &limits, &mut self.scratch)
             .map_err(|_| Refusal::CannotPlan)?;
-        let entered = self
-            .limits
-            .within_safe_volume(&self.kinematics.fk(&from.q));
+        let entered = self.limits.within_safe_volume(&self.kinematics.fk(&from.q));
         let ahead = self.scratch.eval(t0 + self.limits.period_s);
         match self.jog_blocked(t0 + self.limits.period_s, &ahead, entered) {
             Ok(entered) => self.jog_entered = entered,

@@ -170,7 +170,7 @@ impl Supervisor {
             Some(h) if h.token == token => {
                 self.holder = None;
                 self.end_tracking(now_ns);
-        self.end_jog(now_ns);
+                self.end_jog(now_ns);
                 self.last_setpoint = None;
                 self.events.push(
                     now_ns,

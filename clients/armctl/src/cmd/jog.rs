@@ -86,12 +86,14 @@ impl Velocity {
         let (v, _) = self
             .kin
             .joint_rates(q, &tip, &Cartesian::zeros())
-            .map_err(|_| anyhow!("the arm is at a singular pose: no joint speeds give that tip velocity"))?;
+            .map_err(|_| {
+                anyhow!("the arm is at a singular pose: no joint speeds give that tip velocity")
+            })?;
         // Near a singularity the joint speeds grow without bound: slow the tip down along
         // the same direction rather than have the daemon refuse the jog.
-        let over = self
-            .top
-            .map_or(1.0, |top| (0..3).map(|i| v[i].abs() / top[i]).fold(1.0, f64::max));
+        let over = self.top.map_or(1.0, |top| {
+            (0..3).map(|i| v[i].abs() / top[i]).fold(1.0, f64::max)
+        });
         Ok(v / over)
     }
 }
@@ -100,11 +102,14 @@ pub fn run(args: &JogArgs) -> anyhow::Result<()> {
     let d = &args.daemon;
     let stop = stop_flag()?;
     let conn = connect(d)?;
-    let top = conn.limits(timeout(d))?.map(|l| {
-        Joints::from(l.qd_max_rad_s) * l.plan_speed_fraction * args.speed_scale.min(1.0)
-    });
+    let top = conn
+        .limits(timeout(d))?
+        .map(|l| Joints::from(l.qd_max_rad_s) * l.plan_speed_fraction * args.speed_scale.min(1.0));
     let want = Velocity {
-        joint: args.joint.zip(args.speed).map(|(j, s)| (usize::from(j) - 1, s)),
+        joint: args
+            .joint
+            .zip(args.speed)
+            .map(|(j, s)| (usize::from(j) - 1, s)),
         tip: args.xyz.map(Cartesian::from),
         top,
         kin: Kinematics::default(),
@@ -194,7 +199,10 @@ fn hold_and_wait(
             _ => bail!("the jog ended with armd {}", mode_text(s.mode)),
         }
     }
-    bail!("the arm did not come to rest within {} s", STOP_LIMIT.as_secs())
+    bail!(
+        "the arm did not come to rest within {} s",
+        STOP_LIMIT.as_secs()
+    )
 }
 
 fn report(args: &JogArgs, end: End, s: &State) -> anyhow::Result<()> {

@@ -52,8 +52,16 @@ fn assert_within_limits(states: &[Setpoint], l: &crate::traj::MotionLimits, top:
         for i in 0..3 {
             let jerk = (w[1].qdd[i] - w[0].qdd[i]) / 1e-3;
             assert!(jerk.abs() <= l.qddd[i] * 1.001, "joint {i} jerk {jerk}");
-            assert!(w[1].qdd[i].abs() <= l.qdd[i] * 1.001, "joint {i} {:?}", w[1]);
-            assert!(w[1].qd[i].abs() <= top[i].abs() + 1e-9, "joint {i} {:?}", w[1]);
+            assert!(
+                w[1].qdd[i].abs() <= l.qdd[i] * 1.001,
+                "joint {i} {:?}",
+                w[1]
+            );
+            assert!(
+                w[1].qd[i].abs() <= top[i].abs() + 1e-9,
+                "joint {i} {:?}",
+                w[1]
+            );
             // The position follows the velocity (no jump): within a trapezoid's error.
             let dq = w[1].q[i] - w[0].q[i];
             let mean = (w[1].qd[i] + w[0].qd[i]) / 2.0 * 1e-3;
@@ -130,7 +138,10 @@ fn a_lapsed_keep_alive_stops_within_the_timeout_plus_the_stop_from_the_jog_speed
     let held_at = held_at.expect("never stopped");
     let bound = last_alive + timeout + 1 + stop_cycles + 1;
     assert!(held_at <= bound, "held at {held_at}, bound {bound}");
-    assert!(held_at >= last_alive + timeout + stop_cycles - 1, "{held_at}");
+    assert!(
+        held_at >= last_alive + timeout + stop_cycles - 1,
+        "{held_at}"
+    );
 }
 
 #[test]
@@ -143,7 +154,10 @@ fn a_jog_toward_a_soft_limit_stops_on_it_without_crossing() {
     // Keep-alives every cycle: only the limit stops it, and refuses those that would
     // start it again past the limit.
     let (states, refused) = run(&mut s, 1, 5000, v, 1);
-    assert!(refused.iter().all(|r| *r == Refusal::JogAtLimit), "{refused:?}");
+    assert!(
+        refused.iter().all(|r| *r == Refusal::JogAtLimit),
+        "{refused:?}"
+    );
     assert_eq!(s.mode(), Mode::Hold);
     assert!(states.iter().all(|d| d.q[0] <= q_max), "crossed");
     let end = states.last().unwrap();
@@ -168,7 +182,10 @@ fn a_jog_stops_before_its_tip_would_leave_the_safe_volume() {
     let k = Kinematics::default();
     assert!(s.limits().within_safe_volume(&k.fk(&q0)));
     let (states, refused) = run(&mut s, 1, 5000, j1(1.0), 1);
-    assert!(refused.iter().all(|r| *r == Refusal::JogLeavesSafeVolume), "{refused:?}");
+    assert!(
+        refused.iter().all(|r| *r == Refusal::JogLeavesSafeVolume),
+        "{refused:?}"
+    );
     assert_eq!(s.mode(), Mode::Hold);
     assert!(states
         .iter()
@@ -188,8 +205,13 @@ fn a_jog_replaces_a_move_and_a_zero_jog_stops_like_hold() {
     let q0 = Joints::new(-1.0, 3.0, 1.5);
     let mut s = enabled_at(q0);
     let target = q0 + Joints::new(2.0, -1.0, 0.5);
-    s.move_joint(0, &Setpoint::rest(q0), &target, crate::supervisor::Pace::optimal())
-        .unwrap();
+    s.move_joint(
+        0,
+        &Setpoint::rest(q0),
+        &target,
+        crate::supervisor::Pace::optimal(),
+    )
+    .unwrap();
     let mut states: Vec<Setpoint> = (1..300).map(|k| s.desired(k * MS).unwrap()).collect();
     let v = Joints::new(-0.5, 0.2, 0.0);
     for k in 300..600 {
@@ -255,7 +277,10 @@ fn jogs_are_refused_with_reasons_and_change_nothing() {
         Err(Refusal::JogNeedsHoldOrMoving)
     );
     t.disable(3 * MS).unwrap();
-    assert_eq!(t.jog(4 * MS, &rest, &j1(0.1), 0.0), Err(Refusal::NotEnabled));
+    assert_eq!(
+        t.jog(4 * MS, &rest, &j1(0.1), 0.0),
+        Err(Refusal::NotEnabled)
+    );
     t.estop(5 * MS);
     assert_eq!(t.jog(6 * MS, &rest, &j1(0.1), 0.0), Err(Refusal::Latched));
 }

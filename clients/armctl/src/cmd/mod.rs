@@ -3,6 +3,7 @@
 
 mod demo;
 mod identify;
+mod jog;
 mod kin;
 mod linear;
 mod live;
@@ -45,6 +46,7 @@ pub fn run(mut cli: Cli) -> anyhow::Result<()> {
         Command::Gains(args) => live::gains(&args),
         Command::Watch(args) => watch::run(&args),
         Command::Step(args) => step::run(&args),
+        Command::Jog(args) => jog::run(&args),
         Command::Plot(args) => plot_csv::run(&args),
         Command::Record { args } => tools::record(&args),
         Command::Completions { shell } => tools::completions(shell),

@@ -391,6 +391,9 @@ pub struct Limits {
     pub qddd_max_rad_s3: [f64; 3],
     /// Share of `qd_max_rad_s` the daemon's own motion plans to (`limits.plan_speed_fraction`).
     pub plan_speed_fraction: f64,
+    /// Silence after which a jog stops, ms, as the whole cycles the daemon counts
+    /// (`daemon.jog_timeout_ms`).
+    pub jog_timeout_ms: f64,
     /// The control rate, Hz.
     pub rate_hz: u32,
     /// [`crate::PROTOCOL_VERSION`].
@@ -519,11 +522,11 @@ mod tests {
         assert_eq!(offset_of!(Diagnostics, publish_failed), 1112);
         assert_eq!(offset_of!(Diagnostics, link_detail), 1120);
         assert_eq!(size_of::<LinkDetail>(), 72);
-        assert_eq!((size_of::<Limits>(), align_of::<Limits>()), (248, 8));
+        assert_eq!((size_of::<Limits>(), align_of::<Limits>()), (256, 8));
         assert_eq!(offset_of!(Limits, joint_limit_margin_rad), 168);
         assert_eq!(offset_of!(Limits, qddd_max_rad_s3), 208);
-        assert_eq!(offset_of!(Limits, rate_hz), 240);
-        assert_eq!(offset_of!(Limits, protocol_version), 244);
+        assert_eq!(offset_of!(Limits, rate_hz), 248);
+        assert_eq!(offset_of!(Limits, protocol_version), 252);
         assert_eq!(crate::PointRejection::COUNT, 12);
         assert_eq!(crate::SetpointRejection::COUNT, 7);
     }

@@ -115,6 +115,7 @@ impl Limits {
             max_step_rad: l.max_step_rad,
             max_move_s: l.max_move_s,
             setpoint_timeout_ms: l.setpoint_timeout_cycles as f64 * 1e3 / f64::from(rate),
+            jog_timeout_ms: l.jog_timeout_cycles as f64 * 1e3 / f64::from(rate),
             rate_hz: rate,
             protocol_version: armd_ipc_types::PROTOCOL_VERSION,
         }
@@ -141,9 +142,7 @@ impl Limits {
             max_jump_rad: l.max_setpoint_jump_rad,
             max_move_s: l.max_move_s,
             max_step_rad: l.max_step_rad,
-            // Not published (the Limits payload is protocol 5's): the default's cycles.
-            jog_timeout_cycles: (armd_config::DaemonConfig::default().jog_timeout_ms * 1e-3 * rate)
-                .ceil() as u64,
+            jog_timeout_cycles: (l.jog_timeout_ms * 1e-3 * rate).round() as u64,
         }
     }
 

@@ -224,6 +224,7 @@ fn limits_json(l: &Limits) -> serde_json::Value {
         "plan_speed_fraction": l.plan_speed_fraction,
         "qdd_max_rad_s2": l.qdd_max_rad_s2,
         "qddd_max_rad_s3": l.qddd_max_rad_s3,
+        "jog_timeout_ms": l.jog_timeout_ms,
         "tau_max_nm": l.tau_max_nm,
         "safe_min_in": l.safe_min_in,
         "safe_max_in": l.safe_max_in,

@@ -57,8 +57,11 @@ fn legal_after(code: CommandCode, from: Mode, to: Mode) -> bool {
         C::Disable => !latched(from) && to == Mode::Disabled,
         C::EStop => to == Mode::EStopped,
         C::Reset => latched(from) && to == Mode::Disabled,
-        C::Hold => enabled(from) && to == Mode::Hold,
+        // Hold while the commanded state moves is a jerk-limited stop (Moving) first.
+        C::Hold => enabled(from) && matches!(to, Mode::Hold | Mode::Moving),
         C::MoveJoint | C::MoveCartesian => enabled(from) && to == Mode::Moving,
+        // A jog moves (Moving); a zero jog at rest holds.
+        C::Jog => enabled(from) && matches!(to, Mode::Hold | Mode::Moving),
         C::TakeControl | C::ReleaseControl => {
             to == from || (from == Mode::Tracking && to == Mode::Hold)
         }

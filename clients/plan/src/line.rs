@@ -70,7 +70,7 @@ pub enum LineError {
     #[error("the line's target, path limits or duration are not finite and positive")]
     BadInput,
     /// The tip is at the target already.
-    #[error("the tip is at the target {} already: nothing to move", crate::refusal::point(.at))]
+    #[error("the tip is at the target ({:.3}, {:.3}, {:.3}) in already: nothing to move", .at[0], .at[1], .at[2])]
     AtTarget {
         /// The tip, inches.
         at: Cartesian,

@@ -56,9 +56,6 @@ pub fn simple(d: &DaemonArgs, code: CommandCode) -> anyhow::Result<()> {
 
 pub fn move_to(args: &MoveArgs) -> anyhow::Result<()> {
     let d = &args.daemon;
-    if let (true, Some(p)) = (args.linear, args.xyz) {
-        return super::linear::run(args, p);
-    }
     // Duration 0 asks for the time-optimal move.
     let duration = args.duration.unwrap_or(0.0);
     let cmd = match (args.joint, args.xyz) {

@@ -41,7 +41,10 @@ pub fn run(mut cli: Cli) -> anyhow::Result<()> {
         Command::Estop { daemon } => live::simple(&daemon, CommandCode::EStop),
         Command::Reset { daemon } => live::simple(&daemon, CommandCode::Reset),
         Command::Hold { daemon } => live::simple(&daemon, CommandCode::Hold),
-        Command::Move(args) => live::move_to(&args),
+        Command::Move(args) => match (args.linear, args.xyz) {
+            (true, Some(p)) => linear::run(&args, p),
+            _ => live::move_to(&args),
+        },
         Command::Controller { daemon, name } => live::controller(&daemon, name),
         Command::Gains(args) => live::gains(&args),
         Command::Watch(args) => watch::run(&args),

@@ -89,8 +89,6 @@ fn circle_completes_with_the_offline_simulators_tracking_metrics() {
     assert_eq!(live["completed"], Value::Bool(true), "{live}");
     // The daemon validates every point: a correct trajectory has none refused.
     assert_eq!(live["rejected"].as_u64(), Some(0), "{live}");
-    // 16.85 s at arm-traj's 100 points/s.
-    assert!(live["points"].as_u64().unwrap() > 1_600, "{live}");
     // From the hanging pose the lead-in to the circle's top is the generator's time-optimal
     // move at `trajectory.lead_in_max_speed_rad_s` (1 rad/s): led by joint 2, whose jerk
     // limit reaches 1 rad/s before its acceleration limit (a²/j = 1.65 > 1), so

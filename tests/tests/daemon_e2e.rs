@@ -293,7 +293,7 @@ fn refused_commands_name_the_reason_and_change_nothing() {
         (&["--joint", "0,5,0", "--duration", "1"][..], "joint limits"),
         (
             &["--joint", "1.5,3.14,1.57", "--duration", "0.2"][..],
-            "too fast",
+            "the time-optimal move takes",
         ),
     ] {
         let out = armd.armctl("move", args);

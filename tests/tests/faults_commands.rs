@@ -120,7 +120,7 @@ fn malformed_commands_get_a_reply_naming_the_reason_and_change_nothing() {
     let bad_gain = "gains must be finite and >= 0";
     let cases: Vec<(&str, Command, S, &str)> = vec![
         ("code 0", raw(0), S::UnknownCommand, unknown),
-        ("code 14", raw(14), S::UnknownCommand, unknown),
+        ("code 99", raw(99), S::UnknownCommand, unknown),
         ("code 999", raw(999), S::UnknownCommand, unknown),
         ("code u32::MAX", raw(u32::MAX), S::UnknownCommand, unknown),
         (
@@ -196,8 +196,8 @@ fn malformed_commands_get_a_reply_naming_the_reason_and_change_nothing() {
             "duration",
         ),
         (
-            "move T 0",
-            cmd(C::MoveJoint, &[0.0, 3.0, 1.5, 0.0], 0),
+            "move T -1 (0 is the time-optimal move)",
+            cmd(C::MoveJoint, &[0.0, 3.0, 1.5, -1.0], 0),
             S::BadValue,
             "duration",
         ),

@@ -387,7 +387,9 @@ fn the_excitation_stays_within_the_limits_and_reports_its_condition_number() {
                 "{r:?}"
             );
             assert!(
-                r[col(&h, &format!("qdd_des{}", j + 1))].abs() <= 20.0,
+                // The excitation's envelope: limits.qdd_max_rad_s2.
+                r[col(&h, &format!("qdd_des{}", j + 1))].abs()
+                    <= armd_config::Config::default().limits.qdd_max_rad_s2[j],
                 "{r:?}"
             );
             // Well below the 5 N·m saturation (the bound is 80 % of it, feedback included).

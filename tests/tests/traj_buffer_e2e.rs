@@ -132,11 +132,12 @@ fn a_client_stalled_for_less_than_its_lookahead_leaves_the_path_as_planned() {
         })
         .fold(0.0, f64::max);
     assert!(worst < 1e-6, "desired tip off the circle by {worst} in");
-    // No jump anywhere: a jump of speed would show as a huge acceleration; the lead-in's
-    // and the circle's stay under 1 rad/s² (`armctl sim --traj circle` from the hanging
-    // pose: 0.53 rad/s² at most).
+    // No jump anywhere: a jump of speed would show as a huge acceleration (0.2 rad/s in a
+    // period is 200 rad/s²); the lead-in (the generator's) stays within the motion limits.
+    let qdd_max = armd_config::Config::default().limits.qdd_max_rad_s2;
+    let bound = 1.05 * qdd_max.iter().copied().fold(0.0, f64::max);
     let accel = max_desired_accel(&states);
-    assert!(accel < 1.0, "desired acceleration {accel} rad/s²: a jump");
+    assert!(accel < bound, "desired acceleration {accel} rad/s²: a jump");
     assert_eq!(states.last().unwrap().faults, 0);
 }
 
@@ -187,7 +188,14 @@ fn a_stall_longer_than_the_lookahead_stops_the_arm_smoothly_and_reports_the_unde
     assert!(stop.len() > 20, "{} samples of the stop", stop.len());
     let accel = max_desired_accel(&stop);
     assert!(
-        accel <= 21.0,
+        accel
+            <= 1.05
+                * armd_config::Config::default()
+                    .limits
+                    .qdd_max_rad_s2
+                    .iter()
+                    .copied()
+                    .fold(0.0, f64::max),
         "desired acceleration {accel} rad/s² in the stop"
     );
     let v0 = stop[0].qd_des.iter().fold(0.0f64, |m, v| m.max(v.abs()));
